@@ -1,0 +1,240 @@
+"""Numba kernels of the strapdown mechanization (private; see :mod:`deepnav.ins.strapdown`
+for the equations and :mod:`deepnav.ins.reference` for the plain-Python twin they are
+tested against)."""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ..constants import OMEGA_E
+from ..earth import gravitation_nb
+
+
+@njit(cache=True, inline="always")
+def _cross(a, b, out):
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+
+
+@njit(cache=True)
+def quat_to_dcm_nb(q, C):
+    q0, q1, q2, q3 = q[0], q[1], q[2], q[3]
+    C[0, 0] = q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3
+    C[0, 1] = 2 * (q1 * q2 - q0 * q3)
+    C[0, 2] = 2 * (q1 * q3 + q0 * q2)
+    C[1, 0] = 2 * (q1 * q2 + q0 * q3)
+    C[1, 1] = q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3
+    C[1, 2] = 2 * (q2 * q3 - q0 * q1)
+    C[2, 0] = 2 * (q1 * q3 - q0 * q2)
+    C[2, 1] = 2 * (q2 * q3 + q0 * q1)
+    C[2, 2] = q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3
+
+
+@njit(cache=True)
+def _quat_rotvec_update(q, phi):
+    """q <- q * exp(phi/2) (body-side update), renormalized."""
+    a2 = phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2]
+    if a2 < 1e-8:
+        c = 1.0 - a2 / 8.0 + a2 * a2 / 384.0
+        k = 0.5 - a2 / 48.0 + a2 * a2 / 3840.0
+    else:
+        a = np.sqrt(a2)
+        c = np.cos(0.5 * a)
+        k = np.sin(0.5 * a) / a
+    p0, p1, p2, p3 = c, k * phi[0], k * phi[1], k * phi[2]
+    q0, q1, q2, q3 = q[0], q[1], q[2], q[3]
+    n0 = q0 * p0 - q1 * p1 - q2 * p2 - q3 * p3
+    n1 = q0 * p1 + q1 * p0 + q2 * p3 - q3 * p2
+    n2 = q0 * p2 - q1 * p3 + q2 * p0 + q3 * p1
+    n3 = q0 * p3 + q1 * p2 - q2 * p1 + q3 * p0
+    nn = np.sqrt(n0 * n0 + n1 * n1 + n2 * n2 + n3 * n3)
+    q[0] = n0 / nn
+    q[1] = n1 / nn
+    q[2] = n2 / nn
+    q[3] = n3 / nn
+
+
+@njit(cache=True)
+def compensate_nb(dth_m, dv_m, T, Ag, d, Aa, b, k2, dth, dv):
+    """Instrument-error compensation of one pair of increments (see imu.model.compensate).
+
+    ``Ag = (I + E + N)^-1``, ``Aa = (I + S + M)^-1`` precomputed by the caller.
+    """
+    r = np.empty(3)
+    for i in range(3):
+        r[i] = dth_m[i] - d[i] * T
+    for i in range(3):
+        dth[i] = Ag[i, 0] * r[0] + Ag[i, 1] * r[1] + Ag[i, 2] * r[2]
+    for i in range(3):
+        r[i] = dv_m[i] - b[i] * T
+    v1 = np.empty(3)
+    for i in range(3):
+        v1[i] = Aa[i, 0] * r[0] + Aa[i, 1] * r[1] + Aa[i, 2] * r[2]
+    for i in range(3):
+        r[i] = r[i] - k2[i] * v1[i] * v1[i] / T
+    for i in range(3):
+        dv[i] = Aa[i, 0] * r[0] + Aa[i, 1] * r[1] + Aa[i, 2] * r[2]
+
+
+@njit(cache=True)
+def step_l(q, v, r, dth, dv, dth_p, dv_p, T, r0_i, C_il, work):
+    """One launch-frame update in place. ``q`` (4,) q_lb, ``v``, ``r`` (3,) in l.
+
+    ``dth_p, dv_p``: previous interval's increments (two-sample coning/sculling).
+    ``work`` (4,3) scratch. Returns nothing; see strapdown.py for the equations.
+    """
+    c1 = work[0]
+    c2 = work[1]
+    dvb = work[2]
+    tmp = work[3]
+    # coning: phi = dth + (dth_p x dth)/12
+    _cross(dth_p, dth, c1)
+    # rotation + sculling: dv + 0.5 dth x dv + (dth_p x dv + dv_p x dth)/12
+    _cross(dth, dv, c2)
+    for i in range(3):
+        dvb[i] = dv[i] + 0.5 * c2[i]
+    _cross(dth_p, dv, c2)
+    _cross(dv_p, dth, tmp)
+    for i in range(3):
+        dvb[i] += (c2[i] + tmp[i]) / 12.0
+    C = np.empty((3, 3))
+    quat_to_dcm_nb(q, C)
+    dvl0 = C[0, 0] * dvb[0] + C[0, 1] * dvb[1] + C[0, 2] * dvb[2]
+    dvl1 = C[1, 0] * dvb[0] + C[1, 1] * dvb[1] + C[1, 2] * dvb[2]
+    dvl2 = C[2, 0] * dvb[0] + C[2, 1] * dvb[1] + C[2, 2] * dvb[2]
+    # gravitation at the mid-interval position r + v T/2 + dv_sf T/4
+    m0 = r[0] + 0.5 * T * v[0] + 0.25 * T * dvl0
+    m1 = r[1] + 0.5 * T * v[1] + 0.25 * T * dvl1
+    m2 = r[2] + 0.5 * T * v[2] + 0.25 * T * dvl2
+    xi = r0_i[0] + C_il[0, 0] * m0 + C_il[0, 1] * m1 + C_il[0, 2] * m2
+    yi = r0_i[1] + C_il[1, 0] * m0 + C_il[1, 1] * m1 + C_il[1, 2] * m2
+    zi = r0_i[2] + C_il[2, 0] * m0 + C_il[2, 1] * m1 + C_il[2, 2] * m2
+    gx, gy, gz = gravitation_nb(xi, yi, zi)
+    g0 = C_il[0, 0] * gx + C_il[1, 0] * gy + C_il[2, 0] * gz
+    g1 = C_il[0, 1] * gx + C_il[1, 1] * gy + C_il[2, 1] * gz
+    g2 = C_il[0, 2] * gx + C_il[1, 2] * gy + C_il[2, 2] * gz
+    vn0 = v[0] + dvl0 + g0 * T
+    vn1 = v[1] + dvl1 + g1 * T
+    vn2 = v[2] + dvl2 + g2 * T
+    r[0] += 0.5 * T * (v[0] + vn0)
+    r[1] += 0.5 * T * (v[1] + vn1)
+    r[2] += 0.5 * T * (v[2] + vn2)
+    v[0] = vn0
+    v[1] = vn1
+    v[2] = vn2
+    for i in range(3):
+        c1[i] = dth[i] + c1[i] / 12.0
+    _quat_rotvec_update(q, c1)
+
+
+@njit(cache=True)
+def step_e(q, v, r, dth, dv, dth_p, dv_p, T, work):
+    """One ECEF update in place. ``q`` q_eb, ``v`` Earth-relative velocity, ``r`` in e."""
+    w = OMEGA_E
+    c1 = work[0]
+    c2 = work[1]
+    dvb = work[2]
+    tmp = work[3]
+    _cross(dth_p, dth, c1)
+    _cross(dth, dv, c2)
+    for i in range(3):
+        dvb[i] = dv[i] + 0.5 * c2[i]
+    _cross(dth_p, dv, c2)
+    _cross(dv_p, dth, tmp)
+    for i in range(3):
+        dvb[i] += (c2[i] + tmp[i]) / 12.0
+    C = np.empty((3, 3))
+    quat_to_dcm_nb(q, C)
+    a0 = C[0, 0] * dvb[0] + C[0, 1] * dvb[1] + C[0, 2] * dvb[2]
+    a1 = C[1, 0] * dvb[0] + C[1, 1] * dvb[1] + C[1, 2] * dvb[2]
+    a2 = C[2, 0] * dvb[0] + C[2, 1] * dvb[1] + C[2, 2] * dvb[2]
+    # Earth rotation during the interval: (I - 0.5 [w_ie x] T) applied to C_eb dv
+    h = 0.5 * w * T
+    dve0 = a0 + h * a1
+    dve1 = a1 - h * a0
+    dve2 = a2
+    m0 = r[0] + 0.5 * T * v[0]
+    m1 = r[1] + 0.5 * T * v[1]
+    m2 = r[2] + 0.5 * T * v[2]
+    gx, gy, gz = gravitation_nb(m0, m1, m2)
+    gx += w * w * m0
+    gy += w * w * m1
+    # Coriolis at the mid-interval velocity (one predictor pass)
+    vm0 = v[0] + 0.5 * (dve0 + (gx + 2 * w * v[1]) * T)
+    vm1 = v[1] + 0.5 * (dve1 + (gy - 2 * w * v[0]) * T)
+    vn0 = v[0] + dve0 + (gx + 2 * w * vm1) * T
+    vn1 = v[1] + dve1 + (gy - 2 * w * vm0) * T
+    vn2 = v[2] + dve2 + gz * T
+    r[0] += 0.5 * T * (v[0] + vn0)
+    r[1] += 0.5 * T * (v[1] + vn1)
+    r[2] += 0.5 * T * (v[2] + vn2)
+    v[0] = vn0
+    v[1] = vn1
+    v[2] = vn2
+    for i in range(3):
+        c1[i] = dth[i] + c1[i] / 12.0
+    _quat_rotvec_update(q, c1)
+    # frame rotation of e over T: q_eb <- q_{e(k) e(k-1)} * q_eb, rotation -wT about z
+    s = np.sin(-0.5 * w * T)
+    c = np.cos(-0.5 * w * T)
+    q0, q1, q2, q3 = q[0], q[1], q[2], q[3]
+    q[0] = c * q0 - s * q3
+    q[1] = c * q1 - s * q2
+    q[2] = c * q2 + s * q1
+    q[3] = c * q3 + s * q0
+
+
+@njit(cache=True)
+def run_l(q0, v0, r0, dth_m, dv_m, T, r0_i, C_il, Ag, d, Aa, b, k2, q_out, v_out, r_out):
+    """Integrate N increments in l with compensation; outputs (N+1, .) arrays."""
+    n = dth_m.shape[0]
+    q = q0.copy()
+    v = v0.copy()
+    r = r0.copy()
+    work = np.empty((4, 3))
+    dth = np.empty(3)
+    dv = np.empty(3)
+    dth_p = np.zeros(3)
+    dv_p = np.zeros(3)
+    q_out[0] = q
+    v_out[0] = v
+    r_out[0] = r
+    for k in range(n):
+        compensate_nb(dth_m[k], dv_m[k], T, Ag, d, Aa, b, k2, dth, dv)
+        if k == 0:
+            dth_p[:] = dth
+            dv_p[:] = dv
+        step_l(q, v, r, dth, dv, dth_p, dv_p, T, r0_i, C_il, work)
+        dth_p[:] = dth
+        dv_p[:] = dv
+        q_out[k + 1] = q
+        v_out[k + 1] = v
+        r_out[k + 1] = r
+
+
+@njit(cache=True)
+def run_e(q0, v0, r0, dth_m, dv_m, T, Ag, d, Aa, b, k2, q_out, v_out, r_out):
+    n = dth_m.shape[0]
+    q = q0.copy()
+    v = v0.copy()
+    r = r0.copy()
+    work = np.empty((4, 3))
+    dth = np.empty(3)
+    dv = np.empty(3)
+    dth_p = np.zeros(3)
+    dv_p = np.zeros(3)
+    q_out[0] = q
+    v_out[0] = v
+    r_out[0] = r
+    for k in range(n):
+        compensate_nb(dth_m[k], dv_m[k], T, Ag, d, Aa, b, k2, dth, dv)
+        if k == 0:
+            dth_p[:] = dth
+            dv_p[:] = dv
+        step_e(q, v, r, dth, dv, dth_p, dv_p, T, work)
+        dth_p[:] = dth
+        dv_p[:] = dv
+        q_out[k + 1] = q
+        v_out[k + 1] = v
+        r_out[k + 1] = r
