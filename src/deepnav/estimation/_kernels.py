@@ -1,0 +1,488 @@
+"""Compiled filter engine (private). The equations are documented in
+:mod:`deepnav.estimation.error_model` (F, Q), :mod:`deepnav.estimation.measurements`
+(h, H) and :mod:`deepnav.estimation.engine` (loop, feedback); this file only
+implements them, exploiting the sparsity of F and of each H row."""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ..constants import C_LIGHT
+from ..ins._kernels import compensate_nb, quat_to_dcm_nb, step_e, step_l
+from .error_model import build_F_nb
+from .measurements import tight_predict_nb
+
+
+@njit(cache=True)
+def propagate_cov(P, F, ptr, cols, T, qd, FP, tmp):
+    """P <- P + T (F P + P F^T) + T^2 F P F^T + diag(qd) (sparse rows of F)."""
+    n = P.shape[0]
+    for i in range(n):
+        a, b = ptr[i], ptr[i + 1]
+        if a == b:
+            continue
+        for j in range(n):
+            s = 0.0
+            for kk in range(a, b):
+                k = cols[kk]
+                s += F[i, k] * P[k, j]
+            FP[i, j] = s
+    # tmp = FP F^T (only rows/cols with non-empty F rows)
+    for i in range(n):
+        if ptr[i] == ptr[i + 1]:
+            continue
+        for j in range(n):
+            a, b = ptr[j], ptr[j + 1]
+            if a == b:
+                continue
+            s = 0.0
+            for kk in range(a, b):
+                k = cols[kk]
+                s += F[j, k] * FP[i, k]
+            tmp[i, j] = s
+    T2 = T * T
+    for i in range(n):
+        ri = ptr[i] != ptr[i + 1]
+        for j in range(i, n):
+            rj = ptr[j] != ptr[j + 1]
+            add = 0.0
+            if ri:
+                add += T * FP[i, j]
+                if rj:
+                    add += T2 * tmp[i, j]
+            if rj:
+                add += T * FP[j, i]
+            v = P[i, j] + add
+            P[i, j] = v
+            P[j, i] = v
+        P[i, i] += qd[i]
+
+
+@njit(cache=True)
+def joseph_scalar(P, x, hidx, hval, nh, nu, R, Ph, K, gate):
+    """Scalar update with a sparse row h (indices hidx[:nh], values hval[:nh]).
+
+    ``nu`` is the innovation about the nominal (``z - h(x_nom)``); the state already
+    holds ``x``, so the residual is ``nu - h x``. Joseph form
+    ``P <- (I - K h) P (I - K h)^T + K R K^T``, expanded (exact for any gain K, so it
+    keeps its robustness to round-off in K). Returns (residual, S, accepted)."""
+    n = P.shape[0]
+    for i in range(n):
+        s = 0.0
+        for kk in range(nh):
+            s += P[i, hidx[kk]] * hval[kk]
+        Ph[i] = s
+    S = R
+    for kk in range(nh):
+        S += hval[kk] * Ph[hidx[kk]]
+    res = nu
+    for kk in range(nh):
+        res -= hval[kk] * x[hidx[kk]]
+    if gate > 0.0 and res * res > gate * S:
+        return res, S, False
+    for i in range(n):
+        K[i] = Ph[i] / S
+    for i in range(n):
+        x[i] += K[i] * res
+    # Joseph form expanded for a scalar: (I-Kh)P(I-Kh)^T + K R K^T
+    #   = P - K Ph^T - Ph K^T + (h P h^T + R) K K^T,   h P h^T + R = S
+    # evaluated on the upper triangle and mirrored (one pass, exactly symmetric).
+    for i in range(n):
+        Ki = K[i]
+        Pi = Ph[i]
+        for j in range(i, n):
+            m = P[i, j] - Ki * Ph[j] - Pi * K[j] + S * Ki * K[j]
+            P[i, j] = m
+            P[j, i] = m
+    return res, S, True
+
+
+@njit(cache=True)
+def _inv_small(A, out, na):
+    """Gauss-Jordan inverse with partial pivoting of the leading na x na block."""
+    W = np.zeros((na, 2 * na))
+    for i in range(na):
+        for j in range(na):
+            W[i, j] = A[i, j]
+        W[i, na + i] = 1.0
+    for c in range(na):
+        piv = c
+        big = abs(W[c, c])
+        for r in range(c + 1, na):
+            if abs(W[r, c]) > big:
+                big = abs(W[r, c])
+                piv = r
+        if piv != c:
+            for j in range(2 * na):
+                t = W[c, j]
+                W[c, j] = W[piv, j]
+                W[piv, j] = t
+        d = W[c, c]
+        for j in range(2 * na):
+            W[c, j] /= d
+        for r in range(na):
+            if r != c:
+                f = W[r, c]
+                if f != 0.0:
+                    for j in range(2 * na):
+                        W[r, j] -= f * W[c, j]
+    for i in range(na):
+        for j in range(na):
+            out[i, j] = W[i, na + j]
+
+
+@njit(cache=True)
+def batch_update(P, x, aidx, Ha, nu, Rd, m, gate, res_out, s_out, ok_out):
+    """Update with ``m`` scalars that all depend on the same few states ``aidx`` (na <= 8).
+
+    ``H = [Ha 0]`` (columns ``aidx``), uncorrelated noise ``R = diag(Rd)``. With
+    ``G = P[:, aidx]``, ``J = Ha^T R^-1 Ha``, ``b = Ha^T R^-1 res`` and
+    ``Mi = (I + J P_aa)^-1`` (matrix inversion lemma, all na x na)::
+
+        K res = G Mi b                       gain applied to the residuals
+        L Ha  = Mi J,   L S L^T = Mi (J P_aa J + J) Mi^T     (L = Ha^T S^-1)
+        Joseph: (I-KH)P(I-KH)^T + K R K^T = P - G W G^T,
+                W = L Ha + (L Ha)^T - L S L^T
+        NIS = res^T S^-1 res = res^T R^-1 res - b^T Mi^T P_aa b
+
+    Cost O(n^2 na + m na^2) for the whole batch instead of O(m n^2) for m scalar
+    updates; the tests check it against sequential scalar Joseph updates.
+
+    Each scalar is gated on its own prior residual first (``res^2 > gate S_ii``
+    rejects it; gate <= 0 disables). ``res = nu - Ha x_a``. Returns (NIS, accepted)."""
+    n = P.shape[0]
+    na = aidx.shape[0]
+    Paa = np.empty((na, na))
+    for i in range(na):
+        for j in range(na):
+            Paa[i, j] = P[aidx[i], aidx[j]]
+    J = np.zeros((na, na))
+    b = np.zeros(na)
+    hp = np.empty(na)
+    nis = 0.0
+    mk = 0
+    for i in range(m):
+        r = nu[i]
+        for j in range(na):
+            r -= Ha[i, j] * x[aidx[j]]
+        sii = Rd[i]
+        for j in range(na):
+            t = 0.0
+            for k in range(na):
+                t += Paa[j, k] * Ha[i, k]
+            hp[j] = t
+            sii += t * Ha[i, j]
+        res_out[i] = r
+        s_out[i] = sii
+        ok = not (gate > 0.0 and r * r > gate * sii)
+        ok_out[i] = ok
+        if ok:
+            mk += 1
+            w = 1.0 / Rd[i]
+            nis += r * r * w
+            for j in range(na):
+                hj = Ha[i, j] * w
+                b[j] += hj * r
+                for k in range(na):
+                    J[j, k] += hj * Ha[i, k]
+    if mk == 0:
+        return 0.0, 0
+    A = np.eye(na)
+    for i in range(na):
+        for j in range(na):
+            t = 0.0
+            for k in range(na):
+                t += J[i, k] * Paa[k, j]
+            A[i, j] += t
+    Mi = np.empty((na, na))
+    _inv_small(A, Mi, na)
+    # JPJ + J
+    JP = np.empty((na, na))
+    for i in range(na):
+        for j in range(na):
+            t = 0.0
+            for k in range(na):
+                t += J[i, k] * Paa[k, j]
+            JP[i, j] = t
+    Q = np.empty((na, na))
+    for i in range(na):
+        for j in range(na):
+            t = J[i, j]
+            for k in range(na):
+                t += JP[i, k] * J[k, j]
+            Q[i, j] = t
+    LH = np.empty((na, na))
+    MQ = np.empty((na, na))
+    for i in range(na):
+        for j in range(na):
+            t = 0.0
+            u = 0.0
+            for k in range(na):
+                t += Mi[i, k] * J[k, j]
+                u += Mi[i, k] * Q[k, j]
+            LH[i, j] = t
+            MQ[i, j] = u
+    W = np.empty((na, na))
+    for i in range(na):
+        for j in range(na):
+            t = 0.0
+            for k in range(na):
+                t += MQ[i, k] * Mi[j, k]
+            W[i, j] = LH[i, j] + LH[j, i] - t
+    dxa = np.empty(na)
+    for i in range(na):
+        t = 0.0
+        for k in range(na):
+            t += Mi[i, k] * b[k]
+        dxa[i] = t
+    # NIS correction  b^T Mi^T Paa b = (Mi b)^T Paa b
+    for i in range(na):
+        t = 0.0
+        for k in range(na):
+            t += Paa[i, k] * b[k]
+        nis -= dxa[i] * t
+    G = np.empty((n, na))
+    GW = np.empty((n, na))
+    for i in range(n):
+        for j in range(na):
+            G[i, j] = P[i, aidx[j]]
+    for i in range(n):
+        s = 0.0
+        for j in range(na):
+            s += G[i, j] * dxa[j]
+        x[i] += s
+        for j in range(na):
+            t = 0.0
+            for k in range(na):
+                t += G[i, k] * W[k, j]
+            GW[i, j] = t
+    for i in range(n):
+        for j in range(i, n):
+            s = 0.0
+            for a in range(na):
+                s += GW[i, a] * G[j, a]
+            v = P[i, j] - s
+            P[i, j] = v
+            P[j, i] = v
+    return nis, mk
+
+
+@njit(cache=True)
+def _comp_mats(p, Ag, Aa):
+    # Ag = (I + E + N)^-1, Aa = (I + S + M)^-1 from the 27-vector p
+    mis_i = (0, 0, 1, 1, 2, 2)
+    mis_j = (1, 2, 0, 2, 0, 1)
+    A = np.eye(3)
+    G = np.eye(3)
+    for i in range(3):
+        A[i, i] += p[3 + i]
+        G[i, i] += p[18 + i]
+    for k in range(6):
+        A[mis_i[k], mis_j[k]] += p[6 + k]
+        G[mis_i[k], mis_j[k]] += p[21 + k]
+    Aa[:, :] = np.linalg.inv(A)
+    Ag[:, :] = np.linalg.inv(G)
+
+
+@njit(cache=True)
+def run_filter(frame_id, dth_m, dv_m, T, cov_steps,
+               r0_i, C_il, r0_n, w_ie_n,
+               q0, v0, r0, clk0, p0, P0, qpsd, clk_q2,
+               pidx, ipos, ivel, iatt, iclk, ptr, cols,
+               meas_idx, mode, sat_pos, sat_vel, pr, prr, pr_sig, prr_sig, ch_ok,
+               loose_z, loose_sig, gate, closed_loop,
+               out_idx, out_q, out_v, out_r, out_clk, out_p, out_x, out_sig,
+               innov, innov_s, accepted, nis, nmeas):
+    """The engine loop over IMU samples; see engine.py for the algorithm."""
+    n = P0.shape[0]
+    N = dth_m.shape[0]
+    K = meas_idx.shape[0]
+    M = sat_pos.shape[1]
+    q = q0.copy()
+    v = v0.copy()
+    r = r0.copy()
+    clk = clk0.copy()
+    p = p0.copy()
+    P = P0.copy()
+    x = np.zeros(n)
+    F = np.zeros((n, n))
+    FP = np.zeros((n, n))
+    tmp = np.zeros((n, n))
+    Ph = np.empty(n)
+    Kg = np.empty(n)
+    qd = np.empty(n)
+    # measured-state subspace: pos(3), vel(3), clock(2) for tight; pos, vel for loose
+    aidx = np.empty(8, dtype=np.int64)
+    for i in range(3):
+        aidx[i] = ipos + i
+        aidx[3 + i] = ivel + i
+    aidx[6] = iclk if iclk >= 0 else ipos
+    aidx[7] = iclk + 1 if iclk >= 0 else ipos
+    aidx_l = aidx[:6].copy()
+    mmax = 2 * M + 6
+    Ha = np.zeros((mmax, 8))
+    Hl = np.zeros((mmax, 6))
+    nu_b = np.empty(mmax)
+    R_b = np.empty(mmax)
+    res_b = np.empty(mmax)
+    s_b = np.empty(mmax)
+    ok_b = np.zeros(mmax, dtype=np.bool_)
+    slot = np.empty(mmax, dtype=np.int64)
+    work = np.empty((4, 3))
+    dth = np.empty(3)
+    dv = np.empty(3)
+    dth_p = np.zeros(3)
+    dv_p = np.zeros(3)
+    f_acc = np.zeros(3)
+    w_acc = np.zeros(3)
+    Ag = np.eye(3)
+    Aa = np.eye(3)
+    _comp_mats(p, Ag, Aa)
+    C = np.empty((3, 3))
+    r_c = np.empty(3)
+    u = np.empty(3)
+    hr = np.empty(3)
+    s_acc = 0  # IMU samples since the last covariance propagation
+    km = 0     # next measurement epoch
+    jo = 0     # next output slot
+    # output 0 = initial state
+    nout = out_idx.shape[0]
+
+    for k in range(N + 1):
+        if k > 0:
+            compensate_nb(dth_m[k - 1], dv_m[k - 1], T, Ag, p[15:18], Aa, p[0:3], p[12:15], dth, dv)
+            if k == 1:
+                dth_p[:] = dth
+                dv_p[:] = dv
+            if frame_id == 0:
+                step_l(q, v, r, dth, dv, dth_p, dv_p, T, r0_i, C_il, work)
+            else:
+                step_e(q, v, r, dth, dv, dth_p, dv_p, T, work)
+            dth_p[:] = dth
+            dv_p[:] = dv
+            clk[0] += clk[1] * T
+            for i in range(3):
+                f_acc[i] += dv[i]
+                w_acc[i] += dth[i]
+            s_acc += 1
+        has_meas = km < K and meas_idx[km] == k
+        has_out = jo < nout and out_idx[jo] == k
+        if s_acc > 0 and (s_acc >= cov_steps or has_meas or has_out):
+            Tc = s_acc * T
+            for i in range(3):
+                f_acc[i] /= Tc
+                w_acc[i] /= Tc
+            quat_to_dcm_nb(q, C)
+            for i in range(3):
+                r_c[i] = r0_n[i] + r[i]
+            build_F_nb(frame_id, C, f_acc, w_acc, r_c, w_ie_n, pidx, ipos, ivel, iatt, iclk, F)
+            for i in range(n):
+                qd[i] = qpsd[i] * Tc
+            propagate_cov(P, F, ptr, cols, Tc, qd, FP, tmp)
+            if iclk >= 0:
+                P[iclk, iclk] += clk_q2 * Tc ** 3 / 3.0
+                P[iclk, iclk + 1] += clk_q2 * Tc ** 2 / 2.0
+                P[iclk + 1, iclk] += clk_q2 * Tc ** 2 / 2.0
+            if not closed_loop:
+                # propagate the (non-reset) error state: x <- (I + F Tc) x
+                xn = x.copy()
+                for i in range(n):
+                    s = 0.0
+                    for kk in range(ptr[i], ptr[i + 1]):
+                        s += F[i, cols[kk]] * x[cols[kk]]
+                    xn[i] += s * Tc
+                x[:] = xn
+            f_acc[:] = 0.0
+            w_acc[:] = 0.0
+            s_acc = 0
+        if has_meas:
+            nis_k = 0.0
+            cnt = 0
+            mm = 0
+            if mode == 1:
+                for m in range(M):
+                    if not ch_ok[km, m]:
+                        continue
+                    rho, rdot = tight_predict_nb(r, v, clk[0], clk[1], sat_pos[km, m], sat_vel[km, m], u, hr)
+                    if pr_sig[km, m] > 0.0:
+                        for i in range(8):
+                            Ha[mm, i] = 0.0
+                        for i in range(3):
+                            Ha[mm, i] = u[i]
+                        Ha[mm, 6] = 1.0
+                        nu_b[mm] = pr[km, m] - rho
+                        R_b[mm] = pr_sig[km, m] ** 2
+                        slot[mm] = m
+                        mm += 1
+                    if prr_sig[km, m] > 0.0:
+                        for i in range(3):
+                            Ha[mm, i] = hr[i]
+                            Ha[mm, 3 + i] = u[i]
+                        Ha[mm, 6] = 0.0
+                        Ha[mm, 7] = 1.0
+                        nu_b[mm] = prr[km, m] - rdot
+                        R_b[mm] = prr_sig[km, m] ** 2
+                        slot[mm] = M + m
+                        mm += 1
+                nis_k, cnt = batch_update(P, x, aidx, Ha, nu_b, R_b, mm, gate, res_b, s_b, ok_b)
+            elif mode == 2:
+                for c in range(6):
+                    if loose_sig[km, c] <= 0.0:
+                        continue
+                    for i in range(6):
+                        Hl[mm, i] = 0.0
+                    Hl[mm, c] = -1.0
+                    nu_b[mm] = loose_z[km, c] - (r[c] if c < 3 else v[c - 3])
+                    R_b[mm] = loose_sig[km, c] ** 2
+                    slot[mm] = (c % 3) + M * (c // 3)
+                    mm += 1
+                nis_k, cnt = batch_update(P, x, aidx_l, Hl, nu_b, R_b, mm, gate, res_b, s_b, ok_b)
+            for a in range(mm):
+                ch = slot[a] % M
+                kind = slot[a] // M
+                innov[km, ch, kind] = res_b[a]
+                innov_s[km, ch, kind] = s_b[a]
+                accepted[km, ch, kind] = ok_b[a]
+            nis[km] = nis_k
+            nmeas[km] = cnt
+            if closed_loop and cnt > 0:
+                # feedback: nav, instruments, clock; then reset
+                for i in range(3):
+                    r[i] -= x[ipos + i]
+                    v[i] -= x[ivel + i]
+                # C_nb <- (I + [phi x]) C_nb  ==  q <- exp(phi/2) * q
+                ph0, ph1, ph2 = x[iatt], x[iatt + 1], x[iatt + 2]
+                a2 = ph0 * ph0 + ph1 * ph1 + ph2 * ph2
+                c0 = 1.0 - a2 / 8.0
+                kk2 = 0.5 - a2 / 48.0
+                e1, e2, e3 = kk2 * ph0, kk2 * ph1, kk2 * ph2
+                a0, a1_, a2_, a3 = q[0], q[1], q[2], q[3]
+                n0 = c0 * a0 - e1 * a1_ - e2 * a2_ - e3 * a3
+                n1 = c0 * a1_ + e1 * a0 + e2 * a3 - e3 * a2_
+                n2 = c0 * a2_ - e1 * a3 + e2 * a0 + e3 * a1_
+                n3 = c0 * a3 + e1 * a2_ - e2 * a1_ + e3 * a0
+                nn = np.sqrt(n0 * n0 + n1 * n1 + n2 * n2 + n3 * n3)
+                q[0] = n0 / nn
+                q[1] = n1 / nn
+                q[2] = n2 / nn
+                q[3] = n3 / nn
+                for pp in range(27):
+                    if pidx[pp] >= 0:
+                        p[pp] += x[pidx[pp]]
+                if iclk >= 0:
+                    clk[0] += x[iclk]
+                    clk[1] += x[iclk + 1]
+                x[:] = 0.0
+                _comp_mats(p, Ag, Aa)
+            km += 1
+        if has_out:
+            out_q[jo] = q
+            out_v[jo] = v
+            out_r[jo] = r
+            out_clk[jo] = clk
+            out_p[jo] = p
+            out_x[jo] = x
+            for i in range(n):
+                out_sig[jo, i] = np.sqrt(max(P[i, i], 0.0))
+            jo += 1
+    return P

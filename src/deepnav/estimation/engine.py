@@ -1,0 +1,268 @@
+"""The filter engine: closed-loop (or open-loop) error-state EKF over raw IMU increments.
+
+Algorithm (one pass over the IMU samples ``k = 1..N``, compiled in ``_kernels.run_filter``)::
+
+    for each IMU interval k:
+        (dtheta, dv) <- compensate(raw increments, p_hat)          # instrument feedback
+        strapdown step (l or e)                                     # ins/strapdown.py
+        clock nominal: cdt <- cdt + cddt T
+        every `cov_steps` samples, and at every measurement epoch:
+            F <- F(C_nb, mean f_b, mean w_b, r)                     # error_model.py
+            P <- P + Tc (F P + P F^T) + Tc^2 F P F^T + Q Tc         # sparse rows of F
+        at a measurement epoch (matched by IMU sample index):
+            sequential scalar updates, Joseph form, each gated by
+            residual^2 > gate * S  (chi-square, 1 dof) -> rejected
+            closed loop: r -= dr, v -= dv, C_nb <- exp([phi x]) C_nb,
+                         p_hat += eps, clock += d(clock), x <- 0
+
+In open-loop (feed-forward) mode the INS runs on the initial compensation only, the
+error state is propagated with ``x <- (I + F Tc) x`` and never reset; the corrected
+solution is ``nominal - dx``.
+
+Process noise (continuous PSDs): velocity states VRW^2, attitude ARW^2 (both isotropic,
+so frame independent), instrument states optional random walks, clock
+``q1 = c^2 h0 / 2`` on cdt and ``q2 = c^2 2 pi^2 h_-2`` on cddt with the exact
+two-state discretization ``[[q1 T + q2 T^3/3, q2 T^2/2], [q2 T^2/2, q2 T]]``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..attitude import dcm_to_quat, quat_to_dcm
+from ..frames import W_IE_E, LaunchFrame
+from ..imu.grades import ImuSpec
+from ..imu.model import PARAM_NAMES
+from . import _kernels as K
+from .error_model import sparsity_pattern
+from .layout import StateLayout
+
+__all__ = ["FilterConfig", "GnssEpochs", "LooseEpochs", "NavInit", "FilterResult", "run_filter",
+           "initial_covariance", "process_noise"]
+
+
+@dataclass(frozen=True)
+class FilterConfig:
+    layout: StateLayout = field(default_factory=lambda: StateLayout.preset("paper38"))
+    frame: str = "l"                 # 'l' launch-inertial or 'e' ECEF
+    closed_loop: bool = True
+    use_pr: bool = True
+    use_prr: bool = True
+    gate: float = 25.0               # chi-square(1) threshold on each scalar residual; 0 = off
+    cov_rate_hz: float = 100.0       # covariance propagation rate (>= measurement rate)
+    # initial 1-sigma of the navigation errors and clock
+    pos_sigma: float = 10.0          # m
+    vel_sigma: float = 0.1           # m/s
+    att_sigma: tuple = (4.5 / 3 / 60 * np.pi / 180, 40 / 3 / 60 * np.pi / 180, 4.5 / 3 / 60 * np.pi / 180)
+    clk_sigma: tuple = (30.0, 1.0)   # m, m/s
+    # process noise
+    instrument_rw: float = 0.0       # random-walk PSD factor on instrument states: q = (rw*sigma)^2 / 1 h
+    clk_h0: float = 2e-19            # Allan parameters of the oscillator model the filter assumes
+    clk_hm2: float = 2e-20
+
+    def __post_init__(self):
+        if self.frame not in ("l", "e"):
+            raise ValueError(f"FilterConfig.frame: expected 'l' or 'e', got {self.frame!r}")
+        if not (self.use_pr or self.use_prr):
+            raise ValueError("FilterConfig: at least one of use_pr, use_prr must be true")
+
+
+@dataclass(frozen=True)
+class NavInit:
+    """Initial nominal state of the INS (nav frame of the config) and compensation."""
+
+    C_nb: np.ndarray
+    v: np.ndarray
+    r: np.ndarray
+    cdt: float = 0.0
+    cddt: float = 0.0
+    p: np.ndarray = field(default_factory=lambda: np.zeros(27))
+
+
+@dataclass(frozen=True)
+class GnssEpochs:
+    """Tight-coupling measurements prepared by the receiver side, in the nav frame.
+
+    ``idx (K,)`` IMU sample index of each epoch (the measurement applies at the end of
+    IMU interval ``idx``; strictly increasing); ``sat_pos, sat_vel (K, M, 3)`` satellite
+    at the transmit time given by its time tag (``t_rx - PR/c`` corrected for the
+    satellite clock); ``pr, prr (K, M)`` pseudorange (m) and rate (m/s), corrected for
+    satellite clock, group delay and modelled atmosphere; sigmas (K, M), ``ok (K, M)``.
+    """
+
+    idx: np.ndarray
+    sat_pos: np.ndarray
+    sat_vel: np.ndarray
+    pr: np.ndarray
+    prr: np.ndarray
+    pr_sigma: np.ndarray
+    prr_sigma: np.ndarray
+    ok: np.ndarray
+    sats: tuple = ()
+
+
+@dataclass(frozen=True)
+class LooseEpochs:
+    """Position/velocity fixes in the nav frame: ``idx (K,)``, ``z (K,6)``, ``sigma (K,6)``."""
+
+    idx: np.ndarray
+    z: np.ndarray
+    sigma: np.ndarray
+
+
+@dataclass(frozen=True)
+class FilterResult:
+    layout: StateLayout
+    frame: str
+    closed_loop: bool
+    out_idx: np.ndarray        # (J,) IMU sample index of each output row
+    t: np.ndarray              # (J,) s
+    C_nb: np.ndarray           # (J,3,3) corrected solution
+    v: np.ndarray              # (J,3)
+    r: np.ndarray              # (J,3)
+    clk: np.ndarray            # (J,2) cdt, cddt
+    params: np.ndarray         # (J,27) estimated instrument errors (compensation + residual)
+    x: np.ndarray              # (J,n) error state at output time (zero in closed loop)
+    sigma: np.ndarray          # (J,n) filter 1-sigma
+    meas_idx: np.ndarray       # (K,)
+    innov: np.ndarray          # (K,M,2) residuals (pr, prr) after previous scalars
+    innov_var: np.ndarray      # (K,M,2) their predicted variances
+    accepted: np.ndarray       # (K,M,2)
+    nis: np.ndarray            # (K,) sum of normalized squared residuals at each epoch
+    nmeas: np.ndarray          # (K,) number of accepted scalars
+    P_final: np.ndarray
+
+    def param(self, name: str) -> np.ndarray:
+        return self.params[:, PARAM_NAMES.index(name)]
+
+
+def initial_covariance(cfg: FilterConfig, spec: ImuSpec | None) -> np.ndarray:
+    L = cfg.layout
+    P = np.zeros((L.n, L.n))
+    d = np.zeros(L.n)
+    d[L.pos] = cfg.pos_sigma ** 2
+    d[L.vel] = cfg.vel_sigma ** 2
+    d[L.att] = np.asarray(cfg.att_sigma) ** 2
+    if "clock" in L:
+        d[L.clock] = np.asarray(cfg.clk_sigma) ** 2
+    if spec is not None:
+        sig = spec.sigma_vector()
+        for k, s in enumerate(L.param_index):
+            if s >= 0:
+                d[s] = sig[k] ** 2
+    P[np.diag_indices(L.n)] = d
+    return P
+
+
+def process_noise(cfg: FilterConfig, spec: ImuSpec | None):
+    """(qpsd (n,), q2) continuous PSDs; see module doc."""
+    from ..constants import C_LIGHT
+    L = cfg.layout
+    q = np.zeros(L.n)
+    if spec is not None:
+        q[L.vel] = spec.vrw ** 2
+        q[L.att] = spec.arw ** 2
+        # Gauss-Markov bias instability of the truth IMU, seen by the filter as a random
+        # walk of the bias states with the GM driving-noise PSD 2 sigma^2 / tau
+        if "accel_bias" in L and spec.accel_bi_sigma > 0:
+            q[L.accel_bias] += 2 * spec.accel_bi_sigma ** 2 / spec.accel_bi_tau
+        if "gyro_drift" in L and spec.gyro_bi_sigma > 0:
+            q[L.gyro_drift] += 2 * spec.gyro_bi_sigma ** 2 / spec.gyro_bi_tau
+        if cfg.instrument_rw > 0:
+            sig = spec.sigma_vector()
+            for k, s in enumerate(L.param_index):
+                if s >= 0:
+                    q[s] = (cfg.instrument_rw * sig[k]) ** 2 / 3600.0
+    q2 = 0.0
+    if "clock" in L:
+        i = L.start("clock")
+        q[i] = C_LIGHT ** 2 * cfg.clk_h0 / 2.0
+        q2 = C_LIGHT ** 2 * 2 * np.pi ** 2 * cfg.clk_hm2
+        q[i + 1] = q2
+    return q, q2
+
+
+def run_filter(frame: LaunchFrame | None, dtheta_m, dv_m, T: float, init: NavInit, cfg: FilterConfig,
+               spec: ImuSpec | None, meas: GnssEpochs | LooseEpochs | None,
+               P0: np.ndarray | None = None) -> FilterResult:
+    """Run the engine over N raw IMU increments ``(N,3)`` of interval ``T``."""
+    L = cfg.layout
+    dtheta_m = np.ascontiguousarray(dtheta_m, dtype=float)
+    dv_m = np.ascontiguousarray(dv_m, dtype=float)
+    N = dtheta_m.shape[0]
+    cov_steps = max(1, int(round(1.0 / (cfg.cov_rate_hz * T))))
+    out_idx = np.arange(0, N + 1, cov_steps, dtype=np.int64)
+    J = out_idx.size
+    if cfg.frame == "l":
+        if frame is None:
+            raise ValueError("run_filter: the launch frame is needed for frame 'l'")
+        r0_i = np.ascontiguousarray(frame.r0_e)
+        C_il = np.ascontiguousarray(frame.C_il)
+        r0_n = np.ascontiguousarray(frame.r0_l)
+        w_ie_n = np.zeros(3)
+        fid = 0
+    else:
+        r0_i, C_il, r0_n, w_ie_n, fid = np.zeros(3), np.eye(3), np.zeros(3), W_IE_E.copy(), 1
+    P0 = initial_covariance(cfg, spec) if P0 is None else np.array(P0, dtype=float)
+    qpsd, q2 = process_noise(cfg, spec)
+    ptr, cols = sparsity_pattern(L, cfg.frame)
+    if meas is None:
+        mode, Kn, M = 0, 0, 1
+    elif isinstance(meas, GnssEpochs):
+        if "clock" not in L:
+            raise ValueError("tight coupling needs the 'clock' block in the state layout")
+        mode, Kn, M = 1, meas.idx.size, meas.sat_pos.shape[1]
+    else:
+        mode, Kn, M = 2, meas.idx.size, 3
+    if mode == 1:
+        sp, sv = np.ascontiguousarray(meas.sat_pos, float), np.ascontiguousarray(meas.sat_vel, float)
+        pr, prr = np.ascontiguousarray(meas.pr, float), np.ascontiguousarray(meas.prr, float)
+        prs = np.where(cfg.use_pr, meas.pr_sigma, 0.0).astype(float)
+        prrs = np.where(cfg.use_prr, meas.prr_sigma, 0.0).astype(float)
+        ok = np.ascontiguousarray(meas.ok & np.isfinite(meas.pr) & np.isfinite(meas.prr), dtype=np.bool_)
+        midx = np.ascontiguousarray(meas.idx, dtype=np.int64)
+        lz, ls = np.zeros((Kn, 6)), np.zeros((Kn, 6))
+    else:
+        sp = sv = np.zeros((Kn, M, 3))
+        pr = prr = prs = prrs = np.zeros((Kn, M))
+        ok = np.zeros((Kn, M), dtype=np.bool_)
+        if mode == 2:
+            midx = np.ascontiguousarray(meas.idx, dtype=np.int64)
+            lz, ls = np.ascontiguousarray(meas.z, float), np.ascontiguousarray(meas.sigma, float)
+        else:
+            midx = np.zeros(0, dtype=np.int64)
+            lz, ls = np.zeros((0, 6)), np.zeros((0, 6))
+    if midx.size and (np.any(np.diff(midx) <= 0) or midx[0] < 1 or midx[-1] > N):
+        raise ValueError("measurement epochs: IMU sample indices must be strictly increasing in [1, N]")
+    n = L.n
+    out_q, out_v, out_r = np.empty((J, 4)), np.empty((J, 3)), np.empty((J, 3))
+    out_clk, out_p = np.empty((J, 2)), np.empty((J, 27))
+    out_x, out_sig = np.empty((J, n)), np.empty((J, n))
+    innov, innov_s = np.full((Kn, M, 2), np.nan), np.full((Kn, M, 2), np.nan)
+    accepted = np.zeros((Kn, M, 2), dtype=np.bool_)
+    nis, nmeas = np.zeros(Kn), np.zeros(Kn, dtype=np.int64)
+    Pf = K.run_filter(
+        fid, dtheta_m, dv_m, float(T), cov_steps, r0_i, C_il, r0_n, w_ie_n,
+        np.ascontiguousarray(dcm_to_quat(init.C_nb)), np.asarray(init.v, float).copy(),
+        np.asarray(init.r, float).copy(), np.array([init.cdt, init.cddt], float),
+        np.asarray(init.p, float).copy(), P0, qpsd, q2,
+        L.param_index, L.start("pos"), L.start("vel"), L.start("att"), L.start("clock"), ptr, cols,
+        midx, mode, sp, sv, pr, prr, prs, prrs, ok, lz, ls, float(cfg.gate), bool(cfg.closed_loop),
+        out_idx, out_q, out_v, out_r, out_clk, out_p, out_x, out_sig,
+        innov, innov_s, accepted, nis, nmeas)
+    C = quat_to_dcm(out_q)
+    params = out_p.copy()
+    if not cfg.closed_loop:
+        # corrected solution = nominal - dx; instrument estimate = p0 + eps
+        from ..attitude import rotvec_to_dcm
+        out_r = out_r - out_x[:, L.pos]
+        out_v = out_v - out_x[:, L.vel]
+        C = rotvec_to_dcm(out_x[:, L.att]) @ C
+        for k, s in enumerate(L.param_index):
+            if s >= 0:
+                params[:, k] += out_x[:, s]
+        if "clock" in L:
+            out_clk = out_clk + out_x[:, L.clock]
+    return FilterResult(L, cfg.frame, cfg.closed_loop, out_idx, out_idx * T, C, out_v, out_r, out_clk,
+                        params, out_x, out_sig, midx, innov, innov_s, accepted, nis, nmeas, Pf)

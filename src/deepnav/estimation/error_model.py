@@ -1,0 +1,164 @@
+"""INS error dynamics (continuous-time ``dx/dt = F x + w``) in the launch frame and in ECEF.
+
+Error-state definitions (see :mod:`deepnav.estimation.layout`): ``dr = r_hat - r``,
+``dv = v_hat - v``, ``C_nb_hat = (I - [phi x]) C_nb``, instrument and clock states
+are residuals ``true - estimated``. The compensated IMU output is then (to first
+order, ``f``, ``w`` the compensated measurements along body axes)::
+
+    f_c = f + J_a(f) eps_a,   J_a = [ I | diag(f) | M(f) | diag(f o f) ]      (3 x 15)
+    w_c = w + J_g(w) eps_g,   J_g = [ I | diag(w) | M(w) ]                   (3 x 12)
+
+with ``M(f)`` the 3x6 matrix whose column for ``m_ij`` is ``f_j e_i``.
+
+Launch-inertial frame ``l`` (inertial; ``Gamma = dG/dr``)::
+
+    d(dr)/dt  = dv
+    d(dv)/dt  = Gamma dr + [(C_lb f) x] phi + C_lb J_a eps_a
+    d(phi)/dt = -C_lb J_g eps_g
+    d(cdt)/dt = cddt (+ w_b),   d(cddt)/dt = w_d
+
+ECEF ``e`` (rotating at ``w_ie``; ``v`` Earth-relative)::
+
+    d(dr)/dt  = dv
+    d(dv)/dt  = (Gamma + Omega_c) dr - 2 [w_ie x] dv + [(C_eb f) x] phi + C_eb J_a eps_a
+    d(phi)/dt = -[w_ie x] phi - C_eb J_g eps_g
+
+where ``Omega_c = -[w_ie x]^2`` is the centrifugal gradient. ``Gamma`` is the
+point-mass gravity gradient ``GM/|r|^3 (3 r_hat r_hat^T - I)`` at the position
+from the Earth's centre (J2 changes it by ~0.1 %, far below what the filter
+can see over its propagation interval).
+
+Instrument states are random constants (optionally random walks through Q).
+Discretization over ``T``: ``Phi = I + F T`` (T = 10 ms at 100 Hz), i.e.
+``P <- P + T (F P + P F^T) + T^2 F P F^T + Q_d``.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ..constants import WGS84_GM
+from .layout import StateLayout
+
+__all__ = ["build_F_nb", "build_F", "sparsity_pattern", "gravity_gradient"]
+
+
+def gravity_gradient(r_c):
+    """Point-mass gravity gradient (3,3) 1/s^2 at ``r_c`` (m, from the Earth's centre)."""
+    r_c = np.asarray(r_c, dtype=float)
+    rn = np.linalg.norm(r_c)
+    u = r_c / rn
+    return WGS84_GM / rn ** 3 * (3.0 * np.outer(u, u) - np.eye(3))
+
+
+@njit(cache=True)
+def build_F_nb(frame_id, C, f_b, w_b, r_c, w_ie_n, pidx, ipos, ivel, iatt, iclk, F):
+    """Fill the non-zero entries of ``F`` (n x n, assumed zero elsewhere). Equations in the
+    module docstring. ``frame_id`` 0 = l, 1 = e. ``C = C_nb``; ``f_b, w_b`` compensated
+    specific force and rate; ``r_c`` position from the Earth's centre in the nav frame."""
+    # position
+    for i in range(3):
+        F[ipos + i, ivel + i] = 1.0
+    # gravity gradient
+    rn = np.sqrt(r_c[0] ** 2 + r_c[1] ** 2 + r_c[2] ** 2)
+    k = WGS84_GM / rn ** 3
+    for i in range(3):
+        for j in range(3):
+            g = 3.0 * k * r_c[i] * r_c[j] / (rn * rn)
+            if i == j:
+                g -= k
+            F[ivel + i, ipos + j] = g
+    fn = np.empty(3)
+    for i in range(3):
+        fn[i] = C[i, 0] * f_b[0] + C[i, 1] * f_b[1] + C[i, 2] * f_b[2]
+    # [fn x] phi
+    F[ivel + 0, iatt + 1] = -fn[2]
+    F[ivel + 0, iatt + 2] = fn[1]
+    F[ivel + 1, iatt + 0] = fn[2]
+    F[ivel + 1, iatt + 2] = -fn[0]
+    F[ivel + 2, iatt + 0] = -fn[1]
+    F[ivel + 2, iatt + 1] = fn[0]
+    if frame_id == 1:
+        wx, wy, wz = w_ie_n[0], w_ie_n[1], w_ie_n[2]
+        # -2 [w x] dv
+        F[ivel + 0, ivel + 1] = 2.0 * wz
+        F[ivel + 0, ivel + 2] = -2.0 * wy
+        F[ivel + 1, ivel + 0] = -2.0 * wz
+        F[ivel + 1, ivel + 2] = 2.0 * wx
+        F[ivel + 2, ivel + 0] = 2.0 * wy
+        F[ivel + 2, ivel + 1] = -2.0 * wx
+        # centrifugal gradient -[w x]^2 = |w|^2 I - w w^T
+        w2 = wx * wx + wy * wy + wz * wz
+        wv = (wx, wy, wz)
+        for i in range(3):
+            for j in range(3):
+                c = -wv[i] * wv[j]
+                if i == j:
+                    c += w2
+                F[ivel + i, ipos + j] += c
+        # -[w x] phi
+        F[iatt + 0, iatt + 1] = wz
+        F[iatt + 0, iatt + 2] = -wy
+        F[iatt + 1, iatt + 0] = -wz
+        F[iatt + 1, iatt + 2] = wx
+        F[iatt + 2, iatt + 0] = wy
+        F[iatt + 2, iatt + 1] = -wx
+    # instrument columns: d(f_c)/d(eps_p) resolved in n
+    mis_i = (0, 0, 1, 1, 2, 2)
+    mis_j = (1, 2, 0, 2, 0, 1)
+    col = np.empty(3)
+    for p in range(27):
+        s = pidx[p]
+        if s < 0:
+            continue
+        for i in range(3):
+            col[i] = 0.0
+        if p < 15:
+            if p < 3:
+                col[p] = 1.0
+            elif p < 6:
+                col[p - 3] = f_b[p - 3]
+            elif p < 12:
+                col[mis_i[p - 6]] = f_b[mis_j[p - 6]]
+            else:
+                col[p - 12] = f_b[p - 12] * f_b[p - 12]
+            for i in range(3):
+                F[ivel + i, s] = C[i, 0] * col[0] + C[i, 1] * col[1] + C[i, 2] * col[2]
+        else:
+            q = p - 15
+            if q < 3:
+                col[q] = 1.0
+            elif q < 6:
+                col[q - 3] = w_b[q - 3]
+            else:
+                col[mis_i[q - 6]] = w_b[mis_j[q - 6]]
+            for i in range(3):
+                F[iatt + i, s] = -(C[i, 0] * col[0] + C[i, 1] * col[1] + C[i, 2] * col[2])
+    if iclk >= 0:
+        F[iclk, iclk + 1] = 1.0
+
+
+def build_F(layout: StateLayout, frame: str, C_nb, f_b, w_b, r_c, w_ie_n=None) -> np.ndarray:
+    """Dense ``F`` (n, n) for a layout (Python entry point to :func:`build_F_nb`)."""
+    F = np.zeros((layout.n, layout.n))
+    w = np.zeros(3) if w_ie_n is None else np.asarray(w_ie_n, float)
+    build_F_nb(0 if frame == "l" else 1, np.asarray(C_nb, float), np.asarray(f_b, float),
+               np.asarray(w_b, float), np.asarray(r_c, float), w, layout.param_index,
+               layout.start("pos"), layout.start("vel"), layout.start("att"),
+               layout.start("clock"), F)
+    return F
+
+
+def sparsity_pattern(layout: StateLayout, frame: str):
+    """CSR-like pattern of the rows of F: (ptr (n+1,), cols) of the entries that can be
+    non-zero, found by filling F with generic values."""
+    rng = np.random.default_rng(12345)
+    C = np.linalg.qr(rng.standard_normal((3, 3)))[0]
+    F = build_F(layout, frame, C, rng.standard_normal(3) + 1, rng.standard_normal(3) + 1,
+                rng.standard_normal(3) * 7e6, rng.standard_normal(3))
+    ptr, cols = [0], []
+    for i in range(layout.n):
+        nz = np.nonzero(F[i])[0]
+        cols.extend(nz.tolist())
+        ptr.append(len(cols))
+    return np.array(ptr, dtype=np.int64), np.array(cols, dtype=np.int64)

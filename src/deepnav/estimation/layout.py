@@ -1,0 +1,124 @@
+"""Error-state layout built from named blocks.
+
+Every filter in deepnav estimates an error state whose layout is a sequence of
+named blocks. The engine only reads the start indices of the navigation blocks
+and, for each of the 27 instrument parameters of :mod:`deepnav.imu.model`, the
+state index that holds its residual error (or -1 when not estimated), so any
+subset of instrument blocks can be chosen without touching the engine.
+
+Blocks and the meaning/sign of their states::
+
+    pos   dr   = r_hat - r       (m), in the navigation frame (l or e)
+    vel   dv   = v_hat - v       (m/s)
+    att   phi  attitude error:   C_nb_hat = (I - [phi x]) C_nb   (rad)
+    accel_bias  (b_x b_y b_z)     residual = true - estimated (m/s^2)
+    accel_sf    (s_x s_y s_z)     (-)
+    accel_mis   (m_xy ... m_zy)   (rad)
+    accel_k2    (k2_x k2_y k2_z)  (1/(m/s^2))
+    gyro_drift  (d_x d_y d_z)     (rad/s)
+    gyro_sf     (e_x e_y e_z)     (-)
+    gyro_mis    (n_xy ... n_zy)   (rad)
+    clock       (cdt, cddt)       residual = true - estimated (m, m/s)
+
+Presets: ``paper38`` (all of them, the paper's 38 states) and ``bias17``
+(pos, vel, att, accel_bias, gyro_drift, clock: the textbooks' 17-state filter).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from ..imu.model import ACCEL_NAMES, GYRO_NAMES, PARAM_NAMES
+
+__all__ = ["BLOCKS", "StateLayout", "LAYOUT_PRESETS"]
+
+_AX = ("x", "y", "z")
+BLOCKS: dict[str, tuple[str, ...]] = {
+    "pos": tuple(f"dr_{a}" for a in _AX),
+    "vel": tuple(f"dv_{a}" for a in _AX),
+    "att": tuple(f"phi_{a}" for a in _AX),
+    "accel_bias": tuple(ACCEL_NAMES[0:3]),
+    "accel_sf": tuple(ACCEL_NAMES[3:6]),
+    "accel_mis": tuple(ACCEL_NAMES[6:12]),
+    "accel_k2": tuple(ACCEL_NAMES[12:15]),
+    "gyro_drift": tuple(GYRO_NAMES[0:3]),
+    "gyro_sf": tuple(GYRO_NAMES[3:6]),
+    "gyro_mis": tuple(GYRO_NAMES[6:12]),
+    "clock": ("cdt", "cddt"),
+}
+NAV_BLOCKS = ("pos", "vel", "att")
+UNITS = {"pos": "m", "vel": "m/s", "att": "rad", "accel_bias": "m/s^2", "accel_sf": "-",
+         "accel_mis": "rad", "accel_k2": "1/(m/s^2)", "gyro_drift": "rad/s", "gyro_sf": "-",
+         "gyro_mis": "rad", "clock": "m, m/s"}
+
+LAYOUT_PRESETS = {
+    "paper38": tuple(BLOCKS),
+    "bias17": ("pos", "vel", "att", "accel_bias", "gyro_drift", "clock"),
+    "nav9": ("pos", "vel", "att", "clock"),
+}
+
+
+@dataclass(frozen=True)
+class StateLayout:
+    blocks: tuple[str, ...]
+
+    def __post_init__(self):
+        for b in self.blocks:
+            if b not in BLOCKS:
+                raise ValueError(f"unknown state block {b!r}; known blocks: {', '.join(BLOCKS)}")
+        if len(set(self.blocks)) != len(self.blocks):
+            raise ValueError(f"state blocks listed twice in {self.blocks}")
+        for b in NAV_BLOCKS:
+            if b not in self.blocks:
+                raise ValueError(f"state layout must contain the navigation block {b!r}")
+
+    @classmethod
+    def preset(cls, name: str) -> "StateLayout":
+        if name not in LAYOUT_PRESETS:
+            raise ValueError(f"unknown layout preset {name!r}; known: {', '.join(LAYOUT_PRESETS)}")
+        # canonical order
+        return cls(tuple(b for b in BLOCKS if b in LAYOUT_PRESETS[name]))
+
+    @cached_property
+    def slices(self) -> dict[str, slice]:
+        out, i = {}, 0
+        for b in self.blocks:
+            n = len(BLOCKS[b])
+            out[b] = slice(i, i + n)
+            i += n
+        return out
+
+    def __getattr__(self, name):
+        # layout.accel_bias -> slice
+        if name in BLOCKS:
+            sl = self.slices.get(name)
+            if sl is None:
+                raise AttributeError(f"block {name!r} is not in this layout {self.blocks}")
+            return sl
+        raise AttributeError(name)
+
+    def __contains__(self, block: str) -> bool:
+        return block in self.blocks
+
+    @cached_property
+    def n(self) -> int:
+        return sum(len(BLOCKS[b]) for b in self.blocks)
+
+    @cached_property
+    def labels(self) -> list[str]:
+        return [lab for b in self.blocks for lab in BLOCKS[b]]
+
+    @cached_property
+    def param_index(self) -> np.ndarray:
+        """(27,) int: state index of each instrument parameter, -1 if not estimated."""
+        idx = -np.ones(27, dtype=np.int64)
+        lab = {l: i for i, l in enumerate(self.labels)}
+        for k, name in enumerate(PARAM_NAMES):
+            idx[k] = lab.get(name, -1)
+        return idx
+
+    def start(self, block: str) -> int:
+        sl = self.slices.get(block)
+        return -1 if sl is None else sl.start

@@ -1,0 +1,120 @@
+"""Measurement models: one interface, three couplings.
+
+``model.predict(nav, obs, layout) -> (z_pred, H, R)`` for one epoch, where ``nav``
+is the nominal navigation state (:class:`NavPoint`), ``obs`` that epoch's
+measurements, ``H`` (m x n) the Jacobian of the measurement with respect to the
+error state, so that ``z_meas - z_pred ~= H dx + noise``.
+
+Tight coupling (paper eqs. 3 and 4), in an inertial frame (l) or in ECEF at the
+reception time (the receiver's preprocessing has already rotated the satellite
+state by the Earth's rotation during the signal flight, so no Sagnac term remains)::
+
+    S_j   = s_j + sdot_j * cdt_hat / c - r_hat         (satellite at transmit time;
+                                                        the clock term corrects the
+                                                        transmit time tag)
+    rho_j = |S_j| + cdt_hat,                    u_j = S_j / |S_j|
+    rdot_j = (sdot_j - v_hat) . u_j + cddt_hat
+
+    d(rho)   ~= u . dr + d(cdt)
+    d(rdot)  ~= u . dv + ((sdot - v)^T (I - u u^T) / |S|) dr + d(cddt)
+
+(the rows of H; ``dr = r_hat - r``, clock residual ``true - estimated``).
+
+Loose coupling: the receiver's own position/velocity fix ``r_fix, v_fix`` in the
+navigation frame: ``z = [r_fix, v_fix]``, ``z_pred = [r_hat, v_hat]``,
+``H = [-I 0; 0 -I]`` on ``(dr, dv)``. (Lever arm: not modelled yet.)
+
+Deep coupling uses the tight model with measurements from the tracking loops.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from ..constants import C_LIGHT
+from .layout import StateLayout
+
+__all__ = ["NavPoint", "tight_predict_nb", "TightModel", "LooseModel"]
+
+
+@dataclass(frozen=True)
+class NavPoint:
+    """Nominal navigation state at one epoch (nav frame l or e)."""
+
+    r: np.ndarray
+    v: np.ndarray
+    C_nb: np.ndarray
+    cdt: float = 0.0
+    cddt: float = 0.0
+
+
+@njit(cache=True)
+def tight_predict_nb(r, v, cdt, cddt, s, sd, u_out, hr_out):
+    """Predicted pseudorange and rate for one satellite; fills the LOS unit vector
+    ``u_out`` and the rate's position row ``hr_out``. Returns (rho, rdot)."""
+    S0 = s[0] + sd[0] * cdt / C_LIGHT - r[0]
+    S1 = s[1] + sd[1] * cdt / C_LIGHT - r[1]
+    S2 = s[2] + sd[2] * cdt / C_LIGHT - r[2]
+    d = np.sqrt(S0 * S0 + S1 * S1 + S2 * S2)
+    u_out[0] = S0 / d
+    u_out[1] = S1 / d
+    u_out[2] = S2 / d
+    w0 = sd[0] - v[0]
+    w1 = sd[1] - v[1]
+    w2 = sd[2] - v[2]
+    wu = w0 * u_out[0] + w1 * u_out[1] + w2 * u_out[2]
+    hr_out[0] = (w0 - wu * u_out[0]) / d
+    hr_out[1] = (w1 - wu * u_out[1]) / d
+    hr_out[2] = (w2 - wu * u_out[2]) / d
+    return d + cdt, wu + cddt
+
+
+@dataclass(frozen=True)
+class TightModel:
+    """Pseudorange and/or pseudorange-rate residuals (paper eqs. 3, 4)."""
+
+    use_pr: bool = True
+    use_prr: bool = True
+
+    def predict(self, nav: NavPoint, sat_pos, sat_vel, pr_sigma, prr_sigma, layout: StateLayout):
+        """``sat_pos, sat_vel (M,3)`` in the nav frame; returns z_pred (m,), H (m,n), R (m,m)
+        ordered [pr_1..pr_M, prr_1..prr_M] (each part present if enabled)."""
+        if "clock" not in layout:
+            raise ValueError("tight coupling needs the 'clock' block in the state layout")
+        M = len(sat_pos)
+        zp, zr = np.empty(M), np.empty(M)
+        Hp, Hr = np.zeros((M, layout.n)), np.zeros((M, layout.n))
+        u, hr = np.empty(3), np.empty(3)
+        ip, iv, ic = layout.start("pos"), layout.start("vel"), layout.start("clock")
+        for j in range(M):
+            zp[j], zr[j] = tight_predict_nb(nav.r, nav.v, nav.cdt, nav.cddt,
+                                            np.asarray(sat_pos[j], float), np.asarray(sat_vel[j], float), u, hr)
+            Hp[j, ip:ip + 3] = u
+            Hp[j, ic] = 1.0
+            Hr[j, iv:iv + 3] = u
+            Hr[j, ip:ip + 3] = hr
+            Hr[j, ic + 1] = 1.0
+        parts = [(zp, Hp, np.broadcast_to(pr_sigma, (M,)))] if self.use_pr else []
+        if self.use_prr:
+            parts.append((zr, Hr, np.broadcast_to(prr_sigma, (M,))))
+        z = np.concatenate([p[0] for p in parts])
+        H = np.vstack([p[1] for p in parts])
+        R = np.diag(np.concatenate([p[2] for p in parts]) ** 2)
+        return z, H, R
+
+
+@dataclass(frozen=True)
+class LooseModel:
+    """Position and velocity fixes from the receiver's single-point solution."""
+
+    def predict(self, nav: NavPoint, pos_sigma, vel_sigma, layout: StateLayout):
+        n = layout.n
+        H = np.zeros((6, n))
+        ip, iv = layout.start("pos"), layout.start("vel")
+        H[0:3, ip:ip + 3] = -np.eye(3)
+        H[3:6, iv:iv + 3] = -np.eye(3)
+        z = np.concatenate([nav.r, nav.v])
+        R = np.diag(np.concatenate([np.broadcast_to(pos_sigma, (3,)), np.broadcast_to(vel_sigma, (3,))]) ** 2)
+        return z, H, R
