@@ -407,18 +407,22 @@ def run_filter(frame_id, dth_m, dv_m, T, cov_steps,
                     if pr_sig[km, m] > 0.0:
                         for i in range(8):
                             Ha[mm, i] = 0.0
+                        usd = 0.0
                         for i in range(3):
                             Ha[mm, i] = u[i]
-                        Ha[mm, 6] = 1.0
+                            usd += u[i] * sat_vel[km, m, i]
+                        Ha[mm, 6] = 1.0 + usd / C_LIGHT
                         nu_b[mm] = pr[km, m] - rho
                         R_b[mm] = pr_sig[km, m] ** 2
                         slot[mm] = m
                         mm += 1
                     if prr_sig[km, m] > 0.0:
+                        gsd = 0.0
                         for i in range(3):
                             Ha[mm, i] = hr[i]
                             Ha[mm, 3 + i] = u[i]
-                        Ha[mm, 6] = 0.0
+                            gsd += hr[i] * sat_vel[km, m, i]
+                        Ha[mm, 6] = gsd / C_LIGHT
                         Ha[mm, 7] = 1.0
                         nu_b[mm] = prr[km, m] - rdot
                         R_b[mm] = prr_sig[km, m] ** 2

@@ -15,8 +15,9 @@ state by the Earth's rotation during the signal flight, so no Sagnac term remain
     rho_j = |S_j| + cdt_hat,                    u_j = S_j / |S_j|
     rdot_j = (sdot_j - v_hat) . u_j + cddt_hat
 
-    d(rho)   ~= u . dr + d(cdt)
-    d(rdot)  ~= u . dv + ((sdot - v)^T (I - u u^T) / |S|) dr + d(cddt)
+    g        = (sdot - v)^T (I - u u^T) / |S|
+    d(rho)   ~= u . dr + (1 + u . sdot / c) d(cdt)
+    d(rdot)  ~= u . dv + g . dr + (g . sdot / c) d(cdt) + d(cddt)
 
 (the rows of H; ``dr = r_hat - r``, clock residual ``true - estimated``).
 
@@ -91,10 +92,12 @@ class TightModel:
         for j in range(M):
             zp[j], zr[j] = tight_predict_nb(nav.r, nav.v, nav.cdt, nav.cddt,
                                             np.asarray(sat_pos[j], float), np.asarray(sat_vel[j], float), u, hr)
+            sd = np.asarray(sat_vel[j], float)
             Hp[j, ip:ip + 3] = u
-            Hp[j, ic] = 1.0
+            Hp[j, ic] = 1.0 + u @ sd / C_LIGHT
             Hr[j, iv:iv + 3] = u
             Hr[j, ip:ip + 3] = hr
+            Hr[j, ic] = hr @ sd / C_LIGHT
             Hr[j, ic + 1] = 1.0
         parts = [(zp, Hp, np.broadcast_to(pr_sigma, (M,)))] if self.use_pr else []
         if self.use_prr:

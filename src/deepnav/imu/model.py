@@ -120,14 +120,16 @@ def compensate(err: ImuErrors, dtheta_m, dv_m, T: float):
     """Invert :func:`apply_errors` with the estimated parameters ``err``.
 
     ``dtheta = (I + E + N)^-1 (dtheta_m - d T)``;
-    ``dv = (I + S + M)^-1 (dv_m - b T - K2 (dv1 o dv1)/T)`` with ``dv1`` the same
-    expression without the K2 term (one fixed-point pass: the residual is of
-    order ``k2^2 f^3 T`` ~ 1e-13 m/s for the paper's grade).
+    ``dv = (I + S + M)^-1 (dv_m - b T - K2 (dv_j o dv_j)/T)`` iterated from ``dv_0``
+    without the K2 term (three fixed-point passes, each shrinking the error by
+    ``2 k2 f``: the residual is ``~ k2 f^2 T (2 k2 f)^3``, < 1e-10 m/s for the MEMS
+    grade at 12 g, < 1e-16 m/s for the paper's grade).
     """
     Ag = np.linalg.inv(np.eye(3) + err.gyro_matrix)
     Aa = np.linalg.inv(np.eye(3) + err.accel_matrix)
     dth = (np.asarray(dtheta_m, dtype=float) - err.d * T) @ Ag.T
     r = np.asarray(dv_m, dtype=float) - err.b * T
-    dv1 = r @ Aa.T
-    dv = (r - err.k2 * dv1 * dv1 / T) @ Aa.T
+    dv = r @ Aa.T
+    for _ in range(3):
+        dv = (r - err.k2 * dv * dv / T) @ Aa.T
     return dth, dv

@@ -57,7 +57,8 @@ def _quat_rotvec_update(q, phi):
 
 @njit(cache=True)
 def compensate_nb(dth_m, dv_m, T, Ag, d, Aa, b, k2, dth, dv):
-    """Instrument-error compensation of one pair of increments (see imu.model.compensate).
+    """Instrument-error compensation of one pair of increments (same equations and passes
+    as imu.model.compensate).
 
     ``Ag = (I + E + N)^-1``, ``Aa = (I + S + M)^-1`` precomputed by the caller.
     """
@@ -68,13 +69,15 @@ def compensate_nb(dth_m, dv_m, T, Ag, d, Aa, b, k2, dth, dv):
         dth[i] = Ag[i, 0] * r[0] + Ag[i, 1] * r[1] + Ag[i, 2] * r[2]
     for i in range(3):
         r[i] = dv_m[i] - b[i] * T
-    v1 = np.empty(3)
-    for i in range(3):
-        v1[i] = Aa[i, 0] * r[0] + Aa[i, 1] * r[1] + Aa[i, 2] * r[2]
-    for i in range(3):
-        r[i] = r[i] - k2[i] * v1[i] * v1[i] / T
     for i in range(3):
         dv[i] = Aa[i, 0] * r[0] + Aa[i, 1] * r[1] + Aa[i, 2] * r[2]
+    if k2[0] != 0.0 or k2[1] != 0.0 or k2[2] != 0.0:
+        c = np.empty(3)
+        for it in range(3):
+            for i in range(3):
+                c[i] = r[i] - k2[i] * dv[i] * dv[i] / T
+            for i in range(3):
+                dv[i] = Aa[i, 0] * c[0] + Aa[i, 1] * c[1] + Aa[i, 2] * c[2]
 
 
 @njit(cache=True)
