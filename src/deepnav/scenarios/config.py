@@ -1,0 +1,407 @@
+"""Scenario files: TOML with human units, validated on load into frozen dataclasses.
+
+A scenario file has these tables (every key optional unless noted; defaults are the
+preset it extends, ``extends = "paper"`` at the top, or the library defaults)::
+
+    [scenario]    name, description, seed, duration
+    [trajectory]  kind = "ballistic" | "segments" | "file", rate
+    [trajectory.ballistic]   fields of deepnav.trajectory.ballistic.BallisticParams
+                             ([[trajectory.ballistic.stages]], pitch_steps, ...)
+    [imu]         grade = "paper" | "tactical" | "mems", then fields of ImuSpec
+    [gnss]        start (GPST, ISO 8601), rate, source ("embedded" or a RINEX nav path),
+                  systems, clock ("tcxo" | "ocxo" | "rubidium" | "off"), el_mask, ...
+                  and the fields of deepnav.gnss.observables.GnssErrorConfig
+    [filter]      mode = "tight" | "loose" | "none", layout (preset) or blocks (list),
+                  then fields of deepnav.estimation.engine.FilterConfig
+    [[events.outage]]       start, duration                 (all satellites lost)
+    [[events.few_satellites]] start, duration, count        (only `count` kept)
+    [montecarlo]  runs, workers
+
+Quantities are numbers in the key's default unit or strings such as ``"40 arcmin"``,
+``"2e-4 g0"``, ``"0.1 deg/h"`` (see :mod:`deepnav.scenarios.units`; ``deepnav
+scenarios --keys`` lists every key with its unit). An unknown key, a wrong type, a
+unit of the wrong dimension or a missing value raises :class:`ScenarioError` naming
+the file and the key.
+"""
+from __future__ import annotations
+
+import dataclasses
+import datetime as _dt
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+from .units import UnitError, parse_quantity
+
+__all__ = ["ScenarioError", "Scenario", "load_scenario", "preset_names", "KEY_UNITS"]
+
+
+class ScenarioError(ValueError):
+    """A scenario file is invalid; the message names the file and the key."""
+
+
+# key -> (dimension, default human unit) for every quantity field of the domain classes
+KEY_UNITS: dict[str, dict[str, tuple[str, str]]] = {
+    "scenario": {"duration": ("time", "s")},
+    "trajectory": {"rate": ("frequency", "Hz")},
+    "ballistic": {"lat0": ("angle", "deg"), "lon0": ("angle", "deg"), "h0": ("length", "m"),
+                  "azimuth": ("angle", "deg"), "pitch0": ("angle", "deg"), "yaw0": ("angle", "deg"),
+                  "roll0": ("angle", "deg"), "wobble_amp": ("angle", "deg"),
+                  "wobble_freq": ("frequency", "Hz"), "wobble_t0": ("time", "s"),
+                  "wobble_rise": ("time", "s"), "drag_area_per_mass": ("area_per_mass", "m^2/kg"),
+                  "rho0": ("number", ""), "scale_height": ("length", "m"), "duration": ("time", "s")},
+    "stage": {"burn_time": ("time", "s"), "accel0": ("acceleration", "m/s^2"),
+              "mass_ratio": ("ratio", ""), "ramp_up": ("time", "s"), "ramp_down": ("time", "s"),
+              "coast_after": ("time", "s")},
+    "angle_step": {"t0": ("time", "s"), "duration": ("time", "s"), "delta": ("angle", "deg")},
+    "imu": {"accel_bias": ("acceleration", "m/s^2"), "accel_sf": ("ratio", ""),
+            "accel_misalign": ("angle", "arcsec"), "accel_k2": ("inverse_acceleration", "1/(m/s^2)"),
+            "gyro_drift": ("angular_rate", "deg/h"), "gyro_sf": ("ratio", ""),
+            "gyro_misalign": ("angle", "arcsec"), "arw": ("angle_random_walk", "deg/sqrt(h)"),
+            "vrw": ("velocity_random_walk", "m/s/sqrt(h)"), "gyro_bi_sigma": ("angular_rate", "deg/h"),
+            "gyro_bi_tau": ("time", "s"), "accel_bi_sigma": ("acceleration", "m/s^2"),
+            "accel_bi_tau": ("time", "s"), "gyro_quantum": ("angle", "rad"),
+            "accel_quantum": ("speed", "m/s")},
+    "gnss": {"rate": ("frequency", "Hz"), "pr_sigma_m": ("length", "m"),
+             "prr_sigma_m_s": ("speed", "m/s"), "el_mask": ("angle", "deg"),
+             "atmosphere_margin_m": ("length", "m"), "fov_half_angle": ("angle", "deg"),
+             "multipath_sigma0_m": ("length", "m"), "multipath_sigma90_m": ("length", "m"),
+             "multipath_tau_s": ("time", "s"), "sat_clock_sigma_m": ("length", "m"),
+             "orbit_sigma_rac_m": ("length", "m")},
+    "filter": {"pos_sigma": ("length", "m"), "vel_sigma": ("speed", "m/s"),
+               "att_sigma": ("angle", "arcmin"), "cov_rate_hz": ("frequency", "Hz"),
+               "clk_sigma": ("number", "")},
+    "event": {"start": ("time", "s"), "duration": ("time", "s")},
+}
+
+
+@dataclass(frozen=True)
+class EventWindow:
+    start: float
+    duration: float
+    count: int = 0       # satellites kept (0 = outage)
+
+
+@dataclass(frozen=True)
+class GnssSetup:
+    start: _dt.datetime = _dt.datetime(2010, 7, 1, 2, 0, 0)     # GPST of t = 0
+    rate: float = 100.0
+    source: str = "embedded"
+    systems: str = "G"
+    clock: str = "tcxo"
+    el_mask: float = 5.0 * 3.141592653589793 / 180
+    atmosphere_margin_m: float = 80e3
+    boresight_b: tuple | None = None
+    fov_half_angle: float = 3.141592653589793 / 2
+    errors: object = None          # deepnav.gnss.observables.GnssErrorConfig
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    description: str
+    seed: int
+    duration: float
+    trajectory_kind: str
+    imu_rate: float
+    ballistic: object              # BallisticParams
+    segments: tuple
+    trajectory_file: str | None
+    imu_grade: str
+    imu: object                    # ImuSpec
+    gnss: GnssSetup
+    filter_mode: str
+    filter: object                 # FilterConfig
+    outages: tuple = ()
+    few_satellites: tuple = ()
+    mc_runs: int = 20
+    mc_workers: int = 2
+    source: str = "<defaults>"
+
+    def with_seed(self, seed: int) -> "Scenario":
+        return dataclasses.replace(self, seed=int(seed))
+
+
+def preset_names() -> list[str]:
+    d = resources.files("deepnav.scenarios") / "presets"
+    return sorted(p.name[:-5] for p in d.iterdir() if p.name.endswith(".toml"))
+
+
+def _preset_text(name: str) -> str:
+    d = resources.files("deepnav.scenarios") / "presets" / f"{name}.toml"
+    if not d.is_file():
+        raise ScenarioError(f"unknown preset {name!r}; presets: {', '.join(preset_names())}")
+    return d.read_text()
+
+
+# ----------------------------------------------------------------------------- coercion
+def _type_name(v):
+    return {bool: "a boolean", int: "an integer", float: "a number", str: "a string",
+            list: "a list", dict: "a table"}.get(type(v), type(v).__name__)
+
+
+def _coerce(value, default, units, key, where):
+    """Coerce a TOML value to the type of ``default`` (with units if the key has one)."""
+    w = f"{where}: key '{key}'"
+    try:
+        if units is not None:
+            dim, unit = units
+            if isinstance(default, tuple) or isinstance(value, list):
+                if not isinstance(value, list):
+                    raise ScenarioError(f"{w}: expected a list of quantities, got {_type_name(value)}")
+                return tuple(parse_quantity(v, dim, unit, f"{w}[{i}]") for i, v in enumerate(value))
+            return parse_quantity(value, dim, unit, w)
+    except UnitError as e:
+        raise ScenarioError(str(e)) from None
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise ScenarioError(f"{w}: expected a boolean (true/false), got {_type_name(value)}")
+        return value
+    if isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ScenarioError(f"{w}: expected an integer, got {_type_name(value)}")
+        return value
+    if isinstance(default, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ScenarioError(f"{w}: expected a number, got {_type_name(value)}")
+        return float(value)
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise ScenarioError(f"{w}: expected a string, got {_type_name(value)}")
+        return value
+    if isinstance(default, tuple) or default is None:
+        if isinstance(value, list):
+            return tuple(value)
+        return value
+    raise ScenarioError(f"{w}: cannot set this key from a scenario file")
+
+
+def _override(obj, table: dict, units: dict, where: str, nested: dict | None = None, skip=()):
+    """dataclasses.replace(obj, **converted table) with validation."""
+    names = {f.name for f in dataclasses.fields(obj)}
+    kw = {}
+    for key, value in table.items():
+        if key in skip:
+            continue
+        if key not in names:
+            raise ScenarioError(f"{where}: unknown key '{key}' (allowed: {', '.join(sorted(names - set(skip)))})")
+        if nested and key in nested:
+            cls, sub_units = nested[key]
+            if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
+                raise ScenarioError(f"{where}: key '{key}': expected an array of tables")
+            items = []
+            for i, v in enumerate(value):
+                fields = {f.name: f for f in dataclasses.fields(cls)}
+                for req, f in fields.items():
+                    if f.default is dataclasses.MISSING and req not in v:
+                        raise ScenarioError(f"{where}: {key}[{i}]: missing key '{req}'")
+                kv = {}
+                for k2, v2 in v.items():
+                    if k2 not in fields:
+                        raise ScenarioError(f"{where}: {key}[{i}]: unknown key '{k2}' "
+                                            f"(allowed: {', '.join(fields)})")
+                    d = fields[k2].default
+                    d = 0.0 if d is dataclasses.MISSING else d
+                    kv[k2] = _coerce(v2, d, sub_units.get(k2), f"{key}[{i}].{k2}", where)
+                items.append(cls(**kv))
+            kw[key] = tuple(items)
+            continue
+        kw[key] = _coerce(value, getattr(obj, key), units.get(key), key, where)
+    try:
+        return dataclasses.replace(obj, **kw)
+    except (TypeError, ValueError) as e:
+        raise ScenarioError(f"{where}: {e}") from None
+
+
+def _only(table, allowed, where):
+    for k in table:
+        if k not in allowed:
+            raise ScenarioError(f"{where}: unknown key '{k}' (allowed: {', '.join(sorted(allowed))})")
+
+
+def _table(doc, key, where):
+    v = doc.get(key, {})
+    if not isinstance(v, dict):
+        raise ScenarioError(f"{where}: '{key}' must be a table")
+    return v
+
+
+# ----------------------------------------------------------------------------- loading
+def _merge(base: dict, over: dict) -> dict:
+    out = dict(base)
+    for k, v in over.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = _merge(out[k], v)
+        else:
+            out[k] = v
+    return out
+
+
+def load_scenario(path_or_preset: str | Path | None = None) -> Scenario:
+    """Load a scenario file (or a preset name; None = the ``paper`` preset)."""
+    if path_or_preset is None:
+        path_or_preset = "paper"
+    p = Path(path_or_preset)
+    if p.suffix == ".toml" or p.exists():
+        where = str(p)
+        try:
+            text = p.read_text()
+        except OSError as e:
+            raise ScenarioError(f"{where}: cannot read the scenario file ({e.strerror})") from None
+    else:
+        where = f"preset '{path_or_preset}'"
+        text = _preset_text(str(path_or_preset))
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(f"{where}: not valid TOML ({e})") from None
+    ext = doc.pop("extends", None)
+    if ext is not None:
+        if not isinstance(ext, str):
+            raise ScenarioError(f"{where}: key 'extends': expected a preset name")
+        base = tomllib.loads(_preset_text(ext))
+        base.pop("extends", None)
+        doc = _merge(base, doc)
+    return _build(doc, where, p.parent if p.exists() else Path.cwd())
+
+
+def _build(doc: dict, where: str, base_dir: Path) -> Scenario:
+    from ..estimation.engine import FilterConfig
+    from ..estimation.layout import LAYOUT_PRESETS, StateLayout
+    from ..gnss.observables import GnssErrorConfig
+    from ..gnss.rxclock import OCXO, RUBIDIUM, TCXO, ReceiverClockConfig
+    from ..imu.grades import IMU_GRADES
+    from ..trajectory.ballistic import AngleStep, BallisticParams, Stage
+
+    _only(doc, {"scenario", "trajectory", "imu", "gnss", "filter", "events", "montecarlo"}, where)
+    sc = _table(doc, "scenario", where)
+    _only(sc, {"name", "description", "seed", "duration"}, f"{where} [scenario]")
+    name = _coerce(sc.get("name", "custom"), "", None, "name", f"{where} [scenario]")
+    desc = _coerce(sc.get("description", ""), "", None, "description", f"{where} [scenario]")
+    seed = _coerce(sc.get("seed", 1), 0, None, "seed", f"{where} [scenario]")
+    duration = _coerce(sc.get("duration", 800.0), 0.0, KEY_UNITS["scenario"]["duration"], "duration",
+                       f"{where} [scenario]")
+    if duration <= 0:
+        raise ScenarioError(f"{where} [scenario]: key 'duration' must be positive")
+
+    tr = _table(doc, "trajectory", where)
+    _only(tr, {"kind", "rate", "ballistic", "segments", "file"}, f"{where} [trajectory]")
+    kind = _coerce(tr.get("kind", "ballistic"), "", None, "kind", f"{where} [trajectory]")
+    if kind not in ("ballistic", "segments", "file"):
+        raise ScenarioError(f"{where} [trajectory]: key 'kind': expected 'ballistic', 'segments' or 'file', "
+                            f"got {kind!r}")
+    rate = _coerce(tr.get("rate", 200.0), 0.0, KEY_UNITS["trajectory"]["rate"], "rate", f"{where} [trajectory]")
+    if rate <= 0:
+        raise ScenarioError(f"{where} [trajectory]: key 'rate' must be positive")
+    bal = _override(BallisticParams(duration=duration), _table(tr, "ballistic", where), KEY_UNITS["ballistic"],
+                    f"{where} [trajectory.ballistic]",
+                    nested={"stages": (Stage, KEY_UNITS["stage"]),
+                            "pitch_steps": (AngleStep, KEY_UNITS["angle_step"]),
+                            "yaw_steps": (AngleStep, KEY_UNITS["angle_step"]),
+                            "roll_steps": (AngleStep, KEY_UNITS["angle_step"])})
+    if "duration" not in _table(tr, "ballistic", where):
+        bal = dataclasses.replace(bal, duration=duration)
+    segs = tr.get("segments", ())
+    if segs and not isinstance(segs, list):
+        raise ScenarioError(f"{where} [trajectory]: key 'segments': expected an array of tables")
+    tfile = tr.get("file")
+    if tfile is not None:
+        tfile = str((base_dir / str(tfile)).resolve())
+    if kind == "file" and tfile is None:
+        raise ScenarioError(f"{where} [trajectory]: kind = 'file' needs the key 'file'")
+
+    im = dict(_table(doc, "imu", where))
+    grade = im.pop("grade", "paper")
+    if grade not in IMU_GRADES:
+        raise ScenarioError(f"{where} [imu]: key 'grade': unknown grade {grade!r} "
+                            f"(known: {', '.join(IMU_GRADES)})")
+    spec = _override(IMU_GRADES[grade], im, KEY_UNITS["imu"], f"{where} [imu]", skip=("rate_hz",))
+    spec = dataclasses.replace(spec, rate_hz=rate)
+
+    gn = dict(_table(doc, "gnss", where))
+    w = f"{where} [gnss]"
+    setup_keys = {f.name for f in dataclasses.fields(GnssSetup)} - {"errors"}
+    err_cfg = GnssErrorConfig()
+    err_keys = {f.name for f in dataclasses.fields(GnssErrorConfig)} - {"clock"}
+    _only(gn, setup_keys | err_keys, w)
+    setup_kw = {}
+    if "start" in gn:
+        s = gn.pop("start")
+        if isinstance(s, _dt.datetime):
+            setup_kw["start"] = s.replace(tzinfo=None)
+        else:
+            try:
+                setup_kw["start"] = _dt.datetime.fromisoformat(str(s))
+            except ValueError:
+                raise ScenarioError(f"{w}: key 'start': expected an ISO date-time (GPST), got {s!r}") from None
+    for k in list(gn):
+        if k in setup_keys:
+            v = gn.pop(k)
+            setup_kw[k] = _coerce(v, getattr(GnssSetup(), k), KEY_UNITS["gnss"].get(k), k, w)
+    clocks = {"tcxo": TCXO, "ocxo": OCXO, "rubidium": RUBIDIUM}
+    clk_name = setup_kw.get("clock", "tcxo")
+    if clk_name not in clocks and clk_name != "off":
+        raise ScenarioError(f"{w}: key 'clock': expected tcxo, ocxo, rubidium or off, got {clk_name!r}")
+    if setup_kw.get("source", "embedded") != "embedded":
+        setup_kw["source"] = str((base_dir / setup_kw["source"]).resolve())
+    err_cfg = _override(err_cfg, gn, KEY_UNITS["gnss"], w)
+    clock = (ReceiverClockConfig(enabled=False) if clk_name == "off"
+             else ReceiverClockConfig(oscillator=clocks[clk_name]))
+    err_cfg = dataclasses.replace(err_cfg, clock=clock)
+    gsetup = dataclasses.replace(GnssSetup(), errors=err_cfg, **setup_kw)
+    if gsetup.rate <= 0 or gsetup.rate > rate:
+        raise ScenarioError(f"{w}: key 'rate' must be in (0, trajectory rate = {rate:g} Hz]")
+
+    fl = dict(_table(doc, "filter", where))
+    w = f"{where} [filter]"
+    mode = fl.pop("mode", "tight")
+    if mode not in ("tight", "loose", "none"):
+        raise ScenarioError(f"{w}: key 'mode': expected 'tight', 'loose' or 'none', got {mode!r}")
+    layout_name = fl.pop("layout", None)
+    blocks = fl.pop("blocks", None)
+    try:
+        if blocks is not None:
+            if not isinstance(blocks, list) or not all(isinstance(b, str) for b in blocks):
+                raise ScenarioError(f"{w}: key 'blocks': expected a list of block names")
+            layout = StateLayout(tuple(blocks))
+        else:
+            layout_name = layout_name or "paper38"
+            if layout_name not in LAYOUT_PRESETS:
+                raise ScenarioError(f"{w}: key 'layout': unknown preset {layout_name!r} "
+                                    f"(known: {', '.join(LAYOUT_PRESETS)})")
+            layout = StateLayout.preset(layout_name)
+    except ValueError as e:
+        if isinstance(e, ScenarioError):
+            raise
+        raise ScenarioError(f"{w}: {e}") from None
+    fcfg = _override(FilterConfig(layout=layout), fl, KEY_UNITS["filter"], w, skip=("layout",))
+    if mode == "tight" and "clock" not in layout:
+        raise ScenarioError(f"{w}: tight coupling needs the 'clock' block in the state layout")
+
+    ev = _table(doc, "events", where)
+    _only(ev, {"outage", "few_satellites"}, f"{where} [events]")
+    outages, few = [], []
+    for key, lst, needs_count in (("outage", outages, False), ("few_satellites", few, True)):
+        items = ev.get(key, [])
+        if not isinstance(items, list):
+            raise ScenarioError(f"{where} [events]: key '{key}': expected an array of tables")
+        for i, it in enumerate(items):
+            ww = f"{where} [events.{key}][{i}]"
+            if not isinstance(it, dict):
+                raise ScenarioError(f"{ww}: expected a table")
+            _only(it, {"start", "duration", "count"} if needs_count else {"start", "duration"}, ww)
+            for req in ("start", "duration") + (("count",) if needs_count else ()):
+                if req not in it:
+                    raise ScenarioError(f"{ww}: missing key '{req}'")
+            st = _coerce(it["start"], 0.0, KEY_UNITS["event"]["start"], "start", ww)
+            du = _coerce(it["duration"], 0.0, KEY_UNITS["event"]["duration"], "duration", ww)
+            cnt = _coerce(it.get("count", 0), 0, None, "count", ww)
+            lst.append(EventWindow(st, du, cnt))
+
+    mc = _table(doc, "montecarlo", where)
+    _only(mc, {"runs", "workers"}, f"{where} [montecarlo]")
+    runs = _coerce(mc.get("runs", 20), 0, None, "runs", f"{where} [montecarlo]")
+    workers = _coerce(mc.get("workers", 2), 0, None, "workers", f"{where} [montecarlo]")
+    return Scenario(name, desc, seed, duration, kind, rate, bal, tuple(segs), tfile, grade, spec, gsetup,
+                    mode, fcfg, tuple(outages), tuple(few), runs, workers, where)
