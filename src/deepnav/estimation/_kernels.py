@@ -7,7 +7,6 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..constants import C_LIGHT
 from ..ins._kernels import compensate_nb, quat_to_dcm_nb, step_e, step_l
 from .error_model import build_F_nb
 from .measurements import tight_predict_nb
@@ -407,22 +406,18 @@ def run_filter(frame_id, dth_m, dv_m, T, cov_steps,
                     if pr_sig[km, m] > 0.0:
                         for i in range(8):
                             Ha[mm, i] = 0.0
-                        usd = 0.0
                         for i in range(3):
                             Ha[mm, i] = u[i]
-                            usd += u[i] * sat_vel[km, m, i]
-                        Ha[mm, 6] = 1.0 + usd / C_LIGHT
+                        Ha[mm, 6] = 1.0
                         nu_b[mm] = pr[km, m] - rho
                         R_b[mm] = pr_sig[km, m] ** 2
                         slot[mm] = m
                         mm += 1
                     if prr_sig[km, m] > 0.0:
-                        gsd = 0.0
                         for i in range(3):
                             Ha[mm, i] = hr[i]
                             Ha[mm, 3 + i] = u[i]
-                            gsd += hr[i] * sat_vel[km, m, i]
-                        Ha[mm, 6] = gsd / C_LIGHT
+                        Ha[mm, 6] = 0.0
                         Ha[mm, 7] = 1.0
                         nu_b[mm] = prr[km, m] - rdot
                         R_b[mm] = prr_sig[km, m] ** 2

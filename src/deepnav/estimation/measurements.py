@@ -9,15 +9,15 @@ Tight coupling (paper eqs. 3 and 4), in an inertial frame (l) or in ECEF at the
 reception time (the receiver's preprocessing has already rotated the satellite
 state by the Earth's rotation during the signal flight, so no Sagnac term remains)::
 
-    S_j   = s_j + sdot_j * cdt_hat / c - r_hat         (satellite at transmit time;
-                                                        the clock term corrects the
-                                                        transmit time tag)
+    S_j   = s_j - r_hat        (s_j at the true transmit time: the receiver side takes
+                                it from its own time tag, t_tx = t_tag - PR/c - dt_s,
+                                exact whatever its clock bias)
     rho_j = |S_j| + cdt_hat,                    u_j = S_j / |S_j|
     rdot_j = (sdot_j - v_hat) . u_j + cddt_hat
 
     g        = (sdot - v)^T (I - u u^T) / |S|
-    d(rho)   ~= u . dr + (1 + u . sdot / c) d(cdt)
-    d(rdot)  ~= u . dv + g . dr + (g . sdot / c) d(cdt) + d(cddt)
+    d(rho)   ~= u . dr + d(cdt)
+    d(rdot)  ~= u . dv + g . dr + d(cddt)
 
 (the rows of H; ``dr = r_hat - r``, clock residual ``true - estimated``).
 
@@ -34,7 +34,6 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from ..constants import C_LIGHT
 from .layout import StateLayout
 
 __all__ = ["NavPoint", "tight_predict_nb", "TightModel", "LooseModel"]
@@ -55,9 +54,9 @@ class NavPoint:
 def tight_predict_nb(r, v, cdt, cddt, s, sd, u_out, hr_out):
     """Predicted pseudorange and rate for one satellite; fills the LOS unit vector
     ``u_out`` and the rate's position row ``hr_out``. Returns (rho, rdot)."""
-    S0 = s[0] + sd[0] * cdt / C_LIGHT - r[0]
-    S1 = s[1] + sd[1] * cdt / C_LIGHT - r[1]
-    S2 = s[2] + sd[2] * cdt / C_LIGHT - r[2]
+    S0 = s[0] - r[0]
+    S1 = s[1] - r[1]
+    S2 = s[2] - r[2]
     d = np.sqrt(S0 * S0 + S1 * S1 + S2 * S2)
     u_out[0] = S0 / d
     u_out[1] = S1 / d
@@ -92,12 +91,10 @@ class TightModel:
         for j in range(M):
             zp[j], zr[j] = tight_predict_nb(nav.r, nav.v, nav.cdt, nav.cddt,
                                             np.asarray(sat_pos[j], float), np.asarray(sat_vel[j], float), u, hr)
-            sd = np.asarray(sat_vel[j], float)
             Hp[j, ip:ip + 3] = u
-            Hp[j, ic] = 1.0 + u @ sd / C_LIGHT
+            Hp[j, ic] = 1.0
             Hr[j, iv:iv + 3] = u
             Hr[j, ip:ip + 3] = hr
-            Hr[j, ic] = hr @ sd / C_LIGHT
             Hr[j, ic + 1] = 1.0
         parts = [(zp, Hp, np.broadcast_to(pr_sigma, (M,)))] if self.use_pr else []
         if self.use_prr:

@@ -46,7 +46,8 @@ biases (measured minus compensated, m/s^2 and rad/s). State
     d(phi)/dt  = -w_in x phi - C_nb b_g
     d(b_a)/dt = d(b_g)/dt = 0
 
-so ``F = [[-[2w_ie x], [f_n x], C_nb, 0], [0, -[w_in x], 0, -C_nb], [0...], [0...]]``.
+so ``F = [[-[2w_ie x], [f_n x], C_nb, 0], [0, -[w_in x], 0, -C_nb], [0...], [0...]]``
+(at rest ``w_in = w_ie``; C_nb is the block's mean attitude).
 Every ``kf_samples`` samples (period T): ``Phi = I + F T + (F T)^2 / 2`` with f_n
 the block mean, ``Q = diag(vrw^2 T I3, arw^2 T I3, 0, 0)``; measurement
 ``z = v_hat - 0 = H x + w``, ``H = [I3, 0, 0, 0]``, ``R = sigma_v^2 I3``.
@@ -283,6 +284,43 @@ def strapdown_ned(C_nb, v_n, lat, lon, h, dtheta_b, dv_b, dt, *, gyro_bias=None,
     return C, v, (float(pos[0]), float(pos[1]), float(pos[2])), pv, fsum
 
 
+def _strapdown_reference(C_nb, v_n, lat, lon, h, dtheta_b, dv_b, dt, *, gyro_bias=None,
+                         accel_bias=None, move_position=True, fix_height=False):
+    """Plain numpy version of the kernel (same equations, vector form), for the tests."""
+    C = np.array(C_nb, dtype=float)
+    v = np.array(v_n, dtype=float)
+    pos = np.array([lat, lon, h], dtype=float)
+    bg = np.zeros(3) if gyro_bias is None else np.asarray(gyro_bias, float)
+    ba = np.zeros(3) if accel_bias is None else np.asarray(accel_bias, float)
+    p_th = np.zeros(3)
+    p_dv = np.zeros(3)
+    for k in range(len(dt)):
+        th = dtheta_b[k] - bg * dt[k]
+        dv = dv_b[k] - ba * dt[k]
+        th_c = th + np.cross(p_th, th) / 12.0
+        dv_c = dv + 0.5 * np.cross(th, dv) + (np.cross(p_th, dv) + np.cross(p_dv, th)) / 12.0
+        p_th, p_dv = th, dv
+        L, hh = pos[0], pos[2]
+        RN, RE = radii_of_curvature(L)
+        w_ie = OMEGA_E * np.array([math.cos(L), 0.0, -math.sin(L)])
+        w_en = np.array([v[1] / (RE + hh), -v[0] / (RN + hh), -v[1] * math.tan(L) / (RE + hh)])
+        zeta = (w_ie + w_en) * dt[k]
+        g_n = np.array([0.0, 0.0, float(normal_gravity(L, hh))])
+        v_new = (v + (np.eye(3) - 0.5 * skew(zeta)) @ C @ dv_c
+                 + (g_n - np.cross(2.0 * w_ie + w_en, v)) * dt[k])
+        if fix_height:
+            v_new[2] = 0.0
+        if move_position:
+            vm = 0.5 * (v + v_new)
+            pos[0] = L + vm[0] / (RN + hh) * dt[k]
+            pos[1] += vm[1] / ((RE + hh) * math.cos(L)) * dt[k]
+            if not fix_height:
+                pos[2] = hh - vm[2] * dt[k]
+        v = v_new
+        C = rotvec_to_dcm(-zeta) @ C @ rotvec_to_dcm(th_c)
+    return C, v, tuple(float(x) for x in pos)
+
+
 # ----------------------------------------------------------------------------- fine alignment
 @dataclass(frozen=True)
 class FineAlignmentConfig:
@@ -361,8 +399,6 @@ def fine_align(log, lat, lon, h, *, C_nb0=None, start=0, stop=None,
     while k + cfg.kf_samples <= stop:
         s = slice(k, k + cfg.kf_samples)
         dts = dt_all[s]
-        if k == 0:
-            dts = dts.copy()
         C_prev = C
         C, v, _, prev, fsum = strapdown_ned(C, v, lat, lon, h, log.dtheta_b[s], log.dv_b[s], dts,
                                             gyro_bias=bg, accel_bias=ba, move_position=False,

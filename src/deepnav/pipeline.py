@@ -1,0 +1,262 @@
+"""The pipeline, top to bottom: truth -> sensors -> receiver -> filter -> errors.
+
+    truth      = trajectory generator (ballistic / segments / file)     [truth side]
+    imu        = IMU simulator: truth increments + drawn instrument errors + noise
+    gnss       = receiver measurements (pseudorange, rate) from ephemerides + errors
+    -----------------------------------------------------------------  [filter side]
+    epochs     = receiver preprocessing (transmit time, sat clock, nav-frame states)
+    init       = INS initial state: truth perturbed by the initial alignment errors
+    result     = closed-loop filter over the raw increments and the epochs
+    -----------------------------------------------------------------  [analysis]
+    errors     = estimate minus truth for every state
+
+The filter side receives only sensor outputs (increments, the measurement table and
+the broadcast ephemeris). Randomness: one ``SeedSequence(seed)`` per run, spawned into
+independent streams (IMU errors and noise, GNSS noise, initial errors), so a Monte
+Carlo run ``i`` (seed ``SeedSequence(base).spawn(N)[i]``) can be replayed alone.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from .attitude import dcm_to_rotvec, rotvec_to_dcm
+from .constants import C_LIGHT
+from .estimation.engine import FilterResult, GnssEpochs, LooseEpochs, NavInit, run_filter
+from .imu import ImuOutput, draw_errors, simulate_imu
+from .scenarios.config import Scenario
+from .time import GpsTime
+from .trajectory.base import Truth
+
+__all__ = ["Simulation", "RunResult", "make_truth", "make_nav", "simulate", "estimate", "run",
+           "compute_errors", "seed_streams"]
+
+
+@dataclass(frozen=True)
+class Simulation:
+    scenario: Scenario
+    truth: Truth
+    imu: ImuOutput
+    obs: object            # deepnav.gnss.observables.ObservationTable
+    nav: object            # the receiver's broadcast ephemeris (NavigationData)
+    t0: GpsTime
+
+
+@dataclass(frozen=True)
+class RunResult:
+    sim: Simulation
+    result: FilterResult
+    errors: dict           # name -> (J, k) arrays: pos, vel, att, params, clock
+    epochs: object
+
+
+def seed_streams(seed) -> dict[str, np.random.Generator]:
+    """Independent generators of one run from an int seed or a SeedSequence."""
+    ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(int(seed))
+    imu_err, imu_noise, gnss, init = ss.spawn(4)
+    return {"imu_errors": np.random.default_rng(imu_err), "imu_noise": np.random.default_rng(imu_noise),
+            "gnss": np.random.default_rng(gnss), "init": np.random.default_rng(init)}
+
+
+@lru_cache(maxsize=4)
+def _truth_cached(kind, ballistic, segments, tfile, rate, duration):
+    if kind == "ballistic":
+        from .trajectory.ballistic import ballistic_truth
+        return ballistic_truth(ballistic, rate_hz=rate)
+    if kind == "segments":
+        from .trajectory.segments import segments_truth_from_config
+        return segments_truth_from_config(segments, rate, duration)
+    from .trajectory.from_file import truth_from_file
+    return truth_from_file(tfile, rate_hz=rate)
+
+
+def make_truth(sc: Scenario) -> Truth:
+    return _truth_cached(sc.trajectory_kind, sc.ballistic, tuple(map(lambda d: tuple(sorted(d.items())), sc.segments)),
+                         sc.trajectory_file, sc.imu_rate, sc.duration)
+
+
+def make_nav(sc: Scenario, t0: GpsTime):
+    if sc.gnss.source == "embedded":
+        from .gnss.constellation import default_constellation
+        return default_constellation(t0.week, t0.sow, systems=sc.gnss.systems)
+    from .gnss.rinex_nav import read_rinex_nav
+    return read_rinex_nav(sc.gnss.source)
+
+
+def simulate(sc: Scenario, seed=None) -> Simulation:
+    """Truth, IMU output and GNSS measurements of one run."""
+    from .gnss.observables import ReceiverTrack, simulate_observables
+    from .gnss.visibility import VisibilityConfig
+    g = seed_streams(sc.seed if seed is None else seed)
+    truth = make_truth(sc)
+    errors = draw_errors(sc.imu, g["imu_errors"])
+    imu = simulate_imu(truth.t[1:], truth.dtheta_b, truth.dv_b, truth.dt, sc.imu, errors, g["imu_noise"])
+    t0 = GpsTime.from_datetime(sc.gnss.start, "gpst")
+    nav = make_nav(sc, t0)
+    vis = VisibilityConfig(el_mask=sc.gnss.el_mask, atmosphere_margin_m=sc.gnss.atmosphere_margin_m,
+                           boresight_b=sc.gnss.boresight_b, fov_half_angle=sc.gnss.fov_half_angle)
+    sats = [s for s in nav.satellites() if s[0] in sc.gnss.systems]
+    obs = simulate_observables(ReceiverTrack.from_truth(truth), nav, t0, sc.gnss.errors, g["gnss"],
+                               rate_hz=sc.gnss.rate, sats=sats, vis=vis)
+    return Simulation(sc, truth, imu, obs, nav, t0)
+
+
+def _apply_events(ep: GnssEpochs, sc: Scenario, dt: float) -> GnssEpochs:
+    ok = ep.ok.copy()
+    t = ep.idx * dt
+    for w in sc.outages:
+        ok[(t >= w.start) & (t < w.start + w.duration)] = False
+    for w in sc.few_satellites:
+        m = (t >= w.start) & (t < w.start + w.duration)
+        if not m.any():
+            continue
+        first = np.argmax(m)
+        keep = np.nonzero(ok[first])[0][: w.count]
+        drop = np.ones(ok.shape[1], bool)
+        drop[keep] = False
+        ok[np.ix_(m, drop)] = False
+    return dataclasses.replace(ep, ok=ok)
+
+
+def receiver_epochs(sim: Simulation, spp=None) -> GnssEpochs:
+    from .gnss.preprocess import dense_epochs, prepare_tight
+    sc = sim.scenario
+    week0, sow, sats, pr, prr, k = dense_epochs(sim.obs)
+    keep = k >= 1
+    err = sc.gnss.errors
+    approx = None
+    if err.iono or err.tropo:
+        spp = spp if spp is not None else receiver_spp(sim)
+        approx = _fill_positions(spp.r_e)
+    ep = prepare_tight(week0, sow[keep], k[keep], sats, pr[keep], prr[keep], sim.nav, sim.t0,
+                       sim.truth.frame, sc.filter.frame, sim.truth.dt, err.pr_sigma_m, err.prr_sigma_m_s,
+                       approx_r_e=None if approx is None else approx[keep], iono=err.iono, tropo=err.tropo)
+    return _apply_events(ep, sc, sim.truth.dt)
+
+
+def _fill_positions(r):
+    r = np.array(r, dtype=float)
+    ok = np.all(np.isfinite(r), axis=1)
+    if not ok.any():
+        raise ValueError("no single-point fix available for the atmosphere corrections")
+    idx = np.where(ok, np.arange(len(r)), 0)
+    idx = np.maximum.accumulate(idx)
+    first = np.argmax(ok)
+    idx[:first] = first
+    return r[idx]
+
+
+def receiver_spp(sim: Simulation, rate_hz: float | None = None):
+    """The receiver's single-point solution (every epoch, or decimated to ``rate_hz``)."""
+    from .gnss.preprocess import dense_epochs
+    from .gnss.spp import SppConfig, solve_spp
+    sc = sim.scenario
+    week0, sow, sats, pr, prr, k = dense_epochs(sim.obs)
+    if rate_hz is not None:
+        step = max(1, int(round(sc.gnss.rate / rate_hz)))
+        sel = np.arange(0, len(k), step)
+        sow, pr, prr, k = sow[sel], pr[sel], prr[sel], k[sel]
+    cfg = SppConfig(iono=sc.gnss.errors.iono, tropo=sc.gnss.errors.tropo, el_mask=0.0,
+                    systems=sc.gnss.systems)
+    sol = solve_spp(week0, sow, sats, pr, sim.nav, cfg, prr=prr)
+    return dataclasses.replace(sol, meta={**sol.meta, "k": k})
+
+
+def loose_epochs(sim: Simulation, rate_hz: float = 10.0) -> LooseEpochs:
+    """Position/velocity fixes from the receiver's SPP, in the nav frame."""
+    sc = sim.scenario
+    sol = receiver_spp(sim, rate_hz)
+    k = np.asarray(sol.meta["k"])
+    ok = sol.valid & np.all(np.isfinite(sol.r_e), axis=1) & np.all(np.isfinite(sol.v_e), axis=1) & (k >= 1)
+    t = k * sim.truth.dt
+    if sc.filter.frame == "l":
+        r_n, v_n = sim.truth.frame.from_ecef(t, np.where(ok[:, None], sol.r_e, 0), np.where(ok[:, None], sol.v_e, 0))
+    else:
+        r_n, v_n = sol.r_e, sol.v_e
+    z = np.concatenate([r_n, v_n], axis=1)
+    ps = np.sqrt(np.maximum(np.trace(sol.cov_x[:, :3, :3], axis1=1, axis2=2) / 3, 1e-6))
+    vs = np.sqrt(np.maximum(np.trace(sol.cov_v[:, :3, :3], axis1=1, axis2=2) / 3, 1e-8))
+    sig = np.concatenate([np.repeat(ps[:, None], 3, 1), np.repeat(vs[:, None], 3, 1)], axis=1)
+    t_ = sim.truth.dt * k
+    for w in sc.outages:
+        ok &= ~((t_ >= w.start) & (t_ < w.start + w.duration))
+    for w in sc.few_satellites:
+        if w.count < 4:
+            ok &= ~((t_ >= w.start) & (t_ < w.start + w.duration))
+    return LooseEpochs(k[ok].astype(np.int64), np.ascontiguousarray(z[ok]), np.ascontiguousarray(sig[ok]))
+
+
+def initial_state(sim: Simulation, rng: np.random.Generator, epochs: GnssEpochs | None) -> NavInit:
+    """Truth at t = 0 perturbed by the initial errors (1-sigma of the filter config):
+    ``C_hat = (I - [phi x]) C``, ``phi ~ N(0, att_sigma^2)`` per axis of the nav frame.
+    The clock starts from the first epoch's pseudoranges (receiver-side)."""
+    sc, tr = sim.scenario, sim.truth
+    fc = sc.filter
+    phi = rng.standard_normal(3) * np.asarray(fc.att_sigma)
+    dr = rng.standard_normal(3) * fc.pos_sigma
+    dv = rng.standard_normal(3) * fc.vel_sigma
+    if fc.frame == "l":
+        C, v, r = tr.C_lb[0], tr.v_l[0], tr.r_l[0]
+    else:
+        r_e, v_e, C_eb = tr.ecef()
+        C, v, r = C_eb[0], v_e[0], r_e[0]
+    C_hat = rotvec_to_dcm(-phi) @ C
+    r_hat, v_hat = r + dr, v + dv
+    cdt = cddt = 0.0
+    if epochs is not None and epochs.idx.size:
+        okk = epochs.ok[0]
+        if okk.any():
+            rho = np.linalg.norm(epochs.sat_pos[0, okk] - r_hat, axis=1)
+            cdt = float(np.median(epochs.pr[0, okk] - rho))
+            u = (epochs.sat_pos[0, okk] - r_hat) / rho[:, None]
+            cddt = float(np.median(epochs.prr[0, okk] - np.einsum("ij,ij->i", epochs.sat_vel[0, okk] - v_hat, u)))
+    return NavInit(C_hat, v_hat, r_hat, cdt, cddt)
+
+
+def estimate(sim: Simulation, seed=None, mode: str | None = None, cfg=None):
+    """Run the configured filter on a simulation. Returns (FilterResult, epochs)."""
+    sc = sim.scenario
+    g = seed_streams(sc.seed if seed is None else seed)
+    mode = mode or sc.filter_mode
+    cfg = cfg or sc.filter
+    epochs = receiver_epochs(sim) if mode in ("tight", "loose") or True else None
+    if mode == "loose":
+        meas = loose_epochs(sim)
+        cfg = dataclasses.replace(cfg, layout=cfg.layout) if "clock" not in cfg.layout else cfg
+    elif mode == "tight":
+        meas = epochs
+    else:
+        meas = None
+    init = initial_state(sim, g["init"], epochs)
+    res = run_filter(sim.truth.frame, sim.imu.dtheta_b, sim.imu.dv_b, sim.truth.dt, init, cfg, sc.imu, meas)
+    return res, meas
+
+
+def compute_errors(sim: Simulation, res: FilterResult) -> dict:
+    """Estimate minus truth at the filter's output times (nav frame of the filter)."""
+    tr = sim.truth
+    j = res.out_idx
+    if res.frame == "l":
+        r, v, C = tr.r_l[j], tr.v_l[j], tr.C_lb[j]
+    else:
+        r_e, v_e, C_eb = tr.ecef()
+        r, v, C = r_e[j], v_e[j], C_eb[j]
+    att = -dcm_to_rotvec(res.C_nb @ np.swapaxes(C, 1, 2))      # C_hat = (I - [phi x]) C
+    out = {"t": res.t, "pos": res.r - r, "vel": res.v - v, "att": att,
+           "params": res.params - sim.imu.errors.vector[None, :]}
+    if "rx_clk_s" in sim.obs.columns:
+        kk = np.asarray(sim.obs["k"])
+        ks, first = np.unique(kk, return_index=True)
+        b = np.asarray(sim.obs["rx_clk_s"])[first] * C_LIGHT
+        d = np.asarray(sim.obs["rx_clk_drift"])[first] * C_LIGHT
+        out["clock"] = np.stack([res.clk[:, 0] - np.interp(j, ks, b), res.clk[:, 1] - np.interp(j, ks, d)], 1)
+    return out
+
+
+def run(sc: Scenario, seed=None, mode: str | None = None) -> RunResult:
+    sim = simulate(sc, seed)
+    res, meas = estimate(sim, seed, mode)
+    return RunResult(sim, res, compute_errors(sim, res), meas)
