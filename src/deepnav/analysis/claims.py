@@ -1,0 +1,98 @@
+"""The paper's claims ("Results the paper claims", its Figs. 4 to 10) as metrics.
+
+Each claim is evaluated on one run as the **largest absolute error over its time
+window** (a strict reading of "after 100 s the error is below ..."), beside the
+filter's own 3-sigma over the same window (its largest value there):
+
+=========================  ==========================  ==============  =============
+key                        error                       window          bound
+=========================  ==========================  ==============  =============
+pos                        |r_hat - r| (3-D)           [100 s, end]    1 m
+vel                        |v_hat - v| (3-D)           [100 s, end]    0.1 m/s
+att_pitch_roll             max(|phi_x|, |phi_z|)       [100 s, end]    1 arcmin
+att_yaw                    |phi_y| (azimuth, y up)     [100 s, end]    2 arcmin
+accel_bias_x               |b_x_hat - b_x|             [300 s, 600 s]  1e-4 m/s^2
+accel_sf_x                 |s_x_hat - s_x|             [100 s, end]    2e-5
+accel_k2_x                 |k2_x_hat - k2_x|           [100 s, end]    1e-7 1/(m/s^2)
+=========================  ==========================  ==============  =============
+
+The second-order coefficient is taken in 1/(m/s^2) (the paper quotes "1e-7" with no
+unit; per g0 it would be 9.8 times looser). Over Monte Carlo runs a claim PASSES when
+the 95th percentile of the per-run metric is below the bound.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..constants import ARCMIN
+from ..imu.model import PARAM_NAMES
+
+__all__ = ["Claim", "CLAIMS", "claim_metrics"]
+
+
+@dataclass(frozen=True)
+class Claim:
+    key: str
+    text: str
+    bound: float
+    unit: str          # display unit
+    scale: float       # SI -> display
+    t_start: float
+    t_end: float | None = None
+
+
+CLAIMS = (
+    Claim("pos", "position error after compensation", 1.0, "m", 1.0, 100.0),
+    Claim("vel", "velocity error after compensation", 0.1, "m/s", 1.0, 100.0),
+    Claim("att_pitch_roll", "pitch/roll misalignment estimate error after 100 s", 1.0, "arcmin", 1 / ARCMIN, 100.0),
+    Claim("att_yaw", "yaw (azimuth) misalignment estimate error after 100 s", 2.0, "arcmin", 1 / ARCMIN, 100.0),
+    Claim("accel_bias_x", "x-accelerometer bias estimate error, 300-600 s", 1e-4, "m/s^2", 1.0, 300.0, 600.0),
+    Claim("accel_sf_x", "x-accelerometer scale-factor estimate error after 100 s", 2e-5, "-", 1.0, 100.0),
+    Claim("accel_k2_x", "x-accelerometer 2nd-order coefficient error after 100 s", 1e-7, "1/(m/s^2)", 1.0, 100.0),
+)
+
+
+def _window(t, c: Claim):
+    m = t >= c.t_start
+    if c.t_end is not None:
+        m &= t <= c.t_end
+    if not m.any():
+        raise ValueError(f"claim {c.key}: the run ({t[0]:.0f}-{t[-1]:.0f} s) does not cover its window")
+    return m
+
+
+def claim_metrics(errors: dict, res) -> dict[str, tuple[float, float]]:
+    """{key: (value, filter 3-sigma)} in SI for one run (frame l: y is the azimuth axis)."""
+    t = errors["t"]
+    L = res.layout
+    sig = res.sigma
+    out = {}
+    for c in CLAIMS:
+        m = _window(t, c)
+        if c.key == "pos":
+            v = np.linalg.norm(errors["pos"][m], axis=1).max()
+            s = 3 * np.sqrt((sig[m][:, L.pos] ** 2).sum(1)).max()
+        elif c.key == "vel":
+            v = np.linalg.norm(errors["vel"][m], axis=1).max()
+            s = 3 * np.sqrt((sig[m][:, L.vel] ** 2).sum(1)).max()
+        elif c.key == "att_pitch_roll":
+            a = L.start("att")
+            v = np.abs(errors["att"][m][:, [0, 2]]).max()
+            s = 3 * sig[m][:, [a, a + 2]].max()
+        elif c.key == "att_yaw":
+            a = L.start("att")
+            v = np.abs(errors["att"][m][:, 1]).max()
+            s = 3 * sig[m][:, a + 1].max()
+        else:
+            name = {"accel_bias_x": "b_x", "accel_sf_x": "s_x", "accel_k2_x": "k2_x"}[c.key]
+            k = PARAM_NAMES.index(name)
+            si = L.param_index[k]
+            if si < 0:
+                out[c.key] = (np.nan, np.nan)
+                continue
+            v = np.abs(errors["params"][m][:, k]).max()
+            s = 3 * sig[m][:, si].max()
+        out[c.key] = (float(v), float(s))
+    return out

@@ -1,0 +1,162 @@
+"""``deepnav spp OBS NAV -o OUTDIR``: single-point positioning of a RINEX observation file.
+
+Writes into OUTDIR (created if needed):
+
+* ``spp.parquet`` -- one row per epoch: ``week``, ``sow_s`` (receiver time tag, GPST),
+  ``x_m, y_m, z_m`` (ECEF), ``lat_deg, lon_deg, h_m``, ``clk_m`` (c dt_r),
+  ``vx_m_s, vy_m_s, vz_m_s, clk_drift_m_s`` (NaN without Doppler), ``n_used``,
+  ``gdop, pdop, hdop, vdop, tdop``, ``sse`` and ``threshold`` of the RAIM test,
+  ``raim`` (0 ok, 1 excluded, 2 fail, 3 untested, 4 no solution), ``excluded`` (ids
+  removed by RAIM, space separated), and, if the header has an approximate position,
+  ``de_m, dn_m, du_m`` (solution minus header position in local ENU);
+* ``residuals.csv`` -- per satellite: epochs used, mean, std, rms and max |.| of the
+  post-fit pseudorange residual (m), times excluded by RAIM;
+* ``skyplot.png``, ``dop.png``.
+
+Everything is written into a temporary directory beside OUTDIR and moved into place
+at the end, so a failure leaves nothing behind. Bad input prints one line naming
+file, line and field and exits with code 2.
+"""
+from __future__ import annotations
+
+import csv
+import os
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import typer
+
+__all__ = ["app", "spp_command", "run_spp"]
+
+app = typer.Typer(add_completion=False, help="Single-point positioning (WLS + RAIM) from RINEX files.")
+
+
+def run_spp(obs_path: Path, nav_path: Path, out_dir: Path, el_mask_deg: float = 10.0,
+            raim: bool = True, p_fa: float = 1e-3) -> dict:
+    """Library entry of the command: compute and write the outputs; returns a summary
+    dict. Raises FormatError / OSError / ValueError on bad input (nothing written)."""
+    from ..constants import DEG
+    from ..earth import dcm_en_enu, ecef_to_geodetic
+    from ..gnss.rinex_nav import read_rinex_nav
+    from ..gnss.rinex_obs import read_rinex_obs
+    from ..gnss.spp import SppConfig, solve_spp_obs
+    from ..plots.gnss import dop_plot, skyplot
+
+    t_start = time.perf_counter()
+    obs = read_rinex_obs(obs_path)
+    nav = read_rinex_nav(nav_path)
+    if obs.n_epochs == 0:
+        raise ValueError(f"{os.path.basename(str(obs_path))}: no observation epochs")
+    cfg = SppConfig(el_mask=el_mask_deg * DEG, raim=raim, p_fa=p_fa)
+    sol = solve_spp_obs(obs, nav, cfg)
+
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    lat, lon, h = ecef_to_geodetic(sol.r_e)
+    cols = {
+        "week": sol.week, "sow_s": sol.sow,
+        "x_m": sol.r_e[:, 0], "y_m": sol.r_e[:, 1], "z_m": sol.r_e[:, 2],
+        "lat_deg": np.rad2deg(lat), "lon_deg": np.rad2deg(lon), "h_m": h, "clk_m": sol.clk_m,
+        "vx_m_s": sol.v_e[:, 0], "vy_m_s": sol.v_e[:, 1], "vz_m_s": sol.v_e[:, 2],
+        "clk_drift_m_s": sol.clk_drift_m_s, "n_used": sol.n_used,
+        "gdop": sol.gdop, "pdop": sol.pdop, "hdop": sol.hdop, "vdop": sol.vdop, "tdop": sol.tdop,
+        "sse": sol.sse, "threshold": sol.threshold, "raim": sol.raim,
+        "excluded": [" ".join(s for s, x in zip(sol.sats, row) if x) for row in sol.excluded],
+    }
+    ref = np.asarray(obs.approx_pos_e, dtype=float)
+    has_ref = bool(np.all(np.isfinite(ref)) and np.linalg.norm(ref) > 1e6)
+    summary = {"epochs": obs.n_epochs, "solutions": int(sol.valid.sum()),
+               "raim_counts": {k: int(np.sum(sol.raim == v)) for k, v in
+                               (("ok", 0), ("excluded", 1), ("fail", 2), ("untested", 3),
+                                ("none", 4))}}
+    if has_ref:
+        la, lo, _ = ecef_to_geodetic(ref)
+        enu = (sol.r_e - ref) @ dcm_en_enu(la, lo)
+        cols.update(de_m=enu[:, 0], dn_m=enu[:, 1], du_m=enu[:, 2])
+        ok = sol.valid
+        summary["rms3d_vs_header_m"] = float(np.sqrt(np.mean(np.sum(enu[ok] ** 2, axis=1)))) if ok.any() else float("nan")
+        summary["mean_enu_m"] = [float(v) for v in np.nanmean(enu[ok], axis=0)] if ok.any() else []
+    summary["mean_pdop"] = float(np.nanmean(sol.pdop)) if sol.valid.any() else float("nan")
+
+    out_dir = Path(out_dir)
+    parent = out_dir.resolve().parent
+    parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp", dir=parent))
+    try:
+        pq.write_table(pa.table(cols), tmp / "spp.parquet")
+        with open(tmp / "residuals.csv", "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["sat", "n_used", "mean_m", "std_m", "rms_m", "max_abs_m", "n_excluded"])
+            for j, s in enumerate(sol.sats):
+                r = sol.residual_m[:, j]
+                r = r[np.isfinite(r)]
+                nex = int(sol.excluded[:, j].sum())
+                if r.size == 0 and nex == 0:
+                    continue
+                stats = (np.mean(r), np.std(r), np.sqrt(np.mean(r * r)), np.max(np.abs(r))) if r.size \
+                    else (np.nan,) * 4
+                w.writerow([s, r.size] + [f"{v:.4f}" for v in stats] + [nex])
+        t_rel = sol.sow - sol.sow[0]
+        skyplot(tmp / "skyplot.png", sol.az, sol.el, sol.sats,
+                title=f"Sky plot {obs.marker or os.path.basename(str(obs_path))}",
+                el_mask_rad=cfg.el_mask)
+        dop_plot(tmp / "dop.png", t_rel, {"GDOP": sol.gdop, "PDOP": sol.pdop, "HDOP": sol.hdop,
+                                          "VDOP": sol.vdop, "TDOP": sol.tdop},
+                 n_sats=sol.n_used, t_label=f"time since first epoch [s] (GPS week {sol.week[0]})")
+        m = os.umask(0o022)
+        os.umask(m)
+        os.chmod(tmp, 0o777 & ~m)
+        for p in tmp.iterdir():
+            os.chmod(p, 0o666 & ~m)
+        if out_dir.exists():
+            if not out_dir.is_dir():
+                raise ValueError(f"output path {out_dir} exists and is not a directory")
+            for p in tmp.iterdir():
+                os.replace(p, out_dir / p.name)
+            tmp.rmdir()
+        else:
+            os.rename(tmp, out_dir)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    summary["seconds"] = time.perf_counter() - t_start
+    return summary
+
+
+@app.callback(invoke_without_command=True, no_args_is_help=True,
+              context_settings={"allow_interspersed_args": True})
+def spp_command(
+    obs: Path = typer.Argument(..., help="RINEX 2.1x / 3.0x observation file"),
+    nav: Path = typer.Argument(..., help="RINEX navigation file (GPS broadcast ephemerides)"),
+    out: Path = typer.Option(..., "-o", "--out", help="output directory"),
+    el_mask_deg: float = typer.Option(10.0, "--el-mask", help="elevation mask [deg]"),
+    raim: bool = typer.Option(True, "--raim/--no-raim", help="RAIM fault detection and exclusion"),
+    p_fa: float = typer.Option(1e-3, "--pfa", help="RAIM false-alarm probability"),
+) -> None:
+    """Single-point positioning: spp.parquet, residuals.csv, skyplot.png, dop.png in OUT."""
+    from ..gnss.errors import FormatError
+    try:
+        s = run_spp(obs, nav, out, el_mask_deg, raim, p_fa)
+    except (FormatError, OSError, ValueError) as exc:
+        msg = str(exc)
+        if isinstance(exc, OSError) and exc.filename:
+            msg = f"{exc.filename}: {exc.strerror}"
+        typer.echo(f"error: {msg}", err=True)
+        raise typer.Exit(code=2)
+    rc = s["raim_counts"]
+    lines = [f"SPP {obs.name}: {s['solutions']}/{s['epochs']} epochs solved, mean PDOP {s['mean_pdop']:.2f}",
+             f"RAIM: {rc['ok']} ok, {rc['excluded']} with exclusion, {rc['fail']} failed, "
+             f"{rc['untested']} untested, {rc['none']} without solution"]
+    if "rms3d_vs_header_m" in s:
+        e, n, u = s["mean_enu_m"] or (float("nan"),) * 3
+        lines.append(f"vs header position: 3-D rms {s['rms3d_vs_header_m']:.3f} m, "
+                     f"mean E/N/U {e:+.3f} {n:+.3f} {u:+.3f} m")
+    lines.append(f"wrote {out}/spp.parquet, residuals.csv, skyplot.png, dop.png ({s['seconds']:.2f} s)")
+    typer.echo("\n".join(lines))
+
+
+if __name__ == "__main__":  # pragma: no cover
+    app()

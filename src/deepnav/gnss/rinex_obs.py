@@ -1,0 +1,410 @@
+"""RINEX observation reader: versions 2.10/2.11 and 3.0x.
+
+Result (:class:`ObsData`): epochs (receiver time tags converted to GPST, integer
+week + float seconds of week), epoch flags, the receiver clock offset if written,
+and per observation code a dense ``(n_epochs, n_sats)`` float array (NaN where
+absent), with loss-of-lock and signal-strength indicators alongside.
+
+* RINEX 2: codes as in the header (``C1 P1 P2 L1 L2 D1 S1 ...``), one list for
+  every system; satellite ids normalized to ``'G05'`` (a blank system is GPS).
+* RINEX 3: codes per system (``C1C L1C D1C S1C ...``); a code not observed by a
+  system is NaN for its satellites.
+
+Units as written: pseudorange m, phase cycles, Doppler Hz, signal strength dB-Hz
+(RINEX 3 ``S``) or receiver units (RINEX 2). Events (flags 2-5) are skipped with
+their special records; flag 6 (cycle-slip records) is skipped; flags 0 and 1 are
+observation epochs (``flag`` keeps the value). Malformed input raises
+:class:`~deepnav.gnss.errors.FormatError` naming file, line and field.
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..time import GpsTime
+from .errors import FormatError
+
+__all__ = ["ObsData", "read_rinex_obs"]
+
+
+@dataclass(frozen=True, eq=False)
+class ObsData:
+    """Observations of one RINEX file (see module doc). ``obs[code]`` (E, S) float;
+    ``lli[code]``, ``ssi[code]`` (E, S) int8 (-1 = blank); ``sats`` (S,) ids; ``week``
+    (E,) int, ``sow`` (E,) float GPST of the receiver time tags; ``flag`` (E,) int;
+    ``rx_clock_s`` (E,) s (NaN if absent); ``obs_types`` per system letter."""
+
+    version: float
+    marker: str
+    approx_pos_e: np.ndarray
+    interval_s: float | None
+    obs_types: dict
+    time_system: str
+    week: np.ndarray
+    sow: np.ndarray
+    flag: np.ndarray
+    rx_clock_s: np.ndarray
+    sats: tuple
+    obs: dict
+    lli: dict
+    ssi: dict
+    source: str = ""
+    header: dict = field(default_factory=dict)
+
+    @property
+    def n_epochs(self) -> int:
+        return int(self.sow.shape[0])
+
+    def sat_index(self, sat: str) -> int:
+        return self.sats.index(sat)
+
+    def times(self) -> list[GpsTime]:
+        return [GpsTime(int(w), float(s)) for w, s in zip(self.week, self.sow)]
+
+    def first_of(self, codes) -> tuple[np.ndarray, np.ndarray]:
+        """(values (E,S), code index (E,S) into ``codes``, -1 none): per cell the first
+        of ``codes`` present, e.g. ``('C1C', 'C1', 'P1')`` for the L1 pseudorange."""
+        out = np.full((self.n_epochs, len(self.sats)), np.nan)
+        which = np.full(out.shape, -1, dtype=np.int8)
+        for i, c in enumerate(codes):
+            if c in self.obs:
+                a = self.obs[c]
+                m = np.isnan(out) & np.isfinite(a)
+                out[m] = a[m]
+                which[m] = i
+        return out, which
+
+    def pseudorange_l1(self):
+        """L1 code pseudorange (E,S) m: C1C, C1 (C/A), else P1 / C1W / C1P."""
+        return self.first_of(("C1C", "C1", "P1", "C1W", "C1P", "C1X"))[0]
+
+    def doppler_l1(self):
+        """L1 Doppler (E,S) Hz: D1C or D1 (NaN if none)."""
+        return self.first_of(("D1C", "D1", "D1X", "D1W", "D1P"))[0]
+
+    def snr_l1(self):
+        """L1 signal strength (E,S): S1C or S1."""
+        return self.first_of(("S1C", "S1", "S1X", "S1W", "S1P"))[0]
+
+
+def _fnum(s: str, path, lineno, fieldname, default=None):
+    t = s.strip()
+    if not t:
+        if default is not None:
+            return default
+        raise FormatError(path, lineno, fieldname, "missing value")
+    try:
+        return float(t.replace("D", "E").replace("d", "e"))
+    except ValueError:
+        raise FormatError(path, lineno, fieldname, f"expected a number, got {t!r}") from None
+
+
+def _inum(s: str, path, lineno, fieldname, default=None):
+    t = s.strip()
+    if not t:
+        if default is not None:
+            return default
+        raise FormatError(path, lineno, fieldname, "missing value")
+    try:
+        return int(t)
+    except ValueError:
+        raise FormatError(path, lineno, fieldname, f"expected an integer, got {t!r}") from None
+
+
+def _to_gpst(t: _dt.datetime, tsys: str) -> tuple[int, float]:
+    scale = {"GPS": "gpst", "GAL": "gst", "BDT": "bdt", "UTC": "utc", "GLO": "utc"}.get(tsys, "gpst")
+    g = GpsTime.from_datetime(t, scale)
+    return g.week, g.sow
+
+
+def _epoch_dt(y, mo, d, h, mi, sec, path, lineno) -> _dt.datetime:
+    try:
+        whole = math.floor(sec)
+        frac = sec - whole
+        return _dt.datetime(y, mo, d, h, mi) + _dt.timedelta(seconds=whole, microseconds=round(frac * 1e6))
+    except (ValueError, OverflowError) as exc:
+        raise FormatError(path, lineno, "epoch", f"invalid date/time ({exc})") from None
+
+
+def _norm_sat(s: str, path, lineno) -> str:
+    s3 = s.rjust(3)
+    sysc = s3[0] if s3[0] != " " else "G"
+    num = s3[1:].strip()
+    if not num.isdigit() or sysc not in "GRESCJIM":
+        raise FormatError(path, lineno, "satellite", f"bad satellite id {s!r}")
+    return f"{sysc}{int(num):02d}"
+
+
+def _parse_obs_fields(text: str, n: int, path, lineno: int, codes):
+    """n 16-character fields of text -> (values, lli, ssi) lists."""
+    vals, llis, ssis = [], [], []
+    for j in range(n):
+        f = text[16 * j:16 * j + 16]
+        v = f[:14].strip()
+        if v:
+            try:
+                vals.append(float(v))
+            except ValueError:
+                raise FormatError(path, lineno, codes[j], f"expected a number, got {v!r}") from None
+        else:
+            vals.append(math.nan)
+        c1 = f[14:15] if len(f) > 14 else " "
+        c2 = f[15:16] if len(f) > 15 else " "
+        llis.append(int(c1) if c1.isdigit() else -1)
+        ssis.append(int(c2) if c2.isdigit() else -1)
+    return vals, llis, ssis
+
+
+class _Builder:
+    def __init__(self):
+        self.times = []      # (week, sow)
+        self.flags = []
+        self.clk = []
+        self.sat_col = {}
+        self.cells = {}      # code -> list of (epoch, satcol, val, lli, ssi)
+
+    def col(self, sat):
+        c = self.sat_col.get(sat)
+        if c is None:
+            c = self.sat_col[sat] = len(self.sat_col)
+        return c
+
+    def add(self, e, sat, codes, vals, llis, ssis):
+        c = self.col(sat)
+        for code, v, l, s in zip(codes, vals, llis, ssis):
+            if not math.isnan(v) or l >= 0 or s >= 0:
+                self.cells.setdefault(code, []).append((e, c, v, l, s))
+
+    def build(self, all_codes=()):
+        for c in all_codes:
+            self.cells.setdefault(c, [])
+        order = sorted(self.sat_col, key=lambda s: ("GRECJIS".find(s[0]), s))
+        remap = np.array([0] * len(order), dtype=np.int64)
+        for new, s in enumerate(order):
+            remap[self.sat_col[s]] = new
+        E, S = len(self.times), len(order)
+        obs, lli, ssi = {}, {}, {}
+        for code, cells in self.cells.items():
+            a = np.full((E, S), np.nan)
+            la = np.full((E, S), -1, dtype=np.int8)
+            sa = np.full((E, S), -1, dtype=np.int8)
+            if cells:
+                arr = np.array(cells, dtype=float)
+                ei = arr[:, 0].astype(np.int64)
+                si = remap[arr[:, 1].astype(np.int64)]
+                a[ei, si] = arr[:, 2]
+                la[ei, si] = arr[:, 3].astype(np.int8)
+                sa[ei, si] = arr[:, 4].astype(np.int8)
+            obs[code], lli[code], ssi[code] = a, la, sa
+        wk = np.array([w for w, _ in self.times], dtype=np.int64)
+        sw = np.array([s for _, s in self.times], dtype=float)
+        return (wk, sw, np.array(self.flags, dtype=np.int64), np.array(self.clk, dtype=float),
+                tuple(order), obs, lli, ssi)
+
+
+def _header(lines, path):
+    if not lines:
+        raise FormatError(path, 1, "RINEX VERSION / TYPE", "empty file")
+    first = lines[0]
+    if first[60:80].strip() != "RINEX VERSION / TYPE":
+        raise FormatError(path, 1, "RINEX VERSION / TYPE", "first line is not a RINEX version line")
+    version = _fnum(first[0:9], path, 1, "version")
+    ftype = first[20:21]
+    if ftype != "O":
+        raise FormatError(path, 1, "file type", f"not an observation file (type {ftype!r})")
+    if not (2.0 <= version < 4.0):
+        raise FormatError(path, 1, "version", f"unsupported RINEX version {version}")
+    file_sys = first[40:41].strip() or "G"
+    hdr = {"marker": "", "approx": np.full(3, np.nan), "interval": None, "types": {},
+           "tsys": {"G": "GPS", "R": "GLO", "E": "GAL", "C": "BDT", "J": "GPS"}.get(file_sys, "GPS")}
+    types2: list[str] = []
+    n2 = None
+    types_line = None
+    i = 1
+    cur3 = None
+    while i < len(lines):
+        ln = lines[i]
+        label = ln[60:80].strip()
+        lineno = i + 1
+        if label == "END OF HEADER":
+            break
+        if label == "MARKER NAME":
+            hdr["marker"] = ln[0:60].strip()
+        elif label == "APPROX POSITION XYZ":
+            hdr["approx"] = np.array([_fnum(ln[14 * k:14 * k + 14], path, lineno, f"APPROX POSITION XYZ[{k}]")
+                                      for k in range(3)])
+        elif label == "INTERVAL":
+            hdr["interval"] = _fnum(ln[0:10], path, lineno, "INTERVAL")
+        elif label == "# / TYPES OF OBSERV":
+            types_line = lineno
+            if n2 is None:
+                n2 = _inum(ln[0:6], path, lineno, "# / TYPES OF OBSERV")
+            for k in range(9):
+                t = ln[6 + 6 * k:12 + 6 * k].strip()
+                if t and len(types2) < n2:
+                    types2.append(t)
+        elif label == "SYS / # / OBS TYPES":
+            types_line = lineno
+            if ln[0] != " ":
+                cur3 = ln[0]
+                n3 = _inum(ln[3:6], path, lineno, "SYS / # / OBS TYPES")
+                hdr["types"][cur3] = []
+                hdr.setdefault("ntypes", {})[cur3] = n3
+            elif cur3 is None:
+                raise FormatError(path, lineno, "SYS / # / OBS TYPES", "continuation line without a system")
+            for k in range(13):
+                t = ln[7 + 4 * k:10 + 4 * k].strip()
+                if t and len(hdr["types"][cur3]) < hdr["ntypes"][cur3]:
+                    hdr["types"][cur3].append(t)
+        elif label == "TIME OF FIRST OBS":
+            ts = ln[48:51].strip()
+            if ts:
+                hdr["tsys"] = ts
+        i += 1
+    else:
+        raise FormatError(path, len(lines), "END OF HEADER", "header has no END OF HEADER line")
+    if version < 3.0:
+        if n2 is None:
+            raise FormatError(path, i + 1, "# / TYPES OF OBSERV", "no observation types in the header")
+        if len(types2) != n2:
+            raise FormatError(path, types_line, "# / TYPES OF OBSERV",
+                              f"header announces {n2} types but lists {len(types2)}")
+        hdr["types"] = {s: list(types2) for s in "GRESCJI"}
+    else:
+        if not hdr["types"]:
+            raise FormatError(path, i + 1, "SYS / # / OBS TYPES", "no observation types in the header")
+        for s, n3 in hdr.get("ntypes", {}).items():
+            if len(hdr["types"][s]) != n3:
+                raise FormatError(path, types_line, "SYS / # / OBS TYPES",
+                                  f"system {s}: {n3} types announced, {len(hdr['types'][s])} listed")
+    return version, hdr, i + 1
+
+
+def _body_v2(lines, start, path, hdr, b: _Builder):
+    types = hdr["types"]["G"]
+    nt = len(types)
+    nlines_per = (nt + 4) // 5
+    i = start
+    N = len(lines)
+    while i < N:
+        ln = lines[i]
+        lineno = i + 1
+        if not ln.strip():
+            i += 1
+            continue
+        if len(ln) < 29:
+            raise FormatError(path, lineno, "epoch", f"epoch line too short: {ln!r}")
+        flag = _inum(ln[26:29], path, lineno, "epoch flag", default=0)
+        nsat = _inum(ln[29:32], path, lineno, "number of satellites", default=0)
+        if flag > 1:
+            if flag == 6:
+                # cycle-slip records: the same layout as an epoch, skipped
+                nsl = (nsat + 11) // 12
+                i += nsl + nsat * nlines_per
+            else:
+                i += 1 + nsat
+            continue
+        y = _inum(ln[0:3], path, lineno, "epoch year")
+        y += 2000 if y < 80 else 1900 if y < 100 else 0
+        mo = _inum(ln[3:6], path, lineno, "epoch month")
+        d = _inum(ln[6:9], path, lineno, "epoch day")
+        h = _inum(ln[9:12], path, lineno, "epoch hour")
+        mi = _inum(ln[12:15], path, lineno, "epoch minute")
+        sec = _fnum(ln[15:26], path, lineno, "epoch second")
+        t = _epoch_dt(y, mo, d, h, mi, sec, path, lineno)
+        clk = _fnum(ln[68:80], path, lineno, "receiver clock offset", default=math.nan) if len(ln) > 68 else math.nan
+        sats = []
+        sl = ln
+        j = 0
+        k = i
+        while len(sats) < nsat:
+            if j == 12:
+                k += 1
+                if k >= N:
+                    raise FormatError(path, k, "satellite list", "file ends inside the satellite list")
+                sl = lines[k]
+                j = 0
+            s = sl[32 + 3 * j:35 + 3 * j]
+            if not s.strip():
+                raise FormatError(path, k + 1, "satellite list", f"expected {nsat} satellites")
+            sats.append(_norm_sat(s, path, k + 1))
+            j += 1
+        i = k + 1
+        e = len(b.times)
+        b.times.append(_to_gpst(t, hdr["tsys"]))
+        b.flags.append(flag)
+        b.clk.append(clk)
+        for sat in sats:
+            if i + nlines_per > N:
+                raise FormatError(path, N, "observations", f"file ends inside the records of {sat}")
+            text = "".join(lines[i + q][:80].ljust(80) for q in range(nlines_per))
+            vals, llis, ssis = _parse_obs_fields(text, nt, path, i + 1, types)
+            b.add(e, sat, types, vals, llis, ssis)
+            i += nlines_per
+
+
+def _body_v3(lines, start, path, hdr, b: _Builder):
+    i = start
+    N = len(lines)
+    tmap = hdr["types"]
+    while i < N:
+        ln = lines[i]
+        lineno = i + 1
+        if not ln.strip():
+            i += 1
+            continue
+        if not ln.startswith(">"):
+            raise FormatError(path, lineno, "epoch", f"expected an epoch line starting with '>', got {ln[:20]!r}")
+        flag = _inum(ln[29:32], path, lineno, "epoch flag", default=0)
+        nsat = _inum(ln[32:35], path, lineno, "number of satellites", default=0)
+        if flag > 1:
+            i += 1 + nsat
+            continue
+        y = _inum(ln[2:6], path, lineno, "epoch year")
+        mo = _inum(ln[6:9], path, lineno, "epoch month")
+        d = _inum(ln[9:12], path, lineno, "epoch day")
+        h = _inum(ln[12:15], path, lineno, "epoch hour")
+        mi = _inum(ln[15:18], path, lineno, "epoch minute")
+        sec = _fnum(ln[18:29], path, lineno, "epoch second")
+        t = _epoch_dt(y, mo, d, h, mi, sec, path, lineno)
+        clk = _fnum(ln[41:56], path, lineno, "receiver clock offset", default=math.nan) if len(ln) > 41 else math.nan
+        e = len(b.times)
+        b.times.append(_to_gpst(t, hdr["tsys"]))
+        b.flags.append(flag)
+        b.clk.append(clk)
+        i += 1
+        for _ in range(nsat):
+            if i >= N:
+                raise FormatError(path, N, "observations", "file ends inside an epoch")
+            sl = lines[i]
+            sat = _norm_sat(sl[0:3], path, i + 1)
+            codes = tmap.get(sat[0])
+            if codes is None:
+                raise FormatError(path, i + 1, "satellite", f"system {sat[0]} has no SYS / # / OBS TYPES")
+            vals, llis, ssis = _parse_obs_fields(sl[3:], len(codes), path, i + 1, codes)
+            b.add(e, sat, codes, vals, llis, ssis)
+            i += 1
+
+
+def read_rinex_obs(path) -> ObsData:
+    """Read a RINEX 2.10/2.11 or 3.0x observation file (see module doc).
+
+    Raises :class:`FormatError` (file, line, field) on malformed content and
+    OSError if the file cannot be read."""
+    with open(path, "r", encoding="ascii", errors="replace") as f:
+        lines = f.read().splitlines()
+    version, hdr, start = _header(lines, path)
+    b = _Builder()
+    if version < 3.0:
+        _body_v2(lines, start, path, hdr, b)
+    else:
+        _body_v3(lines, start, path, hdr, b)
+    wk, sw, fl, clk, sats, obs, lli, ssi = b.build(
+        sorted({c for v in hdr["types"].values() for c in v}))
+    types = {k: tuple(v) for k, v in hdr["types"].items()}
+    return ObsData(version, hdr["marker"], hdr["approx"], hdr["interval"], types, hdr["tsys"],
+                   wk, sw, fl, clk, sats, obs, lli, ssi, str(path),
+                   {k: v for k, v in hdr.items() if k not in ("types", "ntypes")})
