@@ -45,24 +45,44 @@ def dcm_ei(t):
     return rot_z(OMEGA_E * np.asarray(t, dtype=float))
 
 
+def _rot3(t, x, inverse=False):
+    """Apply ``C_ei(t) = R3(w t)`` (or its transpose) to vectors x (..., 3) without
+    building matrices: ``[c x + s y, -s x + c y, z]``."""
+    a = OMEGA_E * np.asarray(t, dtype=float)
+    c, s = np.cos(a), np.sin(a)
+    if inverse:
+        s = -s
+    x = np.asarray(x, dtype=float)
+    out = np.empty(np.broadcast_shapes(x.shape, np.shape(c) + (3,)))
+    out[..., 0] = c * x[..., 0] + s * x[..., 1]
+    out[..., 1] = -s * x[..., 0] + c * x[..., 1]
+    out[..., 2] = x[..., 2]
+    return out
+
+
+def _w_cross(r):
+    """``w_ie x r`` for w_ie = [0, 0, OMEGA_E]: ``[-w y, w x, 0]``."""
+    r = np.asarray(r, dtype=float)
+    out = np.zeros(r.shape)
+    out[..., 0] = -OMEGA_E * r[..., 1]
+    out[..., 1] = OMEGA_E * r[..., 0]
+    return out
+
+
 def eci_to_ecef(t, r_i, v_i=None):
     """ECI -> ECEF position (and velocity, with the transport term ``-w_ie x r``)."""
-    C = dcm_ei(t)
-    r_e = np.einsum("...ij,...j->...i", C, r_i)
+    r_e = _rot3(t, r_i)
     if v_i is None:
         return r_e
-    v_rel = np.asarray(v_i, dtype=float) - np.cross(W_IE_E, r_i)
-    return r_e, np.einsum("...ij,...j->...i", C, v_rel)
+    return r_e, _rot3(t, np.asarray(v_i, dtype=float) - _w_cross(r_i))
 
 
 def ecef_to_eci(t, r_e, v_e=None):
     """ECEF -> ECI: ``r_i = C_ie r_e``, ``v_i = C_ie v_e + w_ie x r_i``."""
-    C = np.swapaxes(dcm_ei(t), -1, -2)
-    r_i = np.einsum("...ij,...j->...i", C, r_e)
+    r_i = _rot3(t, r_e, inverse=True)
     if v_e is None:
         return r_i
-    v_i = np.einsum("...ij,...j->...i", C, v_e) + np.cross(W_IE_E, r_i)
-    return r_i, v_i
+    return r_i, _rot3(t, v_e, inverse=True) + _w_cross(r_i)
 
 
 @dataclass(frozen=True)

@@ -36,21 +36,27 @@ __all__ = ["Claim", "CLAIMS", "claim_metrics"]
 class Claim:
     key: str
     text: str
+    short: str
     bound: float
     unit: str          # display unit
     scale: float       # SI -> display
     t_start: float
     t_end: float | None = None
 
+    @property
+    def bound_si(self) -> float:
+        """The bound in SI (``bound`` is in the display unit)."""
+        return self.bound / self.scale
+
 
 CLAIMS = (
-    Claim("pos", "position error after compensation", 1.0, "m", 1.0, 100.0),
-    Claim("vel", "velocity error after compensation", 0.1, "m/s", 1.0, 100.0),
-    Claim("att_pitch_roll", "pitch/roll misalignment estimate error after 100 s", 1.0, "arcmin", 1 / ARCMIN, 100.0),
-    Claim("att_yaw", "yaw (azimuth) misalignment estimate error after 100 s", 2.0, "arcmin", 1 / ARCMIN, 100.0),
-    Claim("accel_bias_x", "x-accelerometer bias estimate error, 300-600 s", 1e-4, "m/s^2", 1.0, 300.0, 600.0),
-    Claim("accel_sf_x", "x-accelerometer scale-factor estimate error after 100 s", 2e-5, "-", 1.0, 100.0),
-    Claim("accel_k2_x", "x-accelerometer 2nd-order coefficient error after 100 s", 1e-7, "1/(m/s^2)", 1.0, 100.0),
+    Claim("pos", "position error after compensation", "position, t>=100 s", 1.0, "m", 1.0, 100.0),
+    Claim("vel", "velocity error after compensation", "velocity, t>=100 s", 0.1, "m/s", 1.0, 100.0),
+    Claim("att_pitch_roll", "pitch/roll misalignment estimate error after 100 s", "pitch/roll, t>=100 s", 1.0, "arcmin", 1 / ARCMIN, 100.0),
+    Claim("att_yaw", "yaw (azimuth) misalignment estimate error after 100 s", "yaw, t>=100 s", 2.0, "arcmin", 1 / ARCMIN, 100.0),
+    Claim("accel_bias_x", "x-accelerometer bias estimate error, 300-600 s", "b_x, 300-600 s", 1e-4, "m/s^2", 1.0, 300.0, 600.0),
+    Claim("accel_sf_x", "x-accelerometer scale-factor estimate error after 100 s", "s_x, t>=100 s", 2e-5, "-", 1.0, 100.0),
+    Claim("accel_k2_x", "x-accelerometer 2nd-order coefficient error after 100 s", "k2_x, t>=100 s", 1e-7, "1/(m/s^2)", 1.0, 100.0),
 )
 
 

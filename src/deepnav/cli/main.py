@@ -1,0 +1,456 @@
+"""The ``deepnav`` command line. Every command writes into an output directory that is
+assembled in a temporary sibling and moved into place only on success; bad input gives
+one ``error:`` line naming the file/line/key and exit code 2."""
+from __future__ import annotations
+
+import functools
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+import typer
+from rich.console import Console
+from rich.table import Table
+
+app = typer.Typer(add_completion=False, no_args_is_help=True,
+                  help="deepnav: INS/GNSS tight and deep coupling with online instrument-error estimation.")
+out_console = Console(width=max(Console().width, 110))
+err_console = Console(stderr=True)
+
+OutOpt = typer.Option(..., "-o", "--out", help="Output directory (created or replaced atomically).")
+ScenarioArg = typer.Argument(None, help="Scenario TOML file or preset name (default: the paper preset).")
+
+
+def _user_errors():
+    from ..gnss.errors import FormatError
+    from ..io.errors import InputError
+    from ..scenarios.config import ScenarioError
+    return (ScenarioError, InputError, FormatError, FileNotFoundError, ValueError)
+
+
+def cli_errors(fn):
+    """Turn user-input errors into one line on stderr and exit code 2."""
+    @functools.wraps(fn)
+    def wrapper(*a, **k):
+        try:
+            return fn(*a, **k)
+        except typer.Exit:
+            raise
+        except _user_errors() as e:
+            msg = str(e).splitlines()[0] if str(e) else type(e).__name__
+            err_console.print(f"[bold red]error:[/] {msg}", highlight=False, soft_wrap=True)
+            raise typer.Exit(2)
+    return wrapper
+
+
+def _progress():
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+    return Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
+                    TimeElapsedColumn(), TimeRemainingColumn(), console=err_console, transient=False)
+
+
+def _write_json(path, obj):
+    from ..io.atomic import atomic_write_text
+    atomic_write_text(path, json.dumps(obj, indent=2, default=float) + "\n")
+
+
+# ----------------------------------------------------------------------------- scenarios
+@app.command()
+@cli_errors
+def scenarios(keys: bool = typer.Option(False, "--keys", help="List every scenario key with its unit.")):
+    """List the built-in scenario presets (and, with --keys, every key and its unit)."""
+    from ..scenarios.config import KEY_UNITS, load_scenario, preset_names
+    t = Table(title="scenario presets")
+    t.add_column("preset")
+    t.add_column("description")
+    for p in preset_names():
+        t.add_row(p, load_scenario(p).description)
+    out_console.print(t)
+    if keys:
+        k = Table(title="quantity keys (numbers are taken in the default unit; or write '<value> <unit>')")
+        for c in ("table", "key", "dimension", "default unit"):
+            k.add_column(c)
+        for table, d in KEY_UNITS.items():
+            for key, (dim, unit) in d.items():
+                k.add_row(table, key, dim, unit or "-")
+        out_console.print(k)
+
+
+# ----------------------------------------------------------------------------- simulate
+@app.command()
+@cli_errors
+def simulate(scenario: Optional[str] = ScenarioArg, out: Path = OutOpt,
+             seed: Optional[int] = typer.Option(None, help="Override the scenario seed.")):
+    """Simulate truth, IMU and GNSS measurements; write truth.parquet, imu.parquet,
+    gnss.parquet and plots (acceleration, jerk, altitude, ground track, sky plot)."""
+    from .. import pipeline as P
+    from ..gnss.observables import write_observations_parquet
+    from ..io.atomic import atomic_output_dir
+    from ..io.results import write_parquet
+    from ..plots.trajectory import plot_trajectory_overview
+    from ..scenarios.config import load_scenario
+    from .tables import imu_table, truth_table
+    sc = load_scenario(scenario)
+    t0 = time.perf_counter()
+    with _progress() as prog:
+        task = prog.add_task("simulate", total=3)
+        sim = P.simulate(sc, seed)
+        prog.advance(task)
+        with atomic_output_dir(out, overwrite=True) as d:
+            write_parquet(truth_table(sim.truth), d / "truth.parquet")
+            write_parquet(imu_table(sim.imu), d / "imu.parquet")
+            write_observations_parquet(sim.obs, d / "gnss.parquet")
+            prog.advance(task)
+            plot_trajectory_overview(sim.truth, d)
+            _write_json(d / "summary.json", _sim_summary(sim))
+            prog.advance(task)
+    s = _sim_summary(sim)
+    out_console.print(f"[bold]{sc.name}[/]: {s['duration_s']:.0f} s at {s['imu_rate_hz']:g} Hz, "
+                      f"peak {s['peak_g']:.2f} g, max height {s['max_height_km']:.1f} km; "
+                      f"{s['gnss_rows']} GNSS measurements on {s['gnss_satellites']} satellites "
+                      f"({s['mean_visible']:.1f} visible on average); written to {out} in "
+                      f"{time.perf_counter() - t0:.1f} s")
+
+
+def _sim_summary(sim):
+    tr = sim.truth
+    lat, lon, h = tr.geodetic()
+    sats = np.asarray(sim.obs["sat"])
+    k = np.asarray(sim.obs["k"])
+    return {"scenario": sim.scenario.name, "duration_s": float(tr.t[-1]), "imu_rate_hz": 1 / tr.dt,
+            "peak_g": float(np.linalg.norm(tr.f_b, axis=1).max() / 9.80665),
+            "max_height_km": float(h.max() / 1e3), "gnss_rows": int(len(sats)),
+            "gnss_satellites": int(len(set(sats.tolist()))),
+            "mean_visible": float(len(sats) / max(len(np.unique(k)), 1)),
+            "imu_errors": sim.imu.errors.as_dict()}
+
+
+# ----------------------------------------------------------------------------- run
+def _run_outputs(d: Path, rr, figures: bool = True):
+    from ..io.results import errors_table, innovations_table, solution_table, write_parquet
+    res = rr.result
+    write_parquet(solution_table(res), d / "solution.parquet")
+    write_parquet(errors_table(rr.errors, res.layout), d / "errors.parquet")
+    sats = getattr(rr.epochs, "sats", ())
+    write_parquet(innovations_table(res, rr.sim.truth.dt, sats), d / "innovations.parquet")
+    if figures:
+        from ..plots import filter as F
+        f = d / "figures"
+        f.mkdir(exist_ok=True)
+        F.plot_nav_errors(f / "nav_errors.png", rr.errors, res)
+        F.plot_attitude_errors(f / "attitude_errors.png", rr.errors, res)
+        F.plot_all_params(f / "instrument_errors.png", rr.errors, res)
+        pdir = f / "params"
+        pdir.mkdir(exist_ok=True)
+        truth = rr.sim.imu.errors.vector
+        from ..imu.model import PARAM_NAMES
+        for k, n in enumerate(PARAM_NAMES):
+            if res.layout.param_index[k] >= 0:
+                F.plot_param(pdir / f"{n}.png", n, rr.errors, res, truth[k])
+
+
+def _run_summary(rr) -> dict:
+    res, e = rr.result, rr.errors
+    acc = res.accepted
+    frac = float(acc.sum() / max(np.isfinite(res.innov).sum(), 1))
+    nis = res.nis[res.nmeas > 0] / res.nmeas[res.nmeas > 0]
+    return {"final_pos_err_m": float(np.linalg.norm(e["pos"][-1])),
+            "final_vel_err_m_s": float(np.linalg.norm(e["vel"][-1])),
+            "final_att_err_arcmin": (np.abs(e["att"][-1]) / (np.pi / 180 / 60)).tolist(),
+            "max_pos_err_m": float(np.linalg.norm(e["pos"], axis=1).max()),
+            "accepted_fraction": frac, "mean_nis_per_dof": float(nis.mean()) if nis.size else float("nan")}
+
+
+@app.command()
+@cli_errors
+def run(scenario: Optional[str] = ScenarioArg, out: Path = OutOpt,
+        seed: Optional[int] = typer.Option(None, help="Override the scenario seed."),
+        mode: Optional[str] = typer.Option(None, help="tight, loose or none (default: the scenario's)."),
+        figures: bool = typer.Option(True, help="Write the figures.")):
+    """Simulate a scenario and run its filter; write solution.parquet, errors.parquet,
+    innovations.parquet, figures and summary.json."""
+    from .. import pipeline as P
+    from ..io.atomic import atomic_output_dir
+    from ..scenarios.config import load_scenario
+    sc = load_scenario(scenario)
+    if mode not in (None, "tight", "loose", "none"):
+        raise ValueError(f"--mode: expected tight, loose or none, got {mode!r}")
+    t0 = time.perf_counter()
+    with _progress() as prog:
+        task = prog.add_task(f"run {sc.name}", total=3)
+        sim = P.simulate(sc, seed)
+        prog.advance(task)
+        res, meas = P.estimate(sim, seed, mode)
+        rr = P.RunResult(sim, res, P.compute_errors(sim, res), meas)
+        prog.advance(task)
+        with atomic_output_dir(out, overwrite=True) as d:
+            _run_outputs(d, rr, figures)
+            s = _run_summary(rr)
+            _write_json(d / "summary.json", s)
+        prog.advance(task)
+    out_console.print(f"[bold]{sc.name}[/] ({mode or sc.filter_mode}, {res.layout.n} states): final position "
+                      f"error {s['final_pos_err_m']:.3f} m, velocity {s['final_vel_err_m_s']:.4f} m/s, "
+                      f"NIS/dof {s['mean_nis_per_dof']:.3f}, {100 * s['accepted_fraction']:.1f} % of "
+                      f"measurements accepted ({time.perf_counter() - t0:.1f} s) -> {out}")
+
+
+# ----------------------------------------------------------------------------- Monte Carlo
+def _mc(sc, runs, workers, scheduler, mode=None, label="Monte Carlo"):
+    from ..analysis.montecarlo import run_montecarlo
+    with _progress() as prog:
+        task = prog.add_task(f"{label} ({runs} runs)", total=runs)
+        return run_montecarlo(sc, runs, workers, scheduler, lambda i, n: prog.update(task, completed=i), mode)
+
+
+def _mc_outputs(d: Path, mc, figures=True):
+    import pyarrow as pa
+
+    from ..io.results import write_parquet
+    rows = {"run": [], "spawn_key": [], "entropy": [], "wall_s": [], "mean_nees_nav": [],
+            "mean_nees_instr": [], "nis_per_dof": []}
+    keys = sorted({k for r in mc.runs for k in r.claims})
+    for k in keys:
+        rows[f"{k}"] = []
+        rows[f"{k}_sigma3"] = []
+    for r in mc.runs:
+        rows["run"].append(r.index)
+        rows["spawn_key"].append(",".join(map(str, r.spawn_key)))
+        rows["entropy"].append(str(r.entropy))
+        rows["wall_s"].append(r.wall_s)
+        rows["mean_nees_nav"].append(float(np.mean(r.nees_nav)))
+        rows["mean_nees_instr"].append(float(np.mean(r.nees_instr)))
+        rows["nis_per_dof"].append(float(r.nis_sum.sum() / max(r.nis_dof.sum(), 1)))
+        for k in keys:
+            rows[k].append(r.claims.get(k, (np.nan, np.nan))[0])
+            rows[f"{k}_sigma3"].append(r.claims.get(k, (np.nan, np.nan))[1])
+    write_parquet(pa.table(rows), d / "runs.parquet")
+    t, rms, sig = mc.rms_vs_sigma()
+    labels = mc.runs[0].labels
+    tab = {"t_s": np.repeat(t, len(labels)), "state": np.tile(np.array(labels), len(t)),
+           "rms_error": rms.ravel(), "mean_sigma": sig.ravel()}
+    write_parquet(pa.table(tab), d / "rms_vs_sigma.parquet")
+    tn, nav, ins, bn, bi, ni = mc.nees_stats()
+    write_parquet(pa.table({"t_s": tn, "nees_nav": nav, "nees_instr": ins,
+                            "nav_lo": np.full_like(tn, bn[0]), "nav_hi": np.full_like(tn, bn[1]),
+                            "instr_lo": np.full_like(tn, bi[0]), "instr_hi": np.full_like(tn, bi[1])}),
+                  d / "nees.parquet")
+    ts, nr, lo, hi = mc.nis_stats()
+    write_parquet(pa.table({"t_s": ts, "nis_per_dof": nr, "lo": lo, "hi": hi}), d / "nis.parquet")
+    if figures:
+        from ..plots import filter as F
+        f = d / "figures"
+        f.mkdir(exist_ok=True)
+        F.plot_mc_rms(f / "mc_rms_nav.png", t, rms, sig, labels, list(range(9)),
+                      f"RMS error vs mean filter sigma over {mc.n} runs: navigation")
+        instr = [i for i, lab in enumerate(labels) if i >= 9 and lab not in ("cdt", "cddt")]
+        if instr:
+            F.plot_mc_rms(f / "mc_rms_instruments.png", t, rms, sig, labels, instr,
+                          f"RMS error vs mean filter sigma over {mc.n} runs: instruments")
+        F.plot_mc_nees(f / "mc_nees.png", tn, nav, ins, bn, bi, ni, mc.n)
+        F.plot_mc_nis(f / "mc_nis.png", ts, nr, lo, hi)
+    inside_nav = float(np.mean((nav >= bn[0]) & (nav <= bn[1])))
+    inside_ins = float(np.mean((ins >= bi[0]) & (ins <= bi[1])))
+    nis_all = float(np.nansum([r.nis_sum.sum() for r in mc.runs]) / np.nansum([r.nis_dof.sum() for r in mc.runs]))
+    return {"runs": mc.n, "nees_nav_mean": float(nav.mean()), "nees_nav_bounds": list(map(float, bn)),
+            "nees_nav_fraction_inside": inside_nav, "nees_instr_mean": float(ins.mean()),
+            "nees_instr_dof": ni, "nees_instr_bounds": list(map(float, bi)),
+            "nees_instr_fraction_inside": inside_ins, "nis_per_dof": nis_all}
+
+
+@app.command()
+@cli_errors
+def montecarlo(scenario: Optional[str] = ScenarioArg, out: Path = OutOpt,
+               runs: Optional[int] = typer.Option(None, help="Number of runs (default: the scenario's)."),
+               workers: Optional[int] = typer.Option(None, help="Local worker processes."),
+               scheduler: Optional[str] = typer.Option(None, help="Dask scheduler address, e.g. tcp://host:8786."),
+               replay: Optional[int] = typer.Option(None, help="Replay only run I of the campaign (full outputs)."),
+               mode: Optional[str] = typer.Option(None, help="tight, loose or none.")):
+    """Seeded Monte Carlo: RMS error against mean filter sigma per state, NEES and NIS with
+    their chi-square 95 % bounds, per-run summaries (runs.parquet)."""
+    from ..analysis.montecarlo import replay_run
+    from ..io.atomic import atomic_output_dir
+    from ..scenarios.config import load_scenario
+    sc = load_scenario(scenario)
+    n = runs or sc.mc_runs
+    if n < 1:
+        raise ValueError("--runs must be at least 1")
+    if replay is not None:
+        if not 0 <= replay < n:
+            raise ValueError(f"--replay must be in [0, {n - 1}]")
+        rr = replay_run(sc, n, replay, mode)
+        with atomic_output_dir(out, overwrite=True) as d:
+            _run_outputs(d, rr)
+            _write_json(d / "summary.json", {"replayed_run": replay, **_run_summary(rr)})
+        out_console.print(f"replayed run {replay} of {n} -> {out}")
+        return
+    t0 = time.perf_counter()
+    mc = _mc(sc, n, workers or sc.mc_workers, scheduler, mode)
+    with atomic_output_dir(out, overwrite=True) as d:
+        s = _mc_outputs(d, mc)
+        s["claims"] = _claims_json(mc, None)
+        _write_json(d / "summary.json", s)
+    out_console.print(f"{mc.n} runs in {time.perf_counter() - t0:.0f} s: NEES nav {s['nees_nav_mean']:.2f} "
+                      f"(95 % bounds {s['nees_nav_bounds'][0]:.2f}-{s['nees_nav_bounds'][1]:.2f}), instruments "
+                      f"{s['nees_instr_mean']:.2f} ({s['nees_instr_dof']} dof, bounds {s['nees_instr_bounds'][0]:.2f}-"
+                      f"{s['nees_instr_bounds'][1]:.2f}), NIS/dof {s['nis_per_dof']:.3f} -> {out}")
+
+
+# ----------------------------------------------------------------------------- paper
+def _claims_json(mc, single):
+    from ..analysis.claims import CLAIMS
+    rows = []
+    table = {c.key: (p95, med, s3, vals) for c, p95, med, s3, vals in mc.claim_table()} if mc else {}
+    for c in CLAIMS:
+        row = {"claim": c.key, "text": c.text, "short": c.short, "bound": c.bound, "unit": c.unit, "display_scale": c.scale,
+               "window_s": [c.t_start, c.t_end]}
+        if single is not None and c.key in single:
+            row["single_run"], row["single_run_sigma3"] = single[c.key]
+        if c.key in table:
+            p95, med, s3, vals = table[c.key]
+            row.update(mc_p95=p95, mc_median=med, mc_mean_sigma3=s3, mc_runs=int(len(vals)),
+                       mc_fraction_below_bound=float(np.mean(vals < c.bound_si)))
+            row["pass"] = bool(p95 < c.bound_si)
+        rows.append(row)
+    return rows
+
+
+def _print_claims(rows, title):
+    t = Table(title=title)
+    for c in ("claim", "bound", "single run", "MC p95", "MC median", "filter 3-sigma", "result"):
+        t.add_column(c, justify="right" if c not in ("claim", "result") else "left")
+    for r in rows:
+        s = r["display_scale"]
+        u = "" if r["unit"] == "-" else f" {r['unit']}"
+        f = (lambda v: f"{v * s:.3g}") if r["unit"] not in ("m", "m/s", "arcmin") else (lambda v: f"{v * s:.3f}")
+        res = "[green]PASS[/]" if r.get("pass") else "[red]FAIL[/]" if "pass" in r else "-"
+        t.add_row(r["short"], f"< {r['bound']:g}{u}", f(r.get("single_run", np.nan)), f(r.get("mc_p95", np.nan)),
+                  f(r.get("mc_median", np.nan)), f(r.get("mc_mean_sigma3", np.nan)), res)
+    out_console.print(t)
+
+
+@app.command()
+@cli_errors
+def paper(out: Path = OutOpt, runs: int = typer.Option(20, help="Monte Carlo runs (>= 1)."),
+          workers: int = typer.Option(2, help="Local worker processes."),
+          scheduler: Optional[str] = typer.Option(None, help="Dask scheduler address."),
+          scenario: Optional[str] = typer.Option(None, help="Scenario instead of the paper preset.")):
+    """Reproduce the paper: one run with every figure, a Monte Carlo of RUNS runs, the claims
+    table (bound, single run, MC 95th percentile, filter 3-sigma, PASS/FAIL), results.json."""
+    from .. import pipeline as P
+    from ..analysis.claims import claim_metrics
+    from ..analysis.observability import claim_support, observability_table
+    from ..io.atomic import atomic_output_dir
+    from ..plots.trajectory import plot_acceleration, plot_jerk
+    from ..scenarios.config import load_scenario
+    if runs < 1:
+        raise ValueError("--runs must be at least 1")
+    sc = load_scenario(scenario or "paper")
+    t0 = time.perf_counter()
+    with _progress() as prog:
+        task = prog.add_task("single run", total=2)
+        rr = P.run(sc)
+        prog.advance(task)
+    single = claim_metrics(rr.errors, rr.result)
+    mc = _mc(sc, runs, workers, scheduler)
+    rows = _claims_json(mc, single)
+    with atomic_output_dir(out, overwrite=True) as d:
+        _run_outputs(d, rr)
+        f = d / "figures"
+        plot_acceleration(rr.sim.truth, f / "fig2_acceleration.png")
+        plot_jerk(rr.sim.truth, f / "fig3_jerk.png")
+        mcd = d / "montecarlo"
+        mcd.mkdir()
+        mcs = _mc_outputs(mcd, mc)
+        obs = observability_table(rr.result)
+        sup = claim_support(rr.result)
+        _write_csv(d / "observability.csv", obs)
+        _write_csv(d / "claims.csv", rows)
+        from ..plots.filter import plot_observability
+        plot_observability(f / "observability.png", rr.result)
+        results = {"scenario": sc.name, "seed": sc.seed, "monte_carlo": mcs, "claims": rows,
+                   "claim_support": sup, "observability": obs, "single_run": _run_summary(rr),
+                   "k2_unit": "1/(m/s^2)", "wall_time_s": time.perf_counter() - t0}
+        _write_json(d / "results.json", results)
+    _print_claims(rows, f"The paper's claims: single run and Monte Carlo over {mc.n} runs")
+    failed = [r for r in rows if r.get("pass") is False]
+    if failed:
+        out_console.print("[red]Not met:[/] " + "; ".join(
+            f"{r['text']} (MC p95 {r['mc_p95'] * r['display_scale']:.3g} vs bound {r['bound']:g})" for r in failed)
+            + ". See the README section 'Where the reproduction departs from the paper'.")
+    out_console.print(f"NEES nav {mcs['nees_nav_mean']:.2f} (bounds {mcs['nees_nav_bounds'][0]:.2f}-"
+                      f"{mcs['nees_nav_bounds'][1]:.2f}), instruments {mcs['nees_instr_mean']:.2f} "
+                      f"({mcs['nees_instr_dof']} dof), NIS/dof {mcs['nis_per_dof']:.3f}; "
+                      f"{time.perf_counter() - t0:.0f} s -> {out}")
+
+
+def _write_csv(path, rows):
+    import csv
+    import io
+    from ..io.atomic import atomic_write_text
+    if not rows:
+        atomic_write_text(path, "")
+        return
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=keys)
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: (json.dumps(v) if isinstance(v, (list, tuple)) else v) for k, v in r.items()})
+    atomic_write_text(path, buf.getvalue())
+
+
+# ----------------------------------------------------------------------------- observability
+@app.command()
+@cli_errors
+def observability(scenario: Optional[str] = ScenarioArg, out: Path = OutOpt):
+    """Covariance analysis: for each state, how much and when its sigma drops along the
+    trajectory (table and plot), and which claims the trajectory can support."""
+    from .. import pipeline as P
+    from ..analysis.observability import claim_support, observability_table
+    from ..io.atomic import atomic_output_dir
+    from ..plots.filter import plot_observability
+    from ..scenarios.config import load_scenario
+    sc = load_scenario(scenario)
+    rr = P.run(sc)
+    obs = observability_table(rr.result)
+    sup = claim_support(rr.result) if sc.trajectory_kind == "ballistic" else []
+    with atomic_output_dir(out, overwrite=True) as d:
+        _write_csv(d / "observability.csv", obs)
+        _write_csv(d / "claim_support.csv", sup)
+        plot_observability(d / "observability.png", rr.result)
+    t = Table(title="sigma / prior sigma along the trajectory")
+    cols = [k for k in obs[0] if k.startswith("ratio_at") or k.startswith("t_below")]
+    t.add_column("state")
+    for c in cols:
+        t.add_column(c.replace("ratio_at_", "at ").replace("t_below_", "t(<") + ("" if "ratio" in c else ")"))
+    for r in obs:
+        t.add_row(r["state"], *[f"{r[c]:.3g}" for c in cols])
+    out_console.print(t)
+    for s in sup:
+        out_console.print(f"{s['claim']}: filter 3-sigma {s['sigma3_at_start']:.3g} at the window start vs bound "
+                          f"{s['bound_si']:g} (SI) -> {'supportable' if s['supportable_from_window_start'] else 'NOT supportable'}"
+                          f" (3-sigma below bound from t = {s['t_3sigma_below_bound']:.0f} s)")
+
+
+def _register_subapps():
+    from . import spp as spp_cli
+    app.add_typer(spp_cli.app, name="spp")
+    try:
+        from . import process as process_cli
+        app.add_typer(process_cli.app, name="process")
+    except ImportError:
+        pass
+
+
+_register_subapps()
+
+
+def main():  # pragma: no cover
+    app()
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(app())
