@@ -9,7 +9,7 @@ from numba import njit
 
 from ..ins._kernels import compensate_nb, quat_to_dcm_nb, step_e, step_l
 from .error_model import build_F_nb
-from .measurements import tight_predict_nb
+from .measurements import tight_predict_k_nb
 
 
 @njit(cache=True)
@@ -291,7 +291,7 @@ def run_filter(frame_id, dth_m, dv_m, T, cov_steps,
                meas_idx, mode, sat_pos, sat_vel, pr, prr, pr_sig, prr_sig, ch_ok,
                loose_z, loose_sig, gate, closed_loop,
                out_idx, out_q, out_v, out_r, out_clk, out_p, out_x, out_sig,
-               innov, innov_s, accepted, nis, nmeas):
+               innov, innov_s, accepted, nis, nmeas, pout_idx, out_P):
     """The engine loop over IMU samples; see engine.py for the algorithm."""
     n = P0.shape[0]
     N = dth_m.shape[0]
@@ -344,6 +344,8 @@ def run_filter(frame_id, dth_m, dv_m, T, cov_steps,
     s_acc = 0  # IMU samples since the last covariance propagation
     km = 0     # next measurement epoch
     jo = 0     # next output slot
+    jp = 0     # next full-covariance output slot
+    npout = pout_idx.shape[0]
     # output 0 = initial state
     nout = out_idx.shape[0]
 
@@ -402,7 +404,7 @@ def run_filter(frame_id, dth_m, dv_m, T, cov_steps,
                 for m in range(M):
                     if not ch_ok[km, m]:
                         continue
-                    rho, rdot = tight_predict_nb(r, v, clk[0], clk[1], sat_pos[km, m], sat_vel[km, m], u, hr)
+                    rho, rdot, kf = tight_predict_k_nb(r, v, clk[0], clk[1], sat_pos[km, m], sat_vel[km, m], u, hr)
                     if pr_sig[km, m] > 0.0:
                         for i in range(8):
                             Ha[mm, i] = 0.0
@@ -416,7 +418,7 @@ def run_filter(frame_id, dth_m, dv_m, T, cov_steps,
                     if prr_sig[km, m] > 0.0:
                         for i in range(3):
                             Ha[mm, i] = hr[i]
-                            Ha[mm, 3 + i] = u[i]
+                            Ha[mm, 3 + i] = kf * u[i]
                         Ha[mm, 6] = 0.0
                         Ha[mm, 7] = 1.0
                         nu_b[mm] = prr[km, m] - rdot
@@ -484,4 +486,7 @@ def run_filter(frame_id, dth_m, dv_m, T, cov_steps,
             for i in range(n):
                 out_sig[jo, i] = np.sqrt(max(P[i, i], 0.0))
             jo += 1
+        if jp < npout and pout_idx[jp] == k:
+            out_P[jp] = P
+            jp += 1
     return P

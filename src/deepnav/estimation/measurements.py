@@ -13,11 +13,17 @@ state by the Earth's rotation during the signal flight, so no Sagnac term remain
                                 it from its own time tag, t_tx = t_tag - PR/c - dt_s,
                                 exact whatever its clock bias)
     rho_j = |S_j| + cdt_hat,                    u_j = S_j / |S_j|
-    rdot_j = (sdot_j - v_hat) . u_j + cddt_hat
+    rdot_j = (sdot_j - v_hat) . u_j / (1 + u_j . sdot_j / c) + cddt_hat
 
-    g        = (sdot - v)^T (I - u u^T) / |S|
+The factor ``1 / (1 + u . sdot / c)`` is the light-time rate (``dt_tx/dt_rx = 1 - rdot/c``):
+without it a 5 km/s vehicle sees a systematic 0.05 m/s error, half the paper's
+pseudorange-rate noise. With ``k = 1 / (1 + u . sdot / c)``::
+
+    h_r      = k (sdot - v)^T (I - u u^T) / |S| - (w.u) k^2 sdot^T (I - u u^T) / (c |S|)
     d(rho)   ~= u . dr + d(cdt)
-    d(rdot)  ~= u . dv + g . dr + d(cddt)
+    d(rdot)  ~= k u . dv + h_r . dr + d(cddt)
+
+(the second term of h_r is the derivative of k through u, 1e-5 of the first).
 
 (the rows of H; ``dr = r_hat - r``, clock residual ``true - estimated``).
 
@@ -34,9 +40,11 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from ..constants import C_LIGHT
+
 from .layout import StateLayout
 
-__all__ = ["NavPoint", "tight_predict_nb", "TightModel", "LooseModel"]
+__all__ = ["NavPoint", "tight_predict_nb", "tight_predict_k_nb", "TightModel", "LooseModel"]
 
 
 @dataclass(frozen=True)
@@ -51,9 +59,10 @@ class NavPoint:
 
 
 @njit(cache=True)
-def tight_predict_nb(r, v, cdt, cddt, s, sd, u_out, hr_out):
+def tight_predict_k_nb(r, v, cdt, cddt, s, sd, u_out, hr_out):
     """Predicted pseudorange and rate for one satellite; fills the LOS unit vector
-    ``u_out`` and the rate's position row ``hr_out``. Returns (rho, rdot)."""
+    ``u_out`` and the rate's position row ``hr_out``. Returns (rho, rdot, k) with ``k``
+    the light-time rate factor (the rate's velocity row is ``k u``)."""
     S0 = s[0] - r[0]
     S1 = s[1] - r[1]
     S2 = s[2] - r[2]
@@ -65,10 +74,21 @@ def tight_predict_nb(r, v, cdt, cddt, s, sd, u_out, hr_out):
     w1 = sd[1] - v[1]
     w2 = sd[2] - v[2]
     wu = w0 * u_out[0] + w1 * u_out[1] + w2 * u_out[2]
-    hr_out[0] = (w0 - wu * u_out[0]) / d
-    hr_out[1] = (w1 - wu * u_out[1]) / d
-    hr_out[2] = (w2 - wu * u_out[2]) / d
-    return d + cdt, wu + cddt
+    su = sd[0] * u_out[0] + sd[1] * u_out[1] + sd[2] * u_out[2]
+    k = 1.0 / (1.0 + su / C_LIGHT)
+    # h_r = k (w - (w.u) u)/d  -  (w.u) k^2 (sd - (sd.u) u) / (c d)
+    c2 = wu * k * k / (C_LIGHT * d)
+    hr_out[0] = k * (w0 - wu * u_out[0]) / d - c2 * (sd[0] - su * u_out[0])
+    hr_out[1] = k * (w1 - wu * u_out[1]) / d - c2 * (sd[1] - su * u_out[1])
+    hr_out[2] = k * (w2 - wu * u_out[2]) / d - c2 * (sd[2] - su * u_out[2])
+    return d + cdt, k * wu + cddt, k
+
+
+@njit(cache=True)
+def tight_predict_nb(r, v, cdt, cddt, s, sd, u_out, hr_out):
+    """:func:`tight_predict_k_nb` without the factor k: returns (rho, rdot)."""
+    rho, rdot, k = tight_predict_k_nb(r, v, cdt, cddt, s, sd, u_out, hr_out)
+    return rho, rdot
 
 
 @dataclass(frozen=True)
@@ -89,11 +109,11 @@ class TightModel:
         u, hr = np.empty(3), np.empty(3)
         ip, iv, ic = layout.start("pos"), layout.start("vel"), layout.start("clock")
         for j in range(M):
-            zp[j], zr[j] = tight_predict_nb(nav.r, nav.v, nav.cdt, nav.cddt,
-                                            np.asarray(sat_pos[j], float), np.asarray(sat_vel[j], float), u, hr)
+            zp[j], zr[j], kf = tight_predict_k_nb(nav.r, nav.v, nav.cdt, nav.cddt, np.asarray(sat_pos[j], float),
+                                                np.asarray(sat_vel[j], float), u, hr)
             Hp[j, ip:ip + 3] = u
             Hp[j, ic] = 1.0
-            Hr[j, iv:iv + 3] = u
+            Hr[j, iv:iv + 3] = kf * u
             Hr[j, ip:ip + 3] = hr
             Hr[j, ic + 1] = 1.0
         parts = [(zp, Hp, np.broadcast_to(pr_sigma, (M,)))] if self.use_pr else []
