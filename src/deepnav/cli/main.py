@@ -435,6 +435,32 @@ def observability(scenario: Optional[str] = ScenarioArg, out: Path = OutOpt):
                           f" (3-sigma below bound from t = {s['t_3sigma_below_bound']:.0f} s)")
 
 
+@app.command()
+@cli_errors
+def compare(scenario: str = typer.Argument(..., help="Scenario with [[events.*]] windows, e.g. paper-few-sats."),
+            out: Path = OutOpt, seed: Optional[int] = typer.Option(None, help="Override the scenario seed.")):
+    """Fewer than four satellites / outages: tight vs loose vs pure INS on the same data
+    (error growth in each window, error against the filter's 3-sigma, re-convergence)."""
+    from ..analysis.events import event_comparison
+    from ..io.atomic import atomic_output_dir
+    from ..scenarios.config import load_scenario
+    sc = load_scenario(scenario)
+    res = event_comparison(sc, seed)
+    rows = [{"variant": v, **r} for v, rs in res.items() for r in rs]
+    with atomic_output_dir(out, overwrite=True) as d:
+        _write_json(d / "events.json", res)
+        _write_csv(d / "events.csv", rows)
+    t = Table(title=f"{sc.name}: position error in the event windows")
+    for c in ("variant", "window (s)", "kind", "updates", "err at start (m)", "max in window (m)",
+              "growth (m)", "max err / 3-sigma", "30 s after (m)"):
+        t.add_column(c)
+    for r in rows:
+        t.add_row(r["variant"], f"{r['window_s'][0]:.0f}-{r['window_s'][1]:.0f}", r["kind"],
+                  str(r["updates_in_window"]), f"{r['pos_err_start_m']:.2f}", f"{r['pos_err_max_in_window_m']:.2f}",
+                  f"{r['growth_m']:.2f}", f"{r['max_err_over_3sigma']:.2f}", f"{r['pos_err_30s_after_m']:.2f}")
+    out_console.print(t)
+
+
 def _register_subapps():
     from . import spp as spp_cli
     app.add_typer(spp_cli.app, name="spp")

@@ -1,0 +1,717 @@
+"""Aided tracking channels: correlator model + discriminators + loop filters + NCOs.
+
+Driving inputs (computed elsewhere, e.g. from geometry), one value per coherent
+interval k = 0..K-1 of length T, per channel: arrays of shape (K, nch)
+(:class:`SignalTruth`):
+
+* ``tau_chips``  code delay of the incoming signal at mid-interval, chips
+                 (= true pseudorange / chip length, chip length = c / R_c)
+* ``phase_cyc``  carrier phase of the incoming signal at mid-interval, cycles
+                 (= -pseudorange / lambda + const: the phase falls as range grows)
+* ``doppler_hz`` mean carrier Doppler over the interval, Hz, f_D = -rhodot / lambda
+* ``cn0_dbhz``   carrier-to-noise density, dB-Hz (apply jamming before, see correlator)
+* ``bit``        data-bit sign +/-1 (interval k starts at t = k T; bit edges at
+                 multiples of 20 ms, so T in {1, 2, 4, 5, 10, 20} ms is bit-aligned)
+
+Optional aiding (:class:`Aiding`, same shape): predicted Doppler ``doppler_hz`` (Hz)
+and Doppler rate ``doppler_rate_hz_s`` (Hz/s) valid at the start of interval k, the
+predicted code Doppler ``code_doppler_chips_s`` (chip/s, = f_D R_c / f_carrier,
+i.e. -rhodot / chip length) and the predicted code delay ``tau_chips`` (mid-interval),
+used only to re-initialise the code NCO after loss of lock (no search).
+
+One step (interval k), per channel, with NCO state (theta_r, tau_r) at the start:
+
+    carrier NCO:  f_k = f_aid,k + f_loop      (f_aid = 0 unaided),  fdot_k = fdot_aid,k
+                  fbar = f_k + fdot_k T/2,  theta_mid = theta_r + f_k T/2 + fdot_k T^2/8
+    code NCO:     taudot = -fbar R_c/f_c + v_dll (carrier-aided DLL), or
+                  taudot = -cdop_aid,k + v_dll (external code aiding), or v_dll alone
+                  tau_mid = tau_r + taudot T/2
+    errors:       eps = tau_sig - tau_mid [chips],  dphi = phase_sig - theta_mid [cycles],
+                  df = f_D - fbar [Hz]
+    correlators:  I, Q of E/P/L from :mod:`deepnav.tracking.correlator` (unit noise)
+    discriminators (unit slope, estimate eps, dphi, df): DLL (normalised E-L power,
+                  E-L power / A^2_hat, or dot product / A^2_hat), Costas atan or pilot
+                  atan2, FLL cross/dot between consecutive prompts
+    loop filters: :mod:`deepnav.tracking.loopfilters` -> f_loop (Hz), v_dll (chip/s)
+    NCO update:   theta_r += f_k T + fdot_k T^2/2,  tau_r += taudot T
+
+The new f_loop and v_dll apply from the next interval (one-interval loop delay).
+Every 20 ms (bit-aligned block of M = 20 ms / T prompts) the phase-lock indicator
+cos(2 dphi)_hat = NBD/NBP is formed and low-pass filtered; when it stays below the
+threshold for ``lost_blocks`` blocks, or when the C/N0 estimate (code-lock detector)
+falls below ``cn0_lock_threshold_dbhz``, the channel declares loss of lock, and if it is
+carrier-aided and ``reacquire`` is set, the loop states are zeroed (NCO frequency =
+aiding) and the code NCO is set to the predicted delay. The C/N0 estimate (narrow-to-
+wide power ratio over the blocks, or moments) is refreshed every ``cn0_window_s``.
+
+Measurements (every 1/output_rate_hz, at the window end t):
+
+    pseudorange       rho_hat    = tau_r(t) c / R_c                          [m]
+    pseudorange rate  rhodot_hat = -lambda (theta_r(t) - theta_r(t - W)) / W  [m/s]
+                      (mean over the window W, i.e. tagged at t - W/2)
+
+with sigmas from the estimated C/N0 and the exact noise gains of the discrete loops
+(:mod:`deepnav.tracking.theory`).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+from deepnav.constants import C_LIGHT, CA_CHIP_RATE, F_L1
+from deepnav.tracking import _kernels as kn
+from deepnav.tracking import discriminators as dsc
+from deepnav.tracking import theory
+from deepnav.tracking.correlator import (bandlimited_autocorrelation,
+                                         bandlimited_autocorrelation_slope, correlation_table,
+                                         epl_noise_cholesky)
+from deepnav.tracking.loopfilters import (CarrierLoopFilter, CodeLoopFilter, dll_gains,
+                                          fll_gains, pll_gains)
+
+_DLL_KINDS = {"emlp_norm": 0, "emlp_power": 1, "dot": 2}
+_PLL_KINDS = {"costas": 0, "pilot": 1}
+_CODE_AID = {"none": 0, "carrier": 1, "external": 2}
+_CN0_EST = {"nwpr": 0, "moments": 1}
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    """Tracking-channel parameters (SI; bandwidths are one-sided noise bandwidths, Hz)."""
+
+    T: float = 1e-3                      # coherent interval, s (divides 20 ms)
+    pll_order: int = 3                   # 0 (pure FLL), 1, 2, 3
+    pll_bn_hz: float = 15.0
+    fll_order: int = 0                   # 0 (none), 1, 2 (FLL assist)
+    fll_bn_hz: float = 10.0
+    dll_order: int = 1                   # 1 (carrier/externally aided), 2
+    dll_bn_hz: float = 1.0
+    spacing_chips: float = 1.0           # early-late spacing d
+    dll_disc: str = "emlp_power"         # 'emlp_norm', 'emlp_power', 'dot'
+    pll_disc: str = "costas"             # 'costas' (data), 'pilot'
+    code_aiding: str = "carrier"         # 'carrier', 'external', 'none'
+    carrier_aiding: bool = False         # external Doppler / Doppler-rate aiding
+    pld_threshold: float = 0.5           # on filtered cos(2 dphi)
+    pld_tau_s: float = 0.1               # PLD smoothing time constant
+    lost_blocks: int = 5                 # 20-ms blocks below threshold -> loss of lock
+    reacquire: bool = True
+    amp_tau_s: float = 1.0               # smoothing of the signal-power estimate
+    cn0_estimator: str = "nwpr"          # 'nwpr' or 'moments'
+    cn0_window_s: float = 1.0
+    cn0_lock_threshold_dbhz: float = 20.0  # code-lock detector: C/N0 estimate below -> lost
+    output_rate_hz: float = 100.0
+    carrier_hz: float = F_L1
+    chip_rate: float = CA_CHIP_RATE
+    frontend_bw_hz: float | None = None  # two-sided RF bandwidth; None: ideal (infinite)
+
+    def __post_init__(self):
+        m = 0.02 / self.T
+        if abs(m - round(m)) > 1e-9 or round(m) < 1:
+            raise ValueError(f"LoopConfig.T={self.T}: must divide 20 ms (bit-aligned integration)")
+        n_out = 1.0 / (self.output_rate_hz * self.T)
+        if abs(n_out - round(n_out)) > 1e-9 or round(n_out) < 1:
+            raise ValueError(f"LoopConfig.output_rate_hz={self.output_rate_hz}: 1/rate must be a"
+                             f" multiple of T={self.T}")
+        for name, table in (("dll_disc", _DLL_KINDS), ("pll_disc", _PLL_KINDS),
+                            ("code_aiding", _CODE_AID), ("cn0_estimator", _CN0_EST)):
+            if getattr(self, name) not in table:
+                raise ValueError(f"LoopConfig.{name}={getattr(self, name)!r}: one of {list(table)}")
+        if self.pll_order == 0 and self.fll_order == 0:
+            raise ValueError("LoopConfig: need a PLL or an FLL")
+        if self.cn0_estimator == "nwpr" and self.m_blk < 2:
+            raise ValueError("LoopConfig: NWPR C/N0 estimator needs T < 20 ms; use 'moments'")
+
+    @property
+    def m_blk(self) -> int:
+        """Prompts per 20-ms block."""
+        return int(round(0.02 / self.T))
+
+    @property
+    def n_out(self) -> int:
+        """Intervals per output epoch."""
+        return int(round(1.0 / (self.output_rate_hz * self.T)))
+
+    @property
+    def kc_blk(self) -> int:
+        """Blocks per C/N0 estimate."""
+        return max(1, int(round(self.cn0_window_s / 0.02)))
+
+    @property
+    def pll_coeffs(self) -> tuple[float, float, float]:
+        return pll_gains(self.pll_order, self.pll_bn_hz)
+
+    @property
+    def fll_coeffs(self) -> tuple[float, float]:
+        return fll_gains(self.fll_order, self.fll_bn_hz)
+
+    @property
+    def dll_coeffs(self) -> tuple[float, float]:
+        return dll_gains(self.dll_order, self.dll_bn_hz)
+
+    @property
+    def bw_chips(self) -> float | None:
+        """Two-sided front-end bandwidth in chip-rate units (None: ideal code)."""
+        return None if self.frontend_bw_hz is None else self.frontend_bw_hz / self.chip_rate
+
+    @property
+    def wavelength_m(self) -> float:
+        return C_LIGHT / self.carrier_hz
+
+    @property
+    def chip_m(self) -> float:
+        return C_LIGHT / self.chip_rate
+
+
+@dataclass
+class SignalTruth:
+    """True signal parameters per interval, each (K, nch); see the module docstring."""
+
+    tau_chips: np.ndarray
+    phase_cyc: np.ndarray
+    doppler_hz: np.ndarray
+    cn0_dbhz: np.ndarray
+    bit: np.ndarray
+
+    def __post_init__(self):
+        shp = np.shape(self.tau_chips)
+        if len(shp) == 1:
+            shp = (shp[0], 1)
+        for name in ("tau_chips", "phase_cyc", "doppler_hz", "cn0_dbhz", "bit"):
+            a = np.asarray(getattr(self, name), dtype=np.float64)
+            a = np.broadcast_to(a.reshape(a.shape[0], -1) if a.ndim == 1 else a, shp)
+            setattr(self, name, np.ascontiguousarray(a))
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.tau_chips.shape
+
+
+@dataclass
+class Aiding:
+    """Aiding from the navigation solution per interval, each (K, nch); module docstring."""
+
+    doppler_hz: np.ndarray
+    doppler_rate_hz_s: np.ndarray
+    code_doppler_chips_s: np.ndarray
+    tau_chips: np.ndarray
+
+    def __post_init__(self):
+        shp = np.shape(self.doppler_hz)
+        if len(shp) == 1:
+            shp = (shp[0], 1)
+        for name in ("doppler_hz", "doppler_rate_hz_s", "code_doppler_chips_s", "tau_chips"):
+            a = np.asarray(getattr(self, name), dtype=np.float64)
+            a = np.broadcast_to(a.reshape(a.shape[0], -1) if a.ndim == 1 else a, shp)
+            setattr(self, name, np.ascontiguousarray(a))
+
+
+def truth_from_range(rho_edges_m, cn0_dbhz, T: float, bit=1.0,
+                     carrier_hz: float = F_L1, chip_rate: float = CA_CHIP_RATE) -> SignalTruth:
+    """Build :class:`SignalTruth` from the line-of-sight range at interval edges.
+
+    ``rho_edges_m``: range (or pseudorange) at t = k T, k = 0..K, shape (K+1,) or (K+1, nch).
+    ``cn0_dbhz`` and ``bit`` broadcast against (K, nch) (a (nch,) array is per channel);
+    for a single channel given as 1-D range, 1-D inputs are time series (K,).
+    Mid-interval values use the edge mean (error rho'' T^2 / 8); the Doppler is the exact
+    interval mean -(rho_{k+1} - rho_k) / (lambda T).
+    """
+    r = np.asarray(rho_edges_m, dtype=np.float64)
+    single = r.ndim == 1
+    if single:
+        r = r[:, None]
+    lam = C_LIGHT / carrier_hz
+    lc = C_LIGHT / chip_rate
+    mid = 0.5 * (r[1:] + r[:-1])
+    K, nch = mid.shape
+
+    def _b(x):   # single channel: 1-D = time series; else numpy broadcasting (channel last)
+        x = np.asarray(x, dtype=float)
+        if single and x.ndim == 1:
+            x = x[:, None]
+        return np.broadcast_to(x, (K, nch))
+
+    cn0, b = _b(cn0_dbhz), _b(bit)
+    return SignalTruth(mid / lc, -mid / lam, -(r[1:] - r[:-1]) / (lam * T), cn0, b)
+
+
+def aiding_from_range(rho_edges_m, rhodot_m_s, rhoddot_m_s2, T: float,
+                      carrier_hz: float = F_L1, chip_rate: float = CA_CHIP_RATE) -> Aiding:
+    """Build :class:`Aiding` from predicted range (edges, (K+1, nch)), range rate and
+    range acceleration at the interval starts ((K, nch)): f = -rhodot/lambda,
+    fdot = -rhoddot/lambda, code Doppler = -rhodot / chip length."""
+    r = np.asarray(rho_edges_m, dtype=np.float64)
+    v = np.asarray(rhodot_m_s, dtype=np.float64)
+    a = np.asarray(rhoddot_m_s2, dtype=np.float64)
+    if r.ndim == 1:
+        r, v, a = r[:, None], v[:, None], a[:, None]
+    lam = C_LIGHT / carrier_hz
+    lc = C_LIGHT / chip_rate
+    mid = 0.5 * (r[1:] + r[:-1])
+    return Aiding(-v / lam, -a / lam, -v / lc, mid / lc)
+
+
+def _as_configs(configs, nch: int) -> list[LoopConfig]:
+    if isinstance(configs, LoopConfig):
+        return [configs] * nch
+    cl = list(configs)
+    if len(cl) != nch:
+        raise ValueError(f"got {len(cl)} LoopConfig for {nch} channels")
+    if len({c.T for c in cl}) != 1 or len({c.n_out for c in cl}) != 1:
+        raise ValueError("all channels of one run must share T and output_rate_hz")
+    return cl
+
+
+def dll_gain_constant(config: LoopConfig) -> float:
+    """Gain k making the configured DLL discriminator unit-slope at eps = 0.
+
+    With R the (ideal or band-limited) correlation, R0 = R(0), r = R(d/2), r' = R'(d/2):
+    'emlp_norm'  k (|L|^2-|E|^2)/(|L|^2+|E|^2),  k = -r / (2 r')          (ideal: (2-d)/4)
+    'emlp_power' k (|L|^2-|E|^2) / A2_hat,      k = -R0^2 / (4 r r')      (ideal: 1/(4(1-d/2)))
+    'dot'        k Re{(L-E) P*} / A2_hat,       k = -R0 / (2 r')          (ideal: 1/2)
+    where A2_hat estimates the prompt signal power A^2 R0 (unit-noise units).
+    """
+    d = config.spacing_chips
+    if config.bw_chips is None:
+        r0, r, rp = 1.0, 1.0 - 0.5 * d, -1.0
+    else:
+        r0, r = bandlimited_autocorrelation(np.array([0.0, 0.5 * d]), config.bw_chips)
+        rp = float(bandlimited_autocorrelation_slope(0.5 * d, config.bw_chips))
+    if config.dll_disc == "emlp_norm":
+        return -r / (2.0 * rp)
+    if config.dll_disc == "emlp_power":
+        return -r0 * r0 / (4.0 * r * rp)
+    return -r0 / (2.0 * rp)
+
+
+_TABLE_CACHE: dict = {}
+
+
+def _corr_table(bw_chips: float):
+    key = round(bw_chips, 12)
+    if key not in _TABLE_CACHE:
+        _TABLE_CACHE[key] = correlation_table(bw_chips)
+    return _TABLE_CACHE[key]
+
+
+def pack_params(configs: Sequence[LoopConfig]) -> tuple[np.ndarray, np.ndarray]:
+    """Pack configs into the kernel's (nch, NP) parameter array and (nch, NT) R table."""
+    P = np.zeros((len(configs), kn.NP))
+    tabs = [None] * len(configs)
+    for i, c in enumerate(configs):
+        c1p, c2p, c3p = c.pll_coeffs
+        c2f, c3f = c.fll_coeffs
+        d1, d2 = c.dll_coeffs
+        L = epl_noise_cholesky(c.spacing_chips, c.bw_chips)
+        P[i, kn.P_KDLL] = dll_gain_constant(c)
+        if c.bw_chips is not None:
+            x0, dx, tab = _corr_table(c.bw_chips)
+            P[i, kn.P_BL] = 1.0
+            P[i, kn.P_RT_X0] = x0
+            P[i, kn.P_RT_DX] = dx
+            P[i, kn.P_SIGSCALE] = 1.0 / np.sqrt(float(bandlimited_autocorrelation(0.0, c.bw_chips)))
+            tabs[i] = tab
+        P[i, kn.P_FC] = c.carrier_hz
+        P[i, kn.P_RC] = c.chip_rate
+        P[i, kn.P_D] = c.spacing_chips
+        P[i, [kn.P_C1P, kn.P_C2P, kn.P_C3P]] = (c1p, c2p, c3p)
+        P[i, [kn.P_C2F, kn.P_C3F]] = (c2f, c3f)
+        P[i, [kn.P_DC1, kn.P_DC2]] = (d1, d2)
+        P[i, kn.P_DLL_TYPE] = _DLL_KINDS[c.dll_disc]
+        P[i, kn.P_PLL_TYPE] = _PLL_KINDS[c.pll_disc]
+        P[i, kn.P_CODE_AID] = _CODE_AID[c.code_aiding]
+        P[i, kn.P_CAR_AID] = 1.0 if c.carrier_aiding else 0.0
+        P[i, kn.P_PLD_THR] = c.pld_threshold
+        P[i, kn.P_PLD_ALPHA] = min(1.0, 0.02 / c.pld_tau_s)
+        P[i, kn.P_NLOST] = c.lost_blocks
+        P[i, kn.P_REACQ] = 1.0 if c.reacquire else 0.0
+        P[i, kn.P_AMP_ALPHA] = min(1.0, c.T / c.amp_tau_s)
+        P[i, kn.P_CN0_EST] = _CN0_EST[c.cn0_estimator]
+        P[i, [kn.P_L11, kn.P_L21, kn.P_L22, kn.P_L31, kn.P_L32, kn.P_L33]] = (
+            L[0, 0], L[1, 0], L[1, 1], L[2, 0], L[2, 1], L[2, 2])
+        P[i, kn.P_FLL_ON] = 1.0 if c.fll_order > 0 else 0.0
+        P[i, kn.P_KC] = c.kc_blk
+        P[i, kn.P_CN0_THR] = c.cn0_lock_threshold_dbhz
+    nt = max([t.size for t in tabs if t is not None], default=2)
+    rtab = np.zeros((len(configs), nt))
+    for i, t in enumerate(tabs):
+        if t is not None:
+            rtab[i, :t.size] = t
+    return P, rtab
+
+
+def init_state(configs, tau0_chips, f0_hz=0.0, phase0_cyc=0.0, cn0_init_dbhz=45.0) -> np.ndarray:
+    """Initial (nch, NS) state: code NCO delay ``tau0_chips`` and carrier NCO phase
+    ``phase0_cyc`` at t = 0; ``f0_hz`` is the initial NCO frequency of an unaided loop, or
+    the initial residual added to the aiding of an aided one. Arrays of shape (nch,)."""
+    tau0 = np.atleast_1d(np.asarray(tau0_chips, dtype=float))
+    nch = tau0.size
+    cl = _as_configs(configs, nch)
+    f0 = np.broadcast_to(np.asarray(f0_hz, dtype=float), (nch,))
+    th0 = np.broadcast_to(np.asarray(phase0_cyc, dtype=float), (nch,))
+    cn0 = np.broadcast_to(np.asarray(cn0_init_dbhz, dtype=float), (nch,))
+    S = np.zeros((nch, kn.NS))
+    S[:, kn.S_TAU] = tau0
+    S[:, kn.S_TH] = th0
+    S[:, kn.S_TH0] = th0
+    S[:, kn.S_FL] = f0
+    S[:, kn.S_X2] = f0
+    S[:, kn.S_PLD] = 1.0
+    S[:, kn.S_LOCK] = 1.0
+    S[:, kn.S_CN0] = cn0
+    S[:, kn.S_AMP2] = [2.0 * 10.0 ** (0.1 * cn0[i]) * cl[i].T for i in range(nch)]
+    return S
+
+
+def init_state_from_truth(configs, truth: SignalTruth, dtau_chips=0.0, dphase_cyc=0.0,
+                          dfreq_hz=0.0, cn0_init_dbhz=None, aiding: Aiding | None = None,
+                          fdot_hz_s=0.0):
+    """Initial state placed on the truth of interval 0 plus given errors (replica - truth).
+
+    Back-propagates the mid-interval truth to t = 0: tau0 = tau_mid + (f_D R_c/f_c) T/2,
+    phase0 = phase_mid - f_D T/2. With carrier aiding (``aiding`` given) the loop residual
+    starts at f_D - f_aid + dfreq_hz, otherwise the NCO frequency starts at f_D + dfreq_hz
+    and its rate integrator at ``fdot_hz_s`` (Hz/s). An unaided DLL (code_aiding 'none')
+    starts with the true delay rate -f_D R_c / f_c in its integrator.
+    """
+    K, nch = truth.shape
+    cl = _as_configs(configs, nch)
+    T = cl[0].T
+    fd = truth.doppler_hz[0]
+    rc = np.array([c.chip_rate for c in cl])
+    fc = np.array([c.carrier_hz for c in cl])
+    tau0 = truth.tau_chips[0] + fd * rc / fc * 0.5 * T + dtau_chips
+    th0 = truth.phase_cyc[0] - 0.5 * fd * T + dphase_cyc
+    f0 = fd + dfreq_hz
+    if aiding is not None and cl[0].carrier_aiding:
+        f0 = f0 - aiding.doppler_hz[0]
+    cn0 = truth.cn0_dbhz[0] if cn0_init_dbhz is None else cn0_init_dbhz
+    S = init_state(cl, tau0, f0, th0, cn0)
+    for i, c in enumerate(cl):
+        if not c.carrier_aiding:
+            S[i, kn.S_X3] = np.broadcast_to(fdot_hz_s, (nch,))[i]
+        if c.code_aiding == "none":
+            S[i, kn.S_XC] = S[i, kn.S_VC] = -fd[i] * rc[i] / fc[i]
+    return S
+
+
+@dataclass
+class TrackingOutput:
+    """Measurements per output epoch, each (Kout, nch) (``t``: (Kout,), s, window end)."""
+
+    t: np.ndarray
+    pr_m: np.ndarray
+    prr_m_s: np.ndarray
+    cn0_dbhz: np.ndarray
+    lock: np.ndarray
+    code_disc_chips: np.ndarray
+    phase_disc_cyc: np.ndarray
+    pr_sigma_m: np.ndarray
+    prr_sigma_m_s: np.ndarray
+    diag: dict = field(default_factory=dict)   # per-interval (K, nch) arrays if requested
+
+
+_DIAG_NAMES = {"dphi_cyc": kn.G_DPHI, "eps_chips": kn.G_EPS, "df_hz": kn.G_DF, "IP": kn.G_IP,
+               "QP": kn.G_QP, "pld": kn.G_PLD, "ep_cyc": kn.G_EP, "ec_chips": kn.G_EC,
+               "fnco_hz": kn.G_FNCO}
+
+
+def measurement_sigmas(config: LoopConfig, cn0_dbhz):
+    """Theoretical 1-sigma of the pseudorange (m) and pseudorange rate (m/s) outputs.
+
+    sigma_rho = chip_m sqrt(sigma_n,DLL^2 sum r_k^2), sigma_rhodot = lambda/W
+    sqrt(sigma_n,PLL^2 G_W), with sigma_n^2 the per-interval discriminator variances at
+    ``cn0_dbhz`` and r_k, G_W the exact noise gains of the discrete loops
+    (:func:`theory.closed_loop_impulse`, :func:`theory.window_increment_gain`).
+    For the pure FLL the rate sigma is not modelled (NaN).
+    """
+    c = config
+    cn0 = np.maximum(np.asarray(cn0_dbhz, dtype=float), 10.0)
+    d1, d2 = c.dll_coeffs
+    _, r, _ = theory.closed_loop_impulse(d1, d2, 0.0, c.T)
+    kind = "dot" if c.dll_disc == "dot" else "emlp"
+    pr = c.chip_m * np.sqrt(theory.dll_disc_var_chips2(cn0, c.T, c.spacing_chips, kind,
+                                                        c.bw_chips) * np.sum(r * r))
+    if c.pll_order == 0:
+        return pr, np.full_like(pr, np.nan)
+    g = theory.window_increment_gain(*c.pll_coeffs, c.T, c.n_out)
+    prr = c.wavelength_m / (c.n_out * c.T) * np.sqrt(theory.pll_disc_var_cyc2(cn0, c.T) * g)
+    return pr, prr
+
+
+def _zeros_aiding(K: int, nch: int) -> Aiding:
+    z = np.zeros((K, nch))
+    return Aiding(z, z, z, z)
+
+
+def run_channels(truth: SignalTruth, state: np.ndarray, configs, rng: np.random.Generator,
+                 aiding: Aiding | None = None, diagnostics: bool = False,
+                 noise_scale: float = 1.0) -> TrackingOutput:
+    """Run the compiled kernel over all intervals of ``truth``; ``state`` is updated in place
+    (call again with the next chunk to continue, e.g. with fresh aiding from the filter).
+
+    ``configs``: one :class:`LoopConfig` or one per channel (same T and output rate).
+    ``noise_scale`` = 0 gives the noise-free loop (dynamic-error studies).
+    """
+    K, nch = truth.shape
+    cl = _as_configs(configs, nch)
+    c0 = cl[0]
+    if state.shape != (nch, kn.NS):
+        raise ValueError(f"state has shape {state.shape}, expected {(nch, kn.NS)}")
+    ad = aiding if aiding is not None else _zeros_aiding(K, nch)
+    if ad.doppler_hz.shape != (K, nch):
+        raise ValueError(f"aiding shape {ad.doppler_hz.shape} != truth shape {(K, nch)}")
+    if any(c.carrier_aiding for c in cl) and aiding is None:
+        raise ValueError("carrier_aiding=True but no Aiding given")
+    P, rtab = pack_params(cl)
+    out = np.full((K // c0.n_out + 2, nch, kn.NO), np.nan)
+    diag = np.zeros((K if diagnostics else 0, nch, kn.NG))
+    nrow = kn.run_kernel(c0.T, float(noise_scale), c0.n_out, c0.m_blk,
+                         truth.tau_chips, truth.phase_cyc, truth.doppler_hz, truth.cn0_dbhz,
+                         truth.bit, ad.doppler_hz, ad.doppler_rate_hz_s, ad.code_doppler_chips_s,
+                         ad.tau_chips, P, state, rng, out, diag, rtab)
+    return _make_output(out[:nrow], diag if diagnostics else None, cl)
+
+
+def _make_output(out: np.ndarray, diag, cl) -> TrackingOutput:
+    pr_sig = np.empty(out.shape[:2])
+    prr_sig = np.empty(out.shape[:2])
+    for i, c in enumerate(cl):
+        pr_sig[:, i], prr_sig[:, i] = measurement_sigmas(c, out[:, i, kn.O_CN0])
+    dd = {}
+    if diag is not None:
+        dd = {name: diag[:, :, j] for name, j in _DIAG_NAMES.items()}
+    return TrackingOutput(
+        t=out[:, 0, kn.O_T] if out.shape[0] else np.zeros(0),
+        pr_m=out[:, :, kn.O_PR], prr_m_s=out[:, :, kn.O_PRR], cn0_dbhz=out[:, :, kn.O_CN0],
+        lock=out[:, :, kn.O_LOCK], code_disc_chips=out[:, :, kn.O_ECODE],
+        phase_disc_cyc=out[:, :, kn.O_EPH], pr_sigma_m=pr_sig, prr_sigma_m_s=prr_sig, diag=dd)
+
+
+class ChannelBank:
+    """Stateful set of channels for chunked runs (the deep-coupling engine's handle).
+
+    Holds the configs, the packed state and the random generator; each :meth:`run` call
+    advances all channels over the given truth/aiding chunk and returns its measurements.
+    """
+
+    def __init__(self, configs, state: np.ndarray, rng: np.random.Generator):
+        self.configs = _as_configs(configs, state.shape[0])
+        self.state = state
+        self.rng = rng
+
+    def run(self, truth: SignalTruth, aiding: Aiding | None = None,
+            diagnostics: bool = False) -> TrackingOutput:
+        return run_channels(truth, self.state, self.configs, self.rng, aiding, diagnostics)
+
+    @property
+    def lock(self) -> np.ndarray:
+        """(nch,) current lock flags."""
+        return self.state[:, kn.S_LOCK] > 0.5
+
+    @property
+    def cn0_dbhz(self) -> np.ndarray:
+        """(nch,) latest C/N0 estimates, dB-Hz."""
+        return self.state[:, kn.S_CN0].copy()
+
+    @property
+    def n_reacquisitions(self) -> np.ndarray:
+        """(nch,) re-initialisations from aiding so far."""
+        return self.state[:, kn.S_NREACQ].astype(int)
+
+    @property
+    def code_delay_chips(self) -> np.ndarray:
+        """(nch,) code-NCO delay at the current time, chips."""
+        return self.state[:, kn.S_TAU].copy()
+
+    @property
+    def carrier_phase_cyc(self) -> np.ndarray:
+        """(nch,) carrier-NCO phase at the current time, cycles."""
+        return self.state[:, kn.S_TH].copy()
+
+
+# ====================================================================== plain-Python reference
+class ReferenceChannel:
+    """Plain-Python implementation of one channel's step (the kernel is tested against it).
+
+    Written from the model in the module docstring with the reference loop filters of
+    :mod:`loopfilters` and the numpy discriminators of :mod:`discriminators`.
+    """
+
+    def __init__(self, config: LoopConfig, state_row: np.ndarray):
+        c = self.c = config
+        s = state_row
+        self.theta = s[kn.S_TH]
+        self.tau = s[kn.S_TAU]
+        c1p, c2p, c3p = c.pll_coeffs
+        c2f, c3f = c.fll_coeffs
+        self.car = CarrierLoopFilter(c.T, c1p, c2p, c3p, c2f, c3f, x2=s[kn.S_X2], x3=s[kn.S_X3])
+        d1, d2 = c.dll_coeffs
+        self.cod = CodeLoopFilter(c.T, d1, d2, x=s[kn.S_XC])
+        self.f_loop = s[kn.S_FL]
+        self.v_dll = s[kn.S_VC]
+        self.prev = None
+        self.a2 = s[kn.S_AMP2]
+        self.pld = s[kn.S_PLD]
+        self.locked = s[kn.S_LOCK] > 0.5
+        self.lowcnt = 0
+        self.cn0 = s[kn.S_CN0]
+        self.L = epl_noise_cholesky(c.spacing_chips, c.bw_chips)
+        self.kdll = dll_gain_constant(c)
+        if c.bw_chips is not None:
+            x0, dx, tab = correlation_table(c.bw_chips)
+            xs = x0 + dx * np.arange(tab.size)
+            sg = 1.0 / np.sqrt(float(bandlimited_autocorrelation(0.0, c.bw_chips)))
+            self.R = lambda x: sg * np.interp(x, xs, tab, left=0.0, right=0.0)
+        else:
+            self.R = lambda x: np.maximum(0.0, 1.0 - np.abs(x))
+        self.blk_i, self.blk_q = [], []
+        self.np_list = []
+        self.win_p = []
+        self.out_ec, self.out_ep = [], []
+        self.theta0 = self.theta
+        self.t = s[kn.S_T]
+        self.nreacq = 0
+
+    def step(self, tau_s, th_s, f_s, cn0_dbhz, bit, aid, w, noise_scale=1.0):
+        """One interval. ``aid`` = (f, fdot, cdop, tau) or None; ``w`` six N(0,1) draws.
+        Returns (diag row (NG,), output row (NO,) or None)."""
+        c = self.c
+        T = c.T
+        if c.carrier_aiding:
+            f0 = aid[0] + self.f_loop
+            fdot = aid[1]
+        else:
+            f0, fdot = self.f_loop, 0.0
+        fbar = f0 + 0.5 * fdot * T
+        th_mid = self.theta + 0.5 * f0 * T + fdot * T * T / 8.0
+        if c.code_aiding == "external":
+            taudot = -aid[2] + self.v_dll
+        elif c.code_aiding == "carrier":
+            taudot = -fbar * c.chip_rate / c.carrier_hz + self.v_dll
+        else:
+            taudot = self.v_dll
+        tau_mid = self.tau + 0.5 * taudot * T
+        eps = tau_s - tau_mid
+        dphi = th_s - th_mid
+        df = f_s - fbar
+        amp = math.sqrt(2.0 * 10.0 ** (0.1 * cn0_dbhz) * T) * float(np.sinc(df * T)) * bit
+        d = c.spacing_chips
+        r = self.R(eps - np.array([-0.5 * d, 0.0, 0.5 * d]))
+        nI = noise_scale * (self.L @ w[:3])
+        nQ = noise_scale * (self.L @ w[3:])
+        I = amp * r * math.cos(2 * math.pi * dphi) + nI
+        Q = amp * r * math.sin(2 * math.pi * dphi) + nQ
+        IE, IP, IL = I
+        QE, QP, QL = Q
+        pp = IP * IP + QP * QP
+        self.a2 = self.a2 + min(1.0, T / c.amp_tau_s) * (pp - 2.0 * noise_scale ** 2 - self.a2)
+        a2n = max(self.a2, 1e-3)
+        ep = float(dsc.pll_atan2(IP, QP) if c.pll_disc == "pilot" else dsc.pll_costas_atan(IP, QP))
+        ef = 0.0
+        if c.fll_order > 0 and self.prev is not None:
+            ef = float(dsc.fll_cross_dot(self.prev[0], self.prev[1], IP, QP, T,
+                                         pilot=c.pll_disc == "pilot"))
+        self.prev = (IP, QP)
+        # the discriminator functions are unit-slope for the ideal triangle; rescale them
+        # by k / k_ideal for a band-limited correlation (k from dll_gain_constant)
+        if c.dll_disc == "emlp_norm":
+            ec = float(dsc.dll_emlp_normalized(IE, QE, IL, QL, d)) * self.kdll / (0.25 * (2.0 - d))
+        elif c.dll_disc == "emlp_power":
+            ec = float(dsc.dll_emlp_power(IE, QE, IL, QL, d, a2n)) * self.kdll * 4.0 * (1.0 - 0.5 * d)
+        else:
+            ec = float(dsc.dll_dot_product(IE, QE, IP, QP, IL, QL, a2n)) * self.kdll * 2.0
+        self.f_loop = self.car.update(ep, ef)
+        self.v_dll = self.cod.update(ec)
+        self.theta += f0 * T + 0.5 * fdot * T * T
+        self.tau += taudot * T
+        self.t += T
+        # lock detector / C/N0 over 20-ms blocks
+        self.blk_i.append(IP)
+        self.blk_q.append(QP)
+        self.win_p.append(pp)
+        if len(self.blk_i) == c.m_blk:
+            bi, bq = np.array(self.blk_i), np.array(self.blk_q)
+            self.pld += min(1.0, 0.02 / c.pld_tau_s) * (float(dsc.phase_lock_indicator(bi, bq)) - self.pld)
+            self.np_list.append((bi.sum() ** 2 + bq.sum() ** 2) / np.sum(bi ** 2 + bq ** 2))
+            self.blk_i, self.blk_q = [], []
+            if self.pld < c.pld_threshold:
+                self.lowcnt += 1
+            else:
+                self.lowcnt = 0
+                self.locked = True
+            if self.lowcnt >= c.lost_blocks:
+                self.locked = False
+            if len(self.np_list) == c.kc_blk:
+                if c.cn0_estimator == "nwpr":
+                    mu = float(np.mean(self.np_list))
+                    if mu > 1.0 and c.m_blk - mu > 0.0:
+                        self.cn0 = 10.0 * math.log10((mu - 1.0) / (c.m_blk - mu) / T)
+                else:
+                    p = np.array(self.win_p)
+                    m2, m4 = p.mean(), (p * p).mean()
+                    if 2 * m2 * m2 - m4 > 0 and m2 - math.sqrt(2 * m2 * m2 - m4) > 0:
+                        ps = math.sqrt(2 * m2 * m2 - m4)
+                        self.cn0 = 10.0 * math.log10(ps / (m2 - ps) / T)
+                if self.cn0 < c.cn0_lock_threshold_dbhz:
+                    self.locked = False
+                self.np_list, self.win_p = [], []
+        self.out_ec.append(ec)
+        self.out_ep.append(ep)
+        orow = None
+        if len(self.out_ec) == c.n_out:
+            win = c.n_out * T
+            orow = np.array([self.tau * c.chip_m, -c.wavelength_m * (self.theta - self.theta0) / win,
+                             self.cn0, float(self.locked), np.mean(self.out_ec),
+                             np.mean(self.out_ep), self.t])
+            self.out_ec, self.out_ep = [], []
+            self.theta0 = self.theta
+        g = np.array([dphi, eps, df, IP, QP, self.pld, ep, ec, fbar])
+        return g, orow
+
+    def reinit_from_aiding(self, aid_next):
+        """Loss of lock: zero the loops, code NCO to the predicted delay (start of interval)."""
+        self.tau = aid_next[3] + 0.5 * aid_next[2] * self.c.T
+        self.f_loop = 0.0
+        self.car.x2 = self.car.x3 = 0.0
+        self.cod.x = 0.0
+        self.v_dll = 0.0
+        self.prev = None
+        self.pld = 1.0
+        self.lowcnt = 0
+        self.locked = True
+        self.nreacq += 1
+
+
+def run_reference(truth: SignalTruth, state: np.ndarray, configs, rng: np.random.Generator,
+                  aiding: Aiding | None = None, noise_scale: float = 1.0):
+    """Plain-Python run (short runs only). Returns (out (Kout, nch, NO), diag (K, nch, NG)).
+
+    Draws the noise in the kernel's order: for each interval, for each channel, six normals.
+    """
+    K, nch = truth.shape
+    cl = _as_configs(configs, nch)
+    ad = aiding if aiding is not None else _zeros_aiding(K, nch)
+    chans = [ReferenceChannel(cl[i], state[i]) for i in range(nch)]
+    diag = np.zeros((K, nch, kn.NG))
+    rows: list[list[np.ndarray]] = [[] for _ in range(nch)]
+    for k in range(K):
+        for i, ch in enumerate(chans):
+            w = np.array([rng.standard_normal() for _ in range(6)])
+            aid = (ad.doppler_hz[k, i], ad.doppler_rate_hz_s[k, i],
+                   ad.code_doppler_chips_s[k, i], ad.tau_chips[k, i])
+            g, orow = ch.step(truth.tau_chips[k, i], truth.phase_cyc[k, i], truth.doppler_hz[k, i],
+                              truth.cn0_dbhz[k, i], truth.bit[k, i], aid, w, noise_scale)
+            diag[k, i] = g
+            if orow is not None:
+                rows[i].append(orow)
+            if (not ch.locked) and cl[i].reacquire and cl[i].carrier_aiding and k + 1 < K:
+                ch.reinit_from_aiding((ad.doppler_hz[k + 1, i], ad.doppler_rate_hz_s[k + 1, i],
+                                       ad.code_doppler_chips_s[k + 1, i], ad.tau_chips[k + 1, i]))
+    nrow = max(len(r) for r in rows)
+    out = np.full((nrow, nch, kn.NO), np.nan)
+    for i in range(nch):
+        if rows[i]:
+            out[:len(rows[i]), i] = np.array(rows[i])
+    return out, diag
