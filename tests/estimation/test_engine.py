@@ -138,3 +138,31 @@ def test_bad_measurement_indices_rejected(ballistic):
     with pytest.raises(ValueError, match="strictly increasing"):
         run_filter(tr.frame, tr.dtheta_b[:100], tr.dv_b[:100], tr.dt, NavInit(tr.C_lb[0], tr.v_l[0], tr.r_l[0]),
                    FilterConfig(), None, LooseEpochs(np.array([5, 5]), np.zeros((2, 6)), np.ones((2, 6))))
+
+
+def test_chunked_session_equals_single_run(ballistic, rng, synthetic_gnss):
+    """Driving the engine epoch by epoch (as deep coupling does) gives the same result."""
+    import dataclasses as dc
+    from deepnav.estimation.engine import FilterSession
+    tr = ballistic
+    n = 2000
+    spec = IMU_GRADES["paper"]
+    err = draw_errors(spec, rng)
+    imu = simulate_imu(tr.t[1:n + 1], tr.dtheta_b[:n], tr.dv_b[:n], tr.dt, spec, err, rng)
+    idx = np.arange(2, n + 1, 2)
+    meas = synthetic_gnss(tr.frame, idx, tr.t[idx], tr.r_l[idx], tr.v_l[idx], rng)
+    cfg = FilterConfig(clk_sigma=(300.0, 3.0))
+    init = NavInit(tr.C_lb[0], tr.v_l[0], tr.r_l[0] + 2.0)
+    one = run_filter(tr.frame, imu.dtheta_b, imu.dv_b, tr.dt, init, cfg, spec, meas)
+    ses = FilterSession(tr.frame, imu.dtheta_b, imu.dv_b, tr.dt, init, cfg, spec)
+    ses.advance(0)
+    for j, k in enumerate(idx):
+        ep = dc.replace(meas, idx=meas.idx[j:j + 1], sat_pos=meas.sat_pos[j:j + 1], sat_vel=meas.sat_vel[j:j + 1],
+                        pr=meas.pr[j:j + 1], prr=meas.prr[j:j + 1], pr_sigma=meas.pr_sigma[j:j + 1],
+                        prr_sigma=meas.prr_sigma[j:j + 1], ok=meas.ok[j:j + 1])
+        ses.advance(int(k), ep)
+    chunked = ses.result()
+    assert np.array_equal(chunked.out_idx, one.out_idx)
+    assert np.abs(chunked.r - one.r).max() < 1e-9
+    assert np.abs(chunked.sigma - one.sigma).max() < 1e-12
+    assert np.allclose(chunked.nis, one.nis, rtol=1e-12)

@@ -286,24 +286,30 @@ def _comp_mats(p, Ag, Aa):
 @njit(cache=True)
 def run_filter(frame_id, dth_m, dv_m, T, cov_steps,
                r0_i, C_il, r0_n, w_ie_n,
-               q0, v0, r0, clk0, p0, P0, qpsd, clk_q2,
+               nav_s, cnt_s, P, x, qpsd, clk_q2,
                pidx, ipos, ivel, iatt, iclk, ptr, cols,
                meas_idx, mode, sat_pos, sat_vel, pr, prr, pr_sig, prr_sig, ch_ok,
                loose_z, loose_sig, gate, closed_loop,
                out_idx, out_q, out_v, out_r, out_clk, out_p, out_x, out_sig,
-               innov, innov_s, accepted, nis, nmeas, pout_idx, out_P):
-    """The engine loop over IMU samples; see engine.py for the algorithm."""
-    n = P0.shape[0]
-    N = dth_m.shape[0]
+               innov, innov_s, accepted, nis, nmeas, pout_idx, out_P, k_start, k_end):
+    """The engine loop over IMU samples ``k_start..k_end`` (inclusive); see engine.py for
+    the algorithm. Re-entrant: the whole filter state lives in the arrays ``nav_s``
+    (q 0:4, v 4:7, r 7:10, clk 10:12, p 12:39, previous dtheta 39:42 and dv 42:45,
+    accumulated dtheta 45:48 and dv 48:51), ``cnt_s`` (samples since the last covariance
+    propagation, next output slot, next covariance slot, started flag), ``P`` and ``x``,
+    all updated in place, so a run can be cut into chunks (deep coupling)."""
+    n = P.shape[0]
     K = meas_idx.shape[0]
     M = sat_pos.shape[1]
-    q = q0.copy()
-    v = v0.copy()
-    r = r0.copy()
-    clk = clk0.copy()
-    p = p0.copy()
-    P = P0.copy()
-    x = np.zeros(n)
+    q = nav_s[0:4]
+    v = nav_s[4:7]
+    r = nav_s[7:10]
+    clk = nav_s[10:12]
+    p = nav_s[12:39]
+    dth_p = nav_s[39:42]
+    dv_p = nav_s[42:45]
+    w_acc = nav_s[45:48]
+    f_acc = nav_s[48:51]
     F = np.zeros((n, n))
     FP = np.zeros((n, n))
     tmp = np.zeros((n, n))
@@ -330,10 +336,6 @@ def run_filter(frame_id, dth_m, dv_m, T, cov_steps,
     work = np.empty((4, 3))
     dth = np.empty(3)
     dv = np.empty(3)
-    dth_p = np.zeros(3)
-    dv_p = np.zeros(3)
-    f_acc = np.zeros(3)
-    w_acc = np.zeros(3)
     Ag = np.eye(3)
     Aa = np.eye(3)
     _comp_mats(p, Ag, Aa)
@@ -341,20 +343,20 @@ def run_filter(frame_id, dth_m, dv_m, T, cov_steps,
     r_c = np.empty(3)
     u = np.empty(3)
     hr = np.empty(3)
-    s_acc = 0  # IMU samples since the last covariance propagation
-    km = 0     # next measurement epoch
-    jo = 0     # next output slot
-    jp = 0     # next full-covariance output slot
+    s_acc = cnt_s[0]  # IMU samples since the last covariance propagation
+    jo = cnt_s[1]     # next output slot
+    jp = cnt_s[2]     # next full-covariance output slot
+    km = 0            # next measurement epoch of this call
     npout = pout_idx.shape[0]
-    # output 0 = initial state
     nout = out_idx.shape[0]
 
-    for k in range(N + 1):
+    for k in range(k_start, k_end + 1):
         if k > 0:
             compensate_nb(dth_m[k - 1], dv_m[k - 1], T, Ag, p[15:18], Aa, p[0:3], p[12:15], dth, dv)
-            if k == 1:
+            if cnt_s[3] == 0:
                 dth_p[:] = dth
                 dv_p[:] = dv
+                cnt_s[3] = 1
             if frame_id == 0:
                 step_l(q, v, r, dth, dv, dth_p, dv_p, T, r0_i, C_il, work)
             else:
@@ -489,4 +491,7 @@ def run_filter(frame_id, dth_m, dv_m, T, cov_steps,
         if jp < npout and pout_idx[jp] == k:
             out_P[jp] = P
             jp += 1
-    return P
+    cnt_s[0] = s_acc
+    cnt_s[1] = jo
+    cnt_s[2] = jp
+    return km

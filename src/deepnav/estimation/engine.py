@@ -38,7 +38,7 @@ from . import _kernels as K
 from .error_model import sparsity_pattern
 from .layout import StateLayout
 
-__all__ = ["FilterConfig", "GnssEpochs", "LooseEpochs", "NavInit", "FilterResult", "run_filter",
+__all__ = ["FilterConfig", "GnssEpochs", "LooseEpochs", "NavInit", "FilterResult", "FilterSession", "run_filter",
            "initial_covariance", "process_noise"]
 
 
@@ -132,6 +132,8 @@ class FilterResult:
     nis: np.ndarray            # (K,) sum of normalized squared residuals at each epoch
     nmeas: np.ndarray          # (K,) number of accepted scalars
     P_final: np.ndarray
+    P_idx: np.ndarray          # (Jp,) IMU sample index of each stored full covariance
+    P_hist: np.ndarray         # (Jp,n,n) full covariance at those samples
 
     def param(self, name: str) -> np.ndarray:
         return self.params[:, PARAM_NAMES.index(name)]
@@ -183,86 +185,181 @@ def process_noise(cfg: FilterConfig, spec: ImuSpec | None):
     return q, q2
 
 
-def run_filter(frame: LaunchFrame | None, dtheta_m, dv_m, T: float, init: NavInit, cfg: FilterConfig,
-               spec: ImuSpec | None, meas: GnssEpochs | LooseEpochs | None,
-               P0: np.ndarray | None = None) -> FilterResult:
-    """Run the engine over N raw IMU increments ``(N,3)`` of interval ``T``."""
-    L = cfg.layout
-    dtheta_m = np.ascontiguousarray(dtheta_m, dtype=float)
-    dv_m = np.ascontiguousarray(dv_m, dtype=float)
-    N = dtheta_m.shape[0]
-    cov_steps = max(1, int(round(1.0 / (cfg.cov_rate_hz * T))))
-    out_idx = np.arange(0, N + 1, cov_steps, dtype=np.int64)
-    J = out_idx.size
-    if cfg.frame == "l":
-        if frame is None:
-            raise ValueError("run_filter: the launch frame is needed for frame 'l'")
-        r0_i = np.ascontiguousarray(frame.r0_e)
-        C_il = np.ascontiguousarray(frame.C_il)
-        r0_n = np.ascontiguousarray(frame.r0_l)
-        w_ie_n = np.zeros(3)
-        fid = 0
-    else:
-        r0_i, C_il, r0_n, w_ie_n, fid = np.zeros(3), np.eye(3), np.zeros(3), W_IE_E.copy(), 1
-    P0 = initial_covariance(cfg, spec) if P0 is None else np.array(P0, dtype=float)
-    qpsd, q2 = process_noise(cfg, spec)
-    ptr, cols = sparsity_pattern(L, cfg.frame)
+def _meas_arrays(meas, cfg, L, N_hint=None):
+    """Kernel arrays (mode, midx, sp, sv, pr, prr, prs, prrs, ok, lz, ls, M) of a batch."""
     if meas is None:
-        mode, Kn, M = 0, 0, 1
-    elif isinstance(meas, GnssEpochs):
+        Kn, M = 0, 1
+        z3 = np.zeros((0, M, 3))
+        z2 = np.zeros((0, M))
+        return (0, np.zeros(0, np.int64), z3, z3, z2, z2, z2, z2, np.zeros((0, M), np.bool_),
+                np.zeros((0, 6)), np.zeros((0, 6)), M)
+    if isinstance(meas, GnssEpochs):
         if "clock" not in L:
             raise ValueError("tight coupling needs the 'clock' block in the state layout")
-        mode, Kn, M = 1, meas.idx.size, meas.sat_pos.shape[1]
-    else:
-        mode, Kn, M = 2, meas.idx.size, 3
-    if mode == 1:
+        Kn, M = meas.idx.size, meas.sat_pos.shape[1]
         sp, sv = np.ascontiguousarray(meas.sat_pos, float), np.ascontiguousarray(meas.sat_vel, float)
         pr, prr = np.ascontiguousarray(meas.pr, float), np.ascontiguousarray(meas.prr, float)
-        prs = np.where(cfg.use_pr, meas.pr_sigma, 0.0).astype(float)
-        prrs = np.where(cfg.use_prr, meas.prr_sigma, 0.0).astype(float)
+        prs = np.ascontiguousarray(np.where(cfg.use_pr, meas.pr_sigma, 0.0), dtype=float)
+        prrs = np.ascontiguousarray(np.where(cfg.use_prr, meas.prr_sigma, 0.0), dtype=float)
         ok = np.ascontiguousarray(meas.ok & np.isfinite(meas.pr) & np.isfinite(meas.prr), dtype=np.bool_)
-        midx = np.ascontiguousarray(meas.idx, dtype=np.int64)
-        lz, ls = np.zeros((Kn, 6)), np.zeros((Kn, 6))
-    else:
-        sp = sv = np.zeros((Kn, M, 3))
-        pr = prr = prs = prrs = np.zeros((Kn, M))
-        ok = np.zeros((Kn, M), dtype=np.bool_)
-        if mode == 2:
-            midx = np.ascontiguousarray(meas.idx, dtype=np.int64)
-            lz, ls = np.ascontiguousarray(meas.z, float), np.ascontiguousarray(meas.sigma, float)
+        return (1, np.ascontiguousarray(meas.idx, dtype=np.int64), sp, sv, pr, prr, prs, prrs, ok,
+                np.zeros((Kn, 6)), np.zeros((Kn, 6)), M)
+    Kn, M = meas.idx.size, 3
+    z3 = np.zeros((Kn, M, 3))
+    z2 = np.zeros((Kn, M))
+    return (2, np.ascontiguousarray(meas.idx, dtype=np.int64), z3, z3, z2, z2, z2, z2, np.zeros((Kn, M), np.bool_),
+            np.ascontiguousarray(meas.z, float), np.ascontiguousarray(meas.sigma, float), M)
+
+
+class FilterSession:
+    """The engine as a re-entrant object: ``advance(k_end, meas)`` runs the IMU samples up
+    to ``k_end`` and the measurement epochs of ``meas`` that fall in that span, so the
+    filter can be driven in chunks (deep coupling feeds each epoch's tracking output in
+    as it is produced). ``run_filter`` is one ``advance`` over the whole record."""
+
+    def __init__(self, frame: LaunchFrame | None, dtheta_m, dv_m, T: float, init: NavInit, cfg: FilterConfig,
+                 spec: ImuSpec | None, P0: np.ndarray | None = None, p_rate_hz: float = 1.0):
+        L = cfg.layout
+        self.cfg, self.L, self.T, self.spec = cfg, L, float(T), spec
+        self.dth = np.ascontiguousarray(dtheta_m, dtype=float)
+        self.dv = np.ascontiguousarray(dv_m, dtype=float)
+        if self.dth.ndim != 2 or self.dth.shape[1] != 3 or self.dv.shape != self.dth.shape:
+            raise ValueError(f"increments: expected two (N, 3) arrays, got {self.dth.shape} and {self.dv.shape}")
+        if not (np.isfinite(self.dth).all() and np.isfinite(self.dv).all()):
+            raise ValueError("increments contain NaN or infinite values")
+        N = self.N = self.dth.shape[0]
+        self.cov_steps = max(1, int(round(1.0 / (cfg.cov_rate_hz * T))))
+        self.out_idx = np.arange(0, N + 1, self.cov_steps, dtype=np.int64)
+        J = self.out_idx.size
+        if cfg.frame == "l":
+            if frame is None:
+                raise ValueError("run_filter: the launch frame is needed for frame 'l'")
+            self.geo = (0, np.ascontiguousarray(frame.r0_e), np.ascontiguousarray(frame.C_il),
+                        np.ascontiguousarray(frame.r0_l), np.zeros(3))
         else:
-            midx = np.zeros(0, dtype=np.int64)
-            lz, ls = np.zeros((0, 6)), np.zeros((0, 6))
-    if midx.size and (np.any(np.diff(midx) <= 0) or midx[0] < 1 or midx[-1] > N):
+            self.geo = (1, np.zeros(3), np.eye(3), np.zeros(3), W_IE_E.copy())
+        self.P = initial_covariance(cfg, spec) if P0 is None else np.array(P0, dtype=float)
+        self.x = np.zeros(L.n)
+        self.qpsd, self.q2 = process_noise(cfg, spec)
+        self.ptr, self.cols = sparsity_pattern(L, cfg.frame)
+        self.nav_s = np.zeros(51)
+        self.nav_s[0:4] = dcm_to_quat(init.C_nb)
+        self.nav_s[4:7] = init.v
+        self.nav_s[7:10] = init.r
+        self.nav_s[10:12] = (init.cdt, init.cddt)
+        self.nav_s[12:39] = init.p
+        self.cnt_s = np.zeros(4, dtype=np.int64)
+        self.k = -1                               # last IMU sample processed
+        n = L.n
+        self.out_q, self.out_v, self.out_r = np.empty((J, 4)), np.empty((J, 3)), np.empty((J, 3))
+        self.out_clk, self.out_p = np.empty((J, 2)), np.empty((J, 27))
+        self.out_x, self.out_sig = np.empty((J, n)), np.empty((J, n))
+        p_step = max(self.cov_steps, int(round(1.0 / (p_rate_hz * T))) // self.cov_steps * self.cov_steps)
+        self.pout_idx = np.arange(0, N + 1, p_step, dtype=np.int64)
+        self.out_P = np.empty((self.pout_idx.size, n, n))
+        self._batches = []
+
+    # current nominal state (after the last advance)
+    @property
+    def C_nb(self):
+        return quat_to_dcm(self.nav_s[0:4])
+
+    @property
+    def v(self):
+        return self.nav_s[4:7].copy()
+
+    @property
+    def r(self):
+        return self.nav_s[7:10].copy()
+
+    @property
+    def clock(self):
+        return self.nav_s[10:12].copy()
+
+    @property
+    def compensation(self):
+        return self.nav_s[12:39].copy()
+
+    def advance(self, k_end: int, meas=None):
+        """Process IMU samples ``self.k + 1 .. k_end`` and the epochs of ``meas`` in that span."""
+        cfg, L = self.cfg, self.L
+        k_end = int(k_end)
+        if not (self.k < k_end <= self.N):
+            raise ValueError(f"advance: k_end must be in ({self.k}, {self.N}], got {k_end}")
+        (mode, midx, sp, sv, pr, prr, prs, prrs, ok, lz, ls, M) = _meas_arrays(meas, cfg, L)
+        if midx.size and (np.any(np.diff(midx) <= 0) or midx[0] <= max(self.k, 0) or midx[-1] > k_end):
+            raise ValueError("measurement epochs: IMU sample indices must be strictly increasing in "
+                             f"[{max(self.k, 0) + 1}, {k_end}]")
+        Kn = midx.size
+        innov, innov_s = np.full((Kn, M, 2), np.nan), np.full((Kn, M, 2), np.nan)
+        accepted = np.zeros((Kn, M, 2), dtype=np.bool_)
+        nis, nmeas = np.zeros(Kn), np.zeros(Kn, dtype=np.int64)
+        fid, r0_i, C_il, r0_n, w_ie_n = self.geo
+        K.run_filter(fid, self.dth, self.dv, self.T, self.cov_steps, r0_i, C_il, r0_n, w_ie_n,
+                     self.nav_s, self.cnt_s, self.P, self.x, self.qpsd, self.q2,
+                     L.param_index, L.start("pos"), L.start("vel"), L.start("att"), L.start("clock"),
+                     self.ptr, self.cols, midx, mode, sp, sv, pr, prr, prs, prrs, ok, lz, ls,
+                     float(cfg.gate), bool(cfg.closed_loop), self.out_idx, self.out_q, self.out_v, self.out_r,
+                     self.out_clk, self.out_p, self.out_x, self.out_sig, innov, innov_s, accepted, nis, nmeas,
+                     self.pout_idx, self.out_P, self.k + 1, k_end)
+        self.k = k_end
+        self._batches.append((midx, innov, innov_s, accepted, nis, nmeas))
+        return innov, innov_s, accepted, nis, nmeas
+
+    def result(self) -> FilterResult:
+        L, cfg = self.L, self.cfg
+        J = int(self.cnt_s[1])
+        Jp = int(self.cnt_s[2])
+        sl = slice(0, J)
+        out_r, out_v, out_clk = self.out_r[sl].copy(), self.out_v[sl].copy(), self.out_clk[sl].copy()
+        out_x = self.out_x[sl].copy()
+        C = quat_to_dcm(self.out_q[sl])
+        params = self.out_p[sl].copy()
+        if not cfg.closed_loop:
+            from ..attitude import rotvec_to_dcm
+            out_r = out_r - out_x[:, L.pos]
+            out_v = out_v - out_x[:, L.vel]
+            C = rotvec_to_dcm(out_x[:, L.att]) @ C
+            for k, s in enumerate(L.param_index):
+                if s >= 0:
+                    params[:, k] += out_x[:, s]
+            if "clock" in L:
+                out_clk = out_clk + out_x[:, L.clock]
+        Mmax = max((b[1].shape[1] for b in self._batches), default=1)
+
+        def cat(i, fill, dtype=float):
+            parts = []
+            for b in self._batches:
+                a = b[i]
+                if a.ndim == 3 and a.shape[1] < Mmax:
+                    pad = np.full((a.shape[0], Mmax - a.shape[1], 2), fill, dtype=a.dtype)
+                    a = np.concatenate([a, pad], axis=1)
+                parts.append(a)
+            return np.concatenate(parts) if parts else np.zeros((0,), dtype)
+        midx = np.concatenate([b[0] for b in self._batches]) if self._batches else np.zeros(0, np.int64)
+        innov = cat(1, np.nan)
+        innov_s = cat(2, np.nan)
+        accepted = cat(3, False)
+        nis = np.concatenate([b[4] for b in self._batches]) if self._batches else np.zeros(0)
+        nmeas = np.concatenate([b[5] for b in self._batches]) if self._batches else np.zeros(0, np.int64)
+        if innov.ndim == 1:
+            innov = innov.reshape(0, Mmax, 2)
+            innov_s = innov_s.reshape(0, Mmax, 2)
+            accepted = accepted.reshape(0, Mmax, 2).astype(bool)
+        oi = self.out_idx[sl]
+        return FilterResult(L, cfg.frame, cfg.closed_loop, oi, oi * self.T, C, out_v, out_r, out_clk,
+                            params, out_x, self.out_sig[sl].copy(), midx, innov, innov_s, accepted, nis, nmeas,
+                            self.P.copy(), self.pout_idx[:Jp], self.out_P[:Jp].copy())
+
+
+def run_filter(frame: LaunchFrame | None, dtheta_m, dv_m, T: float, init: NavInit, cfg: FilterConfig,
+               spec: ImuSpec | None, meas: GnssEpochs | LooseEpochs | None,
+               P0: np.ndarray | None = None, p_rate_hz: float = 1.0) -> FilterResult:
+    """Run the engine over N raw IMU increments ``(N,3)`` of interval ``T``; the full
+    covariance is stored at ``p_rate_hz`` (for NEES and observability analysis)."""
+    ses = FilterSession(frame, dtheta_m, dv_m, T, init, cfg, spec, P0, p_rate_hz)
+    if meas is not None and meas.idx.size and (np.any(np.diff(meas.idx) <= 0) or meas.idx[0] < 1
+                                               or meas.idx[-1] > ses.N):
         raise ValueError("measurement epochs: IMU sample indices must be strictly increasing in [1, N]")
-    n = L.n
-    out_q, out_v, out_r = np.empty((J, 4)), np.empty((J, 3)), np.empty((J, 3))
-    out_clk, out_p = np.empty((J, 2)), np.empty((J, 27))
-    out_x, out_sig = np.empty((J, n)), np.empty((J, n))
-    innov, innov_s = np.full((Kn, M, 2), np.nan), np.full((Kn, M, 2), np.nan)
-    accepted = np.zeros((Kn, M, 2), dtype=np.bool_)
-    nis, nmeas = np.zeros(Kn), np.zeros(Kn, dtype=np.int64)
-    Pf = K.run_filter(
-        fid, dtheta_m, dv_m, float(T), cov_steps, r0_i, C_il, r0_n, w_ie_n,
-        np.ascontiguousarray(dcm_to_quat(init.C_nb)), np.asarray(init.v, float).copy(),
-        np.asarray(init.r, float).copy(), np.array([init.cdt, init.cddt], float),
-        np.asarray(init.p, float).copy(), P0, qpsd, q2,
-        L.param_index, L.start("pos"), L.start("vel"), L.start("att"), L.start("clock"), ptr, cols,
-        midx, mode, sp, sv, pr, prr, prs, prrs, ok, lz, ls, float(cfg.gate), bool(cfg.closed_loop),
-        out_idx, out_q, out_v, out_r, out_clk, out_p, out_x, out_sig,
-        innov, innov_s, accepted, nis, nmeas)
-    C = quat_to_dcm(out_q)
-    params = out_p.copy()
-    if not cfg.closed_loop:
-        # corrected solution = nominal - dx; instrument estimate = p0 + eps
-        from ..attitude import rotvec_to_dcm
-        out_r = out_r - out_x[:, L.pos]
-        out_v = out_v - out_x[:, L.vel]
-        C = rotvec_to_dcm(out_x[:, L.att]) @ C
-        for k, s in enumerate(L.param_index):
-            if s >= 0:
-                params[:, k] += out_x[:, s]
-        if "clock" in L:
-            out_clk = out_clk + out_x[:, L.clock]
-    return FilterResult(L, cfg.frame, cfg.closed_loop, out_idx, out_idx * T, C, out_v, out_r, out_clk,
-                        params, out_x, out_sig, midx, innov, innov_s, accepted, nis, nmeas, Pf)
+    ses.advance(ses.N, meas)
+    return ses.result()
