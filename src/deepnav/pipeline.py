@@ -67,15 +67,16 @@ def _truth_cached(kind, ballistic, segments, tfile, rate, duration):
         from .trajectory.ballistic import ballistic_truth
         return ballistic_truth(ballistic, rate_hz=rate)
     if kind == "segments":
-        from .trajectory.segments import segments_truth_from_config
-        return segments_truth_from_config(segments, rate, duration)
+        from .trajectory.segments import segment_truth
+        (lat0, lon0, h0, heading0, speed0, bank), legs = segments
+        return segment_truth(list(legs), lat0, lon0, h0, heading0, speed0, rate_hz=rate, bank=bank)
     from .trajectory.from_file import truth_from_file
     return truth_from_file(tfile, rate_hz=rate)
 
 
 def make_truth(sc: Scenario) -> Truth:
-    return _truth_cached(sc.trajectory_kind, sc.ballistic, tuple(map(lambda d: tuple(sorted(d.items())), sc.segments)),
-                         sc.trajectory_file, sc.imu_rate, sc.duration)
+    return _truth_cached(sc.trajectory_kind, sc.ballistic, sc.segments, sc.trajectory_file, sc.imu_rate,
+                         sc.duration)
 
 
 def make_nav(sc: Scenario, t0: GpsTime):

@@ -73,6 +73,12 @@ KEY_UNITS: dict[str, dict[str, tuple[str, str]]] = {
                "att_sigma": ("angle", "arcmin"), "cov_rate_hz": ("frequency", "Hz"),
                "clk_sigma": ("number", "")},
     "event": {"start": ("time", "s"), "duration": ("time", "s")},
+    "segments": {"lat0": ("angle", "deg"), "lon0": ("angle", "deg"), "h0": ("length", "m"),
+                 "heading0": ("angle", "deg"), "speed0": ("speed", "m/s")},
+    "leg": {"duration": ("time", "s"), "d_speed": ("speed", "m/s"), "ramp": ("time", "s"),
+            "d_heading": ("angle", "deg"), "rate": ("angular_rate", "deg/s"), "radius": ("length", "m"),
+            "d_height": ("length", "m"), "fpa": ("angle", "deg"), "transition": ("time", "s"),
+            "d_fpa": ("angle", "deg")},
 }
 
 
@@ -214,6 +220,49 @@ def _override(obj, table: dict, units: dict, where: str, nested: dict | None = N
         raise ScenarioError(f"{where}: {e}") from None
 
 
+def _segments(tab: dict, where: str):
+    """((lat0, lon0, h0, heading0, speed0, bank), legs) from [trajectory.segments]."""
+    from ..trajectory.segments import Accelerate, Climb, Maneuver, Straight, Turn
+    kinds = {"straight": Straight, "accelerate": Accelerate, "turn": Turn, "climb": Climb, "maneuver": Maneuver}
+    _only(tab, {"lat0", "lon0", "h0", "heading0", "speed0", "bank", "legs"}, where)
+    u = KEY_UNITS["segments"]
+    start = []
+    for k, d in (("lat0", None), ("lon0", None), ("h0", 0.0), ("heading0", 0.0), ("speed0", 0.0)):
+        if k not in tab and d is None:
+            raise ScenarioError(f"{where}: missing key '{k}'")
+        start.append(_coerce(tab.get(k, d), 0.0, u[k], k, where))
+    bank = _coerce(tab.get("bank", "coordinated"), "", None, "bank", where)
+    if bank not in ("coordinated", "none"):
+        raise ScenarioError(f"{where}: key 'bank': expected 'coordinated' or 'none', got {bank!r}")
+    legs = tab.get("legs", [])
+    if not isinstance(legs, list) or not legs:
+        raise ScenarioError(f"{where}: key 'legs': expected a non-empty array of tables")
+    out = []
+    for i, leg in enumerate(legs):
+        w = f"{where} legs[{i}]"
+        if not isinstance(leg, dict) or "type" not in leg:
+            raise ScenarioError(f"{w}: each leg needs a 'type' ({', '.join(kinds)})")
+        leg = dict(leg)
+        typ = leg.pop("type")
+        if typ not in kinds:
+            raise ScenarioError(f"{w}: key 'type': unknown leg type {typ!r} (expected {', '.join(kinds)})")
+        cls = kinds[typ]
+        fields = {f.name: f for f in dataclasses.fields(cls)}
+        kw = {}
+        for k, v in leg.items():
+            if k not in fields:
+                raise ScenarioError(f"{w}: unknown key '{k}' for a {typ} leg (allowed: {', '.join(fields)})")
+            kw[k] = _coerce(v, 0.0, KEY_UNITS["leg"].get(k), k, w)
+        for k, f in fields.items():
+            if f.default is dataclasses.MISSING and k not in kw:
+                raise ScenarioError(f"{w}: missing key '{k}' for a {typ} leg")
+        try:
+            out.append(cls(**kw))
+        except (TypeError, ValueError) as e:
+            raise ScenarioError(f"{w}: {e}") from None
+    return (tuple(start) + (bank,), tuple(out))
+
+
 def _only(table, allowed, where):
     for k in table:
         if k not in allowed:
@@ -302,9 +351,11 @@ def _build(doc: dict, where: str, base_dir: Path) -> Scenario:
                             "roll_steps": (AngleStep, KEY_UNITS["angle_step"])})
     if "duration" not in _table(tr, "ballistic", where):
         bal = dataclasses.replace(bal, duration=duration)
-    segs = tr.get("segments", ())
-    if segs and not isinstance(segs, list):
-        raise ScenarioError(f"{where} [trajectory]: key 'segments': expected an array of tables")
+    segs = _segments(_table(tr, "segments", where), f"{where} [trajectory.segments]") \
+        if "segments" in tr else ()
+    if kind == "segments" and not segs:
+        raise ScenarioError(f"{where} [trajectory]: kind = 'segments' needs a [trajectory.segments] table "
+                            "with [[trajectory.segments.legs]]")
     tfile = tr.get("file")
     if tfile is not None:
         tfile = str((base_dir / str(tfile)).resolve())

@@ -1,0 +1,70 @@
+"""The command line: outputs, summaries and the exit-2 contract for bad input."""
+import json
+
+import pyarrow.parquet as pq
+import pytest
+from typer.testing import CliRunner
+
+from deepnav.cli.main import app
+
+runner = CliRunner()
+
+
+@pytest.fixture(scope="module")
+def short_scenario(tmp_path_factory):
+    d = tmp_path_factory.mktemp("sc")
+    p = d / "short.toml"
+    p.write_text('extends = "paper"\n[scenario]\nname = "short"\nduration = "60 s"\n'
+                 '[trajectory.ballistic]\nduration = "60 s"\n[gnss]\nrate = "10 Hz"\n')
+    return p
+
+
+def test_scenarios_lists_presets():
+    r = runner.invoke(app, ["scenarios", "--keys"])
+    assert r.exit_code == 0
+    assert "paper" in r.stdout and "gyro_drift" in r.stdout
+
+
+def test_simulate_writes_documented_tables(short_scenario, tmp_path):
+    out = tmp_path / "sim"
+    r = runner.invoke(app, ["simulate", str(short_scenario), "-o", str(out)])
+    assert r.exit_code == 0, r.stdout
+    truth = pq.read_table(out / "truth.parquet")
+    imu = pq.read_table(out / "imu.parquet")
+    gnss = pq.read_table(out / "gnss.parquet")
+    assert truth.num_rows == 60 * 200 + 1 and imu.num_rows == 60 * 200
+    assert {"r_x_l_m", "q_lb_0", "f_x_b_m_s2", "w_z_ib_b_rad_s"} <= set(truth.column_names)
+    assert {"pr_m", "prr_m_s", "cn0_dbhz", "el_rad", "sat"} <= set(gnss.column_names)
+    assert (out / "acceleration.png").exists() or any(out.glob("*.png"))
+    s = json.loads((out / "summary.json").read_text())
+    assert s["peak_g"] > 1.0 and "60" in r.stdout
+
+
+def test_run_writes_solution_and_errors(short_scenario, tmp_path):
+    out = tmp_path / "run"
+    r = runner.invoke(app, ["run", str(short_scenario), "-o", str(out), "--no-figures"])
+    assert r.exit_code == 0, r.stdout
+    sol = pq.read_table(out / "solution.parquet")
+    err = pq.read_table(out / "errors.parquet")
+    inn = pq.read_table(out / "innovations.parquet")
+    assert "sigma_k2_x" in sol.column_names and "k2_x" in sol.column_names
+    assert "err_b_x" in err.column_names
+    assert set(inn.column("kind").to_pylist()) == {"pr", "prr"}
+    s = json.loads((out / "summary.json").read_text())
+    assert s["final_pos_err_m"] < 5.0
+
+
+def test_bad_scenario_exit_2_and_nothing_written(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('extends = "paper"\n[imu]\ngyro_drfit = "0.1 deg/h"\n')
+    out = tmp_path / "never"
+    r = runner.invoke(app, ["run", str(bad), "-o", str(out)])
+    assert r.exit_code == 2
+    assert "error:" in r.stderr and "gyro_drfit" in r.stderr and "bad.toml" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_missing_file_exit_2(tmp_path):
+    r = runner.invoke(app, ["simulate", str(tmp_path / "nope.toml"), "-o", str(tmp_path / "o")])
+    assert r.exit_code == 2 and "nope.toml" in r.stderr
