@@ -160,8 +160,12 @@ def receiver_spp(sim: Simulation, rate_hz: float | None = None):
         step = max(1, int(round(sc.gnss.rate / rate_hz)))
         sel = np.arange(0, len(k), step)
         sow, pr, prr, k = sow[sel], pr[sel], prr[sel], k[sel]
-    cfg = SppConfig(iono=sc.gnss.errors.iono, tropo=sc.gnss.errors.tropo, el_mask=0.0,
-                    systems=sc.gnss.systems)
+    # the receiver knows its own noise level: weights from the scenario's white-noise sigmas
+    # (the SppConfig defaults describe a geodetic receiver, 10x better than the paper's)
+    err = sc.gnss.errors
+    cfg = SppConfig(iono=err.iono, tropo=err.tropo, el_mask=0.0, systems=sc.gnss.systems,
+                    sigma_a_m=err.pr_sigma_m, sigma_b_m=0.0, sigma_eph_m=0.0,
+                    prr_sigma_m_s=err.prr_sigma_m_s)
     sol = solve_spp(week0, sow, sats, pr, sim.nav, cfg, prr=prr)
     return dataclasses.replace(sol, meta={**sol.meta, "k": k})
 
@@ -178,16 +182,27 @@ def loose_epochs(sim: Simulation, rate_hz: float = 10.0) -> LooseEpochs:
     else:
         r_n, v_n = sol.r_e, sol.v_e
     z = np.concatenate([r_n, v_n], axis=1)
-    ps = np.sqrt(np.maximum(np.trace(sol.cov_x[:, :3, :3], axis1=1, axis2=2) / 3, 1e-6))
-    vs = np.sqrt(np.maximum(np.trace(sol.cov_v[:, :3, :3], axis1=1, axis2=2) / 3, 1e-8))
-    sig = np.concatenate([np.repeat(ps[:, None], 3, 1), np.repeat(vs[:, None], 3, 1)], axis=1)
+    # full 6x6 covariance of each fix (position and velocity solved separately), rotated
+    # into the nav frame: l axes at time t are C_le(t) = (C_el(t))^T
+    cov = np.zeros((len(k), 6, 6))
+    cov[:, :3, :3] = sol.cov_x[:, :3, :3]
+    cov[:, 3:, 3:] = sol.cov_v[:, :3, :3]
+    if sc.filter.frame == "l":
+        C_le = np.swapaxes(sim.truth.frame.dcm_el(t), 1, 2)
+        R = np.zeros((len(k), 6, 6))
+        R[:, :3, :3] = C_le
+        R[:, 3:, 3:] = C_le
+        cov = R @ cov @ np.swapaxes(R, 1, 2)
+    good = np.all(np.isfinite(cov.reshape(len(k), -1)), axis=1)
+    ok &= good
+    cov[~good] = np.eye(6)
     t_ = sim.truth.dt * k
     for w in sc.outages:
         ok &= ~((t_ >= w.start) & (t_ < w.start + w.duration))
     for w in sc.few_satellites:
         if w.count < 4:
             ok &= ~((t_ >= w.start) & (t_ < w.start + w.duration))
-    return LooseEpochs(k[ok].astype(np.int64), np.ascontiguousarray(z[ok]), np.ascontiguousarray(sig[ok]))
+    return LooseEpochs(k[ok].astype(np.int64), np.ascontiguousarray(z[ok]), cov=np.ascontiguousarray(cov[ok]))
 
 
 def initial_state(sim: Simulation, rng: np.random.Generator, epochs: GnssEpochs | None) -> NavInit:

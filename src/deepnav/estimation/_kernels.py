@@ -429,14 +429,20 @@ def run_filter(frame_id, dth_m, dv_m, T, cov_steps,
                         mm += 1
                 nis_k, cnt = batch_update(P, x, aidx, Ha, nu_b, R_b, mm, gate, res_b, s_b, ok_b)
             elif mode == 2:
+                # whitened fixes: loose_sig[km] = W (6x6) with W cov W^T = I, so each row
+                # c is a unit-variance scalar  W_c (z - [r, v]) = -W_c [dr, dv] + noise
                 for c in range(6):
-                    if loose_sig[km, c] <= 0.0:
-                        continue
+                    wsum = 0.0
                     for i in range(6):
-                        Hl[mm, i] = 0.0
-                    Hl[mm, c] = -1.0
-                    nu_b[mm] = loose_z[km, c] - (r[c] if c < 3 else v[c - 3])
-                    R_b[mm] = loose_sig[km, c] ** 2
+                        wsum += abs(loose_sig[km, c, i])
+                    if wsum == 0.0:
+                        continue
+                    val = 0.0
+                    for i in range(6):
+                        Hl[mm, i] = -loose_sig[km, c, i]
+                        val += loose_sig[km, c, i] * (loose_z[km, i] - (r[i] if i < 3 else v[i - 3]))
+                    nu_b[mm] = val
+                    R_b[mm] = 1.0
                     slot[mm] = (c % 3) + M * (c // 3)
                     mm += 1
                 nis_k, cnt = batch_update(P, x, aidx_l, Hl, nu_b, R_b, mm, gate, res_b, s_b, ok_b)

@@ -104,11 +104,29 @@ class GnssEpochs:
 
 @dataclass(frozen=True)
 class LooseEpochs:
-    """Position/velocity fixes in the nav frame: ``idx (K,)``, ``z (K,6)``, ``sigma (K,6)``."""
+    """Position/velocity fixes in the nav frame: ``idx (K,)``, ``z (K,6)`` = [r, v], and
+    either ``sigma (K,6)`` (uncorrelated) or the full ``cov (K,6,6)`` of each fix (the
+    single-point solution's position and velocity covariances are strongly anisotropic:
+    the engine whitens each fix with ``W = chol(cov)^-1``, so that the scalar updates
+    see unit-variance, uncorrelated components)."""
 
     idx: np.ndarray
     z: np.ndarray
-    sigma: np.ndarray
+    sigma: np.ndarray | None = None
+    cov: np.ndarray | None = None
+
+    def whitening(self) -> np.ndarray:
+        if self.cov is not None:
+            C = np.asarray(self.cov, dtype=float)
+            Lc = np.linalg.cholesky(C)
+            return np.linalg.inv(Lc)
+        s = np.asarray(self.sigma, dtype=float)
+        W = np.zeros(s.shape + (6,))
+        with np.errstate(divide="ignore"):
+            inv = np.where(s > 0, 1.0 / np.where(s > 0, s, 1.0), 0.0)
+        for i in range(6):
+            W[:, i, i] = inv[:, i]
+        return W
 
 
 @dataclass(frozen=True)
@@ -192,7 +210,7 @@ def _meas_arrays(meas, cfg, L, N_hint=None):
         z3 = np.zeros((0, M, 3))
         z2 = np.zeros((0, M))
         return (0, np.zeros(0, np.int64), z3, z3, z2, z2, z2, z2, np.zeros((0, M), np.bool_),
-                np.zeros((0, 6)), np.zeros((0, 6)), M)
+                np.zeros((0, 6)), np.zeros((0, 6, 6)), M)
     if isinstance(meas, GnssEpochs):
         if "clock" not in L:
             raise ValueError("tight coupling needs the 'clock' block in the state layout")
@@ -203,12 +221,12 @@ def _meas_arrays(meas, cfg, L, N_hint=None):
         prrs = np.ascontiguousarray(np.where(cfg.use_prr, meas.prr_sigma, 0.0), dtype=float)
         ok = np.ascontiguousarray(meas.ok & np.isfinite(meas.pr) & np.isfinite(meas.prr), dtype=np.bool_)
         return (1, np.ascontiguousarray(meas.idx, dtype=np.int64), sp, sv, pr, prr, prs, prrs, ok,
-                np.zeros((Kn, 6)), np.zeros((Kn, 6)), M)
+                np.zeros((Kn, 6)), np.zeros((Kn, 6, 6)), M)
     Kn, M = meas.idx.size, 3
     z3 = np.zeros((Kn, M, 3))
     z2 = np.zeros((Kn, M))
     return (2, np.ascontiguousarray(meas.idx, dtype=np.int64), z3, z3, z2, z2, z2, z2, np.zeros((Kn, M), np.bool_),
-            np.ascontiguousarray(meas.z, float), np.ascontiguousarray(meas.sigma, float), M)
+            np.ascontiguousarray(meas.z, float), np.ascontiguousarray(meas.whitening(), float), M)
 
 
 class FilterSession:

@@ -1,0 +1,274 @@
+"""Recording closed-loop forward pass and Rauch-Tung-Striebel smoother (post-processing).
+
+Forward pass (:func:`run_recording_filter`)
+-------------------------------------------
+The closed-loop error-state EKF of :mod:`deepnav.estimation.engine` (same kernels,
+same equations), frame ``l`` or ``e``, plus an IMU-to-antenna lever arm and a record,
+at every measurement epoch ``j = 0..K-1``, of
+
+* ``Pm[j] = P_j^-`` prior covariance, ``Pp[j] = P_j^+`` posterior covariance;
+* ``Phi[j]``: transition of the error state from the previous epoch's posterior
+  (epoch ``j-1`` after its reset; the start for ``j = 0``) to epoch ``j``'s prior: the
+  product of the ``I + F Tc`` factors the covariance propagation used, so that
+  ``P_j^- = Phi_j P_{j-1}^+ Phi_j^T + Q_j`` holds exactly (``Q_j`` accumulated noise);
+* ``dx[j]``: the posterior error-state estimate (the correction fed back at the reset);
+* the corrected nominal at epoch ``j`` (after the reset): ``q, v, r, clk, p``.
+
+Lever arm (``lever_b``, body axes, m, from the IMU centre to the antenna phase centre)::
+
+    r_a = r + C_nb l_b,        v_a = v + C_nb (w_nb_b x l_b)
+    (frame e: w_nb_b = w_ib_b - C_nb^T w_ie_e; frame l: w_nb_b = w_ib_b)
+
+The pseudorange and rate are predicted at the antenna (``r_a``, ``v_a``). With
+``C_hat = (I - [phi x]) C``: ``r_a_hat - r_a = dr + a x phi`` (``a = C_nb l_b``), so the
+pseudorange row gains ``d(rho) = ... + (u x a) . phi`` and the rate row
+``(hr x a) . phi``. Neglected (documented approximation): the attitude and gyro-drift
+sensitivity of the lever-arm *velocity* ``C (w x l)`` (|w| |l| phi: below 1 mm/s for a
+1 m arm at 0.5 rad/s and 2 mrad), and the rate ``w`` is the mean compensated rate of
+the last covariance interval. Loose coupling: position rows ``-(dr + [a x] phi)``,
+velocity rows ``-dv``.
+
+Closed-loop RTS recursion
+-------------------------
+Error state relative to a nominal, ``e = nominal (-) truth`` (layout signs: ``dr =
+r_hat - r``, ``C_hat = (I - [phi x]) C``, instrument and clock residual ``true -
+estimated``). At epoch ``j`` the filter computes ``dx_j = E[e_j^- | z_0..j]`` (error of
+the nominal *before* the reset, prior mean 0) and feeds it back, so the error of the
+corrected nominal is ``e_j^+ = e_j^- - dx_j`` with mean 0 and covariance ``P_j^+``.
+Between epochs ``e_{j+1}^- = Phi_{j+1} e_j^+ + w`` (linearized about the corrected
+nominal). The smoother estimates ``d_j = E[e_j^+ | z_0..K-1]`` (the smoothed error
+of the corrected nominal)::
+
+    d_{K-1} = 0,                         Ps_{K-1} = P_{K-1}^+
+    A_j     = P_j^+ Phi_{j+1}^T (P_{j+1}^-)^-1
+    d_j     = A_j (d_{j+1} + dx_{j+1})   # E[e_{j+1}^- | all] = d_{j+1} + dx_{j+1}, prior mean 0
+    Ps_j    = P_j^+ + A_j (Ps_{j+1} - P_{j+1}^-) A_j^T
+
+(``dx_{j+1}`` is a function of the data, so conditioning on all data shifts the mean and
+leaves the covariance: ``Cov[e_{j+1}^- | all] = Ps_{j+1}``.) The smoothed state at
+epoch ``j`` is the corrected nominal corrected once more by ``d_j``::
+
+    r_s = r_j - d_r,   v_s = v_j - d_v,   C_s = exp([d_phi x]) C_j,
+    p_s = p_j + d_eps, clk_s = clk_j + d_clk,        sigma_s = sqrt(diag Ps_j)
+
+Epochs where no scalar was accepted have ``dx = 0``, ``P^+ = P^-``; the recursion is
+unchanged. ``A_j`` is computed with a linear solve against ``P_{j+1}^-`` (symmetrized).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..attitude import dcm_to_quat, quat_to_dcm, rotvec_to_dcm
+from ..frames import W_IE_E, LaunchFrame
+from ..imu.grades import ImuSpec
+from ..imu.model import PARAM_NAMES
+from . import _smoother_kernels as SK
+from .engine import FilterConfig, GnssEpochs, LooseEpochs, NavInit, initial_covariance, process_noise
+from .error_model import sparsity_pattern
+from .layout import StateLayout
+
+__all__ = ["RecordedPass", "SmoothedResult", "run_recording_filter", "rts_smooth"]
+
+
+@dataclass(frozen=True)
+class RecordedPass:
+    """Forward pass with its record (module doc). Output-rate arrays (J rows at the
+    covariance rate, ``out_idx`` IMU sample index, ``t = out_idx T``): ``C_nb (J,3,3)``,
+    ``v, r (J,3)``, ``clk (J,2)``, ``params (J,27)``, ``sigma (J,n)``. Epoch arrays (K rows,
+    ``meas_idx``): ``Pm, Pp, Phi (K,n,n)``, ``dx (K,n)``, ``ep_C (K,3,3)``, ``ep_v, ep_r (K,3)``,
+    ``ep_clk (K,2)``, ``ep_params (K,27)`` (corrected nominal), innovations as in
+    :class:`deepnav.estimation.engine.FilterResult`."""
+
+    layout: StateLayout
+    frame: str
+    T: float
+    out_idx: np.ndarray
+    t: np.ndarray
+    C_nb: np.ndarray
+    v: np.ndarray
+    r: np.ndarray
+    clk: np.ndarray
+    params: np.ndarray
+    sigma: np.ndarray
+    meas_idx: np.ndarray
+    innov: np.ndarray
+    innov_var: np.ndarray
+    accepted: np.ndarray
+    nis: np.ndarray
+    nmeas: np.ndarray
+    Pm: np.ndarray
+    Pp: np.ndarray
+    Phi: np.ndarray
+    dx: np.ndarray
+    ep_C: np.ndarray
+    ep_v: np.ndarray
+    ep_r: np.ndarray
+    ep_clk: np.ndarray
+    ep_params: np.ndarray
+    P_final: np.ndarray
+    lever_b: np.ndarray
+
+    closed_loop = True
+
+    @property
+    def x(self):
+        return np.zeros_like(self.sigma)
+
+    def param(self, name: str) -> np.ndarray:
+        return self.params[:, PARAM_NAMES.index(name)]
+
+    @property
+    def ep_sigma(self) -> np.ndarray:
+        """(K,n) forward posterior 1-sigma at the epochs."""
+        return np.sqrt(np.maximum(np.diagonal(self.Pp, axis1=1, axis2=2), 0.0))
+
+
+@dataclass(frozen=True)
+class SmoothedResult:
+    """Smoothed solution at the K measurement epochs (``idx`` IMU sample index,
+    ``t = idx T`` s): ``C_nb (K,3,3)``, ``v, r (K,3)`` (nav frame), ``clk (K,2)`` (m, m/s),
+    ``params (K,27)`` (estimated instrument errors, SI; only the layout's are changed
+    by the smoother), ``d (K,n)`` smoothed error of the forward corrected nominal,
+    ``P (K,n,n)`` smoothed covariance, ``sigma (K,n)``."""
+
+    layout: StateLayout
+    frame: str
+    idx: np.ndarray
+    t: np.ndarray
+    C_nb: np.ndarray
+    v: np.ndarray
+    r: np.ndarray
+    clk: np.ndarray
+    params: np.ndarray
+    d: np.ndarray
+    P: np.ndarray
+    sigma: np.ndarray
+
+    closed_loop = True
+
+    @property
+    def x(self):
+        return np.zeros_like(self.sigma)
+
+    @property
+    def out_idx(self):
+        return self.idx
+
+    def param(self, name: str) -> np.ndarray:
+        return self.params[:, PARAM_NAMES.index(name)]
+
+
+def run_recording_filter(frame: LaunchFrame | None, dtheta_m, dv_m, T: float, init: NavInit,
+                         cfg: FilterConfig, spec: ImuSpec | None, meas: GnssEpochs | LooseEpochs,
+                         P0: np.ndarray | None = None, lever_b=(0.0, 0.0, 0.0)) -> RecordedPass:
+    """Closed-loop forward pass over N raw increments ``(N,3)`` (rad, m/s) of interval
+    ``T`` s, recording what the smoother needs (module doc). Arguments as
+    :func:`deepnav.estimation.engine.run_filter`; ``lever_b`` (3,) m body axes."""
+    if not cfg.closed_loop:
+        raise ValueError("run_recording_filter: closed loop only (FilterConfig.closed_loop=True)")
+    L = cfg.layout
+    dtheta_m = np.ascontiguousarray(dtheta_m, dtype=float)
+    dv_m = np.ascontiguousarray(dv_m, dtype=float)
+    N = dtheta_m.shape[0]
+    cov_steps = max(1, int(round(1.0 / (cfg.cov_rate_hz * T))))
+    out_idx = np.arange(0, N + 1, cov_steps, dtype=np.int64)
+    J = out_idx.size
+    if cfg.frame == "l":
+        if frame is None:
+            raise ValueError("run_recording_filter: the launch frame is needed for frame 'l'")
+        r0_i, C_il, r0_n = (np.ascontiguousarray(frame.r0_e), np.ascontiguousarray(frame.C_il),
+                            np.ascontiguousarray(frame.r0_l))
+        w_ie_n, fid = np.zeros(3), 0
+    else:
+        r0_i, C_il, r0_n, w_ie_n, fid = np.zeros(3), np.eye(3), np.zeros(3), W_IE_E.copy(), 1
+    P0 = initial_covariance(cfg, spec) if P0 is None else np.array(P0, dtype=float)
+    qpsd, q2 = process_noise(cfg, spec)
+    ptr, cols = sparsity_pattern(L, cfg.frame)
+    Kn = meas.idx.size
+    if isinstance(meas, GnssEpochs):
+        if "clock" not in L:
+            raise ValueError("tight coupling needs the 'clock' block in the state layout")
+        mode, M = 1, meas.sat_pos.shape[1]
+        sp, sv = np.ascontiguousarray(meas.sat_pos, float), np.ascontiguousarray(meas.sat_vel, float)
+        pr, prr = np.ascontiguousarray(meas.pr, float), np.ascontiguousarray(meas.prr, float)
+        prs = np.ascontiguousarray(np.where(cfg.use_pr, meas.pr_sigma, 0.0), float)
+        prrs = np.ascontiguousarray(np.where(cfg.use_prr, meas.prr_sigma, 0.0), float)
+        ok = np.ascontiguousarray(meas.ok & np.isfinite(meas.pr) & np.isfinite(meas.prr), dtype=np.bool_)
+        lz, ls = np.zeros((Kn, 6)), np.zeros((Kn, 6))
+    else:
+        mode, M = 2, 3
+        sp = sv = np.zeros((Kn, M, 3))
+        pr = prr = prs = prrs = np.zeros((Kn, M))
+        ok = np.zeros((Kn, M), dtype=np.bool_)
+        lz, ls = np.ascontiguousarray(meas.z, float), np.ascontiguousarray(meas.sigma, float)
+    midx = np.ascontiguousarray(meas.idx, dtype=np.int64)
+    if midx.size and (np.any(np.diff(midx) <= 0) or midx[0] < 1 or midx[-1] > N):
+        raise ValueError("measurement epochs: IMU sample indices must be strictly increasing in [1, N]")
+    n = L.n
+    out_q, out_v, out_r = np.empty((J, 4)), np.empty((J, 3)), np.empty((J, 3))
+    out_clk, out_p, out_sig = np.empty((J, 2)), np.empty((J, 27)), np.empty((J, n))
+    innov, innov_s = np.full((Kn, M, 2), np.nan), np.full((Kn, M, 2), np.nan)
+    accepted = np.zeros((Kn, M, 2), dtype=np.bool_)
+    nis, nmeas = np.zeros(Kn), np.zeros(Kn, dtype=np.int64)
+    rec_Pm, rec_Pp, rec_Phi = np.empty((Kn, n, n)), np.empty((Kn, n, n)), np.empty((Kn, n, n))
+    rec_dx, rec_q, rec_v, rec_r = np.empty((Kn, n)), np.empty((Kn, 4)), np.empty((Kn, 3)), np.empty((Kn, 3))
+    rec_clk, rec_p = np.empty((Kn, 2)), np.empty((Kn, 27))
+    lever = np.asarray(lever_b, dtype=float).reshape(3).copy()
+    Pf = SK.run_recording(
+        fid, dtheta_m, dv_m, float(T), cov_steps, r0_i, C_il, r0_n, w_ie_n,
+        np.ascontiguousarray(dcm_to_quat(init.C_nb)), np.asarray(init.v, float).copy(),
+        np.asarray(init.r, float).copy(), np.array([init.cdt, init.cddt], float),
+        np.asarray(init.p, float).copy(), P0, qpsd, q2,
+        L.param_index, L.start("pos"), L.start("vel"), L.start("att"), L.start("clock"), ptr, cols,
+        midx, mode, sp, sv, pr, prr, prs, prrs, ok, lz, ls, float(cfg.gate), lever,
+        out_idx, out_q, out_v, out_r, out_clk, out_p, out_sig,
+        innov, innov_s, accepted, nis, nmeas,
+        rec_Pm, rec_Pp, rec_Phi, rec_dx, rec_q, rec_v, rec_r, rec_clk, rec_p)
+    return RecordedPass(L, cfg.frame, float(T), out_idx, out_idx * T, quat_to_dcm(out_q), out_v, out_r,
+                        out_clk, out_p, out_sig, midx, innov, innov_s, accepted, nis, nmeas,
+                        rec_Pm, rec_Pp, rec_Phi, rec_dx, quat_to_dcm(rec_q), rec_v, rec_r, rec_clk,
+                        rec_p, Pf, lever)
+
+
+def _solve_spd(S, B):
+    """S^-1 B for a symmetric positive definite S (LU solve of the symmetrized matrix;
+    lstsq fallback if singular). numpy's solve, not scipy's Cholesky: on small
+    matrices the latter was 300x slower here (LAPACK threading)."""
+    S = 0.5 * (S + S.T)
+    try:
+        return np.linalg.solve(S, B)
+    except np.linalg.LinAlgError:
+        return np.linalg.lstsq(S, B, rcond=None)[0]
+
+
+def rts_smooth(rec: RecordedPass) -> SmoothedResult:
+    """Closed-loop RTS smoother over a :class:`RecordedPass` (equations in the module doc)."""
+    L = rec.layout
+    K, n = rec.dx.shape
+    if K == 0:
+        raise ValueError("rts_smooth: the forward pass has no measurement epoch")
+    d = np.zeros((K, n))
+    Ps = np.empty((K, n, n))
+    Ps[-1] = rec.Pp[-1]
+    for j in range(K - 2, -1, -1):
+        Pm1 = rec.Pm[j + 1]
+        # A = Pp Phi^T Pm^-1  ->  A^T = Pm^-1 Phi Pp
+        A = _solve_spd(Pm1, rec.Phi[j + 1] @ rec.Pp[j]).T
+        d[j] = A @ (d[j + 1] + rec.dx[j + 1])
+        P = rec.Pp[j] + A @ (Ps[j + 1] - Pm1) @ A.T
+        Ps[j] = 0.5 * (P + P.T)
+    r = rec.ep_r - d[:, L.pos]
+    v = rec.ep_v - d[:, L.vel]
+    C = rotvec_to_dcm(d[:, L.att]) @ rec.ep_C
+    params = rec.ep_params.copy()
+    for k, s in enumerate(L.param_index):
+        if s >= 0:
+            params[:, k] += d[:, s]
+    clk = rec.ep_clk.copy()
+    if "clock" in L:
+        clk = clk + d[:, L.clock]
+    sig = np.sqrt(np.maximum(np.diagonal(Ps, axis1=1, axis2=2), 0.0))
+    return SmoothedResult(L, rec.frame, rec.meas_idx.copy(), rec.meas_idx * rec.T, C, v, r, clk, params,
+                          d, Ps, sig)
