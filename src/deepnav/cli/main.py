@@ -464,11 +464,9 @@ def compare(scenario: str = typer.Argument(..., help="Scenario with [[events.*]]
 def _register_subapps():
     from . import spp as spp_cli
     app.add_typer(spp_cli.app, name="spp")
-    try:
-        from . import process as process_cli
-        app.add_typer(process_cli.app, name="process")
-    except ImportError:
-        pass
+    from . import process as process_cli
+    app.command("process", help="Process a real IMU log and raw GNSS observations (tight or loose).")(
+        process_cli.process_cli)
 
 
 _register_subapps()

@@ -23,7 +23,7 @@ from numba import njit
 from ..ins._kernels import compensate_nb, quat_to_dcm_nb, step_e, step_l
 from ._kernels import _comp_mats, batch_update, propagate_cov
 from .error_model import build_F_nb
-from .measurements import tight_predict_nb
+from .measurements import tight_predict_k_nb
 
 
 @njit(cache=True)
@@ -192,7 +192,7 @@ def run_recording(frame_id, dth_m, dv_m, T, cov_steps,
                 for m in range(M):
                     if not ch_ok[km, m]:
                         continue
-                    rho, rdot = tight_predict_nb(r_a, v_a, clk[0], clk[1], sat_pos[km, m], sat_vel[km, m], u, hr)
+                    rho, rdot, kf = tight_predict_k_nb(r_a, v_a, clk[0], clk[1], sat_pos[km, m], sat_vel[km, m], u, hr)
                     if pr_sig[km, m] > 0.0:
                         for i in range(na):
                             Ha[mm, i] = 0.0
@@ -212,7 +212,7 @@ def run_recording(frame_id, dth_m, dv_m, T, cov_steps,
                             Ha[mm, i] = 0.0
                         for i in range(3):
                             Ha[mm, i] = hr[i]
-                            Ha[mm, 3 + i] = u[i]
+                            Ha[mm, 3 + i] = kf * u[i]
                         if has_lever:
                             lever_att_row(hr, a_n, hatt)
                             for i in range(3):

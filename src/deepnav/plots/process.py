@@ -1,0 +1,171 @@
+"""Figures of a real-data processing run (PNG, written atomically, Agg canvas, no pyplot).
+
+* ``track.png``: horizontal track (east/north from the first fix, m): forward filter,
+  smoother, SPP fixes.
+* ``spp_difference.png``: SPP minus filter antenna position (E, N, U, m) with the
+  expected +-3 sigma of the SPP scatter (``HDOP pr_sigma / sqrt 2``, ``VDOP pr_sigma``).
+* ``innovations.png``: normalized innovations (pseudorange, rate) against time and
+  their histograms against N(0, 1).
+* ``instrument.png``: gyro drifts (deg/h) and accelerometer biases (mg) with the
+  forward +-1 sigma band (and the smoothed estimate).
+* ``attitude.png``: roll, pitch, heading (deg) and the GNSS course.
+"""
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from ..constants import DEG, DEG_PER_H, MG
+from ..io.atomic import atomic_write_bytes
+
+__all__ = ["plot_all", "plot_track", "plot_spp_difference", "plot_innovations", "plot_instrument",
+           "plot_attitude"]
+
+
+def _save(fig, path):
+    FigureCanvasAgg(fig)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def _enu(res, r):
+    from ..earth import dcm_en_enu, ecef_to_geodetic
+    rec = res.forward
+    lat, lon, _ = ecef_to_geodetic(rec.ep_r[0])
+    C = dcm_en_enu(lat, lon)
+    return (np.asarray(r) - rec.ep_r[0]) @ C
+
+
+def plot_track(res, path):
+    fig = Figure(figsize=(6.5, 6))
+    ax = fig.add_subplot()
+    rec = res.forward
+    e = _enu(res, rec.r)
+    ax.plot(e[:, 0], e[:, 1], lw=1.2, label="forward filter (IMU)")
+    if res.smoothed is not None:
+        s = _enu(res, res.smoothed.r)
+        ax.plot(s[:, 0], s[:, 1], lw=1.0, ls="--", label="smoother")
+    sel = res.spp_k >= 1
+    rs = res.spp.r_e[sel]
+    ok = np.all(np.isfinite(rs), 1)
+    if ok.any():
+        p = _enu(res, rs[ok])
+        ax.plot(p[:, 0], p[:, 1], ".", ms=3, label="SPP fixes (antenna)")
+    ax.set_xlabel("east [m]")
+    ax.set_ylabel("north [m]")
+    ax.set_aspect("equal", "datalim")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    ax.set_title(f"{res.config.name}: horizontal track")
+    _save(fig, path)
+
+
+def plot_spp_difference(res, path):
+    from ..process import spp_comparison_table
+    t = spp_comparison_table(res)
+    fig = Figure(figsize=(8, 7))
+    tt = np.asarray(t["t_s"])
+    for i, (c, sg) in enumerate((("d_e_m", "sig_h_m"), ("d_n_m", "sig_h_m"), ("d_u_m", "sig_u_m"))):
+        ax = fig.add_subplot(3, 1, i + 1)
+        s = np.asarray(t[sg])
+        ax.plot(tt, np.asarray(t[c]), lw=1)
+        ax.fill_between(tt, -3 * s, 3 * s, alpha=0.2, label="expected SPP +-3 sigma")
+        ax.set_ylabel(c.replace("d_", "d").replace("_m", " [m]"))
+        ax.grid(True, alpha=0.3)
+        if i == 0:
+            ax.legend(loc="upper right")
+            ax.set_title("SPP minus filter antenna position (ENU)")
+    ax.set_xlabel("time since start [s]")
+    _save(fig, path)
+
+
+def plot_innovations(res, path):
+    rec = res.forward
+    fig = Figure(figsize=(10, 6))
+    tt = rec.meas_idx * res.T
+    for kind, name in ((0, "pseudorange"), (1, "pseudorange rate")):
+        r = rec.innov[..., kind]
+        v = rec.innov_var[..., kind]
+        a = rec.accepted[..., kind] & np.isfinite(r)
+        z = np.where(a, r / np.sqrt(np.where(a, v, 1.0)), np.nan)
+        ax = fig.add_subplot(2, 2, 2 * kind + 1)
+        for m in range(z.shape[1]):
+            if np.isfinite(z[:, m]).any():
+                ax.plot(tt, z[:, m], ".", ms=2, label=res.sats[m] if m < len(res.sats) else str(m))
+        ax.set_ylabel(f"{name}\nnormalized")
+        ax.grid(True, alpha=0.3)
+        ax2 = fig.add_subplot(2, 2, 2 * kind + 2)
+        zz = z[np.isfinite(z)]
+        if zz.size:
+            ax2.hist(zz, bins=40, density=True, alpha=0.6)
+            x = np.linspace(-4, 4, 200)
+            ax2.plot(x, np.exp(-x ** 2 / 2) / np.sqrt(2 * np.pi), "k-", lw=1, label="N(0,1)")
+            ax2.set_title(f"mean {zz.mean():+.2f}, std {zz.std():.2f}", fontsize=9)
+            ax2.legend(fontsize=8)
+    ax.set_xlabel("time since start [s]")
+    _save(fig, path)
+
+
+def plot_instrument(res, path):
+    rec = res.forward
+    L = rec.layout
+    fig = Figure(figsize=(10, 6))
+    tt = rec.meas_idx * res.T
+    pidx = list(L.param_index)
+    for row, (blk, unit, sc) in enumerate((("gyro_drift", "deg/h", 1 / DEG_PER_H), ("accel_bias", "mg", 1 / MG))):
+        if blk not in L:
+            continue
+        sl = L.slices[blk]
+        for c, ii in enumerate(range(sl.start, sl.stop)):
+            ax = fig.add_subplot(2, 3, 3 * row + c + 1)
+            p = pidx.index(ii)
+            est = rec.ep_params[:, p] * sc
+            sg = rec.ep_sigma[:, ii] * sc
+            ax.plot(tt, est, lw=1, label="forward")
+            ax.fill_between(tt, est - sg, est + sg, alpha=0.25)
+            if res.smoothed is not None:
+                ax.plot(res.smoothed.t, res.smoothed.params[:, p] * sc, "--", lw=1, label="smoothed")
+            ax.set_title(f"{L.labels[ii]} [{unit}]", fontsize=9)
+            ax.grid(True, alpha=0.3)
+            if row == 0 and c == 0:
+                ax.legend(fontsize=8)
+    _save(fig, path)
+
+
+def plot_attitude(res, path):
+    from ..attitude import euler_from_dcm_nb
+    from ..earth import dcm_en_ned, ecef_to_geodetic
+    from ..process import _course
+    rec = res.forward
+    lat, lon, _ = ecef_to_geodetic(rec.r)
+    C = np.swapaxes(dcm_en_ned(lat, lon), 1, 2) @ rec.C_nb
+    r, p, y = euler_from_dcm_nb(C)
+    crs, spd = _course(rec.v, rec.r)
+    fig = Figure(figsize=(8, 6))
+    for i, (a, name) in enumerate(((r, "roll"), (p, "pitch"), (y, "heading"))):
+        ax = fig.add_subplot(3, 1, i + 1)
+        ax.plot(rec.t, a / DEG, lw=1, label=name)
+        if name == "heading":
+            m = spd > 1.0
+            ax.plot(rec.t[m], crs[m] / DEG, ".", ms=1.5, label="course (speed > 1 m/s)")
+            ax.legend(fontsize=8)
+        ax.set_ylabel(f"{name} [deg]")
+        ax.grid(True, alpha=0.3)
+    ax.set_xlabel("time since start [s]")
+    _save(fig, path)
+
+
+def plot_all(res, out_dir) -> list[Path]:
+    out = Path(out_dir)
+    paths = []
+    for name, fn in (("track.png", plot_track), ("spp_difference.png", plot_spp_difference),
+                     ("innovations.png", plot_innovations), ("instrument.png", plot_instrument),
+                     ("attitude.png", plot_attitude)):
+        fn(res, out / name)
+        paths.append(out / name)
+    return paths
