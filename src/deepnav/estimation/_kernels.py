@@ -313,8 +313,6 @@ def run_filter(frame_id, dth_m, dv_m, T, cov_steps,
     F = np.zeros((n, n))
     FP = np.zeros((n, n))
     tmp = np.zeros((n, n))
-    Ph = np.empty(n)
-    Kg = np.empty(n)
     qd = np.empty(n)
     # measured-state subspace: pos(3), vel(3), clock(2) for tight; pos, vel for loose
     aidx = np.empty(8, dtype=np.int64)

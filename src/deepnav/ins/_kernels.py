@@ -81,19 +81,17 @@ def compensate_nb(dth_m, dv_m, T, Ag, d, Aa, b, k2, dth, dv):
 
 
 @njit(cache=True)
-def step_l(q, v, r, dth, dv, dth_p, dv_p, T, r0_i, C_il, work):
-    """One launch-frame update in place. ``q`` (4,) q_lb, ``v``, ``r`` (3,) in l.
-
-    ``dth_p, dv_p``: previous interval's increments (two-sample coning/sculling).
-    ``work`` (4,3) scratch. Returns nothing; see strapdown.py for the equations.
-    """
+def _coning_sculling(dth, dv, dth_p, dv_p, work):
+    """Two-sample terms into ``work``: row 0 the rotation vector
+    ``phi = dth + (dth_p x dth)/12``, row 2 the body velocity increment
+    ``dv + (dth x dv)/2 + (dth_p x dv + dv_p x dth)/12``; rows 1, 3 scratch."""
     c1 = work[0]
     c2 = work[1]
     dvb = work[2]
     tmp = work[3]
-    # coning: phi = dth + (dth_p x dth)/12
     _cross(dth_p, dth, c1)
-    # rotation + sculling: dv + 0.5 dth x dv + (dth_p x dv + dv_p x dth)/12
+    for i in range(3):
+        c1[i] = dth[i] + c1[i] / 12.0
     _cross(dth, dv, c2)
     for i in range(3):
         dvb[i] = dv[i] + 0.5 * c2[i]
@@ -101,6 +99,18 @@ def step_l(q, v, r, dth, dv, dth_p, dv_p, T, r0_i, C_il, work):
     _cross(dv_p, dth, tmp)
     for i in range(3):
         dvb[i] += (c2[i] + tmp[i]) / 12.0
+
+
+@njit(cache=True)
+def step_l(q, v, r, dth, dv, dth_p, dv_p, T, r0_i, C_il, work):
+    """One launch-frame update in place. ``q`` (4,) q_lb, ``v``, ``r`` (3,) in l.
+
+    ``dth_p, dv_p``: previous interval's increments (two-sample coning/sculling).
+    ``work`` (4,3) scratch. Returns nothing; see strapdown.py for the equations.
+    """
+    c1 = work[0]
+    dvb = work[2]
+    _coning_sculling(dth, dv, dth_p, dv_p, work)
     C = np.empty((3, 3))
     quat_to_dcm_nb(q, C)
     dvl0 = C[0, 0] * dvb[0] + C[0, 1] * dvb[1] + C[0, 2] * dvb[2]
@@ -126,8 +136,6 @@ def step_l(q, v, r, dth, dv, dth_p, dv_p, T, r0_i, C_il, work):
     v[0] = vn0
     v[1] = vn1
     v[2] = vn2
-    for i in range(3):
-        c1[i] = dth[i] + c1[i] / 12.0
     _quat_rotvec_update(q, c1)
 
 
@@ -136,17 +144,8 @@ def step_e(q, v, r, dth, dv, dth_p, dv_p, T, work):
     """One ECEF update in place. ``q`` q_eb, ``v`` Earth-relative velocity, ``r`` in e."""
     w = OMEGA_E
     c1 = work[0]
-    c2 = work[1]
     dvb = work[2]
-    tmp = work[3]
-    _cross(dth_p, dth, c1)
-    _cross(dth, dv, c2)
-    for i in range(3):
-        dvb[i] = dv[i] + 0.5 * c2[i]
-    _cross(dth_p, dv, c2)
-    _cross(dv_p, dth, tmp)
-    for i in range(3):
-        dvb[i] += (c2[i] + tmp[i]) / 12.0
+    _coning_sculling(dth, dv, dth_p, dv_p, work)
     C = np.empty((3, 3))
     quat_to_dcm_nb(q, C)
     a0 = C[0, 0] * dvb[0] + C[0, 1] * dvb[1] + C[0, 2] * dvb[2]
@@ -175,8 +174,6 @@ def step_e(q, v, r, dth, dv, dth_p, dv_p, T, work):
     v[0] = vn0
     v[1] = vn1
     v[2] = vn2
-    for i in range(3):
-        c1[i] = dth[i] + c1[i] / 12.0
     _quat_rotvec_update(q, c1)
     # frame rotation of e over T: q_eb <- q_{e(k) e(k-1)} * q_eb, rotation -wT about z
     s = np.sin(-0.5 * w * T)

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..attitude import dcm_to_quat, orthonormalize, quat_to_dcm, rot_z, rotvec_to_dcm
+from ..attitude import dcm_to_quat, orthonormalize, rot_z, rotvec_to_dcm
 from ..constants import OMEGA_E
 from ..earth import gravitation
 from ..frames import W_IE_E, LaunchFrame

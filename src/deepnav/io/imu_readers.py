@@ -391,7 +391,6 @@ def build_imu_log(t, gyro, accel, *, kind, rate_hz=None, on_bad="error", lines=N
     gyro = np.asarray(gyro, dtype=float).reshape(-1, 3)
     accel = np.asarray(accel, dtype=float).reshape(-1, 3)
     n = len(t)
-    rows = np.arange(n)
     lines = None if lines is None else np.asarray(lines)
     issues = []
 

@@ -6,8 +6,9 @@ file in the target directory and moved into place with ``os.replace``.
 """
 from __future__ import annotations
 
+from .common import save_png
+
 import os
-import tempfile
 
 import numpy as np
 
@@ -21,21 +22,8 @@ def _umask() -> int:
 
 
 def save_figure_atomic(fig, path, dpi: int = 110) -> None:
-    """Render ``fig`` to PNG at ``path`` via a temporary file + ``os.replace``."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    FigureCanvasAgg(fig)
-    path = os.fspath(path)
-    d = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".plot_", suffix=".png", dir=d)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=dpi, format="png")
-        os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    """Render ``fig`` to PNG at ``path`` atomically (plots.common.save_png)."""
+    save_png(fig, path, dpi=dpi)
 
 
 def skyplot(path, az, el, sats, title: str = "Sky plot", el_mask_rad: float | None = None) -> None:

@@ -12,25 +12,20 @@
 """
 from __future__ import annotations
 
-import io
 from pathlib import Path
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from ..constants import DEG, DEG_PER_H, MG
-from ..io.atomic import atomic_write_bytes
+from .common import save_png
 
 __all__ = ["plot_all", "plot_track", "plot_spp_difference", "plot_innovations", "plot_instrument",
            "plot_attitude"]
 
 
 def _save(fig, path):
-    FigureCanvasAgg(fig)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    atomic_write_bytes(path, buf.getvalue())
+    save_png(fig, path, dpi=110)
 
 
 def _enu(res, r):

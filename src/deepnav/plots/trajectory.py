@@ -13,11 +13,11 @@ turning of the thrust with the body), by central differences on the grid.
 """
 from __future__ import annotations
 
-import os
+from .common import save_png
+
 from pathlib import Path
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from ..constants import DEG, G0
@@ -33,17 +33,8 @@ def specific_force_jerk(truth):
 
 
 def _save(fig, path):
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    FigureCanvasAgg(fig)
-    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}.png")
-    try:
-        fig.savefig(tmp, format="png", dpi=120)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-    return path
+    """Atomic PNG (see plots.common.save_png), dpi 120."""
+    return save_png(fig, path, dpi=120)
 
 
 def _title(truth, what):

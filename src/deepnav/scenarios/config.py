@@ -28,7 +28,7 @@ from __future__ import annotations
 import dataclasses
 import datetime as _dt
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
