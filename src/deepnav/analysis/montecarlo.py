@@ -7,7 +7,6 @@ so that thousands of runs fit in memory and travel cheaply between processes.
 """
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 import numpy as np

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import json
 
-import numpy as np
 
 from ..attitude import dcm_to_quat
 
