@@ -80,11 +80,18 @@ def make_truth(sc: Scenario) -> Truth:
 
 
 def make_nav(sc: Scenario, t0: GpsTime):
-    if sc.gnss.source == "embedded":
+    """The broadcast ephemeris (the same object for every run of a process, so the
+    measurement geometry can be shared across Monte Carlo runs)."""
+    return _nav_cached(sc.gnss.source, t0, sc.gnss.systems)
+
+
+@lru_cache(maxsize=4)
+def _nav_cached(source: str, t0: GpsTime, systems: str):
+    if source == "embedded":
         from .gnss.constellation import default_constellation
-        return default_constellation(t0.week, t0.sow, systems=sc.gnss.systems)
+        return default_constellation(t0.week, t0.sow, systems=systems)
     from .gnss.rinex_nav import read_rinex_nav
-    return read_rinex_nav(sc.gnss.source)
+    return read_rinex_nav(source)
 
 
 def simulate(sc: Scenario, seed=None) -> Simulation:

@@ -588,6 +588,47 @@ def _gauss_markov(n, dt, tau, rng):
     return lfilter([1.0], [1.0, -phi], w, zi=[phi * x0])[0]
 
 
+_GEOMETRY_CACHE: dict = {}
+
+
+def _fingerprint(*arrays):
+    """A content key for large arrays (shape + a strided sample + the sum)."""
+    key = []
+    for a in arrays:
+        a = np.ascontiguousarray(a)
+        flat = a.reshape(-1)
+        key.append((a.shape, float(flat.sum()), flat[:: max(1, flat.size // 64)].tobytes()))
+    return tuple(key)
+
+
+def _sat_geometry(tx, t, r_i, v_i, r_rx_e, lat, lon, h, C_lb, frame, vis, link, cfg, klob, tow, doy, dt_meas, n):
+    """Deterministic part of one satellite's measurements: (rho, rhodot, el, az, flags,
+    C/N0, iono, tropo, d(tropo - iono)/dt, dt_s - TGD, satellite clock drift)."""
+    valid = tx.valid
+    rho, u_i, rr, _ = los_geometry(r_i, v_i, tx.r, tx.v)
+    rs_e = eci_to_ecef(t, tx.r)             # satellite in ECEF(t_rx) axes (Sagnac-rotated)
+    with np.errstate(invalid="ignore"):
+        el, az = elevation_azimuth(r_rx_e, rs_e)
+    if vis.boresight_b is not None and C_lb is not None:
+        u_l = np.einsum("ij,nj->ni", frame.C_li, u_i)
+        theta = off_boresight(u_l, C_lb, vis.boresight_b)
+        fov_theta = theta
+    else:
+        theta = np.pi / 2.0 - el                # antenna pointing up
+        fov_theta = None
+    flags = visibility_flags(vis, r_rx_e, rs_e, h, el, fov_theta, valid)
+    cn0 = cn0_dbhz(rho, theta, link, in_atmosphere=h < atm.TROPO_TOP_M)
+    iono = np.zeros(n)
+    if klob is not None:
+        iono = atm.iono_delay_m(klob[0], klob[1], lat, lon, h, az, el, tow)
+    tropo = atm.tropo_delay_m(lat, h, el, doy, cfg.tropo_mapping) if cfg.tropo else np.zeros(n)
+    if cfg.atmosphere_rates and n > 1:
+        d_atm = np.gradient(tropo - iono, dt_meas)
+    else:
+        d_atm = np.zeros(n)
+    return rho, rr, el, az, flags, cn0, iono, tropo, d_atm, tx.clk_s - tx.tgd_s, tx.clk_drift
+
+
 def simulate_observables(track: ReceiverTrack, nav, t0: GpsTime, cfg: GnssErrorConfig,
                          rng: np.random.Generator, rate_hz: float | None = 100.0,
                          sats=None, precise=None, vis: VisibilityConfig = VisibilityConfig(),
@@ -632,36 +673,33 @@ def simulate_observables(track: ReceiverTrack, nav, t0: GpsTime, cfg: GnssErrorC
     sats = sorted(sats)
     truth_src = precise if cfg.orbit_clock == "precise" else nav
     out = {k: [] for k in OBS_COLUMNS}
+    # The noise-free geometry of a satellite depends only on the receiver track, the
+    # truth ephemeris, t0 and the visibility/link/atmosphere settings: Monte Carlo runs
+    # over the same trajectory share it (memoized), and only the random error terms are
+    # drawn per run. Synthetic orbit errors change the geometry, so they bypass the cache.
+    cache_key = None
+    if cfg.orbit_clock != "synthetic":
+        cache_key = (_fingerprint(t, r_i, v_i), id(truth_src), t0, vis, link, cfg.iono,
+                     repr(klob), cfg.tropo, cfg.tropo_mapping, cfg.atmosphere_rates,
+                     None if C_lb is None else _fingerprint(C_lb))
     for sat in sats:
-        tx = solve_transmit_eci(truth_src, sat, t0, t, r_i)
-        if cfg.orbit_clock == "synthetic":
-            rac = np.asarray(cfg.orbit_sigma_rac_m) * rng.standard_normal(3)
-            dclk = cfg.sat_clock_sigma_m * rng.standard_normal() / C_LIGHT
-            off = _rac_offset(tx.r, tx.v, rac)
-            tx = dataclasses.replace(tx, r=tx.r + off, clk_s=tx.clk_s + dclk)
-        valid = tx.valid
-        rho, u_i, rr, _ = los_geometry(r_i, v_i, tx.r, tx.v)
-        rs_e = eci_to_ecef(t, tx.r)             # satellite in ECEF(t_rx) axes (Sagnac-rotated)
-        with np.errstate(invalid="ignore"):
-            el, az = elevation_azimuth(r_rx_e, rs_e)
-        if vis.boresight_b is not None and C_lb is not None:
-            u_l = np.einsum("ij,nj->ni", frame.C_li, u_i)
-            theta = off_boresight(u_l, C_lb, vis.boresight_b)
-            fov_theta = theta
+        g = _GEOMETRY_CACHE.get((cache_key, sat)) if cache_key is not None else None
+        if g is None or g[0] is not truth_src:
+            tx = solve_transmit_eci(truth_src, sat, t0, t, r_i)
+            if cfg.orbit_clock == "synthetic":
+                rac = np.asarray(cfg.orbit_sigma_rac_m) * rng.standard_normal(3)
+                dclk = cfg.sat_clock_sigma_m * rng.standard_normal() / C_LIGHT
+                off = _rac_offset(tx.r, tx.v, rac)
+                tx = dataclasses.replace(tx, r=tx.r + off, clk_s=tx.clk_s + dclk)
+            geo = _sat_geometry(tx, t, r_i, v_i, r_rx_e, lat, lon, h, C_lb, frame, vis, link, cfg, klob,
+                                tow, doy, dt_meas, n)
+            if cache_key is not None:
+                if len(_GEOMETRY_CACHE) > 256:
+                    _GEOMETRY_CACHE.clear()
+                _GEOMETRY_CACHE[(cache_key, sat)] = (truth_src, geo)
         else:
-            theta = np.pi / 2.0 - el                # antenna pointing up
-            fov_theta = None
-        flags = visibility_flags(vis, r_rx_e, rs_e, h, el, fov_theta, valid)
-        cn0 = cn0_dbhz(rho, theta, link, in_atmosphere=h < atm.TROPO_TOP_M)
-
-        iono = np.zeros(n)
-        if klob is not None:
-            iono = atm.iono_delay_m(klob[0], klob[1], lat, lon, h, az, el, tow)
-        tropo = atm.tropo_delay_m(lat, h, el, doy, cfg.tropo_mapping) if cfg.tropo else np.zeros(n)
-        if cfg.atmosphere_rates and n > 1:
-            d_atm = np.gradient(tropo - iono, dt_meas)
-        else:
-            d_atm = np.zeros(n)
+            geo = g[1]
+        rho, rr, el, az, flags, cn0, iono, tropo, d_atm, dts, clk_drift = geo
         mp = np.zeros(n)
         if cfg.multipath:
             s_el = cfg.multipath_sigma90_m + (cfg.multipath_sigma0_m - cfg.multipath_sigma90_m) \
@@ -672,9 +710,8 @@ def simulate_observables(track: ReceiverTrack, nav, t0: GpsTime, cfg: GnssErrorC
             nprr = cfg.prr_sigma_m_s * rng.standard_normal(n)
         else:
             npr = nprr = np.zeros(n)
-        dts = tx.clk_s - tx.tgd_s
         pr = rho + C_LIGHT * (clk_b - dts) + iono + tropo + mp + npr
-        prr = rr + C_LIGHT * (clk_d - tx.clk_drift) + d_atm + nprr
+        prr = rr + C_LIGHT * (clk_d - clk_drift) + d_atm + nprr
 
         keep = np.ones(n, bool) if keep_invisible else (flags & VISIBLE).astype(bool)
         cols = dict(k=k_index, t_s=t, week=np.full(n, gps.week, np.int32) + ((gps.sow + t) // SECONDS_PER_WEEK).astype(np.int32),
