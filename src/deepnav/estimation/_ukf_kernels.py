@@ -239,13 +239,11 @@ def ut_update(P, S, gam, Wm0, Wc0, Wi, Z, nu, Rd, m, gate, dx, res_out, s_out, o
         dx[i] = 0.0
     if na == 0:
         return 0.0, 0
-    for i in range(n):
+    D = np.empty((n, na))
+    for j in range(n):
         for b in range(na):
-            bb = acc[b]
-            t = 0.0
-            for j in range(n):
-                t += S[i, j] * (Z[1 + j, bb] - Z[1 + n + j, bb])
-            Pxz[i, b] = gam * Wi * t
+            D[j, b] = Z[1 + j, acc[b]] - Z[1 + n + j, acc[b]]
+    Pxz[:, :na] = np.dot(S, D) * (gam * Wi)
     Pa = np.empty((na, na))
     for a in range(na):
         for b in range(na):
@@ -273,12 +271,10 @@ def ut_update(P, S, gam, Wm0, Wc0, Wi, Z, nu, Rd, m, gate, dx, res_out, s_out, o
         for b in range(na):
             t += A[i, b] * e[b]
         dx[i] = t
+    AAt = np.dot(A, A.T)
     for i in range(n):
         for j in range(i, n):
-            t = 0.0
-            for b in range(na):
-                t += A[i, b] * A[j, b]
-            v = P[i, j] - t
+            v = P[i, j] - 0.5 * (AAt[i, j] + AAt[j, i])
             P[i, j] = v
             P[j, i] = v
     return nis, na
@@ -328,6 +324,7 @@ def run_ukf(frame_id, dth_m, dv_m, T, cov_steps, r0_i, C_il,
     dthp_s = np.empty((ns, 3))
     dvp_s = np.empty((ns, 3))
     X = np.empty((ns, n))
+    Xc = np.empty((ns, n))
     dxs = np.empty(n)
     xbar = np.empty(n)
     work = np.empty((4, 3))
@@ -431,11 +428,13 @@ def run_ukf(frame_id, dth_m, dv_m, T, cov_steps, r0_i, C_il,
                 for i in range(ns):
                     t += X[i, a]
                 xbar[a] = Wi * t          # the nominal (point 0) has error 0
+            for i in range(ns):
+                for a in range(n):
+                    Xc[i, a] = X[i, a] - xbar[a]
+            XtX = np.dot(Xc.T, Xc)        # BLAS; the sum of outer products
             for a in range(n):
                 for b in range(a, n):
-                    t = Wc0 * xbar[a] * xbar[b]
-                    for i in range(ns):
-                        t += Wi * (X[i, a] - xbar[a]) * (X[i, b] - xbar[b])
+                    t = Wc0 * xbar[a] * xbar[b] + Wi * 0.5 * (XtX[a, b] + XtX[b, a])
                     P[a, b] = t
                     P[b, a] = t
                 P[a, a] += qpsd[a] * Tc
@@ -484,10 +483,15 @@ def run_ukf(frame_id, dth_m, dv_m, T, cov_steps, r0_i, C_il,
                         vv[a] = v[a] - f * S[ivel + a, j]
                     c0 += f * S[iclk, j]
                     c1 += f * S[iclk + 1, j]
-                for a in range(mm):
+                a = 0
+                while a < mm:
                     ch = slot[a] % M
                     rho, rdot = tight_predict_nb(rr, vv, c0, c1, sat_pos[km, ch], sat_vel[km, ch], u, hr)
                     Z[i, a] = rho if slot[a] < M else rdot
+                    if a + 1 < mm and slot[a + 1] == M + ch:     # the same channel's rate
+                        Z[i, a + 1] = rdot
+                        a += 1
+                    a += 1
             nis_k, cnt = ut_update(P, S, gam, Wm0, Wc0, Wi, Z, nu_b, R_b, mm, gate, x,
                                    res_b, s_b, ok_b, Pxz, Pzz, Lz, zbar)
             for a in range(mm):

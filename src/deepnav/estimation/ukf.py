@@ -118,7 +118,7 @@ class UkfStats:
     n_jitter: int        # of those, how many needed a jitter on the correlation matrix
     max_jitter: float    # largest jitter used (relative, on the correlation matrix)
     n_blocks: int        # sigma-point propagation blocks
-    wall_s: float        # wall time of the compiled loop
+    wall_s: float        # wall time of the compiled loop (includes numba compilation on a first call)
     cpu_s: float = float("nan")   # CPU time of this process over the loop (one thread)
 
 
