@@ -21,7 +21,8 @@ import time
 import numpy as np
 
 from deepnav.analysis.claims import CLAIMS
-from deepnav.estimation.ukf import UkfConfig, compare_ekf_ukf, run_ukf
+from deepnav.analysis.filter_compare import compare_ekf_ukf
+from deepnav.estimation.ukf import UkfConfig, run_ukf
 from deepnav.scenarios.config import load_scenario
 
 

@@ -239,22 +239,28 @@ def initial_state(sim: Simulation, rng: np.random.Generator, epochs: GnssEpochs 
     return NavInit(C_hat, v_hat, r_hat, cdt, cddt)
 
 
-def estimate(sim: Simulation, seed=None, mode: str | None = None, cfg=None):
-    """Run the configured filter on a simulation. Returns (FilterResult, epochs)."""
+def estimate(sim: Simulation, seed=None, mode: str | None = None, cfg=None, kind: str = "ekf"):
+    """Run the configured filter (``kind`` 'ekf' or 'ukf', the sigma-point variant) on a
+    simulation. Returns (FilterResult, measurements)."""
     sc = sim.scenario
     g = seed_streams(sc.seed if seed is None else seed)
     mode = mode or sc.filter_mode
     cfg = cfg or sc.filter
-    epochs = receiver_epochs(sim) if mode in ("tight", "loose") or True else None
+    epochs = receiver_epochs(sim)
     if mode == "loose":
         meas = loose_epochs(sim)
-        cfg = dataclasses.replace(cfg, layout=cfg.layout) if "clock" not in cfg.layout else cfg
     elif mode == "tight":
         meas = epochs
     else:
         meas = None
     init = initial_state(sim, g["init"], epochs)
-    res = run_filter(sim.truth.frame, sim.imu.dtheta_b, sim.imu.dv_b, sim.truth.dt, init, cfg, sc.imu, meas)
+    if kind == "ukf":
+        from .estimation.ukf import run_ukf
+        res = run_ukf(sim.truth.frame, sim.imu.dtheta_b, sim.imu.dv_b, sim.truth.dt, init, cfg, sc.imu, meas)
+    elif kind == "ekf":
+        res = run_filter(sim.truth.frame, sim.imu.dtheta_b, sim.imu.dv_b, sim.truth.dt, init, cfg, sc.imu, meas)
+    else:
+        raise ValueError(f"filter kind: expected 'ekf' or 'ukf', got {kind!r}")
     return res, meas
 
 

@@ -169,6 +169,7 @@ def _run_summary(rr) -> dict:
 def run(scenario: Optional[str] = ScenarioArg, out: Path = OutOpt,
         seed: Optional[int] = typer.Option(None, help="Override the scenario seed."),
         mode: Optional[str] = typer.Option(None, help="tight, loose or none (default: the scenario's)."),
+        filter_kind: str = typer.Option("ekf", "--filter", help="ekf, or ukf (the sigma-point variant, tight only)."),
         figures: bool = typer.Option(True, help="Write the figures.")):
     """Simulate a scenario and run its filter; write solution.parquet, errors.parquet,
     innovations.parquet, figures and summary.json."""
@@ -183,7 +184,7 @@ def run(scenario: Optional[str] = ScenarioArg, out: Path = OutOpt,
         task = prog.add_task(f"run {sc.name}", total=3)
         sim = P.simulate(sc, seed)
         prog.advance(task)
-        res, meas = P.estimate(sim, seed, mode)
+        res, meas = P.estimate(sim, seed, mode, kind=filter_kind)
         rr = P.RunResult(sim, res, P.compute_errors(sim, res), meas)
         prog.advance(task)
         with atomic_output_dir(out, overwrite=True) as d:
