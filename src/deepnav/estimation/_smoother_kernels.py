@@ -21,7 +21,7 @@ import numpy as np
 from numba import njit
 
 from ..ins._kernels import compensate_nb, quat_to_dcm_nb, step_e, step_l
-from ._kernels import _comp_mats, batch_update, propagate_cov
+from ._kernels import _comp_mats, apply_feedback, batch_update, propagate_cov
 from .error_model import build_F_nb
 from .measurements import tight_predict_k_nb
 
@@ -259,31 +259,7 @@ def run_recording(frame_id, dth_m, dv_m, T, cov_steps,
             rec_dx[km] = x
             rec_Pp[km] = P
             if cnt > 0:
-                for i in range(3):
-                    r[i] -= x[ipos + i]
-                    v[i] -= x[ivel + i]
-                ph0, ph1, ph2 = x[iatt], x[iatt + 1], x[iatt + 2]
-                a2 = ph0 * ph0 + ph1 * ph1 + ph2 * ph2
-                c0 = 1.0 - a2 / 8.0
-                kk2 = 0.5 - a2 / 48.0
-                e1, e2, e3 = kk2 * ph0, kk2 * ph1, kk2 * ph2
-                a0, a1_, a2_, a3 = q[0], q[1], q[2], q[3]
-                n0 = c0 * a0 - e1 * a1_ - e2 * a2_ - e3 * a3
-                n1 = c0 * a1_ + e1 * a0 + e2 * a3 - e3 * a2_
-                n2 = c0 * a2_ - e1 * a3 + e2 * a0 + e3 * a1_
-                n3 = c0 * a3 + e1 * a2_ - e2 * a1_ + e3 * a0
-                nn = np.sqrt(n0 * n0 + n1 * n1 + n2 * n2 + n3 * n3)
-                q[0] = n0 / nn
-                q[1] = n1 / nn
-                q[2] = n2 / nn
-                q[3] = n3 / nn
-                for pp in range(27):
-                    if pidx[pp] >= 0:
-                        p[pp] += x[pidx[pp]]
-                if iclk >= 0:
-                    clk[0] += x[iclk]
-                    clk[1] += x[iclk + 1]
-                x[:] = 0.0
+                apply_feedback(q, v, r, clk, p, x, pidx, ipos, ivel, iatt, iclk)
                 _comp_mats(p, Ag, Aa)
             rec_q[km] = q
             rec_v[km] = v
