@@ -186,8 +186,9 @@ def step_e(q, v, r, dth, dv, dth_p, dv_p, T, work):
 
 
 @njit(cache=True)
-def run_l(q0, v0, r0, dth_m, dv_m, T, r0_i, C_il, Ag, d, Aa, b, k2, q_out, v_out, r_out):
-    """Integrate N increments in l with compensation; outputs (N+1, .) arrays."""
+def run_nav(frame_id, q0, v0, r0, dth_m, dv_m, T, r0_i, C_il, Ag, d, Aa, b, k2, q_out, v_out, r_out):
+    """Integrate N increments with compensation in l (``frame_id`` 0; ``r0_i``, ``C_il``
+    give gravitation) or ECEF (1); outputs (N+1, .) arrays."""
     n = dth_m.shape[0]
     q = q0.copy()
     v = v0.copy()
@@ -205,7 +206,10 @@ def run_l(q0, v0, r0, dth_m, dv_m, T, r0_i, C_il, Ag, d, Aa, b, k2, q_out, v_out
         if k == 0:
             dth_p[:] = dth
             dv_p[:] = dv
-        step_l(q, v, r, dth, dv, dth_p, dv_p, T, r0_i, C_il, work)
+        if frame_id == 0:
+            step_l(q, v, r, dth, dv, dth_p, dv_p, T, r0_i, C_il, work)
+        else:
+            step_e(q, v, r, dth, dv, dth_p, dv_p, T, work)
         dth_p[:] = dth
         dv_p[:] = dv
         q_out[k + 1] = q
@@ -214,27 +218,12 @@ def run_l(q0, v0, r0, dth_m, dv_m, T, r0_i, C_il, Ag, d, Aa, b, k2, q_out, v_out
 
 
 @njit(cache=True)
+def run_l(q0, v0, r0, dth_m, dv_m, T, r0_i, C_il, Ag, d, Aa, b, k2, q_out, v_out, r_out):
+    """:func:`run_nav` in the launch frame."""
+    run_nav(0, q0, v0, r0, dth_m, dv_m, T, r0_i, C_il, Ag, d, Aa, b, k2, q_out, v_out, r_out)
+
+
+@njit(cache=True)
 def run_e(q0, v0, r0, dth_m, dv_m, T, Ag, d, Aa, b, k2, q_out, v_out, r_out):
-    n = dth_m.shape[0]
-    q = q0.copy()
-    v = v0.copy()
-    r = r0.copy()
-    work = np.empty((4, 3))
-    dth = np.empty(3)
-    dv = np.empty(3)
-    dth_p = np.zeros(3)
-    dv_p = np.zeros(3)
-    q_out[0] = q
-    v_out[0] = v
-    r_out[0] = r
-    for k in range(n):
-        compensate_nb(dth_m[k], dv_m[k], T, Ag, d, Aa, b, k2, dth, dv)
-        if k == 0:
-            dth_p[:] = dth
-            dv_p[:] = dv
-        step_e(q, v, r, dth, dv, dth_p, dv_p, T, work)
-        dth_p[:] = dth
-        dv_p[:] = dv
-        q_out[k + 1] = q
-        v_out[k + 1] = v
-        r_out[k + 1] = r
+    """:func:`run_nav` in ECEF."""
+    run_nav(1, q0, v0, r0, dth_m, dv_m, T, np.zeros(3), np.eye(3), Ag, d, Aa, b, k2, q_out, v_out, r_out)

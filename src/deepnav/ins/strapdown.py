@@ -90,9 +90,9 @@ def strapdown_l(frame: LaunchFrame, C_lb0, v_l0, r_l0, dtheta, dv, T: float,
     dtheta, dv = _check(dtheta, dv)
     n = dtheta.shape[0]
     q, v, r = np.empty((n + 1, 4)), np.empty((n + 1, 3)), np.empty((n + 1, 3))
-    K.run_l(_q0(C_lb0), np.asarray(v_l0, float), np.asarray(r_l0, float), dtheta, dv, float(T),
-            np.ascontiguousarray(frame.r0_e), np.ascontiguousarray(frame.C_il),
-            *compensation_arrays(comp), q, v, r)
+    K.run_nav(0, _q0(C_lb0), np.asarray(v_l0, float), np.asarray(r_l0, float), dtheta, dv, float(T),
+              np.ascontiguousarray(frame.r0_e), np.ascontiguousarray(frame.C_il),
+              *compensation_arrays(comp), q, v, r)
     return NavStates("l", q, v, r)
 
 
@@ -101,6 +101,6 @@ def strapdown_e(C_eb0, v_e0, r_e0, dtheta, dv, T: float, comp: ImuErrors | None 
     dtheta, dv = _check(dtheta, dv)
     n = dtheta.shape[0]
     q, v, r = np.empty((n + 1, 4)), np.empty((n + 1, 3)), np.empty((n + 1, 3))
-    K.run_e(_q0(C_eb0), np.asarray(v_e0, float), np.asarray(r_e0, float), dtheta, dv, float(T),
-            *compensation_arrays(comp), q, v, r)
+    K.run_nav(1, _q0(C_eb0), np.asarray(v_e0, float), np.asarray(r_e0, float), dtheta, dv, float(T),
+              np.zeros(3), np.eye(3), *compensation_arrays(comp), q, v, r)
     return NavStates("e", q, v, r)
