@@ -2,7 +2,7 @@ PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 
-.PHONY: run test bench clean
+.PHONY: run test bench bench-pyins clean
 
 $(BIN)/deepnav: pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -19,5 +19,13 @@ test: $(BIN)/deepnav
 bench: $(BIN)/deepnav
 	$(BIN)/python benchmarks/run_all.py
 
+# side by side with pyins (PyPI python-ins) in a separate environment, so that the
+# project itself does not depend on it
+bench-pyins:
+	$(PY) -m venv .venv-pyins
+	.venv-pyins/bin/pip install -q python-ins
+	.venv-pyins/bin/pip install -q -e .
+	.venv-pyins/bin/python benchmarks/bench_vs_pyins.py
+
 clean:
-	rm -rf $(VENV) out
+	rm -rf $(VENV) .venv-pyins out
