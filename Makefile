@@ -29,3 +29,4 @@ bench-pyins:
 
 clean:
 	rm -rf $(VENV) .venv-pyins out
+	find src -name __pycache__ -type d -prune -exec rm -rf {} +
