@@ -68,3 +68,23 @@ def test_bad_scenario_exit_2_and_nothing_written(tmp_path):
 def test_missing_file_exit_2(tmp_path):
     r = runner.invoke(app, ["simulate", str(tmp_path / "nope.toml"), "-o", str(tmp_path / "o")])
     assert r.exit_code == 2 and "nope.toml" in r.stderr
+
+
+@pytest.mark.slow
+def test_paper_command_end_to_end(tmp_path):
+    """The main job: claims table on stdout, results.json with every figure, the figures."""
+    out = tmp_path / "paper"
+    r = runner.invoke(app, ["paper", "-o", str(out), "--runs", "2", "--workers", "1"])
+    assert r.exit_code == 0, r.stdout
+    assert "PASS" in r.stdout and "k2_x" in r.stdout
+    res = json.loads((out / "results.json").read_text())
+    keys = {c["claim"] for c in res["claims"]}
+    assert keys == {"pos", "vel", "att_pitch_roll", "att_yaw", "accel_bias_x", "accel_sf_x", "accel_k2_x"}
+    for c in res["claims"]:
+        assert {"single_run", "mc_p95", "mc_mean_sigma3", "pass"} <= set(c)
+        assert c["pass"] == (c["mc_p95"] < c["bound"] / c["display_scale"])
+    assert res["k2_unit"] == "1/(m/s^2)"
+    for f in ("nav_errors.png", "attitude_errors.png", "params/b_x.png", "params/s_x.png", "params/k2_x.png",
+              "fig2_acceleration.png", "fig3_jerk.png", "observability.png"):
+        assert (out / "figures" / f).stat().st_size > 1000, f
+    assert (out / "montecarlo" / "runs.parquet").exists()
