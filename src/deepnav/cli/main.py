@@ -463,8 +463,10 @@ def compare(scenario: str = typer.Argument(..., help="Scenario with [[events.*]]
 
 
 def _register_subapps():
+    from . import deep as deep_cli
     from . import spp as spp_cli
     app.add_typer(spp_cli.app, name="spp")
+    app.add_typer(deep_cli.app, name="deep")
     from . import process as process_cli
     app.command("process", help="Process a real IMU log and raw GNSS observations (tight or loose).")(
         process_cli.process_cli)

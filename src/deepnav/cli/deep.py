@@ -1,0 +1,154 @@
+"""``deepnav deep [SCENARIO] -o OUTDIR``: the deep-coupling studies (see docs/deep.md).
+
+(1) dynamics on the boost: unaided 3rd-order PLL at a typical bandwidth vs aided narrow
+loops -- phase-error histories, lock, the narrowest bandwidth keeping lock;
+(2) tracking threshold: C/N0 offset sweep, lowest C/N0 keeping lock on all satellites for
+unaided scalar, aided scalar and vector (VDLL) tracking; (3) navigation: the filter fed by
+the tracking loops, against the paper's claims. Monte Carlo over ``--seeds`` noise seeds.
+
+Writes OUTDIR atomically: ``results.json`` (every number of the table), ``dynamics.png``,
+``threshold.png``, ``navigation.png``. Exit codes: 0 success, 2 bad input (one line on
+stderr), 1 internal failure.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+__all__ = ["app", "deep_command"]
+
+app = typer.Typer(add_completion=False, help="Deep coupling: aided tracking loops closed through the filter.")
+
+
+def _fmt(x, f="{:.3g}"):
+    try:
+        return f.format(x)
+    except (TypeError, ValueError):
+        return str(x)
+
+
+def deep_command(scenario: str | None, out: Path, seeds: int = 3, boost_s: float = 150.0,
+                 nav_s: float | None = None, nav_modes: str = "aided,vector",
+                 skip: str = "", overwrite: bool = True) -> int:
+    """Run the three studies and write OUTDIR; returns the exit code."""
+    import numpy as np
+    from rich.console import Console
+    from rich.table import Table
+
+    from .. import deep as dp
+    from ..analysis.claims import CLAIMS
+    from ..io.atomic import atomic_output_dir
+    from ..plots import deep as pdp
+    from ..scenarios.config import ScenarioError, load_scenario
+    from .main import _write_json
+    err = Console(stderr=True)
+    con = Console(width=120)
+    try:
+        if seeds < 1:
+            raise ValueError("--seeds must be >= 1")
+        if boost_s <= 2.0:
+            raise ValueError("--boost-s must be > 2 s")
+        if nav_s is not None and nav_s < 600.0:
+            raise ValueError("--nav-s must be >= 600 s (the claims' windows reach 600 s)")
+        modes = tuple(m.strip() for m in nav_modes.split(",") if m.strip())
+        for m in modes:
+            if m not in dp.MODES:
+                raise ValueError(f"--nav-modes: unknown mode {m!r} (one of {', '.join(dp.MODES)})")
+        sk = {s.strip() for s in skip.split(",") if s.strip()}
+        bad = sk - {"dynamics", "threshold", "navigation"}
+        if bad:
+            raise ValueError(f"--skip: unknown study {sorted(bad)[0]!r}")
+        sc = load_scenario(scenario or "paper")
+        if Path(out).exists() and not overwrite:
+            raise FileExistsError(f"{out}: output directory exists")
+    except (ScenarioError, ValueError, FileNotFoundError, FileExistsError) as e:
+        err.print(f"error: {' '.join(str(e).split())}", highlight=False)
+        return 2
+    try:
+        results = {"scenario": sc.name, "seeds": seeds}
+        hist = runs = None
+        if "dynamics" not in sk:
+            err.print(f"[1/3] dynamics on the boost (0-{boost_s:g} s)...")
+            dyn, hist = dp.dynamics_study(sc, n_seeds=seeds, t_end=boost_s)
+            results["dynamics"] = dyn
+        if "threshold" not in sk:
+            err.print(f"[2/3] tracking threshold (0-{boost_s:g} s)...")
+            ubn = 20.0
+            if "dynamics" in results and np.isfinite(results["dynamics"]["lowest_bn_hz"]["unaided"]):
+                ubn = max(15.0, results["dynamics"]["lowest_bn_hz"]["unaided"])
+            results["threshold"] = dp.threshold_study(sc, n_seeds=seeds, t_end=boost_s, unaided_bn=ubn)
+        if "navigation" not in sk:
+            err.print("[3/3] navigation with tracking-loop measurements...")
+            nav, runs = dp.navigation_study(sc, n_seeds=seeds, modes=modes, t_end=nav_s)
+            results["navigation"] = nav
+        with atomic_output_dir(out, overwrite=True) as d:
+            _write_json(d / "results.json", results)
+            if hist:
+                pdp.phase_error_figure(hist, d / "dynamics.png")
+            if "threshold" in results:
+                pdp.threshold_figure(results["threshold"], d / "threshold.png")
+            if runs:
+                pdp.navigation_figure(runs, d / "navigation.png")
+    except (ScenarioError, ValueError) as e:
+        err.print(f"error: {' '.join(str(e).split())}", highlight=False)
+        return 2
+    except Exception as e:  # noqa: BLE001 - our failure, reported as such
+        err.print(f"error: internal failure: {type(e).__name__}: {' '.join(str(e).split())}", highlight=False)
+        return 1
+    t = Table(title=f"deepnav deep: {sc.name}, {seeds} seed(s)")
+    for c in ("study", "quantity", "unaided", "aided", "vector"):
+        t.add_column(c)
+    if "dynamics" in results:
+        dy = results["dynamics"]
+        t.add_row("dynamics", "nominal PLL Bn (Hz)", _fmt(dy["nominal_bn_hz"]["unaided"]),
+                  _fmt(dy["nominal_bn_hz"]["aided"]), "-")
+        t.add_row("", "lock kept at nominal (losses/slips)",
+                  *[f"{dy['nominal_lock_kept'][m]} ({dy['nominal_reacq'][m]}/{dy['nominal_slips'][m]})"
+                    for m in ("unaided", "aided")], "-")
+        t.add_row("", "rms phase error at nominal (deg)", *[_fmt(dy["nominal_rms_dphi_deg"][m])
+                                                          for m in ("unaided", "aided")], "-")
+        t.add_row("", "lowest Bn keeping lock (Hz)", _fmt(dy["lowest_bn_hz"]["unaided"]),
+                  _fmt(dy["lowest_bn_hz"]["aided"]), "-")
+    if "threshold" in results:
+        th = results["threshold"]
+        t.add_row("threshold", "lowest C/N0 offset (dB)", *[_fmt(th["lowest_offset_db"].get(m), "{:.1f}")
+                                                           for m in dp.MODES])
+        t.add_row("", "weakest satellite at threshold (dB-Hz)",
+                  *[_fmt(th["threshold_cn0_dbhz"].get(m), "{:.1f}") for m in dp.MODES])
+        t.add_row("", "PLL Bn (Hz) / T (ms)", *[f"{th['pll_bn_hz'][m]:g} / {th['T_s'][m] * 1e3:g}"
+                                                for m in dp.MODES])
+        t.add_row("", "gain over unaided (dB)", "0", _fmt(th.get("aided_gain_db"), "{:.1f}"),
+                  _fmt(th.get("vector_gain_db"), "{:.1f}"))
+    con.print(t)
+    if "navigation" in results:
+        n = Table(title="navigation with tracking-loop measurements: paper claims (p95 over seeds; filter 3-sigma max)")
+        n.add_column("claim")
+        n.add_column("bound")
+        for m in results["navigation"]["modes"]:
+            n.add_column(f"{m} p95")
+            n.add_column(f"{m} 3-sigma")
+            n.add_column(f"{m} pass")
+        for c in CLAIMS:
+            row = [c.short, f"{c.bound:g} {c.unit}"]
+            for m, v in results["navigation"]["modes"].items():
+                s = v["summary"][c.key]
+                row += [f"{s['p95'] * c.scale:.3g}", f"{s['filter_3sigma_max'] * c.scale:.3g}",
+                        "yes" if s["pass"] else "NO"]
+            n.add_row(*row)
+        con.print(n)
+    con.print(f"wrote {out}")
+    return 0
+
+
+@app.callback(invoke_without_command=True, context_settings={"allow_interspersed_args": True})
+def deep(scenario: str | None = typer.Argument(None, help="Scenario TOML or preset (default: paper)."),
+         out: Path = typer.Option(..., "-o", "--out", help="Output directory (replaced atomically)."),
+         seeds: int = typer.Option(3, help="Monte Carlo noise seeds per study."),
+         boost_s: float = typer.Option(150.0, "--boost-s", help="Span [0, s] of the dynamics and threshold studies."),
+         nav_s: float | None = typer.Option(None, "--nav-s", help="Span of the navigation study (default: the flight)."),
+         nav_modes: str = typer.Option("aided,vector", help="Modes of the navigation study."),
+         skip: str = typer.Option("", help="Comma list of studies to skip: dynamics,threshold,navigation.")):
+    """Deep coupling: aided vs unaided tracking under the boost, tracking threshold, navigation
+    (results.json, dynamics.png, threshold.png, navigation.png in OUTDIR)."""
+    raise typer.Exit(deep_command(scenario, out, seeds, boost_s, nav_s, nav_modes, skip))

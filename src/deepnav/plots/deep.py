@@ -1,0 +1,91 @@
+"""Figures of ``deepnav deep`` (matplotlib, Agg): phase errors and lock during the boost,
+threshold bars, navigation errors with the filter's 3-sigma. Inputs are
+:class:`deepnav.deep.DeepResult` objects and the study dictionaries; units on the axes."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def _plt():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def phase_error_figure(hist: dict, path: Path) -> Path:
+    """True carrier-phase error (deg, relative to the end of settling) of every channel and
+    the number of channels in lock, for each mode of ``hist`` ({mode: DeepResult})."""
+    plt = _plt()
+    modes = list(hist)
+    fig, ax = plt.subplots(2, len(modes), figsize=(6 * len(modes), 6.5), sharex=True, squeeze=False)
+    for k, m in enumerate(modes):
+        r = hist[m]
+        ax[0, k].plot(r.t, r.dphi_cyc * 360.0, lw=0.4)
+        ax[0, k].axhline(90, color="k", ls=":", lw=0.8)
+        ax[0, k].axhline(-90, color="k", ls=":", lw=0.8)
+        ax[0, k].set_title(f"{m}: PLL Bn = {r.config.bn_hz:g} Hz ({r.n_reacq} losses, {r.n_slips} slips)")
+        ax[0, k].set_ylabel("phase error (deg)")
+        ax[0, k].set_ylim(-120, 120)
+        ax[1, k].plot(r.t, (r.lock & (r.sat >= 0)).sum(1), lw=0.8, label="lock detector on")
+        ax[1, k].plot(r.t, r.used.sum(1), lw=0.8, label="used by filter")
+        ax[1, k].set_ylabel("channels")
+        ax[1, k].set_xlabel("t (s)")
+        ax[1, k].legend(loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def threshold_figure(thr: dict, path: Path) -> Path:
+    """Bar chart of the lowest C/N0 keeping lock per mode."""
+    plt = _plt()
+    modes = list(thr["threshold_cn0_dbhz"])
+    vals = [thr["threshold_cn0_dbhz"][m] for m in modes]
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    ax.bar(modes, vals, color=["tab:red", "tab:blue", "tab:green"][:len(modes)])
+    for i, v in enumerate(vals):
+        ax.text(i, v + 0.3, f"{v:.1f}", ha="center")
+    ax.set_ylabel("weakest tracked C/N0 at threshold (dB-Hz)")
+    ax.set_title(f"tracking threshold, 0-{thr['t_end_s']:.0f} s, {thr['n_seeds']} seeds")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def navigation_figure(runs: dict, path: Path) -> Path:
+    """Position / velocity error norms and the x-accelerometer bias error with 3-sigma for
+    every navigation run ({mode: [DeepResult]})."""
+    plt = _plt()
+    fig, ax = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    for m, rs in runs.items():
+        for i, r in enumerate(rs):
+            e = r.errors
+            L = r.filter_result.layout
+            sig = r.filter_result.sigma
+            lab = m if i == 0 else None
+            ax[0].semilogy(e["t"], np.linalg.norm(e["pos"], axis=1), lw=0.6, label=lab)
+            ax[1].semilogy(e["t"], np.linalg.norm(e["vel"], axis=1), lw=0.6, label=lab)
+            from deepnav.imu.model import PARAM_NAMES
+            kb = PARAM_NAMES.index("b_x")
+            ax[2].plot(e["t"], e["params"][:, kb], lw=0.6, label=lab)
+            si = L.param_index[kb]
+            if si >= 0 and i == 0:
+                ax[2].plot(e["t"], 3 * sig[:, si], "k:", lw=0.6)
+                ax[2].plot(e["t"], -3 * sig[:, si], "k:", lw=0.6)
+    ax[0].axhline(1.0, color="k", ls="--", lw=0.8)
+    ax[1].axhline(0.1, color="k", ls="--", lw=0.8)
+    ax[0].set_ylabel("|position error| (m)")
+    ax[1].set_ylabel("|velocity error| (m/s)")
+    ax[2].set_ylabel("b_x error (m/s^2), 3-sigma dotted")
+    ax[2].set_ylim(-5e-4, 5e-4)
+    ax[2].set_xlabel("t (s)")
+    ax[0].legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -1,0 +1,216 @@
+"""Vector tracking and federated fusion, plus a low-overhead channel bank for closed loops.
+
+Three pieces, used by the deep-coupling engine :mod:`deepnav.deep`:
+
+1. :class:`FastBank` -- the compiled multi-channel kernel of :mod:`deepnav.tracking.channel`
+   called directly with parameters packed once and measurement sigmas taken from a table
+   precomputed over C/N0 (``measurement_sigmas`` costs ~15 ms per call, which at 100 Hz
+   over an 800-s flight would dominate). Same numbers as ``ChannelBank.run``.
+
+2. Vector delay lock loop (VDLL) measurement formation, the centralized vector-tracking
+   form: the code NCO of every channel is *set* from the navigation filter's predicted
+   pseudorange at the start of each aiding interval and driven at the predicted code
+   Doppler (``code_aiding='external'``, DLL gain ~0), so the only code feedback is through
+   the filter. The measurement is the prediction plus the discriminator:
+
+       rho_meas(t_k) = rho_NCO(t_k) + chip_m * mean_k(eps_hat)          [m]
+
+   with eps_hat the unit-slope code discriminator (chips, eps = tau_signal - tau_replica,
+   positive when the replica is early, i.e. the pseudorange prediction too short).
+   Its noise is white from epoch to epoch (the NCO does not integrate it):
+   ``sigma_rho = chip_m sqrt(sigma_disc^2(C/N0, T) / n_out)``. The carrier stays a
+   narrow aided PLL per channel (VDLL + aided PLL; a vector FLL/PLL that also opens the
+   carrier loop is not implemented, see ``docs/deep.md``).
+
+3. :func:`federated_fusion` / :class:`FederatedFilter` -- Carlson's federated filter
+   algebra (information sharing): N local filters share a common state x; the master
+   estimate is the information-weighted sum
+
+       P_m^-1 = sum_i P_i^-1,     x_m = P_m sum_i P_i^-1 x_i
+
+   and the reset with information-sharing factors beta_i (sum beta_i = 1) gives
+   ``x_i <- x_m``, ``P_i <- P_m / beta_i``, ``Q_i = Q / beta_i``. With a reset after every
+   measurement step this reproduces the centralized Kalman filter exactly for a linear
+   model (tested); without resets (``beta`` = no-reset mode) it is the fault-tolerant
+   form, sub-optimal. In :mod:`deepnav.deep` the per-channel pre-filters are the scalar
+   tracking loops and the master is the 38-state navigation filter (a cascaded
+   architecture); the information-sharing reset of the master into per-channel
+   navigation-state filters is implemented here on linear models only, not inside the
+   38-state engine (documented as missing).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from deepnav.tracking import _kernels as kn
+from deepnav.tracking import theory
+from deepnav.tracking.channel import (
+    Aiding,
+    LoopConfig,
+    SignalTruth,
+    measurement_sigmas,
+    pack_params,
+)
+
+__all__ = [
+    "FastBank",
+    "FederatedFilter",
+    "centralized_update",
+    "federated_fusion",
+    "vdll_pr_sigma_m",
+]
+
+_CN0_GRID = np.arange(5.0, 70.0001, 0.05)
+
+
+@dataclass
+class BankOutput:
+    """One output epoch per channel (nch,): pr_m, prr_m_s (window mean), cn0_dbhz, lock,
+    code_disc_chips, phase_disc_cyc (window means), pr_sigma_m, prr_sigma_m_s, t (s)."""
+
+    t: float
+    pr_m: np.ndarray
+    prr_m_s: np.ndarray
+    cn0_dbhz: np.ndarray
+    lock: np.ndarray
+    code_disc_chips: np.ndarray
+    phase_disc_cyc: np.ndarray
+    pr_sigma_m: np.ndarray
+    prr_sigma_m_s: np.ndarray
+
+
+def vdll_pr_sigma_m(config: LoopConfig, cn0_dbhz):
+    """1-sigma (m) of the VDLL pseudorange ``rho_NCO + chip_m mean(eps_hat)`` over one output
+    window of n_out intervals: ``chip_m sqrt(var_disc(C/N0, T) / n_out)`` (white)."""
+    kind = "dot" if config.dll_disc == "dot" else "emlp"
+    v = theory.dll_disc_var_chips2(np.maximum(np.asarray(cn0_dbhz, float), 10.0), config.T,
+                                   config.spacing_chips, kind, config.bw_chips)
+    return config.chip_m * np.sqrt(v / config.n_out)
+
+
+class FastBank:
+    """nch channels, one aiding interval per :meth:`step` (exactly one output epoch).
+
+    ``configs``: a list of LoopConfig (same T, output rate); ``state`` (nch, NS) updated in
+    place. Each step consumes truth/aiding arrays of shape (n_out, nch)."""
+
+    def __init__(self, configs, state: np.ndarray, rng: np.random.Generator):
+        self.configs = list(configs)
+        self.state = state
+        self.rng = rng
+        c0 = self.configs[0]
+        self.T, self.n_out, self.m_blk = c0.T, c0.n_out, c0.m_blk
+        self.P, self.rtab = pack_params(self.configs)
+        nch = len(self.configs)
+        self._out = np.full((3, nch, kn.NO), np.nan)
+        self._diag = np.zeros((0, nch, kn.NG))
+        # sigma tables over C/N0, unique per config
+        self._sig = []
+        cache = {}
+        for c in self.configs:
+            if c not in cache:
+                pr, prr = measurement_sigmas(c, _CN0_GRID)
+                cache[c] = (pr, prr, vdll_pr_sigma_m(c, _CN0_GRID))
+            self._sig.append(cache[c])
+
+        self._tab = np.stack([np.stack(s) for s in self._sig])      # (nch, 3, G)
+        self._rows = np.arange(nch)
+
+    def sigmas(self, cn0_dbhz):
+        """(pr_sigma (nch,), prr_sigma (nch,), vdll_pr_sigma (nch,)) at the C/N0 estimates
+        (table lookup, 0.05 dB grid, NaN estimates -> 5 dB-Hz)."""
+        x = np.asarray(cn0_dbhz, float)
+        x = np.where(x == x, x, _CN0_GRID[0])                          # NaN -> grid start
+        i = ((np.minimum(np.maximum(x, _CN0_GRID[0]), _CN0_GRID[-1]) - _CN0_GRID[0]) / 0.05 + 0.5).astype(np.int64)
+        t = self._tab[self._rows, :, i]                               # (nch, 3)
+        return t[:, 0], t[:, 1], t[:, 2]
+
+    def step(self, truth: SignalTruth, aiding: Aiding) -> BankOutput:
+        """Run n_out intervals of all channels (one output epoch)."""
+        return self.step_arrays(truth.tau_chips, truth.phase_cyc, truth.doppler_hz, truth.cn0_dbhz,
+                                truth.bit, aiding.doppler_hz, aiding.doppler_rate_hz_s,
+                                aiding.code_doppler_chips_s, aiding.tau_chips)
+
+    def step_arrays(self, tau, phase, fd, cn0, bit, a_f, a_fdot, a_cdop, a_tau) -> BankOutput:
+        """:meth:`step` on plain C-contiguous float arrays (n_out, nch), in the order of
+        SignalTruth (tau chips, phase cycles, Doppler Hz, C/N0 dB-Hz, bit) and Aiding
+        (Doppler Hz, Doppler rate Hz/s, code Doppler chip/s, delay chips)."""
+        out = self._out
+        out[:] = np.nan
+        nrow = kn.run_kernel(self.T, 1.0, self.n_out, self.m_blk, tau, phase, fd, cn0, bit,
+                             a_f, a_fdot, a_cdop, a_tau, self.P, self.state,
+                             self.rng, out, self._diag, self.rtab)
+        if nrow != 1:
+            raise RuntimeError(f"FastBank.step: expected one output epoch, got {nrow}")
+        o = out[0]
+        prs, prrs, _ = self.sigmas(o[:, kn.O_CN0])
+        return BankOutput(float(o[0, kn.O_T]), o[:, kn.O_PR].copy(), o[:, kn.O_PRR].copy(),
+                          o[:, kn.O_CN0].copy(), o[:, kn.O_LOCK] > 0.5, o[:, kn.O_ECODE].copy(),
+                          o[:, kn.O_EPH].copy(), prs, prrs)
+
+
+# ----------------------------------------------------------------- federated filter algebra
+def centralized_update(x, P, H, z, R):
+    """Linear Kalman update of (x (n,), P (n,n)) with z (m,) = H x + v, v ~ N(0, R (m,m))."""
+    S = H @ P @ H.T + R
+    K = np.linalg.solve(S, H @ P).T
+    x = x + K @ (z - H @ x)
+    I_KH = np.eye(P.shape[0]) - K @ H
+    P = I_KH @ P @ I_KH.T + K @ R @ K.T
+    return x, 0.5 * (P + P.T)
+
+
+def federated_fusion(xs, Ps):
+    """Master estimate from local estimates (Carlson): P_m = (sum P_i^-1)^-1,
+    x_m = P_m sum P_i^-1 x_i. ``xs`` (N, n), ``Ps`` (N, n, n). Returns (x_m, P_m)."""
+    info = np.zeros_like(Ps[0])
+    iv = np.zeros_like(xs[0])
+    for x, P in zip(xs, Ps):
+        Pi = np.linalg.inv(P)
+        info += Pi
+        iv += Pi @ x
+    Pm = np.linalg.inv(info)
+    return Pm @ iv, 0.5 * (Pm + Pm.T)
+
+
+class FederatedFilter:
+    """Carlson's federated filter on a linear model x_{k+1} = F x_k + w, w ~ N(0, Q).
+
+    N local filters, local filter i processes the measurements of sensor i
+    (``z_i = H_i x + v_i``). Information sharing: each local filter starts a cycle with
+    ``P_i = P_m / beta_i`` and uses ``Q_i = Q / beta_i``; after the local updates the
+    master fuses them (:func:`federated_fusion`) and, if ``reset``, resets all locals to
+    the master (``x_i = x_m``). With ``reset=True`` and a fusion every step this equals
+    the centralized filter (the information form adds exactly).
+    """
+
+    def __init__(self, x0, P0, F, Q, beta, reset: bool = True):
+        self.F, self.Q = np.asarray(F, float), np.asarray(Q, float)
+        self.beta = np.asarray(beta, float)
+        if abs(self.beta.sum() - 1.0) > 1e-9 or np.any(self.beta <= 0):
+            raise ValueError("FederatedFilter: information-sharing factors must be > 0 and sum to 1")
+        self.reset = reset
+        N = self.beta.size
+        self.xm, self.Pm = np.asarray(x0, float).copy(), np.asarray(P0, float).copy()
+        self.xs = np.repeat(self.xm[None], N, 0)
+        self.Ps = np.stack([self.Pm / b for b in self.beta])
+
+    def step(self, meas):
+        """Propagate, update local i with ``meas[i] = (H_i, z_i, R_i)`` (or None), fuse,
+        reset. Returns the master (x_m, P_m)."""
+        F = self.F
+        for i, b in enumerate(self.beta):
+            self.xs[i] = F @ self.xs[i]
+            self.Ps[i] = F @ self.Ps[i] @ F.T + self.Q / b
+            if meas[i] is not None:
+                H, z, R = meas[i]
+                self.xs[i], self.Ps[i] = centralized_update(self.xs[i], self.Ps[i], np.atleast_2d(H),
+                                                            np.atleast_1d(z), np.atleast_2d(R))
+        self.xm, self.Pm = federated_fusion(self.xs, self.Ps)
+        if self.reset:
+            for i, b in enumerate(self.beta):
+                self.xs[i] = self.xm
+                self.Ps[i] = self.Pm / b
+        return self.xm.copy(), self.Pm.copy()

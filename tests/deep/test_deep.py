@@ -1,0 +1,199 @@
+"""Deep-coupling engine: geometry, signal truth, closed loop, vector tracking, federated algebra."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from deepnav import deep
+from deepnav.constants import C_LIGHT
+from deepnav.gnss.observables import SatelliteCache, predict_epoch_l
+from deepnav.gnss.rxclock import TCXO
+from deepnav.scenarios.config import load_scenario
+from deepnav.tracking.channel import (
+    LoopConfig,
+    aiding_from_range,
+    init_state_from_truth,
+    run_channels,
+    truth_from_range,
+)
+from deepnav.tracking.vector import FastBank, FederatedFilter, centralized_update
+
+
+@pytest.fixture(scope="module")
+def sc():
+    return load_scenario("paper")
+
+
+@pytest.fixture(scope="module")
+def sim12(sc):
+    return deep.simulate_deep(sc, 1, t_end=12.0)
+
+
+def test_inertial_cache_matches_predict_epoch_l(sim12):
+    sim = sim12
+    tb = sim.table
+    fr = sim.truth.frame
+    ref_cache = SatelliteCache(sim.nav, tb.sats, sim.t0, 0.0, 12.0)
+    cache = deep.InertialSatCache(sim.nav, tb.sats, sim.t0, fr, 0.0, 12.0)
+    for k in (0, 1001, 2000):
+        t = sim.truth.t[k]
+        r, v, a = sim.truth.r_l[k], sim.truth.v_l[k], sim.truth.a_l[k]
+        ref = predict_epoch_l(ref_cache, fr, t, r, v, a)
+        g = cache.geometry(t, r, v, a)
+        assert np.max(np.abs(g["rho"] - ref.range_m)) < 1e-3
+        assert np.max(np.abs(g["rr"] - ref.range_rate)) < 1e-4
+        assert np.max(np.abs(g["acc"] - ref.range_accel)) < 1e-3
+        assert np.max(np.abs(g["r_s"] - ref.r_sat)) < 1e-3
+        # compiled version from a filter-like state vector (q_lb scalar first, v, r)
+        from deepnav.attitude import dcm_to_quat
+        nav_s = np.zeros(51)
+        nav_s[0:4] = dcm_to_quat(sim.truth.C_lb[k])
+        nav_s[4:7], nav_s[7:10] = v, r
+        f_b = sim.truth.f_b[k]
+        g2 = cache.geometry_from_nav(t, nav_s, f_b * 0.005, 0.005)
+        assert np.max(np.abs(g2["rho"] - ref.range_m)) < 1e-3
+        assert np.max(np.abs(g2["rr"] - ref.range_rate)) < 1e-4
+        assert np.max(np.abs(g2["acc"] - ref.range_accel)) < 2e-2     # a from f_b + g(r)
+        assert np.max(np.abs(g2["clk"] - g["clk"])) < 1e-12
+
+
+def test_signal_table_is_geometry_plus_clocks(sim12):
+    tb = sim12.table
+    ob = tb.obs
+    S_all = len(np.unique(ob["sat"]))
+    E = tb.n_epochs
+    rng_ = np.asarray(ob["range_m"]).reshape(E, S_all)
+    clk = np.asarray(ob["rx_clk_s"]).reshape(E, S_all)
+    sclk = np.asarray(ob["sat_clk_s"]).reshape(E, S_all)
+    keep = np.isin(np.sort(np.unique(ob["sat"])), tb.sats)
+    expect = rng_[:, keep] + C_LIGHT * (clk[:, keep] - sclk[:, keep])
+    assert np.max(np.abs(tb.pr_code - expect)) < 1e-6          # paper scenario: no atmosphere
+    assert np.all(np.abs(tb.bits) == 1.0)
+    assert tb.visible[0].sum() >= 4
+
+
+def test_fastbank_equals_run_channels():
+    cfg = LoopConfig(T=1e-3, carrier_aiding=True, pll_bn_hz=3.0)
+    nch, K = 3, 10
+    t = np.arange(K + 1) * 1e-3
+    rho = 2.1e7 + (-300.0 + np.arange(nch))[None, :] * t[:, None] + 5.0 * t[:, None] ** 2
+    tr = truth_from_range(rho, 42.0, 1e-3)
+    ad = aiding_from_range(rho, np.broadcast_to(-300.0 + np.arange(nch), (K, nch)), np.full((K, nch), 10.0), 1e-3)
+    S1 = init_state_from_truth(cfg, tr, aiding=ad)
+    S2 = S1.copy()
+    o1 = run_channels(tr, S1, cfg, np.random.default_rng(4), ad)
+    o2 = FastBank([cfg] * nch, S2, np.random.default_rng(4)).step(tr, ad)
+    assert np.array_equal(o1.pr_m[0], o2.pr_m)
+    assert np.array_equal(o1.prr_m_s[0], o2.prr_m_s)
+    assert np.allclose(o1.pr_sigma_m[0], o2.pr_sigma_m, rtol=2e-3)
+    assert np.array_equal(S1, S2)
+
+
+def test_aided_closed_loop_short(sim12):
+    r = deep.run_deep(sim12, deep.DeepConfig(mode="aided"), seed=5)
+    assert r.lock_kept and r.n_reacq == 0 and r.n_slips == 0
+    u = r.used[:-1]
+    pe = r.pr_err_m[:-1][u].astype(float)
+    qe = r.prr_err_m_s[:-1][u].astype(float)
+    assert u[-300:].mean() > 0.9
+    assert np.sqrt(np.mean(pe ** 2)) < 2.0          # tracking-loop pseudorange, m
+    assert np.sqrt(np.mean(qe ** 2)) < 0.1          # carrier-NCO rate, m/s
+    e = r.errors
+    assert np.linalg.norm(e["pos"][-1]) < 2.0
+    assert np.linalg.norm(e["vel"][-1]) < 0.05
+    assert abs(e["clock"][-1, 1]) < 0.05            # clock drift, m/s
+
+
+def test_vector_mode_measurements_white_and_consistent(sim12):
+    r = deep.run_deep(sim12, deep.DeepConfig(mode="vector"), seed=6)
+    assert r.lock_kept
+    u = r.used[:-1]
+    pe = np.where(u, r.pr_err_m[:-1], np.nan).astype(float)
+    # unbiased on average, and nearly white: lag-1 correlation small (scalar DLL: ~1)
+    assert abs(np.nanmean(pe)) < 1.0
+    x = pe[400:] - np.nanmean(pe[400:], axis=0)
+    c1 = np.nanmean(x[1:] * x[:-1]) / np.nanmean(x * x)
+    assert c1 < 0.5
+    ra = deep.run_deep(sim12, deep.DeepConfig(mode="aided"), seed=6)
+    pa = np.where(ra.used[:-1], ra.pr_err_m[:-1], np.nan).astype(float)[400:]
+    pa = pa - np.nanmean(pa, axis=0)
+    ca = np.nanmean(pa[1:] * pa[:-1]) / np.nanmean(pa * pa)
+    assert ca > 0.9
+
+
+def test_narrow_loop_fails_with_tcxo(sc):
+    """The documented finding: the project's TCXO phase noise defeats a 3-Hz aided PLL."""
+    sim = deep.simulate_deep(sc, 2, t_end=8.0, oscillator=TCXO)
+    r = deep.run_deep(sim, deep.DeepConfig(mode="aided", stop_on_loss=True), seed=1)
+    assert not r.lock_kept
+
+
+def test_weak_signal_loses_lock(sim12):
+    r = deep.run_deep(sim12, deep.DeepConfig(mode="aided", cn0_offset_db=-30.0, stop_on_loss=True), seed=1)
+    assert not r.lock_kept
+    r2 = deep.run_deep(sim12, deep.DeepConfig(mode="aided", js_db=60.0, stop_on_loss=True), seed=1)
+    assert not r2.lock_kept
+
+
+def test_federated_equals_centralized():
+    rng = np.random.default_rng(3)
+    n, N = 4, 3
+    F = np.eye(n) + 0.1 * np.diag(np.ones(n - 1), 1)
+    Q = np.diag([1e-3, 2e-3, 1e-3, 5e-4])
+    P0 = np.eye(n)
+    x0 = np.zeros(n)
+    fed = FederatedFilter(x0, P0, F, Q, beta=[0.5, 0.3, 0.2], reset=True)
+    nr = FederatedFilter(x0, P0, F, Q, beta=[0.5, 0.3, 0.2], reset=False)
+    x, P = x0.copy(), P0.copy()
+    for k in range(30):
+        meas = []
+        Hs, zs, Rs = [], [], []
+        for i in range(N):
+            H = rng.standard_normal((1, n))
+            z = rng.standard_normal(1)
+            R = np.array([[0.5 + i]])
+            meas.append((H, z, R))
+            Hs.append(H); zs.append(z); Rs.append(R)
+        x = F @ x
+        P = F @ P @ F.T + Q
+        from scipy.linalg import block_diag
+        x, P = centralized_update(x, P, np.vstack(Hs), np.concatenate(zs), block_diag(*Rs))
+        xm, Pm = fed.step(meas)
+        xn, _ = nr.step(meas)
+    assert np.allclose(xm, x, atol=1e-9) and np.allclose(Pm, P, atol=1e-9)
+    assert not np.allclose(xn, x, atol=1e-6)
+    with pytest.raises(ValueError):
+        FederatedFilter(x0, P0, F, Q, beta=[0.5, 0.6])
+
+
+def test_cli_deep_command(tmp_path, capsys):
+    from deepnav.cli.deep import deep_command
+    assert deep_command(None, tmp_path / "x", seeds=0) == 2
+    assert deep_command("no-such-scenario", tmp_path / "y") == 2
+    assert deep_command(None, tmp_path / "z", nav_modes="bogus") == 2
+    out = tmp_path / "ok"
+    rc = deep_command(None, out, seeds=1, boost_s=5.0, skip="navigation,threshold")
+    assert rc == 0
+    res = json.loads((out / "results.json").read_text())
+    assert set(res["dynamics"]["lowest_bn_hz"]) == {"unaided", "aided"}
+    assert (out / "dynamics.png").exists()
+    assert "lowest Bn keeping lock" in capsys.readouterr().out
+
+
+def test_typer_app_registered_as_subcommand(tmp_path):
+    import typer
+    from typer.testing import CliRunner
+
+    from deepnav.cli import deep as cli_deep
+    root = typer.Typer()
+
+    @root.callback()
+    def _cb():
+        pass
+    root.add_typer(cli_deep.app, name="deep")
+    r = CliRunner().invoke(root, ["deep", "no-such-scenario", "-o", str(tmp_path / "o")])
+    assert r.exit_code == 2 and "error:" in r.output
+    r = CliRunner().invoke(root, ["deep", "-o", str(tmp_path / "o"), "--seeds", "0"])
+    assert r.exit_code == 2
