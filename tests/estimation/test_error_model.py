@@ -65,7 +65,6 @@ def test_transition_matches_nonlinear_ins(ballistic, rng, frame):
 def test_F_columns_by_finite_difference_of_the_error_model(rng):
     """Each instrument column of F is the derivative of the compensated specific force /
     rate (resolved in the nav frame) with respect to that parameter."""
-    from deepnav.imu.model import compensate
     C = rotvec_to_dcm(rng.standard_normal(3))
     f = np.array([30.0, -5.0, 12.0])
     w = np.array([0.3, -0.1, 0.2])
