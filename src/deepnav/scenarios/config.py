@@ -32,6 +32,7 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
+from ..constants import DEG
 from .units import UnitError, parse_quantity
 
 __all__ = ["ScenarioError", "Scenario", "load_scenario", "preset_names", "KEY_UNITS"]
@@ -96,10 +97,10 @@ class GnssSetup:
     source: str = "embedded"
     systems: str = "G"
     clock: str = "tcxo"
-    el_mask: float = 5.0 * 3.141592653589793 / 180
+    el_mask: float = 5.0 * DEG
     atmosphere_margin_m: float = 80e3
     boresight_b: tuple | None = None
-    fov_half_angle: float = 3.141592653589793 / 2
+    fov_half_angle: float = 90.0 * DEG
     errors: object = None          # deepnav.gnss.observables.GnssErrorConfig
 
 
