@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..ins._kernels import compensate_nb, quat_to_dcm_nb, step_e, step_l
+from ..ins._kernels import compensate_nb, quat_left_rotvec, quat_to_dcm_nb, step_e, step_l
 from .error_model import build_F_nb
 from .measurements import tight_predict_k_nb
 
@@ -286,26 +286,12 @@ def _comp_mats(p, Ag, Aa):
 @njit(cache=True)
 def apply_feedback(q, v, r, clk, p, x, pidx, ipos, ivel, iatt, iclk):
     """Closed-loop correction and reset (engine.py): ``r -= dr``, ``v -= dv``,
-    ``C_nb <- exp([phi x]) C_nb`` (``q <- q(phi) * q``, second-order small-angle
-    quaternion), instrument compensation ``p += eps``, clock ``+= d(clock)``, ``x <- 0``."""
+    ``C_nb <- exp([phi x]) C_nb`` (``q <- q(phi) * q``, exact), instrument compensation
+    ``p += eps``, clock ``+= d(clock)``, ``x <- 0``."""
     for i in range(3):
         r[i] -= x[ipos + i]
         v[i] -= x[ivel + i]
-    ph0, ph1, ph2 = x[iatt], x[iatt + 1], x[iatt + 2]
-    a2 = ph0 * ph0 + ph1 * ph1 + ph2 * ph2
-    c0 = 1.0 - a2 / 8.0
-    kk2 = 0.5 - a2 / 48.0
-    e1, e2, e3 = kk2 * ph0, kk2 * ph1, kk2 * ph2
-    a0, a1, a2_, a3 = q[0], q[1], q[2], q[3]
-    n0 = c0 * a0 - e1 * a1 - e2 * a2_ - e3 * a3
-    n1 = c0 * a1 + e1 * a0 + e2 * a3 - e3 * a2_
-    n2 = c0 * a2_ - e1 * a3 + e2 * a0 + e3 * a1
-    n3 = c0 * a3 + e1 * a2_ - e2 * a1 + e3 * a0
-    nn = np.sqrt(n0 * n0 + n1 * n1 + n2 * n2 + n3 * n3)
-    q[0] = n0 / nn
-    q[1] = n1 / nn
-    q[2] = n2 / nn
-    q[3] = n3 / nn
+    quat_left_rotvec(q, x[iatt:iatt + 3])
     for pp in range(27):
         if pidx[pp] >= 0:
             p[pp] += x[pidx[pp]]

@@ -56,6 +56,30 @@ def _quat_rotvec_update(q, phi):
 
 
 @njit(cache=True)
+def quat_left_rotvec(q, phi):
+    """q <- exp(phi/2) * q (left, i.e. nav-side, rotation by the rotation vector phi)."""
+    a2 = phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2]
+    if a2 < 1e-8:
+        c = 1.0 - a2 / 8.0 + a2 * a2 / 384.0
+        k = 0.5 - a2 / 48.0 + a2 * a2 / 3840.0
+    else:
+        a = np.sqrt(a2)
+        c = np.cos(0.5 * a)
+        k = np.sin(0.5 * a) / a
+    e1, e2, e3 = k * phi[0], k * phi[1], k * phi[2]
+    a0, a1, a2_, a3 = q[0], q[1], q[2], q[3]
+    n0 = c * a0 - e1 * a1 - e2 * a2_ - e3 * a3
+    n1 = c * a1 + e1 * a0 + e2 * a3 - e3 * a2_
+    n2 = c * a2_ - e1 * a3 + e2 * a0 + e3 * a1
+    n3 = c * a3 + e1 * a2_ - e2 * a1 + e3 * a0
+    nn = np.sqrt(n0 * n0 + n1 * n1 + n2 * n2 + n3 * n3)
+    q[0] = n0 / nn
+    q[1] = n1 / nn
+    q[2] = n2 / nn
+    q[3] = n3 / nn
+
+
+@njit(cache=True)
 def compensate_nb(dth_m, dv_m, T, Ag, d, Aa, b, k2, dth, dv):
     """Instrument-error compensation of one pair of increments (same equations and passes
     as imu.model.compensate).
