@@ -100,6 +100,7 @@ from .constants import C_LIGHT
 from .earth import gravitation_nb
 from .estimation.engine import FilterSession, GnssEpochs
 from .frames import ecef_to_eci
+from .ins._kernels import quat_to_dcm_nb
 from .gnss.observables import ReceiverTrack, SatelliteCache, simulate_observables
 from .gnss.rxclock import Oscillator
 from .gnss.visibility import VISIBLE, VisibilityConfig
@@ -354,17 +355,8 @@ def _predict_nb(pos, vel, clk_t, drift_t, tgd_t, ok_t, t_first, step, t, nav_s, 
     receiver acceleration ``a = C_lb dv_last/dt + C_li g(r0 + C_il r)``. Outputs per
     satellite: out_s (S, 7) = rho, rr, acc, clk, drift, tgd, valid; out3 (S, 3, 3) =
     r_s, v_s, a_s."""
-    q0, q1, q2, q3 = nav_s[0], nav_s[1], nav_s[2], nav_s[3]
     C = np.empty((3, 3))
-    C[0, 0] = q0*q0 + q1*q1 - q2*q2 - q3*q3
-    C[0, 1] = 2*(q1*q2 - q0*q3)
-    C[0, 2] = 2*(q1*q3 + q0*q2)
-    C[1, 0] = 2*(q1*q2 + q0*q3)
-    C[1, 1] = q0*q0 - q1*q1 + q2*q2 - q3*q3
-    C[1, 2] = 2*(q2*q3 - q0*q1)
-    C[2, 0] = 2*(q1*q3 - q0*q2)
-    C[2, 1] = 2*(q2*q3 + q0*q1)
-    C[2, 2] = q0*q0 - q1*q1 - q2*q2 + q3*q3
+    quat_to_dcm_nb(nav_s[0:4], C)
     v = nav_s[4:7]
     r = nav_s[7:10]
     ri = np.empty(3)

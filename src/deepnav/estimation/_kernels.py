@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..ins._kernels import compensate_nb, quat_left_rotvec, quat_to_dcm_nb, step_e, step_l
+from ..ins._kernels import comp_mats, compensate_nb, quat_left_rotvec, quat_to_dcm_nb, step_e, step_l
 from .error_model import build_F_nb
 from .measurements import tight_predict_k_nb
 
@@ -267,23 +267,6 @@ def batch_update(P, x, aidx, Ha, nu, Rd, m, gate, res_out, s_out, ok_out):
 
 
 @njit(cache=True)
-def _comp_mats(p, Ag, Aa):
-    # Ag = (I + E + N)^-1, Aa = (I + S + M)^-1 from the 27-vector p
-    mis_i = (0, 0, 1, 1, 2, 2)
-    mis_j = (1, 2, 0, 2, 0, 1)
-    A = np.eye(3)
-    G = np.eye(3)
-    for i in range(3):
-        A[i, i] += p[3 + i]
-        G[i, i] += p[18 + i]
-    for k in range(6):
-        A[mis_i[k], mis_j[k]] += p[6 + k]
-        G[mis_i[k], mis_j[k]] += p[21 + k]
-    Aa[:, :] = np.linalg.inv(A)
-    Ag[:, :] = np.linalg.inv(G)
-
-
-@njit(cache=True)
 def apply_feedback(q, v, r, clk, p, x, pidx, ipos, ivel, iatt, iclk):
     """Closed-loop correction and reset (engine.py): ``r -= dr``, ``v -= dv``,
     ``C_nb <- exp([phi x]) C_nb`` (``q <- q(phi) * q``, exact), instrument compensation
@@ -354,7 +337,7 @@ def run_filter(frame_id, dth_m, dv_m, T, cov_steps,
     dv = np.empty(3)
     Ag = np.eye(3)
     Aa = np.eye(3)
-    _comp_mats(p, Ag, Aa)
+    comp_mats(p, Ag, Aa)
     C = np.empty((3, 3))
     r_c = np.empty(3)
     u = np.empty(3)
@@ -472,7 +455,7 @@ def run_filter(frame_id, dth_m, dv_m, T, cov_steps,
             nmeas[km] = cnt
             if closed_loop and cnt > 0:
                 apply_feedback(q, v, r, clk, p, x, pidx, ipos, ivel, iatt, iclk)
-                _comp_mats(p, Ag, Aa)
+                comp_mats(p, Ag, Aa)
             km += 1
         if has_out:
             out_q[jo] = q

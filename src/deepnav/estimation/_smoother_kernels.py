@@ -21,7 +21,8 @@ import numpy as np
 from numba import njit
 
 from ..ins._kernels import compensate_nb, quat_to_dcm_nb, step_e, step_l
-from ._kernels import _comp_mats, apply_feedback, batch_update, propagate_cov
+from ..ins._kernels import comp_mats
+from ._kernels import apply_feedback, batch_update, propagate_cov
 from .error_model import build_F_nb
 from .measurements import tight_predict_k_nb
 
@@ -106,7 +107,7 @@ def run_recording(frame_id, dth_m, dv_m, T, cov_steps,
     w_last = np.zeros(3)
     Ag = np.eye(3)
     Aa = np.eye(3)
-    _comp_mats(p, Ag, Aa)
+    comp_mats(p, Ag, Aa)
     C = np.empty((3, 3))
     r_c = np.empty(3)
     u = np.empty(3)
@@ -260,7 +261,7 @@ def run_recording(frame_id, dth_m, dv_m, T, cov_steps,
             rec_Pp[km] = P
             if cnt > 0:
                 apply_feedback(q, v, r, clk, p, x, pidx, ipos, ivel, iatt, iclk)
-                _comp_mats(p, Ag, Aa)
+                comp_mats(p, Ag, Aa)
             rec_q[km] = q
             rec_v[km] = v
             rec_r[km] = r

@@ -80,6 +80,45 @@ def quat_left_rotvec(q, phi):
 
 
 @njit(cache=True)
+def inv3(A, out):
+    """Explicit inverse of a 3x3 matrix (cofactors)."""
+    a, b, c = A[0, 0], A[0, 1], A[0, 2]
+    d, e, f = A[1, 0], A[1, 1], A[1, 2]
+    g, h, i = A[2, 0], A[2, 1], A[2, 2]
+    c00 = e * i - f * h
+    c01 = -(d * i - f * g)
+    c02 = d * h - e * g
+    det = a * c00 + b * c01 + c * c02
+    r = 1.0 / det
+    out[0, 0] = c00 * r
+    out[1, 0] = c01 * r
+    out[2, 0] = c02 * r
+    out[0, 1] = -(b * i - c * h) * r
+    out[1, 1] = (a * i - c * g) * r
+    out[2, 1] = -(a * h - b * g) * r
+    out[0, 2] = (b * f - c * e) * r
+    out[1, 2] = -(a * f - c * d) * r
+    out[2, 2] = (a * e - b * d) * r
+
+
+@njit(cache=True)
+def comp_mats(p, Ag, Aa):
+    """``Ag = (I + E + N)^-1``, ``Aa = (I + S + M)^-1`` from the 27-vector ``p``."""
+    mis_i = (0, 0, 1, 1, 2, 2)
+    mis_j = (1, 2, 0, 2, 0, 1)
+    A = np.eye(3)
+    G = np.eye(3)
+    for i in range(3):
+        A[i, i] += p[3 + i]
+        G[i, i] += p[18 + i]
+    for k in range(6):
+        A[mis_i[k], mis_j[k]] += p[6 + k]
+        G[mis_i[k], mis_j[k]] += p[21 + k]
+    inv3(A, Aa)
+    inv3(G, Ag)
+
+
+@njit(cache=True)
 def compensate_nb(dth_m, dv_m, T, Ag, d, Aa, b, k2, dth, dv):
     """Instrument-error compensation of one pair of increments (same equations and passes
     as imu.model.compensate).
