@@ -99,6 +99,7 @@ from numba import njit
 from .constants import C_LIGHT
 from .earth import gravitation_nb
 from .estimation.engine import FilterSession, GnssEpochs
+from .estimation.federated import FederatedSession
 from .frames import ecef_to_eci
 from .ins._kernels import quat_to_dcm_nb
 from .gnss.observables import ReceiverTrack, SatelliteCache, simulate_observables
@@ -123,6 +124,7 @@ __all__ = [
 ]
 
 MODES = ("unaided", "aided", "vector")
+FILTERS = ("centralized", "federated")
 NO_SIGNAL_DBHZ = -30.0
 
 
@@ -151,6 +153,10 @@ class DeepConfig:
     pr_sigma_floor_m: float = 0.3
     prr_sigma_floor_m_s: float = 0.02
     record: bool = True                 # keep per-epoch tracking histories
+    filter: str = "centralized"         # 'centralized' | 'federated' (Carlson, see module doc)
+    fed_groups: int = 4                 # federated: local filters (channel i -> local i mod G)
+    fusion_period_s: float = 1.0        # federated: time between fusions (>= 1/aid_rate_hz)
+    fed_reset: bool = True              # federated: fusion-reset mode (False: no-reset)
     stop_on_loss: bool = False          # end the run at the first counted loss of lock (studies)
 
     def __post_init__(self):
@@ -158,6 +164,12 @@ class DeepConfig:
             raise ValueError(f"DeepConfig.mode={self.mode!r}: one of {MODES}")
         if self.n_channels < 1:
             raise ValueError("DeepConfig.n_channels must be >= 1")
+        if self.filter not in FILTERS:
+            raise ValueError(f"DeepConfig.filter={self.filter!r}: one of {FILTERS}")
+        if self.fed_groups < 1:
+            raise ValueError("DeepConfig.fed_groups must be >= 1")
+        if not self.fusion_period_s * self.aid_rate_hz >= 1.0 - 1e-9:
+            raise ValueError("DeepConfig.fusion_period_s must be >= one aiding interval 1/aid_rate_hz")
 
     @property
     def T_s(self) -> float:
@@ -550,8 +562,19 @@ def run_deep(sim: DeepSim, cfg: DeepConfig = DeepConfig(), seed=None, filter_cfg
     frame = sim.truth.frame
     cache = InertialSatCache(sim.nav, tb.sats, sim.t0, frame, 0.0, t_end + 1.0)
     init = _acq_init(sim, cache, g_init)
-    ses = FilterSession(frame, sim.imu.dtheta_b, sim.imu.dv_b, dt, init, fcfg, sc.imu)
     nch = min(cfg.n_channels, len(tb.sats))
+    if cfg.filter == "federated":               # local g closes the loops of channels i = g mod G
+        G = min(cfg.fed_groups, nch)
+        grp = np.arange(nch) % G
+        ses = FederatedSession(frame, sim.imu.dtheta_b, sim.imu.dv_b, dt, init, fcfg, sc.imu,
+                               [np.nonzero(grp == g)[0] for g in range(G)],
+                               fusion_every=int(round(cfg.fusion_period_s * cfg.aid_rate_hz)), reset=cfg.fed_reset)
+        navs = [ses.local_nav(g) for g in range(G)]
+    else:
+        G = 1
+        grp = np.zeros(nch, np.int64)
+        ses = FilterSession(frame, sim.imu.dtheta_b, sim.imu.dv_b, dt, init, fcfg, sc.imu)
+        navs = [ses.nav_s]
     lam, chip_m = lc.wavelength_m, lc.chip_m
     lw = _lagrange_weights(np.arange(n_out + 1) * T / W)          # (n_out+1, 4)
     s_start = np.arange(n_out) * T
@@ -601,12 +624,13 @@ def run_deep(sim: DeepSim, cfg: DeepConfig = DeepConfig(), seed=None, filter_cfg
 
     assigned_j = np.zeros(nch, np.int64)      # epoch of the channel's (satellite) assignment
 
-    def init_channel(i, s, j, geo, pr_p, prr_p):
-        row = init_state([lc], np.array([pr_p[s] / chip_m]),
-                         0.0 if lc.carrier_aiding else -prr_p[s] / lam,
-                         -pr_p[s] / lam, 40.0)
+    def init_channel(i, s, j):
+        g = grp[i]
+        row = init_state([lc], np.array([pr_pg[g, s] / chip_m]),
+                         0.0 if lc.carrier_aiding else -prr_pg[g, s] / lam,
+                         -pr_pg[g, s] / lam, 40.0)
         if not lc.carrier_aiding:
-            row[0, kn.S_X3] = -geo["acc"][s] / lam
+            row[0, kn.S_X3] = -acc_pg[g, s] / lam
         row[0, kn.S_T] = j * W
         state[i] = row[0]
         since[i] = 0.0
@@ -616,19 +640,20 @@ def run_deep(sim: DeepSim, cfg: DeepConfig = DeepConfig(), seed=None, filter_cfg
     dv_b = np.ascontiguousarray(sim.imu.dv_b)
     for j in range(E):
         tj = j * W
-        # 1. prediction from the filter state at t_j
+        # 1. prediction from the filter state at t_j (federated: channel i from its local filter)
         k_last = max(ses.k, 1) - 1
-        geo = cache.geometry_from_nav(tj, ses.nav_s, dv_b[k_last], dt)
-        cdt, cddt = ses.clock
-        dts = geo["clk"] - geo["tgd"]
-        pr_p = geo["rho"] + cdt - C_LIGHT * dts
-        prr_p = geo["rr"] + cddt - C_LIGHT * geo["drift"]
-        acc_p = geo["acc"]
+        geos = [cache.geometry_from_nav(tj, nv, dv_b[k_last], dt) for nv in navs]
+        gs = {key: np.stack([g_[key] for g_ in geos]) for key in ("rho", "rr", "acc", "clk", "drift", "tgd",
+                                                                 "r_s", "v_s", "a_s")}
+        dts_g = gs["clk"] - gs["tgd"]                                    # (G, S)
+        pr_pg = gs["rho"] + np.array([nv[10] for nv in navs])[:, None] - C_LIGHT * dts_g
+        prr_pg = gs["rr"] + np.array([nv[11] for nv in navs])[:, None] - C_LIGHT * gs["drift"]
+        acc_pg = gs["acc"]
         # channel management
         if j == 0:
             for i in range(nch):
                 if ch_sat[i] >= 0:
-                    init_channel(i, ch_sat[i], j, geo, pr_p, prr_p)
+                    init_channel(i, ch_sat[i], j)
         elif j % assign_every == 0:
             for i in range(nch):
                 if ch_sat[i] >= 0 and not vis[j, ch_sat[i]]:
@@ -638,24 +663,24 @@ def run_deep(sim: DeepSim, cfg: DeepConfig = DeepConfig(), seed=None, filter_cfg
                 cand = [s for s in np.argsort(-tb.cn0_dbhz[j]) if vis[j, s] and s not in ch_sat]
                 for i, s in zip(free, cand):
                     ch_sat[i] = s
-                    init_channel(i, s, j, geo, pr_p, prr_p)
+                    init_channel(i, s, j)
                     assigned_j[i] = j
         cs = np.where(ch_sat >= 0, ch_sat, 0)
         # unaided: assisted re-initialisation after declared loss
         if not lc.carrier_aiding and j > 0:
             for i in np.nonzero(state[:, kn.S_LOCK] < 0.5)[0]:
-                init_channel(i, cs[i], j, geo, pr_p, prr_p)
+                init_channel(i, cs[i], j)
                 n_reacq += int(ch_sat[i] >= 0 and _counted(vis, j, cs[i], settle_ep, guard, max(j_count0, assigned_j[i] + settle_ep + guard)))
                 state[i, kn.S_NREACQ] = 0.0
+        pp, rp, ap = pr_pg[grp, cs], prr_pg[grp, cs], acc_pg[grp, cs]
         if cfg.mode == "vector":
-            state[:, kn.S_TAU] = pr_p[cs] / chip_m
+            state[:, kn.S_TAU] = pp / chip_m
         if use_pullin:                          # bandwidth schedule: wide during pull-in
             want = (since < cfg.pullin_s) | (tj < cfg.initial_wide_s)
             for i in np.nonzero(want != wide)[0]:
                 bank.P[i] = row_wide if want[i] else row_narrow
             wide = want
         # 2. aiding over the interval
-        pp, rp, ap = pr_p[cs], prr_p[cs], acc_p[cs]
         rr_s = rp[None, :] + ap[None, :] * s_start[:, None]
         a_f = np.ascontiguousarray(-rr_s / lam)
         a_fd = np.ascontiguousarray(np.repeat((-ap / lam)[None, :], n_out, 0))
@@ -701,11 +726,12 @@ def run_deep(sim: DeepSim, cfg: DeepConfig = DeepConfig(), seed=None, filter_cfg
             prs = o.pr_sigma_m
         prr_meas = o.prr_m_s + ap * W * 0.5
         used = (ch_sat >= 0) & o.lock & settled & np.isfinite(pr_meas) & np.isfinite(prr_meas)
-        sp = geo["r_s"][cs] + geo["v_s"][cs] * W + 0.5 * geo["a_s"][cs] * W * W
-        sv = geo["v_s"][cs] + geo["a_s"][cs] * W
-        dts1 = dts[cs] + geo["drift"][cs] * W
+        a_s, drift_c = gs["a_s"][grp, cs], gs["drift"][grp, cs]
+        sp = gs["r_s"][grp, cs] + gs["v_s"][grp, cs] * W + 0.5 * a_s * W * W
+        sv = gs["v_s"][grp, cs] + a_s * W
+        dts1 = dts_g[grp, cs] + drift_c * W
         ep = GnssEpochs(np.array([(j + 1) * step_imu]), sp[None], sv[None],
-                        (pr_meas + C_LIGHT * dts1)[None], (prr_meas + C_LIGHT * geo["drift"][cs])[None],
+                        (pr_meas + C_LIGHT * dts1)[None], (prr_meas + C_LIGHT * drift_c)[None],
                         np.maximum(prs * infl_pr, cfg.pr_sigma_floor_m)[None],
                         np.maximum(o.prr_sigma_m_s * infl_prr, cfg.prr_sigma_floor_m_s)[None],
                         used[None])
@@ -733,7 +759,8 @@ def run_deep(sim: DeepSim, cfg: DeepConfig = DeepConfig(), seed=None, filter_cfg
         h_sat, h_dphi, h_lock, h_used = h_sat[:E], h_dphi[:E], h_lock[:E], h_used[:E]
         h_cn0, h_pre, h_prre = h_cn0[:E], h_pre[:E], h_prre[:E]
     stats = {"epochs": E, "channels": nch, "channel_epochs_1ms": E * n_out * nch,
-             "wall_s": wall}
+             "wall_s": wall, "filter": cfg.filter, "local_filters": G,
+             "fusions": int(getattr(ses, "n_fusions", 0))}
     return DeepResult(cfg, tb.sats, t, h_sat, h_dphi, h_lock, h_used, h_cn0, h_pre, h_prre,
                       n_reacq, n_slips, kept, res, errors, wall, stats)
 

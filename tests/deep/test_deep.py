@@ -168,6 +168,37 @@ def test_federated_equals_centralized():
         FederatedFilter(x0, P0, F, Q, beta=[0.5, 0.6])
 
 
+def test_federated_deep_loop_fused_every_epoch_matches_centralized(sim12):
+    """Four local filters (channel i -> local i mod 4), fusion-reset every 10-ms epoch:
+    the aiding and the solution are the centralized ones up to the locals' own chi-square
+    gating (innovation variance from P / beta)."""
+    cen = deep.run_deep(sim12, deep.DeepConfig(mode="aided", record=False), seed=5)
+    fed = deep.run_deep(sim12, deep.DeepConfig(mode="aided", record=False, filter="federated",
+                                               fusion_period_s=0.01), seed=5)
+    assert fed.stats["fusions"] == fed.stats["epochs"] and fed.stats["local_filters"] == 4
+    assert fed.lock_kept
+    d = np.abs(fed.errors["pos"] - cen.errors["pos"]).max()
+    assert d < 0.05 * np.abs(cen.errors["pos"]).max()
+    s_ratio = fed.filter_result.sigma[-1] / cen.filter_result.sigma[-1]
+    assert np.all(np.abs(s_ratio - 1.0) < 1e-3)
+
+
+def test_federated_deep_loop_slow_fusion_keeps_lock_and_consistency(sim12):
+    """Fusion once per second: locals aid their own channels in between; the loop stays
+    locked and the master's errors stay inside its 3-sigma."""
+    r = deep.run_deep(sim12, deep.DeepConfig(mode="aided", filter="federated", fusion_period_s=1.0), seed=7)
+    assert r.lock_kept and r.stats["fusions"] == r.stats["epochs"] // 100
+    fr = r.filter_result
+    j = np.searchsorted(fr.out_idx, 1000 * 2)           # a fusion sample (t = 10 s)
+    L = fr.layout
+    assert np.all(np.abs(r.errors["pos"][j]) < 3 * fr.sigma[j, L.pos])
+    assert np.all(np.abs(r.errors["vel"][j]) < 3 * fr.sigma[j, L.vel])
+    with pytest.raises(ValueError, match="fusion_period_s"):
+        deep.DeepConfig(filter="federated", fusion_period_s=0.001)
+    with pytest.raises(ValueError, match="filter"):
+        deep.DeepConfig(filter="bogus")
+
+
 def test_cli_deep_command(tmp_path, capsys):
     from deepnav.cli.deep import deep_command
     assert deep_command(None, tmp_path / "x", seeds=0) == 2
