@@ -194,7 +194,7 @@ def loop_config(cfg: DeepConfig) -> LoopConfig:
     if cfg.mode == "aided":
         return LoopConfig(carrier_aiding=True, code_aiding="carrier", **base)
     base["dll_bn_hz"] = 1e-6            # VDLL: no scalar code loop (filter closes it)
-    return LoopConfig(carrier_aiding=True, code_aiding="external", **base)
+    return LoopConfig(carrier_aiding=True, carrier_loop="open", code_aiding="external", **base)
 
 
 # ----------------------------------------------------------------------------- signal truth
@@ -514,6 +514,7 @@ class DeepResult:
     errors: dict
     wall_s: float
     stats: dict = field(default_factory=dict)
+    df_hz: np.ndarray | None = None
 
 
 def _acq_init(sim, cache, rng, pos_sigma=10.0):
@@ -588,8 +589,12 @@ def run_deep(sim: DeepSim, cfg: DeepConfig = DeepConfig(), seed=None, filter_cfg
     cn0_tab = np.where(tb.visible, cn0_tab, NO_SIGNAL_DBHZ)
     infl_pr = np.sqrt(max(1.0, cfg.aid_rate_hz / (2.0 * cfg.dll_bn_hz))) if cfg.r_inflation else 1.0
     infl_prr = np.sqrt(max(1.0, cfg.aid_rate_hz / (2.0 * cfg.bn_hz))) if cfg.r_inflation else 1.0
-    if cfg.mode == "vector":
-        infl_pr = 1.0
+    vector = cfg.mode == "vector"
+    if vector:                                  # open loops: no loop-filter time correlation
+        infl_pr = infl_prr = 1.0
+    f_range_hz = 0.25 / T                       # atan cross/dot FLL: exact for |df| < 1/(4T)
+    bad = np.zeros(nch, bool)                   # vector: true error outside the discriminator range
+    lock_prev = np.ones(nch, bool)
 
     # channel allocation at t = 0: visible, highest C/N0
     order = [s for s in np.argsort(-tb.cn0_dbhz[0]) if tb.visible[0, s]]
@@ -597,7 +602,8 @@ def run_deep(sim: DeepSim, cfg: DeepConfig = DeepConfig(), seed=None, filter_cfg
     ch_sat[:min(nch, len(order))] = order[:nch]
     state = np.zeros((nch, kn.NS))
     bank = FastBank([lc] * nch, state, g_track)
-    use_pullin = cfg.pullin_bn_hz is not None and cfg.pullin_bn_hz > lc.pll_bn_hz
+    use_pullin = (cfg.pullin_bn_hz is not None and cfg.pullin_bn_hz > lc.pll_bn_hz
+                  and lc.carrier_loop == "closed")
     if use_pullin:
         row_narrow = bank.P[0].copy()
         row_wide = pack_params([dataclasses.replace(lc, pll_bn_hz=cfg.pullin_bn_hz)])[0][0]
@@ -609,6 +615,7 @@ def run_deep(sim: DeepSim, cfg: DeepConfig = DeepConfig(), seed=None, filter_cfg
     H = E if rec else 1
     h_sat = np.full((H, nch), -1, np.int16)
     h_dphi = np.full((H, nch), np.nan, np.float32)
+    h_df = np.full((H, nch), np.nan, np.float32)
     h_lock = np.zeros((H, nch), bool)
     h_used = np.zeros((H, nch), bool)
     h_cn0 = np.full((H, nch), np.nan, np.float32)
@@ -692,6 +699,7 @@ def run_deep(sim: DeepSim, cfg: DeepConfig = DeepConfig(), seed=None, filter_cfg
         ph_e = lw @ phase_pad[j:j + 4][:, cs]
         bit_idx = np.floor((tj + s_start) / 0.02 + 1e-9).astype(np.int64)
         cn0_j = np.where(ch_sat >= 0, cn0_tab[j, cs], NO_SIGNAL_DBHZ)
+        th_start = state[:, kn.S_TH].copy()
         o = bank.step_arrays(np.ascontiguousarray(0.5 * (code_e[1:] + code_e[:-1]) / chip_m),
                              np.ascontiguousarray(-0.5 * (ph_e[1:] + ph_e[:-1]) / lam),
                              np.ascontiguousarray(-(ph_e[1:] - ph_e[:-1]) / (lam * T)),
@@ -707,16 +715,32 @@ def run_deep(sim: DeepSim, cfg: DeepConfig = DeepConfig(), seed=None, filter_cfg
             since[i] = 0.0
             ref_phase[i] = np.nan
         nreacq_prev[:] = nre
-        # true errors at t_{j+1}
+        # true errors at t_{j+1}: carrier phase, window-mean frequency, code (end of window)
         dphi = -ph_e[-1] / lam - state[:, kn.S_TH]
+        df_true = -(ph_e[-1] - ph_e[0]) / (lam * W) - (state[:, kn.S_TH] - th_start) / W
         settled = since >= cfg.settle_s
-        setref = settled & np.isnan(ref_phase)
-        ref_phase[setref] = dphi[setref]
-        rel = dphi - ref_phase
-        for i in np.nonzero(settled & (np.abs(rel) > 0.25))[0]:
-            if ch_sat[i] >= 0 and _counted(vis, j, cs[i], settle_ep, guard, max(j_count0, assigned_j[i] + settle_ep + guard)):
-                n_slips += 1
-            ref_phase[i] = dphi[i]              # count each slip once
+        if vector:                              # open carrier loop: phase is not tracked
+            eps_end = code_e[-1] / chip_m - state[:, kn.S_TAU]
+            now_bad = settled & ((np.abs(df_true) > f_range_hz) | (np.abs(eps_end) > 0.5))
+            lost = settled & lock_prev & ~o.lock        # C/N0 detector declares the signal absent
+            for i in np.nonzero((now_bad & ~bad) | lost)[0]:
+                if ch_sat[i] >= 0 and _counted(vis, j, cs[i], settle_ep, guard,
+                                               max(j_count0, assigned_j[i] + settle_ep + guard)):
+                    if now_bad[i] and not bad[i]:
+                        n_slips += 1
+                    if lost[i]:
+                        n_reacq += 1
+            bad = now_bad
+            lock_prev = o.lock.copy()
+            rel = np.full(nch, np.nan)
+        else:
+            setref = settled & np.isnan(ref_phase)
+            ref_phase[setref] = dphi[setref]
+            rel = dphi - ref_phase
+            for i in np.nonzero(settled & (np.abs(rel) > 0.25))[0]:
+                if ch_sat[i] >= 0 and _counted(vis, j, cs[i], settle_ep, guard, max(j_count0, assigned_j[i] + settle_ep + guard)):
+                    n_slips += 1
+                ref_phase[i] = dphi[i]              # count each slip once
         # 4. measurements -> filter
         if cfg.mode == "vector":
             pr_meas = o.pr_m + chip_m * o.code_disc_chips
@@ -725,6 +749,8 @@ def run_deep(sim: DeepSim, cfg: DeepConfig = DeepConfig(), seed=None, filter_cfg
             pr_meas = o.pr_m
             prs = o.pr_sigma_m
         prr_meas = o.prr_m_s + ap * W * 0.5
+        if vector:                              # vector FLL: NCO rate + measured residual
+            prr_meas = prr_meas - lam * o.freq_disc_hz
         used = (ch_sat >= 0) & o.lock & settled & np.isfinite(pr_meas) & np.isfinite(prr_meas)
         a_s, drift_c = gs["a_s"][grp, cs], gs["drift"][grp, cs]
         sp = gs["r_s"][grp, cs] + gs["v_s"][grp, cs] * W + 0.5 * a_s * W * W
@@ -742,6 +768,7 @@ def run_deep(sim: DeepSim, cfg: DeepConfig = DeepConfig(), seed=None, filter_cfg
         if rec:
             h_sat[j] = ch_sat
             h_dphi[j] = np.where(settled & (ch_sat >= 0) & vis[min(j + 1, vis.shape[0] - 1), cs], rel, np.nan)
+            h_df[j] = np.where(settled & (ch_sat >= 0), df_true, np.nan)
             h_lock[j] = o.lock
             h_used[j] = used
             h_cn0[j] = o.cn0_dbhz
@@ -756,13 +783,13 @@ def run_deep(sim: DeepSim, cfg: DeepConfig = DeepConfig(), seed=None, filter_cfg
     wall = time.perf_counter() - wall0
     t = (np.arange(E) + 1) * W if rec else np.zeros(0)
     if rec:
-        h_sat, h_dphi, h_lock, h_used = h_sat[:E], h_dphi[:E], h_lock[:E], h_used[:E]
+        h_sat, h_dphi, h_lock, h_used, h_df = h_sat[:E], h_dphi[:E], h_lock[:E], h_used[:E], h_df[:E]
         h_cn0, h_pre, h_prre = h_cn0[:E], h_pre[:E], h_prre[:E]
     stats = {"epochs": E, "channels": nch, "channel_epochs_1ms": E * n_out * nch,
              "wall_s": wall, "filter": cfg.filter, "local_filters": G,
              "fusions": int(getattr(ses, "n_fusions", 0))}
     return DeepResult(cfg, tb.sats, t, h_sat, h_dphi, h_lock, h_used, h_cn0, h_pre, h_prre,
-                      n_reacq, n_slips, kept, res, errors, wall, stats)
+                      n_reacq, n_slips, kept, res, errors, wall, stats, h_df)
 
 
 def _counted(vis, j, s, settle_ep, guard, j0=0) -> bool:
@@ -886,19 +913,31 @@ def threshold_study(sc, n_seeds: int = 3, base_seed: int = 11, t_end: float = 15
     return out
 
 
+def variant_config(label: str) -> DeepConfig:
+    """DeepConfig of a navigation-study variant: a mode (``aided``), optionally with
+    ``-federated`` (4 local filters, fusion-reset at 1 Hz: ``aided-federated``)."""
+    mode, _, rest = label.partition("-")
+    if mode not in MODES or rest not in ("", "federated"):
+        raise ValueError(f"variant {label!r}: expected MODE or MODE-federated, MODE one of {', '.join(MODES)}")
+    return DeepConfig(mode=mode, filter="federated" if rest else "centralized")
+
+
 def navigation_study(sc, n_seeds: int = 3, base_seed: int = 23, modes=("aided",), t_end=None,
                      progress=None) -> dict:
     """Analysis (3): the filter with tracking-loop measurements over the flight, per run
-    the paper's claim metrics (:func:`deepnav.analysis.claims.claim_metrics`)."""
+    the paper's claim metrics (:func:`deepnav.analysis.claims.claim_metrics`). ``modes``:
+    variant labels (:func:`variant_config`); every variant sees the same simulations and
+    tracking-noise seeds, so centralized and federated differ only by the filter."""
     from .analysis.claims import CLAIMS, claim_metrics
     out = {"n_seeds": n_seeds, "modes": {}}
     runs = {}
     seeds = _seeds(base_seed, n_seeds)
+    cfgs = {m: variant_config(m) for m in modes}
     for m in modes:
         per = []
         for k, s in enumerate(seeds):
-            sim = simulate_deep(sc, s, t_end=t_end)
-            r = run_deep(sim, DeepConfig(mode=m), seed=2000 + k)
+            sim = simulate_deep(sc, s, t_end=t_end)       # deterministic in the seed: same for every variant
+            r = run_deep(sim, cfgs[m], seed=2000 + k)
             cm = claim_metrics(r.errors, r.filter_result)
             used = r.used
             pe = np.where(used, r.pr_err_m, np.nan)[:-1]
@@ -907,7 +946,9 @@ def navigation_study(sc, n_seeds: int = 3, base_seed: int = 23, modes=("aided",)
                         "reacq": int(r.n_reacq), "slips": int(r.n_slips), "wall_s": float(r.wall_s),
                         "pr_err_rms_m": float(np.sqrt(np.nanmean(pe.astype(float) ** 2))),
                         "prr_err_rms_m_s": float(np.sqrt(np.nanmean(qe.astype(float) ** 2))),
-                        "used_fraction": float(used.mean())})
+                        "used_fraction": float(used.mean()),
+                        "filter": r.stats["filter"], "fusions": r.stats["fusions"],
+                        "final_pos_sigma_m": float(np.linalg.norm(r.filter_result.sigma[-1, :3]))})
             runs.setdefault(m, []).append(r)
             if progress:
                 progress()

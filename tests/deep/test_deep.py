@@ -123,6 +123,32 @@ def test_vector_mode_measurements_white_and_consistent(sim12):
     assert ca > 0.9
 
 
+def test_vector_fll_closes_the_carrier_loop_through_the_filter(sim12):
+    """Vector mode: no per-channel carrier loop; the NCO follows the filter's prediction
+    (true frequency error small, no phase tracking) and the rate measurement is the NCO
+    rate plus the FLL residual: unbiased, with the open-loop signature (lag-1 correlation
+    -1/2 instead of the +1 of a loop-filtered rate)."""
+    r = deep.run_deep(sim12, deep.DeepConfig(mode="vector"), seed=8)
+    assert r.lock_kept
+    assert np.nanmax(np.abs(r.df_hz[200:])) < 3.0                  # Hz, vs the 25 Hz FLL range
+    assert np.all(np.isnan(r.dphi_cyc))                           # phase is not tracked
+    u = r.used[:-1]
+    q = np.where(u, r.prr_err_m_s[:-1], np.nan).astype(float)[300:]
+    assert abs(np.nanmean(q)) < 0.02
+    assert 0.05 < np.sqrt(np.nanmean(q ** 2)) < 0.5               # ~0.2 m/s per 10-ms window
+    x = q - np.nanmean(q, axis=0)
+    c1 = np.nanmean(x[1:] * x[:-1]) / np.nanmean(x * x)
+    assert -0.65 < c1 < -0.3
+    assert np.linalg.norm(r.errors["vel"][-1]) < 0.05
+
+
+def test_variant_labels():
+    assert deep.variant_config("aided-federated").filter == "federated"
+    assert deep.variant_config("vector").mode == "vector"
+    with pytest.raises(ValueError, match="variant"):
+        deep.variant_config("aided-bogus")
+
+
 def test_narrow_loop_fails_with_tcxo(sc):
     """The documented finding: the project's TCXO phase noise defeats a 3-Hz aided PLL."""
     sim = deep.simulate_deep(sc, 2, t_end=8.0, oscillator=TCXO)

@@ -29,7 +29,7 @@ def _fmt(x, f="{:.3g}"):
 
 
 def deep_command(scenario: str | None, out: Path, seeds: int = 3, boost_s: float = 150.0,
-                 nav_s: float | None = None, nav_modes: str = "aided,vector",
+                 nav_s: float | None = None, nav_modes: str = "aided,vector,aided-federated",
                  skip: str = "", overwrite: bool = True) -> int:
     """Run the three studies and write OUTDIR; returns the exit code."""
     import numpy as np
@@ -53,8 +53,11 @@ def deep_command(scenario: str | None, out: Path, seeds: int = 3, boost_s: float
             raise ValueError("--nav-s must be >= 600 s (the claims' windows reach 600 s)")
         modes = tuple(m.strip() for m in nav_modes.split(",") if m.strip())
         for m in modes:
-            if m not in dp.MODES:
-                raise ValueError(f"--nav-modes: unknown mode {m!r} (one of {', '.join(dp.MODES)})")
+            try:
+                dp.variant_config(m)
+            except ValueError:
+                raise ValueError(f"--nav-modes: unknown variant {m!r} (one of {', '.join(dp.MODES)}, "
+                                 "or MODE-federated)") from None
         sk = {s.strip() for s in skip.split(",") if s.strip()}
         bad = sk - {"dynamics", "threshold", "navigation"}
         if bad:
@@ -147,7 +150,8 @@ def deep(scenario: str | None = typer.Argument(None, help="Scenario TOML or pres
          seeds: int = typer.Option(3, help="Monte Carlo noise seeds per study."),
          boost_s: float = typer.Option(150.0, "--boost-s", help="Span [0, s] of the dynamics and threshold studies."),
          nav_s: float | None = typer.Option(None, "--nav-s", help="Span of the navigation study (default: the flight)."),
-         nav_modes: str = typer.Option("aided,vector", help="Modes of the navigation study."),
+         nav_modes: str = typer.Option("aided,vector,aided-federated",
+                                        help="Variants of the navigation study: MODE or MODE-federated."),
          skip: str = typer.Option("", help="Comma list of studies to skip: dynamics,threshold,navigation.")):
     """Deep coupling: aided vs unaided tracking under the boost, tracking threshold, navigation
     (results.json, dynamics.png, threshold.png, navigation.png in OUTDIR)."""

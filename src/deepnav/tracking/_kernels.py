@@ -49,7 +49,9 @@ P_BL = 30         # 1: band-limited R from the table rtab[c], 0: ideal triangle
 P_RT_X0 = 31      # first abscissa of rtab, chips
 P_RT_DX = 32      # abscissa step of rtab, chips
 P_SIGSCALE = 33   # signal scale R_B(0)^-1/2 (noise normalised to unit variance)
-NP = 34
+P_CAR_OPEN = 34   # 1: open carrier loop (vector FLL): NCO = external aiding only, the FLL
+                  #    discriminator is measured (not fed back), lock = C/N0 detector only
+NP = 35
 
 # ---- packed per-channel state, shape (nch, NS)
 S_TH = 0          # carrier NCO phase at the start of the next interval, cycles
@@ -82,7 +84,8 @@ S_SEC = 26        # sum of code-discriminator outputs in the output epoch, chips
 S_SEP = 27        # sum of phase-discriminator outputs, cycles
 S_NINT = 28       # intervals accumulated in the C/N0 window (M2M4)
 S_T = 29          # channel time at the start of the next interval, s (interval count * T)
-NS = 30
+S_SEF = 30        # sum of FLL-discriminator outputs in the output epoch, Hz
+NS = 31
 
 # ---- per-output-epoch outputs, shape (Kout, nch, NO)
 O_PR = 0          # pseudorange from the code NCO at the epoch, m
@@ -92,7 +95,8 @@ O_LOCK = 3        # lock flag
 O_ECODE = 4       # mean code-discriminator output over the epoch, chips
 O_EPH = 5         # mean phase-discriminator output over the epoch, cycles
 O_T = 6           # epoch time (end of the window), s
-NO = 7
+O_EFREQ = 7       # mean FLL-discriminator output over the epoch, Hz (0 when not computed)
+NO = 8
 
 # ---- per-interval diagnostics, shape (K, nch, NG)
 G_DPHI = 0        # true phase error (signal - replica) at mid interval, cycles
@@ -224,7 +228,8 @@ def run_kernel(T, noise_scale, n_out, m_blk,
             else:
                 ep = 0.25 if QP > 0.0 else -0.25
             ef = 0.0
-            if P[c, P_FLL_ON] > 0.5 and S[c, S_HAVEPREV] > 0.5:
+            copen = P[c, P_CAR_OPEN] > 0.5
+            if (P[c, P_FLL_ON] > 0.5 or copen) and S[c, S_HAVEPREV] > 0.5:
                 cross = S[c, S_IPREV] * QP - S[c, S_QPREV] * IP
                 dot = S[c, S_IPREV] * IP + S[c, S_QPREV] * QP
                 if P[c, P_PLL_TYPE] > 0.5:
@@ -245,9 +250,10 @@ def run_kernel(T, noise_scale, n_out, m_blk,
             else:
                 ec = P[c, P_KDLL] * ((IL - IE) * IP + (QL - QE) * QP) / a2n
             # ---- loop filters (rectangular integrators)
-            S[c, S_X3] += T * (P[c, P_C3P] * ep + P[c, P_C3F] * ef)
-            S[c, S_X2] += T * (S[c, S_X3] + P[c, P_C2P] * ep + P[c, P_C2F] * ef)
-            S[c, S_FL] = S[c, S_X2] + P[c, P_C1P] * ep
+            if not copen:
+                S[c, S_X3] += T * (P[c, P_C3P] * ep + P[c, P_C3F] * ef)
+                S[c, S_X2] += T * (S[c, S_X3] + P[c, P_C2P] * ep + P[c, P_C2F] * ef)
+                S[c, S_FL] = S[c, S_X2] + P[c, P_C1P] * ep
             S[c, S_XC] += T * P[c, P_DC2] * ec
             S[c, S_VC] = S[c, S_XC] + P[c, P_DC1] * ec
             # ---- NCO update to the end of the interval
@@ -276,13 +282,14 @@ def run_kernel(T, noise_scale, n_out, m_blk,
                 S[c, S_BQ] = 0.0
                 S[c, S_BW] = 0.0
                 S[c, S_BCNT] = 0.0
-                if S[c, S_PLD] < P[c, P_PLD_THR]:
-                    S[c, S_LOWCNT] += 1.0
-                else:
-                    S[c, S_LOWCNT] = 0.0
-                    S[c, S_LOCK] = 1.0
-                if S[c, S_LOWCNT] >= P[c, P_NLOST] - 0.5:
-                    S[c, S_LOCK] = 0.0
+                if not copen:
+                    if S[c, S_PLD] < P[c, P_PLD_THR]:
+                        S[c, S_LOWCNT] += 1.0
+                    else:
+                        S[c, S_LOWCNT] = 0.0
+                        S[c, S_LOCK] = 1.0
+                    if S[c, S_LOWCNT] >= P[c, P_NLOST] - 0.5:
+                        S[c, S_LOCK] = 0.0
                 if S[c, S_NBLK] >= P[c, P_KC] - 0.5:
                     if P[c, P_CN0_EST] < 0.5:
                         mu = S[c, S_NPSUM] / S[c, S_NBLK]
@@ -301,6 +308,8 @@ def run_kernel(T, noise_scale, n_out, m_blk,
                                 S[c, S_CN0] = 10.0 * math.log10(ps / pn / T)
                     if S[c, S_CN0] < P[c, P_CN0_THR]:
                         S[c, S_LOCK] = 0.0          # code-lock (C/N0) detector
+                    elif copen:
+                        S[c, S_LOCK] = 1.0
                     S[c, S_NPSUM] = 0.0
                     S[c, S_NBLK] = 0.0
                     S[c, S_M2] = 0.0
@@ -309,6 +318,7 @@ def run_kernel(T, noise_scale, n_out, m_blk,
             # ---- measurement output
             S[c, S_SEC] += ec
             S[c, S_SEP] += ep
+            S[c, S_SEF] += ef
             S[c, S_OCNT] += 1.0
             if S[c, S_OCNT] >= n_out - 0.5:
                 j = wrow[c]
@@ -322,11 +332,13 @@ def run_kernel(T, noise_scale, n_out, m_blk,
                     out[j, c, O_ECODE] = S[c, S_SEC] / S[c, S_OCNT]
                     out[j, c, O_EPH] = S[c, S_SEP] / S[c, S_OCNT]
                     out[j, c, O_T] = S[c, S_T]
+                    out[j, c, O_EFREQ] = S[c, S_SEF] / S[c, S_OCNT]
                 wrow[c] = j + 1
                 S[c, S_OCNT] = 0.0
                 S[c, S_TH0] = S[c, S_TH]
                 S[c, S_SEC] = 0.0
                 S[c, S_SEP] = 0.0
+                S[c, S_SEF] = 0.0
             if do_diag:
                 diag[k, c, G_DPHI] = dphi
                 diag[k, c, G_EPS] = eps
@@ -338,7 +350,7 @@ def run_kernel(T, noise_scale, n_out, m_blk,
                 diag[k, c, G_EC] = ec
                 diag[k, c, G_FNCO] = fmean
             # ---- loss of lock -> re-initialise from the aiding prediction (no search)
-            if S[c, S_LOCK] < 0.5 and P[c, P_REACQ] > 0.5 and P[c, P_CAR_AID] > 0.5 and k + 1 < K:
+            if S[c, S_LOCK] < 0.5 and P[c, P_REACQ] > 0.5 and P[c, P_CAR_AID] > 0.5 and not copen and k + 1 < K:
                 S[c, S_TAU] = aid_tau[k + 1, c] + 0.5 * aid_cdop[k + 1, c] * T
                 S[c, S_FL] = 0.0
                 S[c, S_X2] = 0.0

@@ -93,6 +93,7 @@ class LoopConfig:
     pll_disc: str = "costas"             # 'costas' (data), 'pilot'
     code_aiding: str = "carrier"         # 'carrier', 'external', 'none'
     carrier_aiding: bool = False         # external Doppler / Doppler-rate aiding
+    carrier_loop: str = "closed"         # 'closed' (PLL/FLL) or 'open' (vector FLL: NCO = aiding only)
     pld_threshold: float = 0.5           # on filtered cos(2 dphi)
     pld_tau_s: float = 0.1               # PLD smoothing time constant
     lost_blocks: int = 5                 # 20-ms blocks below threshold -> loss of lock
@@ -120,6 +121,10 @@ class LoopConfig:
                 raise ValueError(f"LoopConfig.{name}={getattr(self, name)!r}: one of {list(table)}")
         if self.pll_order == 0 and self.fll_order == 0:
             raise ValueError("LoopConfig: need a PLL or an FLL")
+        if self.carrier_loop not in ("closed", "open"):
+            raise ValueError(f"LoopConfig.carrier_loop={self.carrier_loop!r}: one of ['closed', 'open']")
+        if self.carrier_loop == "open" and not self.carrier_aiding:
+            raise ValueError("LoopConfig: carrier_loop='open' needs carrier_aiding=True (the NCO follows the aiding)")
         if self.cn0_estimator == "nwpr" and self.m_blk < 2:
             raise ValueError("LoopConfig: NWPR C/N0 estimator needs T < 20 ms; use 'moments'")
 
@@ -333,6 +338,7 @@ def pack_params(configs: Sequence[LoopConfig]) -> tuple[np.ndarray, np.ndarray]:
         P[i, kn.P_FLL_ON] = 1.0 if c.fll_order > 0 else 0.0
         P[i, kn.P_KC] = c.kc_blk
         P[i, kn.P_CN0_THR] = c.cn0_lock_threshold_dbhz
+        P[i, kn.P_CAR_OPEN] = 1.0 if c.carrier_loop == "open" else 0.0
     nt = max([t.size for t in tabs if t is not None], default=2)
     rtab = np.zeros((len(configs), nt))
     for i, t in enumerate(tabs):
@@ -373,7 +379,8 @@ def init_state_from_truth(configs, truth: SignalTruth, dtau_chips=0.0, dphase_cy
     phase0 = phase_mid - f_D T/2. With carrier aiding (``aiding`` given) the loop residual
     starts at f_D - f_aid + dfreq_hz, otherwise the NCO frequency starts at f_D + dfreq_hz
     and its rate integrator at ``fdot_hz_s`` (Hz/s). An unaided DLL (code_aiding 'none')
-    starts with the true delay rate -f_D R_c / f_c in its integrator.
+    starts with the true delay rate -f_D R_c / f_c in its integrator. An open carrier loop
+    (``carrier_loop='open'``) has no loop state: its NCO is the aiding alone.
     """
     K, nch = truth.shape
     cl = _as_configs(configs, nch)
@@ -393,6 +400,8 @@ def init_state_from_truth(configs, truth: SignalTruth, dtau_chips=0.0, dphase_cy
             S[i, kn.S_X3] = np.broadcast_to(fdot_hz_s, (nch,))[i]
         if c.code_aiding == "none":
             S[i, kn.S_XC] = S[i, kn.S_VC] = -fd[i] * rc[i] / fc[i]
+        if c.carrier_loop == "open":          # no loop filter: the NCO is the aiding alone
+            S[i, kn.S_FL] = S[i, kn.S_X2] = 0.0
     return S
 
 
@@ -410,6 +419,7 @@ class TrackingOutput:
     pr_sigma_m: np.ndarray
     prr_sigma_m_s: np.ndarray
     diag: dict = field(default_factory=dict)   # per-interval (K, nch) arrays if requested
+    freq_disc_hz: np.ndarray | None = None     # mean FLL-discriminator output (open carrier loop)
 
 
 _DIAG_NAMES = {"dphi_cyc": kn.G_DPHI, "eps_chips": kn.G_EPS, "df_hz": kn.G_DF, "IP": kn.G_IP,
@@ -433,11 +443,26 @@ def measurement_sigmas(config: LoopConfig, cn0_dbhz):
     kind = "dot" if c.dll_disc == "dot" else "emlp"
     pr = c.chip_m * np.sqrt(theory.dll_disc_var_chips2(cn0, c.T, c.spacing_chips, kind,
                                                         c.bw_chips) * np.sum(r * r))
+    if c.carrier_loop == "open":
+        return pr, c.wavelength_m * vfll_freq_sigma_hz(c, cn0)
     if c.pll_order == 0:
         return pr, np.full_like(pr, np.nan)
     g = theory.window_increment_gain(*c.pll_coeffs, c.T, c.n_out)
     prr = c.wavelength_m / (c.n_out * c.T) * np.sqrt(theory.pll_disc_var_cyc2(cn0, c.T) * g)
     return pr, prr
+
+
+def vfll_freq_sigma_hz(config: LoopConfig, cn0_dbhz):
+    """1-sigma (Hz) of the open-loop frequency measurement ``f_NCO + mean(e_f)`` over one
+    output window W = n T (vector FLL). The mean of the n cross/dot discriminator outputs
+    of the window telescopes to ``(phi_n - phi_0) / (2 pi W)`` (phi the prompt phase), so
+    ``sigma_f = sqrt(2 sigma_phi^2) / (2 pi W)`` with the prompt-phase variance
+    ``sigma_phi^2 = (1 + 1/(2 T C/N0)) / (2 T C/N0)`` rad^2 (thermal noise, Costas squaring
+    loss). Successive windows share an end point: their errors have correlation -1/2."""
+    c = config
+    x = c.T * 10.0 ** (0.1 * np.maximum(np.asarray(cn0_dbhz, dtype=float), 10.0))
+    var_phi = (1.0 + 1.0 / (2.0 * x)) / (2.0 * x)
+    return np.sqrt(2.0 * var_phi) / (2.0 * np.pi * c.n_out * c.T)
 
 
 def _zeros_aiding(K: int, nch: int) -> Aiding:
@@ -486,7 +511,8 @@ def _make_output(out: np.ndarray, diag, cl) -> TrackingOutput:
         t=out[:, 0, kn.O_T] if out.shape[0] else np.zeros(0),
         pr_m=out[:, :, kn.O_PR], prr_m_s=out[:, :, kn.O_PRR], cn0_dbhz=out[:, :, kn.O_CN0],
         lock=out[:, :, kn.O_LOCK], code_disc_chips=out[:, :, kn.O_ECODE],
-        phase_disc_cyc=out[:, :, kn.O_EPH], pr_sigma_m=pr_sig, prr_sigma_m_s=prr_sig, diag=dd)
+        phase_disc_cyc=out[:, :, kn.O_EPH], pr_sigma_m=pr_sig, prr_sigma_m_s=prr_sig, diag=dd,
+        freq_disc_hz=out[:, :, kn.O_EFREQ])
 
 
 class ChannelBank:
@@ -569,7 +595,7 @@ class ReferenceChannel:
         self.blk_i, self.blk_q = [], []
         self.np_list = []
         self.win_p = []
-        self.out_ec, self.out_ep = [], []
+        self.out_ec, self.out_ep, self.out_ef = [], [], []
         self.theta0 = self.theta
         self.t = s[kn.S_T]
         self.nreacq = 0
@@ -610,7 +636,8 @@ class ReferenceChannel:
         a2n = max(self.a2, 1e-3)
         ep = float(dsc.pll_atan2(IP, QP) if c.pll_disc == "pilot" else dsc.pll_costas_atan(IP, QP))
         ef = 0.0
-        if c.fll_order > 0 and self.prev is not None:
+        copen = c.carrier_loop == "open"
+        if (c.fll_order > 0 or copen) and self.prev is not None:
             ef = float(dsc.fll_cross_dot(self.prev[0], self.prev[1], IP, QP, T,
                                          pilot=c.pll_disc == "pilot"))
         self.prev = (IP, QP)
@@ -622,7 +649,8 @@ class ReferenceChannel:
             ec = float(dsc.dll_emlp_power(IE, QE, IL, QL, d, a2n)) * self.kdll * 4.0 * (1.0 - 0.5 * d)
         else:
             ec = float(dsc.dll_dot_product(IE, QE, IP, QP, IL, QL, a2n)) * self.kdll * 2.0
-        self.f_loop = self.car.update(ep, ef)
+        if not copen:
+            self.f_loop = self.car.update(ep, ef)
         self.v_dll = self.cod.update(ec)
         self.theta += f0 * T + 0.5 * fdot * T * T
         self.tau += taudot * T
@@ -636,13 +664,14 @@ class ReferenceChannel:
             self.pld += min(1.0, 0.02 / c.pld_tau_s) * (float(dsc.phase_lock_indicator(bi, bq)) - self.pld)
             self.np_list.append((bi.sum() ** 2 + bq.sum() ** 2) / np.sum(bi ** 2 + bq ** 2))
             self.blk_i, self.blk_q = [], []
-            if self.pld < c.pld_threshold:
-                self.lowcnt += 1
-            else:
-                self.lowcnt = 0
-                self.locked = True
-            if self.lowcnt >= c.lost_blocks:
-                self.locked = False
+            if not copen:
+                if self.pld < c.pld_threshold:
+                    self.lowcnt += 1
+                else:
+                    self.lowcnt = 0
+                    self.locked = True
+                if self.lowcnt >= c.lost_blocks:
+                    self.locked = False
             if len(self.np_list) == c.kc_blk:
                 if c.cn0_estimator == "nwpr":
                     mu = float(np.mean(self.np_list))
@@ -656,16 +685,19 @@ class ReferenceChannel:
                         self.cn0 = 10.0 * math.log10(ps / (m2 - ps) / T)
                 if self.cn0 < c.cn0_lock_threshold_dbhz:
                     self.locked = False
+                elif copen:
+                    self.locked = True
                 self.np_list, self.win_p = [], []
         self.out_ec.append(ec)
         self.out_ep.append(ep)
+        self.out_ef.append(ef)
         orow = None
         if len(self.out_ec) == c.n_out:
             win = c.n_out * T
             orow = np.array([self.tau * c.chip_m, -c.wavelength_m * (self.theta - self.theta0) / win,
                              self.cn0, float(self.locked), np.mean(self.out_ec),
-                             np.mean(self.out_ep), self.t])
-            self.out_ec, self.out_ep = [], []
+                             np.mean(self.out_ep), self.t, np.mean(self.out_ef)])
+            self.out_ec, self.out_ep, self.out_ef = [], [], []
             self.theta0 = self.theta
         g = np.array([dphi, eps, df, IP, QP, self.pld, ep, ec, fbar])
         return g, orow
@@ -706,7 +738,8 @@ def run_reference(truth: SignalTruth, state: np.ndarray, configs, rng: np.random
             diag[k, i] = g
             if orow is not None:
                 rows[i].append(orow)
-            if (not ch.locked) and cl[i].reacquire and cl[i].carrier_aiding and k + 1 < K:
+            if (not ch.locked) and cl[i].reacquire and cl[i].carrier_aiding and cl[i].carrier_loop == "closed" \
+                    and k + 1 < K:
                 ch.reinit_from_aiding((ad.doppler_hz[k + 1, i], ad.doppler_rate_hz_s[k + 1, i],
                                        ad.code_doppler_chips_s[k + 1, i], ad.tau_chips[k + 1, i]))
     nrow = max(len(r) for r in rows)

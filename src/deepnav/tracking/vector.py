@@ -68,7 +68,8 @@ _CN0_GRID = np.arange(5.0, 70.0001, 0.05)
 @dataclass
 class BankOutput:
     """One output epoch per channel (nch,): pr_m, prr_m_s (window mean), cn0_dbhz, lock,
-    code_disc_chips, phase_disc_cyc (window means), pr_sigma_m, prr_sigma_m_s, t (s)."""
+    code_disc_chips, phase_disc_cyc, freq_disc_hz (window means), pr_sigma_m, prr_sigma_m_s,
+    t (s)."""
 
     t: float
     pr_m: np.ndarray
@@ -79,6 +80,7 @@ class BankOutput:
     phase_disc_cyc: np.ndarray
     pr_sigma_m: np.ndarray
     prr_sigma_m_s: np.ndarray
+    freq_disc_hz: np.ndarray | None = None
 
 
 def vdll_pr_sigma_m(config: LoopConfig, cn0_dbhz):
@@ -148,7 +150,7 @@ class FastBank:
         prs, prrs, _ = self.sigmas(o[:, kn.O_CN0])
         return BankOutput(float(o[0, kn.O_T]), o[:, kn.O_PR].copy(), o[:, kn.O_PRR].copy(),
                           o[:, kn.O_CN0].copy(), o[:, kn.O_LOCK] > 0.5, o[:, kn.O_ECODE].copy(),
-                          o[:, kn.O_EPH].copy(), prs, prrs)
+                          o[:, kn.O_EPH].copy(), prs, prrs, o[:, kn.O_EFREQ].copy())
 
 
 # ----------------------------------------------------------------- federated filter algebra
