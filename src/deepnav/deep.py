@@ -358,6 +358,55 @@ class InertialSatCache:
                     r_s=o3[:, 0].copy(), v_s=o3[:, 1].copy(), a_s=o3[:, 2].copy())
 
 
+    def geometry_into(self, t: float, nav_s, dv_last, dt: float, out_s, out3) -> None:
+        """:meth:`geometry_from_nav` written into ``out_s (S, 7)`` (rho, rr, acc, clk, drift,
+        tgd, valid) and ``out3 (S, 3, 3)`` (r_s, v_s, a_s), no allocation (the loop's path)."""
+        if not hasattr(self, "_ok_c"):
+            self._ok_c = np.ascontiguousarray(self.ok)
+            f = self.frame
+            self._fr = (np.ascontiguousarray(f.r0_e), np.ascontiguousarray(f.C_il), np.ascontiguousarray(f.C_li))
+        _predict_nb(self.pos, self.vel, self.clk, self.drift, self.tgd, self._ok_c, self.t_first, self.step,
+                    float(t), nav_s, dv_last, float(dt), *self._fr, out_s, out3)
+
+
+@njit(cache=True)
+def _epoch_inputs(j, tj, cs, active, pp, rp, ap, code_pad, phase_pad, lw, s_start, s_mid, lam, chip_m, T,
+                  cn0_tab, bits, no_sig, a_f, a_fd, a_cd, a_tau, tau, ph, fd, cn0, bit, edges):
+    """Signal truth and aiding of one aiding interval for every channel (the loop's step 2,
+    module doc), into preallocated (n_out, nch) arrays. Edges t_j + m T (m = 0..n_out) by
+    the 4-point Lagrange weights ``lw`` on rows j..j+3 of the padded tables; ``edges``
+    (3, nch) returns code at the last edge, phase at the first and last edges (m)."""
+    n_out = s_start.shape[0]
+    nch = cs.shape[0]
+    ce = np.empty(n_out + 1)
+    pe = np.empty(n_out + 1)
+    for c in range(nch):
+        s = cs[c]
+        for m in range(n_out + 1):
+            a = 0.0
+            b = 0.0
+            for q in range(4):
+                a += lw[m, q] * code_pad[j + q, s]
+                b += lw[m, q] * phase_pad[j + q, s]
+            ce[m] = a
+            pe[m] = b
+        edges[0, c] = ce[n_out]
+        edges[1, c] = pe[0]
+        edges[2, c] = pe[n_out]
+        cn = cn0_tab[j, s] if active[c] else no_sig
+        for m in range(n_out):
+            rr = rp[c] + ap[c] * s_start[m]
+            a_f[m, c] = -rr / lam
+            a_fd[m, c] = -ap[c] / lam
+            a_cd[m, c] = -rr / chip_m
+            a_tau[m, c] = (pp[c] + rp[c] * s_mid[m] + 0.5 * ap[c] * s_mid[m] * s_mid[m]) / chip_m
+            tau[m, c] = 0.5 * (ce[m + 1] + ce[m]) / chip_m
+            ph[m, c] = -0.5 * (pe[m + 1] + pe[m]) / lam
+            fd[m, c] = -(pe[m + 1] - pe[m]) / (lam * T)
+            cn0[m, c] = cn
+            bit[m, c] = bits[s, int(np.floor((tj + s_start[m]) / 0.02 + 1e-9))]
+
+
 @njit(cache=True)
 def _predict_nb(pos, vel, clk_t, drift_t, tgd_t, ok_t, t_first, step, t, nav_s, dv_last, dt,
                 r0_e, C_il, C_li, out_s, out3):
@@ -580,7 +629,6 @@ def run_deep(sim: DeepSim, cfg: DeepConfig = DeepConfig(), seed=None, filter_cfg
     lw = _lagrange_weights(np.arange(n_out + 1) * T / W)          # (n_out+1, 4)
     s_start = np.arange(n_out) * T
     s_mid = s_start + 0.5 * T
-    s_mid2 = s_mid ** 2
     code_pad = np.vstack([2 * tb.pr_code[0] - tb.pr_code[1], tb.pr_code, 2 * tb.pr_code[-1] - tb.pr_code[-2]])
     phase_pad = np.vstack([2 * tb.pr_phase[0] - tb.pr_phase[1], tb.pr_phase, 2 * tb.pr_phase[-1] - tb.pr_phase[-2]])
     cn0_tab = tb.cn0_dbhz + cfg.cn0_offset_db
@@ -645,17 +693,25 @@ def run_deep(sim: DeepSim, cfg: DeepConfig = DeepConfig(), seed=None, filter_cfg
         nreacq_prev[i] = 0.0
 
     dv_b = np.ascontiguousarray(sim.imu.dv_b)
+    S_all = len(tb.sats)
+    geo_s = np.empty((G, S_all, 7))
+    geo_3 = np.empty((G, S_all, 3, 3))
+    ep_arrays = [np.empty((n_out, nch)) for _ in range(9)]
+    a_f, a_fd, a_cd, a_tau, tau_t, ph_t, fd_t, cn0_t, bit_t = ep_arrays
+    edges = np.empty((3, nch))
+    bits_c = np.ascontiguousarray(tb.bits)
     for j in range(E):
         tj = j * W
         # 1. prediction from the filter state at t_j (federated: channel i from its local filter)
         k_last = max(ses.k, 1) - 1
-        geos = [cache.geometry_from_nav(tj, nv, dv_b[k_last], dt) for nv in navs]
-        gs = {key: np.stack([g_[key] for g_ in geos]) for key in ("rho", "rr", "acc", "clk", "drift", "tgd",
-                                                                 "r_s", "v_s", "a_s")}
-        dts_g = gs["clk"] - gs["tgd"]                                    # (G, S)
-        pr_pg = gs["rho"] + np.array([nv[10] for nv in navs])[:, None] - C_LIGHT * dts_g
-        prr_pg = gs["rr"] + np.array([nv[11] for nv in navs])[:, None] - C_LIGHT * gs["drift"]
-        acc_pg = gs["acc"]
+        dvl = dv_b[k_last]
+        for g in range(G):
+            cache.geometry_into(tj, navs[g], dvl, dt, geo_s[g], geo_3[g])
+        clk_g = np.array([[nv[10], nv[11]] for nv in navs]) if G > 1 else navs[0][10:12][None]
+        dts_g = geo_s[:, :, 3] - geo_s[:, :, 5]                          # (G, S) s
+        pr_pg = geo_s[:, :, 0] + clk_g[:, :1] - C_LIGHT * dts_g
+        prr_pg = geo_s[:, :, 1] + clk_g[:, 1:] - C_LIGHT * geo_s[:, :, 4]
+        acc_pg = geo_s[:, :, 2]
         # channel management
         if j == 0:
             for i in range(nch):
@@ -687,24 +743,13 @@ def run_deep(sim: DeepSim, cfg: DeepConfig = DeepConfig(), seed=None, filter_cfg
             for i in np.nonzero(want != wide)[0]:
                 bank.P[i] = row_wide if want[i] else row_narrow
             wide = want
-        # 2. aiding over the interval
-        rr_s = rp[None, :] + ap[None, :] * s_start[:, None]
-        a_f = np.ascontiguousarray(-rr_s / lam)
-        a_fd = np.ascontiguousarray(np.repeat((-ap / lam)[None, :], n_out, 0))
-        a_cd = np.ascontiguousarray(-rr_s / chip_m)
-        a_tau = np.ascontiguousarray((pp[None, :] + rp[None, :] * s_mid[:, None]
-                                      + 0.5 * ap[None, :] * s_mid2[:, None]) / chip_m)
-        # signal truth over the interval (edges t_j + m T; node j is row j+1 of the pads)
-        code_e = lw @ code_pad[j:j + 4][:, cs]                  # (n_out+1, nch)
-        ph_e = lw @ phase_pad[j:j + 4][:, cs]
-        bit_idx = np.floor((tj + s_start) / 0.02 + 1e-9).astype(np.int64)
-        cn0_j = np.where(ch_sat >= 0, cn0_tab[j, cs], NO_SIGNAL_DBHZ)
+        # 2. aiding and signal truth over the interval (edges t_j + m T; node j is row j+1 of the pads)
+        _epoch_inputs(j, tj, cs, ch_sat >= 0, pp, rp, ap, code_pad, phase_pad, lw, s_start, s_mid, lam,
+                      chip_m, T, cn0_tab, bits_c, NO_SIGNAL_DBHZ, a_f, a_fd, a_cd, a_tau, tau_t, ph_t, fd_t,
+                      cn0_t, bit_t, edges)
+        code_last, ph_first, ph_last = edges
         th_start = state[:, kn.S_TH].copy()
-        o = bank.step_arrays(np.ascontiguousarray(0.5 * (code_e[1:] + code_e[:-1]) / chip_m),
-                             np.ascontiguousarray(-0.5 * (ph_e[1:] + ph_e[:-1]) / lam),
-                             np.ascontiguousarray(-(ph_e[1:] - ph_e[:-1]) / (lam * T)),
-                             np.ascontiguousarray(np.repeat(cn0_j[None, :], n_out, 0)),
-                             np.ascontiguousarray(tb.bits[cs][:, bit_idx].T), a_f, a_fd, a_cd, a_tau)
+        o = bank.step_arrays(tau_t, ph_t, fd_t, cn0_t, bit_t, a_f, a_fd, a_cd, a_tau)
         # 3. tracked (above)
         since += W
         # reacquisitions by the kernel (aided)
@@ -716,11 +761,11 @@ def run_deep(sim: DeepSim, cfg: DeepConfig = DeepConfig(), seed=None, filter_cfg
             ref_phase[i] = np.nan
         nreacq_prev[:] = nre
         # true errors at t_{j+1}: carrier phase, window-mean frequency, code (end of window)
-        dphi = -ph_e[-1] / lam - state[:, kn.S_TH]
-        df_true = -(ph_e[-1] - ph_e[0]) / (lam * W) - (state[:, kn.S_TH] - th_start) / W
+        dphi = -ph_last / lam - state[:, kn.S_TH]
+        df_true = -(ph_last - ph_first) / (lam * W) - (state[:, kn.S_TH] - th_start) / W
         settled = since >= cfg.settle_s
         if vector:                              # open carrier loop: phase is not tracked
-            eps_end = code_e[-1] / chip_m - state[:, kn.S_TAU]
+            eps_end = code_last / chip_m - state[:, kn.S_TAU]
             now_bad = settled & ((np.abs(df_true) > f_range_hz) | (np.abs(eps_end) > 0.5))
             lost = settled & lock_prev & ~o.lock        # C/N0 detector declares the signal absent
             for i in np.nonzero((now_bad & ~bad) | lost)[0]:
@@ -752,9 +797,10 @@ def run_deep(sim: DeepSim, cfg: DeepConfig = DeepConfig(), seed=None, filter_cfg
         if vector:                              # vector FLL: NCO rate + measured residual
             prr_meas = prr_meas - lam * o.freq_disc_hz
         used = (ch_sat >= 0) & o.lock & settled & np.isfinite(pr_meas) & np.isfinite(prr_meas)
-        a_s, drift_c = gs["a_s"][grp, cs], gs["drift"][grp, cs]
-        sp = gs["r_s"][grp, cs] + gs["v_s"][grp, cs] * W + 0.5 * a_s * W * W
-        sv = gs["v_s"][grp, cs] + a_s * W
+        g3 = geo_3[grp, cs]                                              # (nch, 3, 3)
+        a_s, drift_c = g3[:, 2], geo_s[grp, cs, 4]
+        sp = g3[:, 0] + g3[:, 1] * W + 0.5 * a_s * W * W
+        sv = g3[:, 1] + a_s * W
         dts1 = dts_g[grp, cs] + drift_c * W
         ep = GnssEpochs(np.array([(j + 1) * step_imu]), sp[None], sv[None],
                         (pr_meas + C_LIGHT * dts1)[None], (prr_meas + C_LIGHT * drift_c)[None],
