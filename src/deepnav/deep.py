@@ -105,7 +105,6 @@ from .ins._kernels import quat_to_dcm_nb
 from .gnss.observables import ReceiverTrack, SatelliteCache, simulate_observables
 from .gnss.rxclock import Oscillator
 from .gnss.visibility import VISIBLE, VisibilityConfig
-from .tracking import _kernels as kn
 from .tracking.channel import LoopConfig, init_state, pack_params
 from .tracking.correlator import jammed_cn0_dbhz
 from .tracking.vector import FastBank
@@ -648,8 +647,7 @@ def run_deep(sim: DeepSim, cfg: DeepConfig = DeepConfig(), seed=None, filter_cfg
     order = [s for s in np.argsort(-tb.cn0_dbhz[0]) if tb.visible[0, s]]
     ch_sat = np.full(nch, -1, np.int64)
     ch_sat[:min(nch, len(order))] = order[:nch]
-    state = np.zeros((nch, kn.NS))
-    bank = FastBank([lc] * nch, state, g_track)
+    bank = FastBank([lc] * nch, None, g_track)
     use_pullin = (cfg.pullin_bn_hz is not None and cfg.pullin_bn_hz > lc.pll_bn_hz
                   and lc.carrier_loop == "closed")
     if use_pullin:
@@ -683,11 +681,9 @@ def run_deep(sim: DeepSim, cfg: DeepConfig = DeepConfig(), seed=None, filter_cfg
         g = grp[i]
         row = init_state([lc], np.array([pr_pg[g, s] / chip_m]),
                          0.0 if lc.carrier_aiding else -prr_pg[g, s] / lam,
-                         -pr_pg[g, s] / lam, 40.0)
-        if not lc.carrier_aiding:
-            row[0, kn.S_X3] = -acc_pg[g, s] / lam
-        row[0, kn.S_T] = j * W
-        state[i] = row[0]
+                         -pr_pg[g, s] / lam, 40.0,
+                         fdot_hz_s=0.0 if lc.carrier_aiding else -acc_pg[g, s] / lam, t0_s=j * W)
+        bank.reset_channel(i, row[0])
         since[i] = 0.0
         ref_phase[i] = np.nan
         nreacq_prev[i] = 0.0
@@ -731,13 +727,12 @@ def run_deep(sim: DeepSim, cfg: DeepConfig = DeepConfig(), seed=None, filter_cfg
         cs = np.where(ch_sat >= 0, ch_sat, 0)
         # unaided: assisted re-initialisation after declared loss
         if not lc.carrier_aiding and j > 0:
-            for i in np.nonzero(state[:, kn.S_LOCK] < 0.5)[0]:
+            for i in np.nonzero(~bank.locked)[0]:
                 init_channel(i, cs[i], j)
                 n_reacq += int(ch_sat[i] >= 0 and _counted(vis, j, cs[i], settle_ep, guard, max(j_count0, assigned_j[i] + settle_ep + guard)))
-                state[i, kn.S_NREACQ] = 0.0
         pp, rp, ap = pr_pg[grp, cs], prr_pg[grp, cs], acc_pg[grp, cs]
         if cfg.mode == "vector":
-            state[:, kn.S_TAU] = pp / chip_m
+            bank.set_delay_chips(pp / chip_m)
         if use_pullin:                          # bandwidth schedule: wide during pull-in
             want = (since < cfg.pullin_s) | (tj < cfg.initial_wide_s)
             for i in np.nonzero(want != wide)[0]:
@@ -748,12 +743,12 @@ def run_deep(sim: DeepSim, cfg: DeepConfig = DeepConfig(), seed=None, filter_cfg
                       chip_m, T, cn0_tab, bits_c, NO_SIGNAL_DBHZ, a_f, a_fd, a_cd, a_tau, tau_t, ph_t, fd_t,
                       cn0_t, bit_t, edges)
         code_last, ph_first, ph_last = edges
-        th_start = state[:, kn.S_TH].copy()
+        th_start = bank.phase_cyc.copy()
         o = bank.step_arrays(tau_t, ph_t, fd_t, cn0_t, bit_t, a_f, a_fd, a_cd, a_tau)
         # 3. tracked (above)
         since += W
         # reacquisitions by the kernel (aided)
-        nre = state[:, kn.S_NREACQ]
+        nre = bank.reinitialisations
         new_re = nre > nreacq_prev
         for i in np.nonzero(new_re)[0]:
             n_reacq += int(ch_sat[i] >= 0 and _counted(vis, j, cs[i], settle_ep, guard, max(j_count0, assigned_j[i] + settle_ep + guard)))
@@ -761,11 +756,11 @@ def run_deep(sim: DeepSim, cfg: DeepConfig = DeepConfig(), seed=None, filter_cfg
             ref_phase[i] = np.nan
         nreacq_prev[:] = nre
         # true errors at t_{j+1}: carrier phase, window-mean frequency, code (end of window)
-        dphi = -ph_last / lam - state[:, kn.S_TH]
-        df_true = -(ph_last - ph_first) / (lam * W) - (state[:, kn.S_TH] - th_start) / W
+        dphi = -ph_last / lam - bank.phase_cyc
+        df_true = -(ph_last - ph_first) / (lam * W) - (bank.phase_cyc - th_start) / W
         settled = since >= cfg.settle_s
         if vector:                              # open carrier loop: phase is not tracked
-            eps_end = code_last / chip_m - state[:, kn.S_TAU]
+            eps_end = code_last / chip_m - bank.delay_chips
             now_bad = settled & ((np.abs(df_true) > f_range_hz) | (np.abs(eps_end) > 0.5))
             lost = settled & lock_prev & ~o.lock        # C/N0 detector declares the signal absent
             for i in np.nonzero((now_bad & ~bad) | lost)[0]:

@@ -347,10 +347,13 @@ def pack_params(configs: Sequence[LoopConfig]) -> tuple[np.ndarray, np.ndarray]:
     return P, rtab
 
 
-def init_state(configs, tau0_chips, f0_hz=0.0, phase0_cyc=0.0, cn0_init_dbhz=45.0) -> np.ndarray:
+def init_state(configs, tau0_chips, f0_hz=0.0, phase0_cyc=0.0, cn0_init_dbhz=45.0,
+               fdot_hz_s=0.0, t0_s=0.0) -> np.ndarray:
     """Initial (nch, NS) state: code NCO delay ``tau0_chips`` and carrier NCO phase
-    ``phase0_cyc`` at t = 0; ``f0_hz`` is the initial NCO frequency of an unaided loop, or
-    the initial residual added to the aiding of an aided one. Arrays of shape (nch,)."""
+    ``phase0_cyc`` at channel time ``t0_s``; ``f0_hz`` is the initial NCO frequency of an
+    unaided loop, or the initial residual added to the aiding of an aided one;
+    ``fdot_hz_s`` the initial frequency-rate integrator (3rd-order unaided loop). Arrays of
+    shape (nch,) or scalars."""
     tau0 = np.atleast_1d(np.asarray(tau0_chips, dtype=float))
     nch = tau0.size
     cl = _as_configs(configs, nch)
@@ -367,6 +370,8 @@ def init_state(configs, tau0_chips, f0_hz=0.0, phase0_cyc=0.0, cn0_init_dbhz=45.
     S[:, kn.S_LOCK] = 1.0
     S[:, kn.S_CN0] = cn0
     S[:, kn.S_AMP2] = [2.0 * 10.0 ** (0.1 * cn0[i]) * cl[i].T for i in range(nch)]
+    S[:, kn.S_X3] = fdot_hz_s
+    S[:, kn.S_T] = t0_s
     return S
 
 

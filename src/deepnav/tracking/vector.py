@@ -96,11 +96,12 @@ class FastBank:
     """nch channels, one aiding interval per :meth:`step` (exactly one output epoch).
 
     ``configs``: a list of LoopConfig (same T, output rate); ``state`` (nch, NS) updated in
-    place. Each step consumes truth/aiding arrays of shape (n_out, nch)."""
+    place (None: all zeros, i.e. every channel idle until :meth:`reset_channel`). Each step
+    consumes truth/aiding arrays of shape (n_out, nch)."""
 
     def __init__(self, configs, state: np.ndarray, rng: np.random.Generator):
         self.configs = list(configs)
-        self.state = state
+        self.state = np.zeros((len(self.configs), kn.NS)) if state is None else state
         self.rng = rng
         c0 = self.configs[0]
         self.T, self.n_out, self.m_blk = c0.T, c0.n_out, c0.m_blk
@@ -119,6 +120,36 @@ class FastBank:
 
         self._tab = np.stack([np.stack(s) for s in self._sig])      # (nch, 3, G)
         self._rows = np.arange(nch)
+
+    # ---- channel state (views into ``state``; the kernel's layout stays private)
+    @property
+    def phase_cyc(self) -> np.ndarray:
+        """(nch,) carrier NCO phase at the start of the next interval, cycles."""
+        return self.state[:, kn.S_TH]
+
+    @property
+    def delay_chips(self) -> np.ndarray:
+        """(nch,) code NCO delay at the start of the next interval, chips."""
+        return self.state[:, kn.S_TAU]
+
+    def set_delay_chips(self, tau) -> None:
+        """Set every channel's code NCO delay (vector DLL: the filter's prediction)."""
+        self.state[:, kn.S_TAU] = tau
+
+    @property
+    def locked(self) -> np.ndarray:
+        """(nch,) lock flags of the detectors."""
+        return self.state[:, kn.S_LOCK] > 0.5
+
+    @property
+    def reinitialisations(self) -> np.ndarray:
+        """(nch,) re-initialisations from the aiding performed by the kernel so far."""
+        return self.state[:, kn.S_NREACQ].copy()
+
+    def reset_channel(self, i: int, row: np.ndarray) -> None:
+        """Replace channel i's state by ``row`` (NS,) from :func:`init_state` (counters zeroed)."""
+        self.state[i] = row
+        self.state[i, kn.S_NREACQ] = 0.0
 
     def sigmas(self, cn0_dbhz):
         """(pr_sigma (nch,), prr_sigma (nch,), vdll_pr_sigma (nch,)) at the C/N0 estimates
