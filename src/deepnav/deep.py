@@ -56,9 +56,33 @@ Modes
 external aiding; the filter still consumes its measurements (tight coupling). ``aided``:
 the paper's deep coupling, aided 3rd-order PLL (narrow, 3 Hz, T = 10 ms: aiding removes
 the dynamics, which is what allows the longer coherent integration) + carrier-aided DLL
-(0.5 Hz). ``vector``: VDLL -- code NCO set to the predicted pseudorange every W (no scalar
-DLL), measurement = prediction + discriminator (:mod:`deepnav.tracking.vector`), carrier
-as in ``aided``.
+(0.5 Hz). ``vector``: the navigation filter closes both loops (VDLL + vector FLL), no
+per-channel loop filter at all:
+
+* code: the code NCO is set to the predicted pseudorange every W and driven at the
+  predicted code rate; measurement ``rho = rho_NCO + chip_m mean(eps_hat)`` (white,
+  :func:`deepnav.tracking.vector.vdll_pr_sigma_m`);
+* carrier: ``LoopConfig(carrier_loop='open')``: the carrier NCO runs at the predicted
+  Doppler and Doppler rate only; the cross/dot FLL discriminator
+  ``e_f = atan(cross/dot) / (2 pi T)`` (Costas form, insensitive to data bits; exact for
+  ``|df| < 1/(4T)``) is measured, not fed back; measurement
+  ``rhodot = -lambda (f_NCO,mean + mean(e_f)) + rhoddot_p W / 2``, sigma
+  :func:`deepnav.tracking.channel.vfll_freq_sigma_hz` (telescoping window mean;
+  successive windows correlated -1/2, no inflation). The carrier phase is not tracked;
+  lock is the C/N0 detector's verdict (estimate >= ``cn0_lock_threshold_dbhz``).
+
+Filter (``DeepConfig.filter``)
+------------------------------
+``centralized``: one 38-state :class:`~deepnav.estimation.engine.FilterSession` takes
+every channel's measurements and aids every channel. ``federated``: Carlson's federated
+filter (:class:`~deepnav.estimation.federated.FederatedSession`): ``fed_groups`` local
+38-state filters (channel i belongs to local ``i mod G``), each fed only its channels and
+time-updated with ``Q / beta`` (beta = 1/G), each aiding its own channels (steps 1-2 use
+the local's state), fused into the master ``P_f = (sum P_g^-1)^-1``,
+``dx_f = P_f sum P_g^-1 dx_g`` every ``fusion_period_s`` and reset to it
+(``fed_reset``). Fused every epoch it is the centralized filter up to the locals' own
+chi-square gating; the result reported is the master's (fused at each fusion,
+propagated between).
 
 Bandwidth schedule: after any (re)initialisation a channel runs its PLL at
 ``pullin_bn_hz`` (10 Hz) for ``pullin_s`` (0.5 s), and all channels do so for the first
@@ -84,8 +108,16 @@ lock detector is off. At t = 0 the filter clock comes from acquisition-grade pse
 satellite is visible and has been for ``settle_s`` (and stays so for 0.5 s), and the
 channel has been assigned to it for ``settle_s`` + 0.5 s (acquisition transients of a
 rising satellite excluded; later re-initialisations are not excluded), the channel
-never declares loss (no reacquisition) and its true carrier-phase error never moves by
-more than 1/4 cycle from its value at the end of settling (no half-cycle slip).
+never declares loss (``n_reacq``: a re-initialisation by the lock detector for the
+scalar modes; a drop of the C/N0 detector for ``vector``) and never leaves its
+discriminator's range (``n_slips``): scalar modes, the true carrier-phase error never
+moves by more than 1/4 cycle from its value at the end of settling (no Costas half-cycle
+slip); vector, the true window-mean frequency error stays within +/- 1/(4T) (the cross/dot
+FLL's range) and the true code error within +/- 0.5 chip.
+
+Data bits: integration is aligned with the 20-ms bit edges, which a deep receiver knows
+from the prediction (receiver time minus predicted transit time gives the transmit time
+to microseconds); bit synchronisation is therefore assumed, not simulated.
 """
 from __future__ import annotations
 
@@ -116,6 +148,7 @@ __all__ = [
     "DeepSim",
     "InertialSatCache",
     "SignalTable",
+    "federated_study",
     "loop_config",
     "run_deep",
     "signal_table",
@@ -1002,3 +1035,49 @@ def navigation_study(sc, n_seeds: int = 3, base_seed: int = 23, modes=("aided",)
                            "filter_3sigma_max": float(sig.max()), "pass": bool(np.percentile(vals, 95) < c.bound_si)}
         out["modes"][m] = {"runs": per, "summary": summ}
     return out, runs
+
+
+def federated_study(sc, n_seeds: int = 3, base_seed: int = 31, periods=(0.01, 0.1, 1.0, 10.0),
+                    groups: int = 4, mode: str = "aided", t_end=None, progress=None) -> dict:
+    """Federated against centralized in the closed deep loop: for each fusion period (s),
+    ``groups`` local filters (fusion-reset) and the centralized filter on the same
+    simulations and tracking-noise seeds. Per variant, over the seeds and t >= 100 s:
+    rms position / velocity error, the position NEES per degree of freedom
+    (``mean(e^T P_pos^-1 e) / 3`` from the master's 3x3 position covariance at 1 Hz,
+    1 for a consistent filter), the ratio of the master's position sigma to the
+    centralized one, losses of lock, wall time."""
+    variants = [("centralized", {})] + [(f"federated {p:g} s", {"filter": "federated", "fusion_period_s": float(p),
+                                                                  "fed_groups": int(groups)}) for p in periods]
+    acc = {name: {"pos2": [], "vel2": [], "nees": [], "sig": [], "losses": 0, "wall": []} for name, _ in variants}
+    for k, s_ in enumerate(_seeds(base_seed, n_seeds)):
+        sim = simulate_deep(sc, s_, t_end=t_end)
+        sig_c = None
+        for name, kw in variants:
+            r = run_deep(sim, DeepConfig(mode=mode, record=False, **kw), seed=3000 + k)
+            e, fr = r.errors, r.filter_result
+            w = e["t"] >= 100.0
+            a = acc[name]
+            a["pos2"].append(np.mean(np.sum(e["pos"][w] ** 2, axis=1)))
+            a["vel2"].append(np.mean(np.sum(e["vel"][w] ** 2, axis=1)))
+            jp = np.searchsorted(fr.out_idx, fr.P_idx)
+            okp = (fr.P_idx * sim.truth.dt >= 100.0) & (jp < fr.out_idx.size)
+            nees = [float(e["pos"][jj] @ np.linalg.solve(P[:3, :3], e["pos"][jj])) / 3.0
+                    for jj, P in zip(jp[okp], fr.P_hist[okp])]
+            a["nees"].append(np.mean(nees))
+            sp = np.linalg.norm(fr.sigma[w][:, :3], axis=1)
+            if name == "centralized":
+                sig_c = sp
+            a["sig"].append(float(np.mean(sp / sig_c)))
+            a["losses"] += int(r.n_reacq + r.n_slips)
+            a["wall"].append(r.wall_s)
+            if progress:
+                progress()
+    out = {"n_seeds": n_seeds, "mode": mode, "groups": groups, "variants": {}}
+    for name, _ in variants:
+        a = acc[name]
+        out["variants"][name] = {"pos_rms_m": float(np.sqrt(np.mean(a["pos2"]))),
+                                 "vel_rms_m_s": float(np.sqrt(np.mean(a["vel2"]))),
+                                 "pos_nees_per_dof": float(np.mean(a["nees"])),
+                                 "pos_sigma_ratio": float(np.mean(a["sig"])),
+                                 "losses": int(a["losses"]), "wall_s": float(np.mean(a["wall"]))}
+    return out

@@ -195,18 +195,22 @@ def test_federated_equals_centralized():
 
 
 def test_federated_deep_loop_fused_every_epoch_matches_centralized(sim12):
-    """Four local filters (channel i -> local i mod 4), fusion-reset every 10-ms epoch:
-    the aiding and the solution are the centralized ones up to the locals' own chi-square
-    gating (innovation variance from P / beta)."""
-    cen = deep.run_deep(sim12, deep.DeepConfig(mode="aided", record=False), seed=5)
+    """Four local filters (channel i -> local i mod 4), fusion-reset every 10-ms epoch,
+    gating off: the whole closed loop (aiding, tracking, solution) is the centralized one
+    to round-off. With the default chi-square gate the locals judge residuals against
+    P / beta and accept a few transients the centralized filter rejects (documented)."""
+    import dataclasses as dc
+    osc = sim12.scenario.gnss.errors.clock.oscillator
+    fc = dc.replace(sim12.scenario.filter, clk_h0=osc.h0, clk_hm2=osc.h_m2, gate=0.0)
+    cen = deep.run_deep(sim12, deep.DeepConfig(mode="aided", record=False), seed=5, filter_cfg=fc)
     fed = deep.run_deep(sim12, deep.DeepConfig(mode="aided", record=False, filter="federated",
-                                               fusion_period_s=0.01), seed=5)
+                                               fusion_period_s=0.01), seed=5, filter_cfg=fc)
     assert fed.stats["fusions"] == fed.stats["epochs"] and fed.stats["local_filters"] == 4
     assert fed.lock_kept
-    d = np.abs(fed.errors["pos"] - cen.errors["pos"]).max()
-    assert d < 0.05 * np.abs(cen.errors["pos"]).max()
+    assert np.abs(fed.errors["pos"] - cen.errors["pos"]).max() < 1e-6
+    assert np.abs(fed.errors["vel"] - cen.errors["vel"]).max() < 1e-8
     s_ratio = fed.filter_result.sigma[-1] / cen.filter_result.sigma[-1]
-    assert np.all(np.abs(s_ratio - 1.0) < 1e-3)
+    assert np.all(np.abs(s_ratio - 1.0) < 1e-6)
 
 
 def test_federated_deep_loop_slow_fusion_keeps_lock_and_consistency(sim12):
@@ -231,12 +235,29 @@ def test_cli_deep_command(tmp_path, capsys):
     assert deep_command("no-such-scenario", tmp_path / "y") == 2
     assert deep_command(None, tmp_path / "z", nav_modes="bogus") == 2
     out = tmp_path / "ok"
-    rc = deep_command(None, out, seeds=1, boost_s=5.0, skip="navigation,threshold")
+    rc = deep_command(None, out, seeds=1, boost_s=5.0, skip="navigation,threshold,federated")
     assert rc == 0
     res = json.loads((out / "results.json").read_text())
     assert set(res["dynamics"]["lowest_bn_hz"]) == {"unaided", "aided"}
     assert (out / "dynamics.png").exists()
     assert "lowest Bn keeping lock" in capsys.readouterr().out
+
+
+def test_cli_federated_study(tmp_path, capsys):
+    from deepnav.cli.deep import deep_command
+    assert deep_command(None, tmp_path / "b", fed_periods="x") == 2
+    assert deep_command(None, tmp_path / "c", fed_s=50.0) == 2
+    out = tmp_path / "fed"
+    rc = deep_command(None, out, seeds=1, skip="dynamics,threshold,navigation", fed_s=115.0, fed_periods="1")
+    assert rc == 0
+    res = json.loads((out / "results.json").read_text())["federated"]["variants"]
+    assert set(res) == {"centralized", "federated 1 s"}
+    assert res["centralized"]["pos_sigma_ratio"] == 1.0
+    assert res["federated 1 s"]["pos_sigma_ratio"] >= 1.0           # information lost between fusions
+    for v in res.values():
+        assert v["losses"] == 0 and 0.3 < v["pos_nees_per_dof"] < 3.0
+    assert (out / "federated.png").exists()
+    assert "federated" in capsys.readouterr().out
 
 
 def test_typer_app_registered_as_subcommand(tmp_path):

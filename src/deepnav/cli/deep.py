@@ -3,11 +3,13 @@
 (1) dynamics on the boost: unaided 3rd-order PLL at a typical bandwidth vs aided narrow
 loops -- phase-error histories, lock, the narrowest bandwidth keeping lock;
 (2) tracking threshold: C/N0 offset sweep, lowest C/N0 keeping lock on all satellites for
-unaided scalar, aided scalar and vector (VDLL) tracking; (3) navigation: the filter fed by
-the tracking loops, against the paper's claims. Monte Carlo over ``--seeds`` noise seeds.
+unaided scalar, aided scalar and vector (VDLL + vector FLL) tracking; (3) navigation: the
+filter fed by the tracking loops, against the paper's claims, centralized and federated;
+(4) federated (Carlson, fusion-reset) against centralized over fusion periods 0.01-10 s.
+Monte Carlo over ``--seeds`` noise seeds.
 
 Writes OUTDIR atomically: ``results.json`` (every number of the table), ``dynamics.png``,
-``threshold.png``, ``navigation.png``. Exit codes: 0 success, 2 bad input (one line on
+``threshold.png``, ``navigation.png``, ``federated.png``. Exit codes: 0 success, 2 bad input (one line on
 stderr), 1 internal failure.
 """
 from __future__ import annotations
@@ -30,7 +32,8 @@ def _fmt(x, f="{:.3g}"):
 
 def deep_command(scenario: str | None, out: Path, seeds: int = 3, boost_s: float = 150.0,
                  nav_s: float | None = None, nav_modes: str = "aided,vector,aided-federated",
-                 skip: str = "", overwrite: bool = True) -> int:
+                 skip: str = "", overwrite: bool = True, fed_s: float = 200.0,
+                 fed_periods: str = "0.01,0.1,1,10") -> int:
     """Run the three studies and write OUTDIR; returns the exit code."""
     import numpy as np
     from rich.console import Console
@@ -41,7 +44,7 @@ def deep_command(scenario: str | None, out: Path, seeds: int = 3, boost_s: float
     from ..io.atomic import atomic_output_dir
     from ..plots import deep as pdp
     from ..scenarios.config import ScenarioError, load_scenario
-    from .main import _write_json
+    from .main import _progress, _write_json
     err = Console(stderr=True)
     con = Console(width=120)
     try:
@@ -49,6 +52,14 @@ def deep_command(scenario: str | None, out: Path, seeds: int = 3, boost_s: float
             raise ValueError("--seeds must be >= 1")
         if boost_s <= 2.0:
             raise ValueError("--boost-s must be > 2 s")
+        if fed_s <= 110.0:
+            raise ValueError("--fed-s must be > 110 s (errors are compared from 100 s on)")
+        try:
+            periods = tuple(float(x) for x in fed_periods.split(",") if x.strip())
+        except ValueError:
+            raise ValueError(f"--fed-periods: expected comma-separated seconds, got {fed_periods!r}") from None
+        if not periods or min(periods) < 0.01:
+            raise ValueError("--fed-periods: at least one fusion period, each >= 0.01 s (one aiding interval)")
         if nav_s is not None and nav_s < 600.0:
             raise ValueError("--nav-s must be >= 600 s (the claims' windows reach 600 s)")
         modes = tuple(m.strip() for m in nav_modes.split(",") if m.strip())
@@ -59,7 +70,7 @@ def deep_command(scenario: str | None, out: Path, seeds: int = 3, boost_s: float
                 raise ValueError(f"--nav-modes: unknown variant {m!r} (one of {', '.join(dp.MODES)}, "
                                  "or MODE-federated)") from None
         sk = {s.strip() for s in skip.split(",") if s.strip()}
-        bad = sk - {"dynamics", "threshold", "navigation"}
+        bad = sk - {"dynamics", "threshold", "navigation", "federated"}
         if bad:
             raise ValueError(f"--skip: unknown study {sorted(bad)[0]!r}")
         sc = load_scenario(scenario or "paper")
@@ -71,20 +82,30 @@ def deep_command(scenario: str | None, out: Path, seeds: int = 3, boost_s: float
     try:
         results = {"scenario": sc.name, "seeds": seeds}
         hist = runs = None
-        if "dynamics" not in sk:
-            err.print(f"[1/3] dynamics on the boost (0-{boost_s:g} s)...")
-            dyn, hist = dp.dynamics_study(sc, n_seeds=seeds, t_end=boost_s)
-            results["dynamics"] = dyn
-        if "threshold" not in sk:
-            err.print(f"[2/3] tracking threshold (0-{boost_s:g} s)...")
-            ubn = 20.0
-            if "dynamics" in results and np.isfinite(results["dynamics"]["lowest_bn_hz"]["unaided"]):
-                ubn = max(15.0, results["dynamics"]["lowest_bn_hz"]["unaided"])
-            results["threshold"] = dp.threshold_study(sc, n_seeds=seeds, t_end=boost_s, unaided_bn=ubn)
-        if "navigation" not in sk:
-            err.print("[3/3] navigation with tracking-loop measurements...")
-            nav, runs = dp.navigation_study(sc, n_seeds=seeds, modes=modes, t_end=nav_s)
-            results["navigation"] = nav
+        with _progress() as prog:
+            def task(desc, total):
+                tid = prog.add_task(desc, total=total)
+                return lambda: prog.advance(tid)
+            if "dynamics" not in sk:
+                dyn, hist = dp.dynamics_study(sc, n_seeds=seeds, t_end=boost_s,
+                                              progress=task(f"[1/4] dynamics, boost 0-{boost_s:g} s", 3))
+                results["dynamics"] = dyn
+            if "threshold" not in sk:
+                ubn = 20.0
+                if "dynamics" in results and np.isfinite(results["dynamics"]["lowest_bn_hz"]["unaided"]):
+                    ubn = max(15.0, results["dynamics"]["lowest_bn_hz"]["unaided"])
+                results["threshold"] = dp.threshold_study(
+                    sc, n_seeds=seeds, t_end=boost_s, unaided_bn=ubn,
+                    progress=task("[2/4] tracking threshold (modes)", len(dp.MODES)))
+            if "navigation" not in sk:
+                nav, runs = dp.navigation_study(sc, n_seeds=seeds, modes=modes, t_end=nav_s,
+                                                progress=task("[3/4] navigation (runs)", seeds * len(modes)))
+                results["navigation"] = nav
+            if "federated" not in sk:
+                results["federated"] = dp.federated_study(
+                    sc, n_seeds=seeds, t_end=fed_s, periods=periods,
+                    progress=task(f"[4/4] federated vs centralized, 0-{fed_s:g} s (runs)",
+                                  seeds * (1 + len(periods))))
         with atomic_output_dir(out, overwrite=True) as d:
             _write_json(d / "results.json", results)
             if hist:
@@ -93,6 +114,8 @@ def deep_command(scenario: str | None, out: Path, seeds: int = 3, boost_s: float
                 pdp.threshold_figure(results["threshold"], d / "threshold.png")
             if runs:
                 pdp.navigation_figure(runs, d / "navigation.png")
+            if "federated" in results:
+                pdp.federated_figure(results["federated"], d / "federated.png")
     except (ScenarioError, ValueError) as e:
         err.print(f"error: {' '.join(str(e).split())}", highlight=False)
         return 2
@@ -140,6 +163,17 @@ def deep_command(scenario: str | None, out: Path, seeds: int = 3, boost_s: float
                         "yes" if s["pass"] else "NO"]
             n.add_row(*row)
         con.print(n)
+    if "federated" in results:
+        fd = results["federated"]
+        f = Table(title=f"federated ({fd['groups']} local filters, fusion-reset) vs centralized, {fd['mode']} mode, "
+                        f"t >= 100 s, {fd['n_seeds']} seed(s)")
+        for c in ("filter", "pos rms (m)", "vel rms (m/s)", "pos NEES/dof", "sigma / centralized",
+                  "losses", "wall (s)"):
+            f.add_column(c)
+        for name, v in fd["variants"].items():
+            f.add_row(name, f"{v['pos_rms_m']:.3f}", f"{v['vel_rms_m_s']:.4f}", f"{v['pos_nees_per_dof']:.2f}",
+                      f"{v['pos_sigma_ratio']:.3f}", str(v["losses"]), f"{v['wall_s']:.1f}")
+        con.print(f)
     con.print(f"wrote {out}")
     return 0
 
@@ -152,7 +186,10 @@ def deep(scenario: str | None = typer.Argument(None, help="Scenario TOML or pres
          nav_s: float | None = typer.Option(None, "--nav-s", help="Span of the navigation study (default: the flight)."),
          nav_modes: str = typer.Option("aided,vector,aided-federated",
                                         help="Variants of the navigation study: MODE or MODE-federated."),
-         skip: str = typer.Option("", help="Comma list of studies to skip: dynamics,threshold,navigation.")):
+         skip: str = typer.Option("", help="Comma list of studies to skip: dynamics,threshold,navigation,federated."),
+         fed_s: float = typer.Option(200.0, "--fed-s", help="Span [0, s] of the federated-vs-centralized study."),
+         fed_periods: str = typer.Option("0.01,0.1,1,10", "--fed-periods", help="Fusion periods (s) compared.")):
     """Deep coupling: aided vs unaided tracking under the boost, tracking threshold, navigation
     (results.json, dynamics.png, threshold.png, navigation.png in OUTDIR)."""
-    raise typer.Exit(deep_command(scenario, out, seeds, boost_s, nav_s, nav_modes, skip))
+    raise typer.Exit(deep_command(scenario, out, seeds, boost_s, nav_s, nav_modes, skip, fed_s=fed_s,
+                                  fed_periods=fed_periods))

@@ -89,3 +89,26 @@ def navigation_figure(runs: dict, path: Path) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def federated_figure(fed: dict, path: Path) -> Path:
+    """Federated vs centralized (``deep.federated_study``): position rms error and the
+    position NEES per degree of freedom per variant."""
+    plt = _plt()
+    names = list(fed["variants"])
+    v = fed["variants"]
+    fig, ax = plt.subplots(1, 2, figsize=(9, 3.6))
+    x = np.arange(len(names))
+    ax[0].bar(x, [v[n]["pos_rms_m"] for n in names], color="C0")
+    ax[0].set_ylabel("position rms error, t >= 100 s (m)")
+    ax[1].bar(x, [v[n]["pos_nees_per_dof"] for n in names], color="C1")
+    ax[1].axhline(1.0, color="k", ls="--", lw=0.8)
+    ax[1].set_ylabel("position NEES / dof")
+    for a in ax:
+        a.set_xticks(x)
+        a.set_xticklabels(names, rotation=30, ha="right", fontsize=8)
+    fig.suptitle(f"federated ({fed['groups']} locals, fusion-reset) vs centralized, {fed['n_seeds']} seed(s)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

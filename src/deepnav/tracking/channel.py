@@ -52,6 +52,14 @@ Measurements (every 1/output_rate_hz, at the window end t):
 
 with sigmas from the estimated C/N0 and the exact noise gains of the discrete loops
 (:mod:`deepnav.tracking.theory`).
+
+Open carrier loop (``carrier_loop='open'``, the vector FLL of deep coupling): f_loop = 0
+always (no loop filter; the carrier NCO is the aiding alone), the cross/dot FLL
+discriminator e_f is formed every interval and averaged over the output window
+(``freq_disc_hz``), so ``-lambda (f_NCO,mean + mean e_f)`` is the rate measurement
+(sigma :func:`vfll_freq_sigma_hz`); the phase-lock indicator is ignored (the phase is not
+tracked) and the lock flag is the C/N0 detector's alone; no re-initialisation (the NCOs
+follow the aiding anyway).
 """
 from __future__ import annotations
 
