@@ -190,6 +190,7 @@ class DeepConfig:
     fusion_period_s: float = 1.0        # federated: time between fusions (>= 1/aid_rate_hz)
     fed_reset: bool = True              # federated: fusion-reset mode (False: no-reset)
     stop_on_loss: bool = False          # end the run at the first counted loss of lock (studies)
+    detector_losses: bool = True        # vector: a C/N0-detector drop counts as a loss of lock
 
     def __post_init__(self):
         if self.mode not in MODES:
@@ -801,7 +802,7 @@ def run_deep(sim: DeepSim, cfg: DeepConfig = DeepConfig(), seed=None, filter_cfg
                                                max(j_count0, assigned_j[i] + settle_ep + guard)):
                     if now_bad[i] and not bad[i]:
                         n_slips += 1
-                    if lost[i]:
+                    if lost[i] and cfg.detector_losses:
                         n_reacq += 1
             bad = now_bad
             lock_prev = o.lock.copy()
@@ -977,13 +978,22 @@ def threshold_study(sc, n_seeds: int = 3, base_seed: int = 11, t_end: float = 15
             progress()
     thr = {m: ref + d for m, d in off.items()}
     out = {"t_end_s": t_end, "n_seeds": n_seeds, "weakest_nominal_cn0_dbhz": ref,
-           "pll_bn_hz": {m: (unaided_bn if m == "unaided" else DeepConfig(mode=m).bn_hz) for m in modes},
+           "pll_bn_hz": {m: (unaided_bn if m == "unaided" else None if m == "vector" else DeepConfig(mode=m).bn_hz)
+                         for m in modes},
            "T_s": {m: DeepConfig(mode=m).T_s for m in modes},
            "lowest_offset_db": off, "threshold_cn0_dbhz": thr}
     if "aided" in off and "unaided" in off:
         out["aided_gain_db"] = off["unaided"] - off["aided"]
     if "vector" in off and "unaided" in off:
         out["vector_gain_db"] = off["unaided"] - off["vector"]
+    if "vector" in modes:
+        # the same sweep with the C/N0 detector's verdict ignored: how far the vector loops'
+        # true frequency and code errors stay inside the discriminator ranges
+        d = lowest_cn0_offset(sims, "vector", tol=tol, detector_losses=False)
+        out["vector_errors_only_offset_db"] = d
+        out["vector_errors_only_cn0_dbhz"] = ref + d
+        if progress:
+            progress()
     return out
 
 

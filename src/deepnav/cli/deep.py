@@ -96,7 +96,7 @@ def deep_command(scenario: str | None, out: Path, seeds: int = 3, boost_s: float
                     ubn = max(15.0, results["dynamics"]["lowest_bn_hz"]["unaided"])
                 results["threshold"] = dp.threshold_study(
                     sc, n_seeds=seeds, t_end=boost_s, unaided_bn=ubn,
-                    progress=task("[2/4] tracking threshold (modes)", len(dp.MODES)))
+                    progress=task("[2/4] tracking threshold (modes)", len(dp.MODES) + 1))
             if "navigation" not in sk:
                 nav, runs = dp.navigation_study(sc, n_seeds=seeds, modes=modes, t_end=nav_s,
                                                 progress=task("[3/4] navigation (runs)", seeds * len(modes)))
@@ -142,11 +142,16 @@ def deep_command(scenario: str | None, out: Path, seeds: int = 3, boost_s: float
                                                            for m in dp.MODES])
         t.add_row("", "weakest satellite at threshold (dB-Hz)",
                   *[_fmt(th["threshold_cn0_dbhz"].get(m), "{:.1f}") for m in dp.MODES])
-        t.add_row("", "PLL Bn (Hz) / T (ms)", *[f"{th['pll_bn_hz'][m]:g} / {th['T_s'][m] * 1e3:g}"
+        t.add_row("", "PLL Bn (Hz) / T (ms)", *[f"{th['pll_bn_hz'][m] or 'FLL open'} / {th['T_s'][m] * 1e3:g}"
                                                 for m in dp.MODES])
         t.add_row("", "gain over unaided (dB)", "0", _fmt(th.get("aided_gain_db"), "{:.1f}"),
                   _fmt(th.get("vector_gain_db"), "{:.1f}"))
-    con.print(t)
+        if "vector_errors_only_cn0_dbhz" in th:
+            lo = th["vector_errors_only_offset_db"] <= -24.0 + 1e-9
+            t.add_row("", "vector, C/N0 detector ignored (dB-Hz)", "-", "-",
+                      ("<= " if lo else "") + _fmt(th["vector_errors_only_cn0_dbhz"], "{:.1f}"))
+    if "dynamics" in results or "threshold" in results:
+        con.print(t)
     if "navigation" in results:
         n = Table(title="navigation with tracking-loop measurements: paper claims (p95 over seeds; filter 3-sigma max)")
         n.add_column("claim")
