@@ -1048,16 +1048,21 @@ def navigation_study(sc, n_seeds: int = 3, base_seed: int = 23, modes=("aided",)
 
 
 def federated_study(sc, n_seeds: int = 3, base_seed: int = 31, periods=(0.01, 0.1, 1.0, 10.0),
-                    groups: int = 4, mode: str = "aided", t_end=None, progress=None) -> dict:
+                    groups: int = 4, per_channel_period: float | None = 1.0, mode: str = "aided",
+                    t_end=None, progress=None) -> dict:
     """Federated against centralized in the closed deep loop: for each fusion period (s),
-    ``groups`` local filters (fusion-reset) and the centralized filter on the same
-    simulations and tracking-noise seeds. Per variant, over the seeds and t >= 100 s:
+    ``groups`` local filters (fusion-reset), plus (``per_channel_period``) one local filter
+    per channel, and the centralized filter, on the same simulations and tracking-noise
+    seeds. Per variant, over the seeds and t >= 100 s:
     rms position / velocity error, the position NEES per degree of freedom
     (``mean(e^T P_pos^-1 e) / 3`` from the master's 3x3 position covariance at 1 Hz,
     1 for a consistent filter), the ratio of the master's position sigma to the
     centralized one, losses of lock, wall time."""
     variants = [("centralized", {})] + [(f"federated {p:g} s", {"filter": "federated", "fusion_period_s": float(p),
                                                                   "fed_groups": int(groups)}) for p in periods]
+    if per_channel_period is not None:
+        variants.append((f"federated {per_channel_period:g} s, per channel",
+                         {"filter": "federated", "fusion_period_s": float(per_channel_period), "fed_groups": 10 ** 6}))
     acc = {name: {"pos2": [], "vel2": [], "nees": [], "sig": [], "losses": 0, "wall": []} for name, _ in variants}
     for k, s_ in enumerate(_seeds(base_seed, n_seeds)):
         sim = simulate_deep(sc, s_, t_end=t_end)

@@ -251,7 +251,7 @@ def test_cli_federated_study(tmp_path, capsys):
     rc = deep_command(None, out, seeds=1, skip="dynamics,threshold,navigation", fed_s=115.0, fed_periods="1")
     assert rc == 0
     res = json.loads((out / "results.json").read_text())["federated"]["variants"]
-    assert set(res) == {"centralized", "federated 1 s"}
+    assert set(res) == {"centralized", "federated 1 s", "federated 1 s, per channel"}
     assert res["centralized"]["pos_sigma_ratio"] == 1.0
     assert res["federated 1 s"]["pos_sigma_ratio"] >= 1.0           # information lost between fusions
     for v in res.values():

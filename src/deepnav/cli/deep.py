@@ -105,7 +105,7 @@ def deep_command(scenario: str | None, out: Path, seeds: int = 3, boost_s: float
                 results["federated"] = dp.federated_study(
                     sc, n_seeds=seeds, t_end=fed_s, periods=periods,
                     progress=task(f"[4/4] federated vs centralized, 0-{fed_s:g} s (runs)",
-                                  seeds * (1 + len(periods))))
+                                  seeds * (2 + len(periods))))
         with atomic_output_dir(out, overwrite=True) as d:
             _write_json(d / "results.json", results)
             if hist:
