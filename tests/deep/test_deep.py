@@ -142,6 +142,19 @@ def test_vector_fll_closes_the_carrier_loop_through_the_filter(sim12):
     assert np.linalg.norm(r.errors["vel"][-1]) < 0.05
 
 
+def test_vector_tracking_with_per_channel_federated_filter(sim12):
+    """The full option of the issue: the filter closes code and carrier loops (vector),
+    with one local filter per channel fused by information sharing in a master."""
+    r = deep.run_deep(sim12, deep.DeepConfig(mode="vector", filter="federated", fed_groups=99,
+                                             fusion_period_s=0.5), seed=9)
+    assert r.lock_kept and r.stats["local_filters"] == r.stats["channels"]
+    assert np.nanmax(np.abs(r.df_hz[200:])) < 3.0
+    fr = r.filter_result
+    j = np.searchsorted(fr.out_idx, 2000)                # t = 10 s, a fusion epoch
+    assert np.all(np.abs(r.errors["pos"][j]) < 3 * fr.sigma[j, fr.layout.pos])
+    assert np.all(np.abs(r.errors["vel"][j]) < 3 * fr.sigma[j, fr.layout.vel])
+
+
 def test_variant_labels():
     assert deep.variant_config("aided-federated").filter == "federated"
     assert deep.variant_config("vector").mode == "vector"
