@@ -149,6 +149,7 @@ __all__ = [
     "InertialSatCache",
     "SignalTable",
     "federated_study",
+    "gsensitivity_study",
     "loop_config",
     "run_deep",
     "signal_table",
@@ -545,12 +546,21 @@ OCXO_LOW_NOISE = Oscillator("OCXO low phase noise", 2e-22, 2e-22, 4e-23)
 
 
 def simulate_deep(sc, seed=None, t_end: float | None = None, rate_hz: float = 100.0,
-                  oscillator: Oscillator | None = OCXO_LOW_NOISE) -> DeepSim:
+                  oscillator: Oscillator | None = OCXO_LOW_NOISE, g_sensitivity=None) -> DeepSim:
     """Truth + IMU (the pipeline's streams for ``seed``) + signal table over [0, t_end].
 
     ``oscillator`` replaces the scenario's receiver oscillator (None: keep the scenario's);
     the filter's clock process noise is set to the same Allan parameters in
-    :func:`run_deep` (``DeepSim.oscillator``)."""
+    :func:`run_deep` (``DeepSim.oscillator``).
+
+    ``g_sensitivity`` (3,) (fractional frequency per g, along the body axes x, y, z; None:
+    none): the crystal's acceleration sensitivity, truth only (the filter does not model
+    it). The oscillator feels the specific force, so its fractional frequency gains
+    ``y_g(t) = Gamma . f_b(t) / g0`` and the receiver clock bias ``x_g(t) = int_0^t y_g dt``
+    (trapezoid on the IMU grid, linear to the table epochs): every code and carrier
+    pseudorange gains ``c x_g``, every rate ``c y_g``, and the clock truth used for the
+    clock errors (``rx_clk_s``, ``rx_clk_drift``) gains the same. Typical values: 1e-9/g
+    (TCXO, ordinary OCXO) to 1e-10/g (SC-cut OCXO), 1e-11/g with vibration isolation."""
     from . import pipeline as pl
     from .imu import draw_errors, simulate_imu
     from .time import GpsTime
@@ -566,7 +576,28 @@ def simulate_deep(sc, seed=None, t_end: float | None = None, rate_hz: float = 10
         sc = dataclasses.replace(sc, gnss=dataclasses.replace(sc.gnss, errors=err))
     partial = DeepSim(sc, truth, imu, nav, t0, None, seed)
     table = signal_table(partial, g["gnss"], rate_hz, t_end)
+    if g_sensitivity is not None:
+        table = _apply_g_sensitivity(table, truth, np.asarray(g_sensitivity, float))
     return dataclasses.replace(partial, table=table)
+
+
+def _apply_g_sensitivity(table: SignalTable, truth, gamma) -> SignalTable:
+    """Receiver-clock acceleration sensitivity added to the signal table (simulate_deep)."""
+    from .constants import G0
+    from .gnss.observables import ObservationTable
+    if gamma.shape != (3,) or not np.isfinite(gamma).all():
+        raise ValueError(f"g_sensitivity: expected 3 finite values (1/g per body axis), got {gamma!r}")
+    y = truth.f_b @ gamma / G0                                   # (N+1,) s/s
+    x = np.concatenate([[0.0], np.cumsum(0.5 * (y[1:] + y[:-1]) * np.diff(truth.t))])
+    tg = np.arange(table.n_epochs) / table.rate_hz
+    dx = C_LIGHT * np.interp(tg, truth.t, x)[:, None]
+    cols = dict(table.obs.columns)
+    ts = np.asarray(cols["t_s"], float)
+    cols["rx_clk_s"] = np.asarray(cols["rx_clk_s"], float) + np.interp(ts, truth.t, x)
+    cols["rx_clk_drift"] = np.asarray(cols["rx_clk_drift"], float) + np.interp(ts, truth.t, y)
+    obs = ObservationTable(cols, table.obs.t0, {**table.obs.meta, "g_sensitivity_per_g": gamma.tolist()})
+    return dataclasses.replace(table, pr_code=np.ascontiguousarray(table.pr_code + dx),
+                               pr_phase=np.ascontiguousarray(table.pr_phase + dx), obs=obs)
 
 
 # ----------------------------------------------------------------------------- the engine
@@ -1095,4 +1126,35 @@ def federated_study(sc, n_seeds: int = 3, base_seed: int = 31, periods=(0.01, 0.
                                  "pos_nees_per_dof": float(np.mean(a["nees"])),
                                  "pos_sigma_ratio": float(np.mean(a["sig"])),
                                  "losses": int(a["losses"]), "wall_s": float(np.mean(a["wall"]))}
+    return out
+
+
+def gsensitivity_study(sc, n_seeds: int = 3, base_seed: int = 41, gammas=(1e-10, 3e-10, 1e-9),
+                       axis: int = 0, t_end: float = 150.0,
+                       aided_grid=(3.0, 4.0, 6.0, 8.0, 10.0, 15.0), progress=None) -> dict:
+    """Oscillator acceleration sensitivity on the boost (truth only; the filter does not
+    model it): for each ``gamma`` (1/g, along body ``axis``, the thrust axis x by default)
+    whether the aided 3-Hz loop and the vector loop keep lock on every satellite for every
+    seed, the narrowest aided bandwidth on ``aided_grid`` that does, and (seed 1) the
+    largest true phase error (aided), frequency error (vector) and clock-drift error of
+    the filter. Same lock verdict as the other studies."""
+    seeds = _seeds(base_seed, n_seeds)
+    out = {"t_end_s": t_end, "n_seeds": n_seeds, "axis": "xyz"[axis], "gammas_per_g": list(gammas), "cases": {}}
+    for gam in gammas:
+        gv = np.zeros(3)
+        gv[axis] = gam
+        sims = [simulate_deep(sc, s_, t_end=t_end, g_sensitivity=gv) for s_ in seeds]
+        case = {"aided_kept": _kept(sims, DeepConfig(mode="aided")),
+                "vector_kept": _kept(sims, DeepConfig(mode="vector")),
+                "aided_lowest_bn_hz": lowest_bandwidth(sims, "aided", aided_grid)}
+        ra = run_deep(sims[0], DeepConfig(mode="aided"), seed=1000)
+        rv = run_deep(sims[0], DeepConfig(mode="vector"), seed=1000)
+        case["aided_max_abs_dphi_cyc"] = float(np.nanmax(np.abs(ra.dphi_cyc)))
+        case["vector_max_abs_df_hz"] = float(np.nanmax(np.abs(rv.df_hz)))
+        case["aided_max_clock_drift_err_m_s"] = float(np.abs(ra.errors["clock"][:, 1]).max())
+        case["vector_max_clock_drift_err_m_s"] = float(np.abs(rv.errors["clock"][:, 1]).max())
+        case["clock_drift_swing_m_s"] = float(C_LIGHT * gam * np.ptp(sims[0].truth.f_b[:, axis]) / 9.80665)
+        out["cases"][f"{gam:g}"] = case
+        if progress:
+            progress()
     return out

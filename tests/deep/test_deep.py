@@ -155,6 +155,39 @@ def test_vector_tracking_with_per_channel_federated_filter(sim12):
     assert np.all(np.abs(r.errors["vel"][j]) < 3 * fr.sigma[j, fr.layout.vel])
 
 
+def test_g_sensitivity_shifts_every_range_by_the_integrated_clock_offset(sc, sim12):
+    """Truth: y_g = Gamma . f_b / g0, x_g = int y_g dt; every pseudorange gains c x_g."""
+    from deepnav.constants import G0
+    gam = np.array([1e-9, -2e-10, 3e-10])
+    s2 = deep.simulate_deep(sc, 1, t_end=12.0, g_sensitivity=gam)
+    d = s2.table.pr_code - sim12.table.pr_code
+    assert np.abs(d - d[:, :1]).max() < 1e-6                     # common to all satellites
+    assert np.allclose(s2.table.pr_phase - sim12.table.pr_phase, d, atol=1e-6)
+    tr = sim12.truth
+    t = np.arange(s2.table.n_epochs) / s2.table.rate_hz
+    y = tr.f_b @ gam / G0
+    k = np.searchsorted(tr.t, t)
+    x_ref = np.array([np.trapezoid(y[:kk + 1], tr.t[:kk + 1]) for kk in k])   # independent quadrature
+    assert np.abs(d[:, 0] - C_LIGHT * x_ref).max() < 1e-6
+    rd = np.asarray(s2.obs["rx_clk_drift"]) - np.asarray(sim12.obs["rx_clk_drift"])
+    assert np.abs(rd).max() == pytest.approx(np.abs(y[tr.t <= t[-1]]).max(), rel=0.05)
+    with pytest.raises(ValueError, match="g_sensitivity"):
+        deep.simulate_deep(sc, 1, t_end=2.0, g_sensitivity=[1e-9, 0.0])
+
+
+def test_g_sensitivity_breaks_narrow_aided_loop_not_vector(sc):
+    """1e-9/g along the thrust axis: the staging at ~61 s swings the clock drift by ~2 m/s
+    (11 Hz on every channel, unmodelled by the filter): the 3-Hz aided PLL loses the
+    carrier, the vector FLL (no per-channel loop) keeps its errors in range."""
+    sim = deep.simulate_deep(sc, 4, t_end=75.0, g_sensitivity=[1e-9, 0.0, 0.0])
+    ra = deep.run_deep(sim, deep.DeepConfig(mode="aided", stop_on_loss=True, record=False), seed=2)
+    rv = deep.run_deep(sim, deep.DeepConfig(mode="vector"), seed=2)
+    assert not ra.lock_kept
+    assert rv.lock_kept and np.nanmax(np.abs(rv.df_hz)) < 25.0
+    sim0 = deep.simulate_deep(sc, 4, t_end=75.0, g_sensitivity=[1e-10, 0.0, 0.0])
+    assert deep.run_deep(sim0, deep.DeepConfig(mode="aided", stop_on_loss=True, record=False), seed=2).lock_kept
+
+
 def test_variant_labels():
     assert deep.variant_config("aided-federated").filter == "federated"
     assert deep.variant_config("vector").mode == "vector"
@@ -248,7 +281,7 @@ def test_cli_deep_command(tmp_path, capsys):
     assert deep_command("no-such-scenario", tmp_path / "y") == 2
     assert deep_command(None, tmp_path / "z", nav_modes="bogus") == 2
     out = tmp_path / "ok"
-    rc = deep_command(None, out, seeds=1, boost_s=5.0, skip="navigation,threshold,federated")
+    rc = deep_command(None, out, seeds=1, boost_s=5.0, skip="navigation,threshold,federated,gsens")
     assert rc == 0
     res = json.loads((out / "results.json").read_text())
     assert set(res["dynamics"]["lowest_bn_hz"]) == {"unaided", "aided"}
@@ -261,7 +294,7 @@ def test_cli_federated_study(tmp_path, capsys):
     assert deep_command(None, tmp_path / "b", fed_periods="x") == 2
     assert deep_command(None, tmp_path / "c", fed_s=50.0) == 2
     out = tmp_path / "fed"
-    rc = deep_command(None, out, seeds=1, skip="dynamics,threshold,navigation", fed_s=115.0, fed_periods="1")
+    rc = deep_command(None, out, seeds=1, skip="dynamics,threshold,navigation,gsens", fed_s=115.0, fed_periods="1")
     assert rc == 0
     res = json.loads((out / "results.json").read_text())["federated"]["variants"]
     assert set(res) == {"centralized", "federated 1 s", "federated 1 s, per channel"}

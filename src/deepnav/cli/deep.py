@@ -5,7 +5,8 @@ loops -- phase-error histories, lock, the narrowest bandwidth keeping lock;
 (2) tracking threshold: C/N0 offset sweep, lowest C/N0 keeping lock on all satellites for
 unaided scalar, aided scalar and vector (VDLL + vector FLL) tracking; (3) navigation: the
 filter fed by the tracking loops, against the paper's claims, centralized and federated;
-(4) federated (Carlson, fusion-reset) against centralized over fusion periods 0.01-10 s.
+(4) federated (Carlson, fusion-reset) against centralized over fusion periods 0.01-10 s;
+(5) the receiver oscillator's g-sensitivity on the boost (aided vs vector).
 Monte Carlo over ``--seeds`` noise seeds.
 
 Writes OUTDIR atomically: ``results.json`` (every number of the table), ``dynamics.png``,
@@ -70,7 +71,7 @@ def deep_command(scenario: str | None, out: Path, seeds: int = 3, boost_s: float
                 raise ValueError(f"--nav-modes: unknown variant {m!r} (one of {', '.join(dp.MODES)}, "
                                  "or MODE-federated)") from None
         sk = {s.strip() for s in skip.split(",") if s.strip()}
-        bad = sk - {"dynamics", "threshold", "navigation", "federated"}
+        bad = sk - {"dynamics", "threshold", "navigation", "federated", "gsens"}
         if bad:
             raise ValueError(f"--skip: unknown study {sorted(bad)[0]!r}")
         sc = load_scenario(scenario or "paper")
@@ -88,7 +89,7 @@ def deep_command(scenario: str | None, out: Path, seeds: int = 3, boost_s: float
                 return lambda: prog.advance(tid)
             if "dynamics" not in sk:
                 dyn, hist = dp.dynamics_study(sc, n_seeds=seeds, t_end=boost_s,
-                                              progress=task(f"[1/4] dynamics, boost 0-{boost_s:g} s", 3))
+                                              progress=task(f"[1/5] dynamics, boost 0-{boost_s:g} s", 3))
                 results["dynamics"] = dyn
             if "threshold" not in sk:
                 ubn = 20.0
@@ -96,16 +97,21 @@ def deep_command(scenario: str | None, out: Path, seeds: int = 3, boost_s: float
                     ubn = max(15.0, results["dynamics"]["lowest_bn_hz"]["unaided"])
                 results["threshold"] = dp.threshold_study(
                     sc, n_seeds=seeds, t_end=boost_s, unaided_bn=ubn,
-                    progress=task("[2/4] tracking threshold (modes)", len(dp.MODES) + 1))
+                    progress=task("[2/5] tracking threshold (modes)", len(dp.MODES) + 1))
             if "navigation" not in sk:
                 nav, runs = dp.navigation_study(sc, n_seeds=seeds, modes=modes, t_end=nav_s,
-                                                progress=task("[3/4] navigation (runs)", seeds * len(modes)))
+                                                progress=task("[3/5] navigation (runs)", seeds * len(modes)))
                 results["navigation"] = nav
             if "federated" not in sk:
                 results["federated"] = dp.federated_study(
                     sc, n_seeds=seeds, t_end=fed_s, periods=periods,
-                    progress=task(f"[4/4] federated vs centralized, 0-{fed_s:g} s (runs)",
+                    progress=task(f"[4/5] federated vs centralized, 0-{fed_s:g} s (runs)",
                                   seeds * (2 + len(periods))))
+            if "gsens" not in sk:
+                gams = (1e-10, 3e-10, 1e-9)
+                results["gsens"] = dp.gsensitivity_study(
+                    sc, n_seeds=seeds, gammas=gams, t_end=boost_s,
+                    progress=task(f"[5/5] oscillator g-sensitivity, boost 0-{boost_s:g} s", len(gams)))
         with atomic_output_dir(out, overwrite=True) as d:
             _write_json(d / "results.json", results)
             if hist:
@@ -179,6 +185,17 @@ def deep_command(scenario: str | None, out: Path, seeds: int = 3, boost_s: float
             f.add_row(name, f"{v['pos_rms_m']:.3f}", f"{v['vel_rms_m_s']:.4f}", f"{v['pos_nees_per_dof']:.2f}",
                       f"{v['pos_sigma_ratio']:.3f}", str(v["losses"]), f"{v['wall_s']:.1f}")
         con.print(f)
+    if "gsens" in results:
+        gs = results["gsens"]
+        g = Table(title=f"oscillator g-sensitivity along body {gs['axis']} (truth only), boost 0-{gs['t_end_s']:g} s, "
+                        f"{gs['n_seeds']} seed(s)")
+        for c in ("gamma (1/g)", "drift swing (m/s)", "aided 3 Hz kept", "narrowest aided Bn (Hz)",
+                  "aided max |dphi| (cyc)", "vector kept", "vector max |df| (Hz)"):
+            g.add_column(c)
+        for k, v in gs["cases"].items():
+            g.add_row(k, f"{v['clock_drift_swing_m_s']:.2f}", str(v["aided_kept"]), _fmt(v["aided_lowest_bn_hz"]),
+                      f"{v['aided_max_abs_dphi_cyc']:.3f}", str(v["vector_kept"]), f"{v['vector_max_abs_df_hz']:.2f}")
+        con.print(g)
     con.print(f"wrote {out}")
     return 0
 
@@ -191,7 +208,7 @@ def deep(scenario: str | None = typer.Argument(None, help="Scenario TOML or pres
          nav_s: float | None = typer.Option(None, "--nav-s", help="Span of the navigation study (default: the flight)."),
          nav_modes: str = typer.Option("aided,vector,aided-federated",
                                         help="Variants of the navigation study: MODE or MODE-federated."),
-         skip: str = typer.Option("", help="Comma list of studies to skip: dynamics,threshold,navigation,federated."),
+         skip: str = typer.Option("", help="Comma list of studies to skip: dynamics,threshold,navigation,federated,gsens."),
          fed_s: float = typer.Option(200.0, "--fed-s", help="Span [0, s] of the federated-vs-centralized study."),
          fed_periods: str = typer.Option("0.01,0.1,1,10", "--fed-periods", help="Fusion periods (s) compared.")):
     """Deep coupling: aided vs unaided tracking under the boost, tracking threshold, navigation
