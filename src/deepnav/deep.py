@@ -92,7 +92,9 @@ loop does not survive when the filter corrects it). The lock verdict counts only
 ``initial_wide_s + settle_s``.
 
 Receiver oscillator: :data:`OCXO_LOW_NOISE` by default (see there; the project's TCXO
-model makes any 3-Hz loop slip, which ``test_narrow_loop_fails_with_tcxo`` pins).
+model makes any 3-Hz loop slip, which ``test_narrow_loop_fails_with_tcxo`` pins); its
+acceleration sensitivity is optional truth (:func:`simulate_deep` ``g_sensitivity``),
+not modelled by the filter.
 
 Channel management: up to ``n_channels`` satellites (visible, highest C/N0 first) are
 tracked. A channel that loses lock is re-initialised from the prediction (no search: loop
@@ -1153,7 +1155,8 @@ def gsensitivity_study(sc, n_seeds: int = 3, base_seed: int = 41, gammas=(1e-10,
         case["vector_max_abs_df_hz"] = float(np.nanmax(np.abs(rv.df_hz)))
         case["aided_max_clock_drift_err_m_s"] = float(np.abs(ra.errors["clock"][:, 1]).max())
         case["vector_max_clock_drift_err_m_s"] = float(np.abs(rv.errors["clock"][:, 1]).max())
-        case["clock_drift_swing_m_s"] = float(C_LIGHT * gam * np.ptp(sims[0].truth.f_b[:, axis]) / 9.80665)
+        span = sims[0].truth.t <= t_end
+        case["clock_drift_swing_m_s"] = float(C_LIGHT * gam * np.ptp(sims[0].truth.f_b[span, axis]) / 9.80665)
         out["cases"][f"{gam:g}"] = case
         if progress:
             progress()
