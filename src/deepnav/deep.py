@@ -1139,9 +1139,11 @@ def gsensitivity_study(sc, n_seeds: int = 3, base_seed: int = 41, gammas=(1e-10,
     whether the aided 3-Hz loop and the vector loop keep lock on every satellite for every
     seed, the narrowest aided bandwidth on ``aided_grid`` that does, and (seed 1) the
     largest true phase error (aided), frequency error (vector) and clock-drift error of
-    the filter. Same lock verdict as the other studies."""
+    the filter. Same lock verdict as the other studies. Returns (results, {gamma: (aided,
+    vector) DeepResult of seed 1})."""
     seeds = _seeds(base_seed, n_seeds)
     out = {"t_end_s": t_end, "n_seeds": n_seeds, "axis": "xyz"[axis], "gammas_per_g": list(gammas), "cases": {}}
+    hist = {}
     for gam in gammas:
         gv = np.zeros(3)
         gv[axis] = gam
@@ -1158,6 +1160,7 @@ def gsensitivity_study(sc, n_seeds: int = 3, base_seed: int = 41, gammas=(1e-10,
         span = sims[0].truth.t <= t_end
         case["clock_drift_swing_m_s"] = float(C_LIGHT * gam * np.ptp(sims[0].truth.f_b[span, axis]) / 9.80665)
         out["cases"][f"{gam:g}"] = case
+        hist[f"{gam:g}"] = (ra, rv)
         if progress:
             progress()
-    return out
+    return out, hist

@@ -188,6 +188,15 @@ def test_g_sensitivity_breaks_narrow_aided_loop_not_vector(sc):
     assert deep.run_deep(sim0, deep.DeepConfig(mode="aided", stop_on_loss=True, record=False), seed=2).lock_kept
 
 
+def test_gsensitivity_study_and_figure(sc, tmp_path):
+    from deepnav.plots import deep as pdp
+    r, h = deep.gsensitivity_study(sc, n_seeds=1, gammas=(1e-9,), t_end=70.0, aided_grid=(3.0, 8.0))
+    c = r["cases"]["1e-09"]
+    assert not c["aided_kept"] and c["vector_kept"] and c["aided_lowest_bn_hz"] == 8.0
+    assert 1.0 < c["clock_drift_swing_m_s"] < 3.0
+    assert pdp.gsensitivity_figure(h, tmp_path / "g.png").exists()
+
+
 def test_variant_labels():
     assert deep.variant_config("aided-federated").filter == "federated"
     assert deep.variant_config("vector").mode == "vector"

@@ -10,7 +10,7 @@ filter fed by the tracking loops, against the paper's claims, centralized and fe
 Monte Carlo over ``--seeds`` noise seeds.
 
 Writes OUTDIR atomically: ``results.json`` (every number of the table), ``dynamics.png``,
-``threshold.png``, ``navigation.png``, ``federated.png``. Exit codes: 0 success, 2 bad input (one line on
+``threshold.png``, ``navigation.png``, ``federated.png``, ``gsensitivity.png``. Exit codes: 0 success, 2 bad input (one line on
 stderr), 1 internal failure.
 """
 from __future__ import annotations
@@ -82,7 +82,7 @@ def deep_command(scenario: str | None, out: Path, seeds: int = 3, boost_s: float
         return 2
     try:
         results = {"scenario": sc.name, "seeds": seeds}
-        hist = runs = None
+        hist = runs = gs_hist = None
         with _progress() as prog:
             def task(desc, total):
                 tid = prog.add_task(desc, total=total)
@@ -109,7 +109,7 @@ def deep_command(scenario: str | None, out: Path, seeds: int = 3, boost_s: float
                                   seeds * (2 + len(periods))))
             if "gsens" not in sk:
                 gams = (1e-10, 3e-10, 1e-9)
-                results["gsens"] = dp.gsensitivity_study(
+                results["gsens"], gs_hist = dp.gsensitivity_study(
                     sc, n_seeds=seeds, gammas=gams, t_end=boost_s,
                     progress=task(f"[5/5] oscillator g-sensitivity, boost 0-{boost_s:g} s", len(gams)))
         with atomic_output_dir(out, overwrite=True) as d:
@@ -122,6 +122,8 @@ def deep_command(scenario: str | None, out: Path, seeds: int = 3, boost_s: float
                 pdp.navigation_figure(runs, d / "navigation.png")
             if "federated" in results:
                 pdp.federated_figure(results["federated"], d / "federated.png")
+            if gs_hist:
+                pdp.gsensitivity_figure(gs_hist, d / "gsensitivity.png")
     except (ScenarioError, ValueError) as e:
         err.print(f"error: {' '.join(str(e).split())}", highlight=False)
         return 2

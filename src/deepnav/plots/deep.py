@@ -112,3 +112,29 @@ def federated_figure(fed: dict, path: Path) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def gsensitivity_figure(hist: dict, path: Path) -> Path:
+    """Oscillator g-sensitivity (``deep.gsensitivity_study``, seed 1): true carrier-phase
+    error of the aided 3-Hz loop and true frequency error of the vector loop, per gamma."""
+    plt = _plt()
+    gams = list(hist)
+    fig, ax = plt.subplots(2, len(gams), figsize=(4.5 * len(gams), 6), sharex=True, squeeze=False)
+    for k, g in enumerate(gams):
+        ra, rv = hist[g]
+        ax[0, k].plot(ra.t, np.clip(ra.dphi_cyc * 360.0, -180, 180), lw=0.4)
+        ax[0, k].axhline(90, color="k", ls=":", lw=0.8)
+        ax[0, k].axhline(-90, color="k", ls=":", lw=0.8)
+        ax[0, k].set_ylim(-180, 180)
+        ax[0, k].set_title(f"{g}/g: aided 3 Hz ({ra.n_reacq} losses, {ra.n_slips} slips)", fontsize=9)
+        ax[1, k].plot(rv.t, rv.df_hz, lw=0.4)
+        ax[1, k].axhline(25, color="k", ls=":", lw=0.8)
+        ax[1, k].axhline(-25, color="k", ls=":", lw=0.8)
+        ax[1, k].set_title(f"vector FLL ({rv.n_reacq} losses, {rv.n_slips} out of range)", fontsize=9)
+        ax[1, k].set_xlabel("t (s)")
+    ax[0, 0].set_ylabel("aided: phase error (deg, clipped)")
+    ax[1, 0].set_ylabel("vector: frequency error (Hz)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
