@@ -206,7 +206,7 @@ def deep_command(scenario: str | None, out: Path, seeds: int = 3, boost_s: float
 def deep(scenario: str | None = typer.Argument(None, help="Scenario TOML or preset (default: paper)."),
          out: Path = typer.Option(..., "-o", "--out", help="Output directory (replaced atomically)."),
          seeds: int = typer.Option(3, help="Monte Carlo noise seeds per study."),
-         boost_s: float = typer.Option(150.0, "--boost-s", help="Span [0, s] of the dynamics and threshold studies."),
+         boost_s: float = typer.Option(150.0, "--boost-s", help="Span [0, s] of the dynamics, threshold and g-sensitivity studies."),
          nav_s: float | None = typer.Option(None, "--nav-s", help="Span of the navigation study (default: the flight)."),
          nav_modes: str = typer.Option("aided,vector,aided-federated",
                                         help="Variants of the navigation study: MODE or MODE-federated."),
