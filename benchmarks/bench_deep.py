@@ -17,6 +17,35 @@ import time
 import numpy as np
 
 
+def run(span: float = 800.0, mode: str = "aided", T: float = 1e-3, filt: str = "centralized") -> dict:
+    """One timed closed-loop run (compile excluded). Returns the figures."""
+    from deepnav import deep
+    from deepnav.scenarios.config import load_scenario
+    sc = load_scenario("paper")
+    t0 = time.perf_counter()
+    sim = deep.simulate_deep(sc, 1, t_end=span)
+    t_sim = time.perf_counter() - t0
+    deep.run_deep(sim, deep.DeepConfig(mode=mode, T=T, t_end=2.0, filter=filt), seed=1)   # compile
+    cfg = deep.DeepConfig(mode=mode, T=T, t_end=span, filter=filt)
+    load0 = os.getloadavg()[0]
+    t0 = time.perf_counter()
+    r = deep.run_deep(sim, cfg, seed=1)
+    t_loop = time.perf_counter() - t0
+    n = r.stats["epochs"] * r.stats["channels"] * round(0.01 / T)
+    return {"span": span, "mode": mode, "T": T, "filter": filt, "sim_s": t_sim, "loop_s": t_loop,
+            "epochs": r.stats["epochs"], "channels": r.stats["channels"], "channel_intervals": n,
+            "lock_kept": r.lock_kept, "pos_err_m": float(np.linalg.norm(r.errors["pos"][-1])), "load": load0}
+
+
+def report(f: dict) -> None:
+    print(f"load average {f['load']:.2f} (2-core machine shared with other jobs)")
+    print(f"signal table + truth + IMU simulation: {f['sim_s']:.1f} s")
+    print(f"closed loop ({f['mode']}, {f['filter']}, T = {f['T'] * 1e3:g} ms, {f['channels']} channels, "
+          f"{f['epochs']} epochs of 10 ms, {f['channel_intervals'] / 1e6:.2f} M channel-intervals): "
+          f"{f['loop_s']:.1f} s ({f['loop_s'] / f['epochs'] * 1e6:.0f} us per 10-ms epoch)")
+    print(f"lock kept: {f['lock_kept']}, final position error {f['pos_err_m']:.3f} m")
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--span", type=float, default=800.0)
@@ -24,24 +53,7 @@ def main():
     ap.add_argument("--T", type=float, default=1e-3)
     ap.add_argument("--filter", default="centralized", help="centralized | federated (4 locals, 1-s fusion)")
     a = ap.parse_args()
-    from deepnav import deep
-    from deepnav.scenarios.config import load_scenario
-    sc = load_scenario("paper")
-    t0 = time.perf_counter()
-    sim = deep.simulate_deep(sc, 1, t_end=a.span)
-    t_sim = time.perf_counter() - t0
-    deep.run_deep(sim, deep.DeepConfig(mode=a.mode, T=a.T, t_end=2.0, filter=a.filter), seed=1)   # compile
-    cfg = deep.DeepConfig(mode=a.mode, T=a.T, t_end=a.span, filter=a.filter)
-    t0 = time.perf_counter()
-    r = deep.run_deep(sim, cfg, seed=1)
-    t_loop = time.perf_counter() - t0
-    n = r.stats["channel_epochs_1ms"] if a.T == 1e-3 else r.stats["epochs"] * r.stats["channels"] * round(a.T / 1e-3)
-    print(f"load average {os.getloadavg()[0]:.2f} (2-core machine shared with other jobs)")
-    print(f"signal table + truth + IMU simulation: {t_sim:.1f} s")
-    print(f"closed loop ({a.mode}, {a.filter}, T = {a.T * 1e3:g} ms, {r.stats['channels']} channels, "
-          f"{r.stats['epochs']} epochs of 10 ms, {n / 1e6:.2f} M channel-intervals): {t_loop:.1f} s "
-          f"({t_loop / r.stats['epochs'] * 1e6:.0f} us per 10-ms epoch)")
-    print(f"lock kept: {r.lock_kept}, final position error {np.linalg.norm(r.errors['pos'][-1]):.3f} m")
+    report(run(a.span, a.mode, a.T, a.filter))
 
 
 if __name__ == "__main__":
