@@ -916,8 +916,15 @@ def _seeds(base: int, n: int):
     return np.random.SeedSequence(int(base)).spawn(int(n))
 
 
+def _fresh(ss: np.random.SeedSequence) -> np.random.SeedSequence:
+    """An unspawned copy of ``ss``: ``SeedSequence.spawn`` advances the object, so a
+    simulation drawn twice from the same object would differ; a copy gives the same
+    simulation every time (paired comparisons between variants)."""
+    return np.random.SeedSequence(ss.entropy, spawn_key=ss.spawn_key, pool_size=ss.pool_size)
+
+
 def _sims(sc, seeds, t_end):
-    return [simulate_deep(sc, s, t_end=t_end) for s in seeds]
+    return [simulate_deep(sc, _fresh(s), t_end=t_end) for s in seeds]
 
 
 def _kept(sims, cfg) -> bool:
@@ -1030,6 +1037,24 @@ def threshold_study(sc, n_seeds: int = 3, base_seed: int = 11, t_end: float = 15
     return out
 
 
+def _nees_per_dof(r, dt: float, t_from: float = 100.0) -> dict:
+    """Time-averaged NEES per degree of freedom of one run at the stored covariances
+    (1 Hz) from ``t_from``: navigation block (position, velocity, attitude; 9 dof) and
+    instrument block (the layout's instrument states). 1 = consistent, < 1 conservative."""
+    from .analysis.consistency import error_state, nees
+    fr = r.filter_result
+    L = fr.layout
+    m = (fr.P_idx * dt >= t_from) & (fr.P_idx <= fr.out_idx[-1])
+    if not m.any():
+        return {"nees_nav_per_dof": float("nan"), "nees_instr_per_dof": float("nan")}
+    e = error_state(r.errors, fr, fr.P_idx[m])
+    P = fr.P_hist[m]
+    nav = np.r_[np.arange(L.n)[L.pos], np.arange(L.n)[L.vel], np.arange(L.n)[L.att]]
+    ins = np.array([s_ for s_ in L.param_index if s_ >= 0])
+    return {"nees_nav_per_dof": float(np.mean(nees(e, P, nav)) / nav.size),
+            "nees_instr_per_dof": float(np.mean(nees(e, P, ins)) / ins.size)}
+
+
 def variant_config(label: str) -> DeepConfig:
     """DeepConfig of a navigation-study variant: a mode (``aided``), optionally with
     ``-federated`` (4 local filters, fusion-reset at 1 Hz: ``aided-federated``)."""
@@ -1053,7 +1078,7 @@ def navigation_study(sc, n_seeds: int = 3, base_seed: int = 23, modes=("aided",)
     for m in modes:
         per = []
         for k, s in enumerate(seeds):
-            sim = simulate_deep(sc, s, t_end=t_end)       # deterministic in the seed: same for every variant
+            sim = simulate_deep(sc, _fresh(s), t_end=t_end)   # the same simulation for every variant
             r = run_deep(sim, cfgs[m], seed=2000 + k)
             cm = claim_metrics(r.errors, r.filter_result)
             used = r.used
@@ -1065,7 +1090,8 @@ def navigation_study(sc, n_seeds: int = 3, base_seed: int = 23, modes=("aided",)
                         "prr_err_rms_m_s": float(np.sqrt(np.nanmean(qe.astype(float) ** 2))),
                         "used_fraction": float(used.mean()),
                         "filter": r.stats["filter"], "fusions": r.stats["fusions"],
-                        "final_pos_sigma_m": float(np.linalg.norm(r.filter_result.sigma[-1, :3]))})
+                        "final_pos_sigma_m": float(np.linalg.norm(r.filter_result.sigma[-1, :3])),
+                        **_nees_per_dof(r, sim.truth.dt)})
             runs.setdefault(m, []).append(r)
             if progress:
                 progress()
@@ -1076,7 +1102,9 @@ def navigation_study(sc, n_seeds: int = 3, base_seed: int = 23, modes=("aided",)
             summ[c.key] = {"bound_si": c.bound_si, "p95": float(np.percentile(vals, 95)),
                            "max": float(vals.max()), "mean": float(vals.mean()),
                            "filter_3sigma_max": float(sig.max()), "pass": bool(np.percentile(vals, 95) < c.bound_si)}
-        out["modes"][m] = {"runs": per, "summary": summ}
+        out["modes"][m] = {"runs": per, "summary": summ,
+                           "nees_nav_per_dof": float(np.mean([p["nees_nav_per_dof"] for p in per])),
+                           "nees_instr_per_dof": float(np.mean([p["nees_instr_per_dof"] for p in per]))}
     return out, runs
 
 
@@ -1098,7 +1126,7 @@ def federated_study(sc, n_seeds: int = 3, base_seed: int = 31, periods=(0.01, 0.
                          {"filter": "federated", "fusion_period_s": float(per_channel_period), "fed_groups": 10 ** 6}))
     acc = {name: {"pos2": [], "vel2": [], "nees": [], "sig": [], "losses": 0, "wall": []} for name, _ in variants}
     for k, s_ in enumerate(_seeds(base_seed, n_seeds)):
-        sim = simulate_deep(sc, s_, t_end=t_end)
+        sim = simulate_deep(sc, _fresh(s_), t_end=t_end)
         sig_c = None
         for name, kw in variants:
             r = run_deep(sim, DeepConfig(mode=mode, record=False, **kw), seed=3000 + k)
@@ -1147,7 +1175,7 @@ def gsensitivity_study(sc, n_seeds: int = 3, base_seed: int = 41, gammas=(1e-10,
     for gam in gammas:
         gv = np.zeros(3)
         gv[axis] = gam
-        sims = [simulate_deep(sc, s_, t_end=t_end, g_sensitivity=gv) for s_ in seeds]
+        sims = [simulate_deep(sc, _fresh(s_), t_end=t_end, g_sensitivity=gv) for s_ in seeds]
         case = {"aided_kept": _kept(sims, DeepConfig(mode="aided")),
                 "vector_kept": _kept(sims, DeepConfig(mode="vector")),
                 "aided_lowest_bn_hz": lowest_bandwidth(sims, "aided", aided_grid)}

@@ -197,6 +197,18 @@ def test_gsensitivity_study_and_figure(sc, tmp_path):
     assert pdp.gsensitivity_figure(h, tmp_path / "g.png").exists()
 
 
+def test_studies_pair_variants_on_the_same_simulation(sc):
+    """SeedSequence.spawn advances the object: the studies draw every simulation from a
+    fresh copy, so two variants of one seed see the same truth, IMU and signals."""
+    s = deep._seeds(23, 1)[0]
+    a = deep.simulate_deep(sc, deep._fresh(s), t_end=3.0)
+    b = deep.simulate_deep(sc, deep._fresh(s), t_end=3.0)
+    assert np.array_equal(a.imu.dv_b, b.imu.dv_b) and np.array_equal(a.table.pr_code, b.table.pr_code)
+    c = deep.simulate_deep(sc, s, t_end=3.0)
+    d = deep.simulate_deep(sc, s, t_end=3.0)                 # the same object twice: differs
+    assert not np.array_equal(c.imu.dv_b, d.imu.dv_b)
+
+
 def test_variant_labels():
     assert deep.variant_config("aided-federated").filter == "federated"
     assert deep.variant_config("vector").mode == "vector"
