@@ -175,6 +175,10 @@ def deep_command(scenario: str | None, out: Path, seeds: int = 3, boost_s: float
                 row += [f"{s['p95'] * c.scale:.3g}", f"{s['filter_3sigma_max'] * c.scale:.3g}",
                         "yes" if s["pass"] else "NO"]
             n.add_row(*row)
+        row = ["NEES/dof, t>=100 s", "1 = consistent"]
+        for m, v in results["navigation"]["modes"].items():
+            row += [f"nav {v['nees_nav_per_dof']:.2f}", f"instr {v['nees_instr_per_dof']:.2f}", ""]
+        n.add_row(*row)
         con.print(n)
     if "federated" in results:
         fd = results["federated"]
