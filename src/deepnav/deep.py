@@ -130,7 +130,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from .constants import C_LIGHT
+from .constants import C_LIGHT, G0
 from .earth import gravitation_nb
 from .estimation.engine import FilterSession, GnssEpochs
 from .estimation.federated import FederatedSession
@@ -379,20 +379,10 @@ class InertialSatCache:
         increment ``dv_last`` (3,) over ``dt``: ``a = C_lb dv/dt + g_l(r)``. Same dict keys
         (without ``u``/``tau``)."""
         S = len(self.sats)
-        if not hasattr(self, "_o1"):
-            self._o1 = np.empty((S, 7))
-            self._o3 = np.empty((S, 3, 3))
-            self._ok_c = np.ascontiguousarray(self.ok)
-        f = self.frame
-        _predict_nb(self.pos, self.vel, self.clk, self.drift, self.tgd, self._ok_c, self.t_first, self.step,
-                    float(t), nav_s, np.ascontiguousarray(dv_last, dtype=float), float(dt),
-                    np.ascontiguousarray(f.r0_e), np.ascontiguousarray(f.C_il), np.ascontiguousarray(f.C_li),
-                    self._o1, self._o3)
-        o, o3 = self._o1, self._o3
-        return dict(rho=o[:, 0].copy(), rr=o[:, 1].copy(), acc=o[:, 2].copy(), clk=o[:, 3].copy(),
-                    drift=o[:, 4].copy(), tgd=o[:, 5].copy(), valid=o[:, 6] > 0.5,
-                    r_s=o3[:, 0].copy(), v_s=o3[:, 1].copy(), a_s=o3[:, 2].copy())
-
+        o, o3 = np.empty((S, 7)), np.empty((S, 3, 3))
+        self.geometry_into(t, nav_s, np.ascontiguousarray(dv_last, dtype=float), dt, o, o3)
+        return dict(rho=o[:, 0], rr=o[:, 1], acc=o[:, 2], clk=o[:, 3], drift=o[:, 4], tgd=o[:, 5],
+                    valid=o[:, 6] > 0.5, r_s=o3[:, 0], v_s=o3[:, 1], a_s=o3[:, 2])
 
     def geometry_into(self, t: float, nav_s, dv_last, dt: float, out_s, out3) -> None:
         """:meth:`geometry_from_nav` written into ``out_s (S, 7)`` (rho, rr, acc, clk, drift,
@@ -585,7 +575,6 @@ def simulate_deep(sc, seed=None, t_end: float | None = None, rate_hz: float = 10
 
 def _apply_g_sensitivity(table: SignalTable, truth, gamma) -> SignalTable:
     """Receiver-clock acceleration sensitivity added to the signal table (simulate_deep)."""
-    from .constants import G0
     from .gnss.observables import ObservationTable
     if gamma.shape != (3,) or not np.isfinite(gamma).all():
         raise ValueError(f"g_sensitivity: expected 3 finite values (1/g per body axis), got {gamma!r}")
@@ -1186,7 +1175,7 @@ def gsensitivity_study(sc, n_seeds: int = 3, base_seed: int = 41, gammas=(1e-10,
         case["aided_max_clock_drift_err_m_s"] = float(np.abs(ra.errors["clock"][:, 1]).max())
         case["vector_max_clock_drift_err_m_s"] = float(np.abs(rv.errors["clock"][:, 1]).max())
         span = sims[0].truth.t <= t_end
-        case["clock_drift_swing_m_s"] = float(C_LIGHT * gam * np.ptp(sims[0].truth.f_b[span, axis]) / 9.80665)
+        case["clock_drift_swing_m_s"] = float(C_LIGHT * gam * np.ptp(sims[0].truth.f_b[span, axis]) / G0)
         out["cases"][f"{gam:g}"] = case
         hist[f"{gam:g}"] = (ra, rv)
         if progress:

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..ins._kernels import comp_mats, compensate_nb, quat_left_rotvec, quat_to_dcm_nb, step_e, step_l
+from ..ins._kernels import comp_mats, mech_step, quat_left_rotvec, quat_to_dcm_nb
 from .error_model import build_F_nb
 from .measurements import tight_predict_k_nb
 
@@ -351,17 +351,9 @@ def run_filter(frame_id, dth_m, dv_m, T, cov_steps,
 
     for k in range(k_start, k_end + 1):
         if k > 0:
-            compensate_nb(dth_m[k - 1], dv_m[k - 1], T, Ag, p[15:18], Aa, p[0:3], p[12:15], dth, dv)
-            if cnt_s[3] == 0:
-                dth_p[:] = dth
-                dv_p[:] = dv
-                cnt_s[3] = 1
-            if frame_id == 0:
-                step_l(q, v, r, dth, dv, dth_p, dv_p, T, r0_i, C_il, work)
-            else:
-                step_e(q, v, r, dth, dv, dth_p, dv_p, T, work)
-            dth_p[:] = dth
-            dv_p[:] = dv
+            mech_step(frame_id, dth_m[k - 1], dv_m[k - 1], T, Ag, p[15:18], Aa, p[0:3], p[12:15],
+                      cnt_s[3] == 0, q, v, r, dth_p, dv_p, r0_i, C_il, work, dth, dv)
+            cnt_s[3] = 1
             clk[0] += clk[1] * T
             for i in range(3):
                 f_acc[i] += dv[i]

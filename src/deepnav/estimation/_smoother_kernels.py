@@ -1,7 +1,7 @@
 """Recording forward pass (private numba kernel) for the RTS smoother and for real data.
 
 Same loop, same equations and the same building blocks as the compiled engine
-(:func:`deepnav.estimation._kernels.run_filter`: ``compensate_nb``, ``step_e/step_l``,
+(:func:`deepnav.estimation._kernels.run_filter`: ``mech_step`` (compensation + strapdown),
 ``build_F_nb``, ``propagate_cov``, ``batch_update``, identical feedback), closed loop
 only, with two additions:
 
@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..ins._kernels import compensate_nb, quat_to_dcm_nb, step_e, step_l
+from ..ins._kernels import mech_step, quat_to_dcm_nb
 from ..ins._kernels import comp_mats
 from ._kernels import apply_feedback, batch_update, propagate_cov
 from .error_model import build_F_nb
@@ -127,16 +127,8 @@ def run_recording(frame_id, dth_m, dv_m, T, cov_steps,
 
     for k in range(N + 1):
         if k > 0:
-            compensate_nb(dth_m[k - 1], dv_m[k - 1], T, Ag, p[15:18], Aa, p[0:3], p[12:15], dth, dv)
-            if k == 1:
-                dth_p[:] = dth
-                dv_p[:] = dv
-            if frame_id == 0:
-                step_l(q, v, r, dth, dv, dth_p, dv_p, T, r0_i, C_il, work)
-            else:
-                step_e(q, v, r, dth, dv, dth_p, dv_p, T, work)
-            dth_p[:] = dth
-            dv_p[:] = dv
+            mech_step(frame_id, dth_m[k - 1], dv_m[k - 1], T, Ag, p[15:18], Aa, p[0:3], p[12:15], k == 1,
+                      q, v, r, dth_p, dv_p, r0_i, C_il, work, dth, dv)
             clk[0] += clk[1] * T
             for i in range(3):
                 f_acc[i] += dv[i]

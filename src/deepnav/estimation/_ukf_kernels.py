@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..ins._kernels import comp_mats, compensate_nb, quat_left_rotvec, step_e, step_l
+from ..ins._kernels import comp_mats, compensate_nb, mech_step, quat_left_rotvec
 from .measurements import tight_predict_nb
 
 
@@ -326,30 +326,14 @@ def run_ukf(frame_id, dth_m, dv_m, T, cov_steps, r0_i, C_il,
                                   ps[i, 12:15], dthp_s[i], dvp_s[i])
                 compensate_nb(dth_m[kp], dv_m[kp], T, Ag, p[15:18], Aa, p[0:3], p[12:15], dth_p, dv_p)
             # --- nominal
-            compensate_nb(dth_m[k - 1], dv_m[k - 1], T, Ag, p[15:18], Aa, p[0:3], p[12:15], dth, dv)
-            if k == 1:
-                dth_p[:] = dth
-                dv_p[:] = dv
-            if frame_id == 0:
-                step_l(q, v, r, dth, dv, dth_p, dv_p, T, r0_i, C_il, work)
-            else:
-                step_e(q, v, r, dth, dv, dth_p, dv_p, T, work)
-            dth_p[:] = dth
-            dv_p[:] = dv
+            mech_step(frame_id, dth_m[k - 1], dv_m[k - 1], T, Ag, p[15:18], Aa, p[0:3], p[12:15], k == 1,
+                      q, v, r, dth_p, dv_p, r0_i, C_il, work, dth, dv)
             clk[0] += clk[1] * T
             # --- sigma points through the full mechanization, each with its compensation
             for i in range(ns):
-                compensate_nb(dth_m[k - 1], dv_m[k - 1], T, Ags[i], ps[i, 15:18], Aas[i], ps[i, 0:3],
-                              ps[i, 12:15], dth, dv)
-                if k == 1:
-                    dthp_s[i, :] = dth
-                    dvp_s[i, :] = dv
-                if frame_id == 0:
-                    step_l(qs[i], vs[i], rs[i], dth, dv, dthp_s[i], dvp_s[i], T, r0_i, C_il, work)
-                else:
-                    step_e(qs[i], vs[i], rs[i], dth, dv, dthp_s[i], dvp_s[i], T, work)
-                dthp_s[i, :] = dth
-                dvp_s[i, :] = dv
+                mech_step(frame_id, dth_m[k - 1], dv_m[k - 1], T, Ags[i], ps[i, 15:18], Aas[i], ps[i, 0:3],
+                          ps[i, 12:15], k == 1, qs[i], vs[i], rs[i], dthp_s[i], dvp_s[i], r0_i, C_il, work,
+                          dth, dv)
                 cs[i, 0] += cs[i, 1] * T
             s_acc += 1
         has_meas = km < K and meas_idx[km] == k
