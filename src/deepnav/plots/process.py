@@ -61,7 +61,7 @@ def plot_track(res, path):
 
 
 def plot_spp_difference(res, path):
-    from ..process import spp_comparison_table
+    from ..process.stats import spp_comparison_table
     t = spp_comparison_table(res)
     fig = Figure(figsize=(8, 7))
     tt = np.asarray(t["t_s"])
@@ -135,7 +135,7 @@ def plot_instrument(res, path):
 def plot_attitude(res, path):
     from ..attitude import euler_from_dcm_nb
     from ..earth import dcm_en_ned, ecef_to_geodetic
-    from ..process import _course
+    from ..process.geometry import _course
     rec = res.forward
     lat, lon, _ = ecef_to_geodetic(rec.r)
     C = np.swapaxes(dcm_en_ned(lat, lon), 1, 2) @ rec.C_nb

@@ -1,0 +1,297 @@
+"""Processing configuration: TOML (human units) -> frozen dataclasses in SI.
+
+See the package doc of :mod:`deepnav.process` for the pipeline.
+"""
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..constants import DEG, DEG_PER_H, MG
+from ..io.errors import InputError
+
+__all__ = ["ImuSource", "GnssSource", "InitConfig", "FilterSettings", "ProcessConfig", "load_process_config"]
+
+
+@dataclass(frozen=True)
+class ImuSource:
+    """``format``: 'psins_mat', 'psins_imu' or 'csv'; ``path``; ``layout`` (csv only, an
+    :class:`~deepnav.io.imu_readers.ImuLayout`); ``on_bad`` 'error' | 'bridge';
+    ``time_offset`` s added to the IMU stamps to get GPS seconds of week;
+    ``week`` GPS week of the stamps (0: take the GNSS week).
+    Error model (1-sigma, SI): ``gyro_bias`` rad/s, ``accel_bias`` m/s^2, ``gyro_sf``,
+    ``accel_sf``, ``gyro_mis``, ``accel_mis`` rad, ``accel_k2`` 1/(m/s^2), ``arw``
+    rad/sqrt(s), ``vrw`` m/s/sqrt(s), ``gyro_bi``, ``accel_bi`` bias instability (GM
+    sigma), ``bi_tau`` s."""
+
+    format: str
+    path: str
+    layout: object = None
+    on_bad: str = "bridge"
+    time_offset: float = 0.0
+    week: int = 0
+    gyro_bias: float = 6e-4
+    accel_bias: float = 0.03
+    gyro_sf: float = 1e-3
+    accel_sf: float = 1e-3
+    gyro_mis: float = 1e-3
+    accel_mis: float = 1e-3
+    accel_k2: float = 1e-5
+    arw: float = 0.3 * DEG / 60.0           # 0.3 deg/sqrt(h)
+    vrw: float = 0.1 / 60.0                 # 0.1 m/s/sqrt(h)
+    gyro_bi: float = 10 * DEG_PER_H
+    accel_bi: float = 0.1 * MG
+    bi_tau: float = 300.0
+
+    def spec(self, rate_hz: float):
+        """The filter's :class:`~deepnav.imu.grades.ImuSpec` (3-sigma fields)."""
+        from ..imu.grades import ImuSpec
+        return ImuSpec(accel_bias=3 * self.accel_bias, accel_sf=3 * self.accel_sf,
+                       accel_misalign=3 * self.accel_mis, accel_k2=3 * self.accel_k2,
+                       gyro_drift=3 * self.gyro_bias, gyro_sf=3 * self.gyro_sf,
+                       gyro_misalign=3 * self.gyro_mis, arw=self.arw, vrw=self.vrw,
+                       gyro_bi_sigma=self.gyro_bi, gyro_bi_tau=self.bi_tau,
+                       accel_bi_sigma=self.accel_bi, accel_bi_tau=self.bi_tau, rate_hz=rate_hz)
+
+
+@dataclass(frozen=True)
+class GnssSource:
+    """``format`` 'psins_mat' (obss/ephs of the same file as the IMU, or ``path``) or
+    'rinex' (``obs``, ``nav`` paths). Measurement noise (1-sigma):
+    ``sigma_pr^2 = pr_sigma^2 + (pr_sigma_el / sin el)^2`` (m), same for the rate
+    (m/s). ``el_mask`` rad; ``iono``/``tropo`` model corrections (Klobuchar needs the
+    navigation header); ``exclude`` satellite ids; ``reduce_to`` > 0 keeps only that
+    many satellites (the highest at ``reduce_from`` s after the IMU start, then fixed)
+    from ``reduce_from`` on (filter only; SPP always uses all)."""
+
+    format: str = "psins_mat"
+    path: str = ""
+    obs: str = ""
+    nav: str = ""
+    pr_sigma: float = 3.0
+    pr_sigma_el: float = 0.0
+    prr_sigma: float = 0.1
+    prr_sigma_el: float = 0.0
+    el_mask: float = 10.0 * DEG
+    iono: bool = True
+    tropo: bool = True
+    use_pr: bool = True
+    use_prr: bool = True
+    exclude: tuple = ()
+    reduce_to: int = 0
+    reduce_from: float = 0.0
+
+
+@dataclass(frozen=True)
+class InitConfig:
+    """Initialization (module doc). Angles rad, speeds m/s, times s."""
+
+    mode: str = "auto"              # auto | static | moving
+    heading: str = "gnss"           # gnss | gyrocompass
+    static_speed: float = 0.3
+    min_static: float = 10.0
+    min_speed: float = 2.0
+    n_course: int = 5
+    pos_sigma: float = 5.0
+    vel_sigma: float = 0.2
+    att_sigma: tuple = (1.0 * DEG, 1.0 * DEG, 5.0 * DEG)
+    clk_sigma: tuple = (10.0, 1.0)
+    static_bias_prior: bool = True  # static start: gyro-bias prior sigma from the static mean
+
+
+@dataclass(frozen=True)
+class FilterSettings:
+    coupling: str = "tight"         # tight | loose
+    layout: str = "bias17"
+    gate: float = 25.0
+    cov_rate: float = 50.0          # Hz
+    clk_h0: float = 2e-19
+    clk_hm2: float = 2e-20
+    instrument_rw: float = 0.0
+    smoother: bool = True
+    lever_arm: tuple = (0.0, 0.0, 0.0)   # m, body FRD, IMU -> antenna
+
+
+@dataclass(frozen=True)
+class ProcessConfig:
+    imu: ImuSource
+    gnss: GnssSource
+    init: InitConfig = field(default_factory=InitConfig)
+    filter: FilterSettings = field(default_factory=FilterSettings)
+    reference: str = ""             # optional RTKLIB .pos reference trajectory
+    plots: bool = True
+    name: str = "process"
+    source: str = "<config>"
+
+
+# key -> (dimension, default unit) for quantities; ("bool",) ("int",) ("str",) ("strlist",)
+_SPEC = {
+    "run": {"name": ("str",), "plots": ("bool",), "reference": ("path",)},
+    "imu": {"format": ("str",), "path": ("path",), "on_bad": ("str",), "time_offset": ("time", "s"),
+            "week": ("int",), "gyro_bias": ("angular_rate", "rad/s"), "accel_bias": ("acceleration", "m/s^2"),
+            "gyro_sf": ("ratio", ""), "accel_sf": ("ratio", ""), "gyro_mis": ("angle", "rad"),
+            "accel_mis": ("angle", "rad"), "accel_k2": ("inverse_acceleration", "1/(m/s^2)"),
+            "arw": ("angle_random_walk", "deg/sqrt(h)"), "vrw": ("velocity_random_walk", "m/s/sqrt(h)"),
+            "gyro_bi": ("angular_rate", "deg/h"), "accel_bi": ("acceleration", "mg"), "bi_tau": ("time", "s")},
+    "imu.layout": {"kind": ("str",), "gyro_unit": ("str",), "accel_unit": ("str",), "time": ("col",),
+                   "gx": ("col",), "gy": ("col",), "gz": ("col",), "ax": ("col",), "ay": ("col",),
+                   "az": ("col",), "delimiter": ("str",), "header_rows": ("int",), "comment": ("str",),
+                   "time_unit": ("str",), "time_scale": ("str",), "axes": ("strlist",),
+                   "gyro_saturation": ("float",), "accel_saturation": ("float",), "rate_hz": ("frequency", "Hz")},
+    "gnss": {"format": ("str",), "path": ("path",), "obs": ("path",), "nav": ("path",),
+             "pr_sigma": ("length", "m"), "pr_sigma_el": ("length", "m"), "prr_sigma": ("speed", "m/s"),
+             "prr_sigma_el": ("speed", "m/s"), "el_mask": ("angle", "deg"), "iono": ("bool",),
+             "tropo": ("bool",), "use_pr": ("bool",), "use_prr": ("bool",), "exclude": ("strlist",),
+             "reduce_to": ("int",), "reduce_from": ("time", "s")},
+    "init": {"mode": ("str",), "heading": ("str",), "static_speed": ("speed", "m/s"),
+             "min_static": ("time", "s"), "min_speed": ("speed", "m/s"), "n_course": ("int",),
+             "pos_sigma": ("length", "m"), "vel_sigma": ("speed", "m/s"), "att_sigma": ("angle", "deg", 3),
+             "clk_sigma": ("float", None, 2), "static_bias_prior": ("bool",)},
+    "filter": {"coupling": ("str",), "layout": ("str",), "gate": ("float",), "cov_rate": ("frequency", "Hz"),
+               "clk_h0": ("float",), "clk_hm2": ("float",), "instrument_rw": ("float",), "smoother": ("bool",),
+               "lever_arm": ("length", "m", 3)},
+}
+_CHOICES = {("imu", "format"): ("psins_mat", "psins_imu", "csv"), ("imu", "on_bad"): ("error", "bridge"),
+            ("gnss", "format"): ("psins_mat", "rinex"), ("init", "mode"): ("auto", "static", "moving"),
+            ("init", "heading"): ("gnss", "gyrocompass"), ("filter", "coupling"): ("tight", "loose"),
+            ("filter", "layout"): ("bias17", "paper38", "nav9")}
+
+
+def _tname(v):
+    return {bool: "a boolean", int: "an integer", float: "a number", str: "a string", list: "a list",
+            dict: "a table"}.get(type(v), type(v).__name__)
+
+
+def _convert(fname, base: Path, sec, key, value, spec):
+    from ..scenarios.units import UnitError, parse_quantity
+    where = f"[{sec}] {key}"
+    kind = spec[0]
+
+    def bad(reason):
+        return InputError(fname, None, f"{sec}.{key}", reason)
+
+    if len(spec) == 3:          # fixed-length list
+        n = spec[2]
+        if not isinstance(value, list) or len(value) != n:
+            raise bad(f"expected a list of {n} values, got {_tname(value)}"
+                      + (f" of length {len(value)}" if isinstance(value, list) else ""))
+        return tuple(_convert(fname, base, sec, f"{key}[{i}]", v, spec[:2]) for i, v in enumerate(value))
+    if kind == "str":
+        if not isinstance(value, str):
+            raise bad(f"expected a string, got {_tname(value)}")
+        ch = _CHOICES.get((sec, key))
+        if ch and value not in ch:
+            raise bad(f"expected one of {', '.join(ch)}, got {value!r}")
+        return value
+    if kind == "path":
+        if not isinstance(value, str):
+            raise bad(f"expected a path string, got {_tname(value)}")
+        if not value:
+            return ""
+        p = Path(value).expanduser()
+        return str(p if p.is_absolute() else (base / p))
+    if kind == "col":
+        if isinstance(value, bool) or not isinstance(value, (str, int)):
+            raise bad(f"expected a column name or index, got {_tname(value)}")
+        return value
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise bad(f"expected true or false, got {_tname(value)}")
+        return value
+    if kind == "int":
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise bad(f"expected an integer, got {_tname(value)}")
+        return int(value)
+    if kind == "float":
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise bad(f"expected a number, got {_tname(value)}")
+        return float(value)
+    if kind == "strlist":
+        if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+            raise bad(f"expected a list of strings, got {_tname(value)}")
+        return tuple(value)
+    try:
+        return parse_quantity(value, kind, spec[1], where)
+    except UnitError as e:
+        raise bad(str(e).split(": ", 1)[-1]) from None
+
+
+def _section(fname, base, doc, sec, skip=()):
+    tab = doc
+    for part in sec.split("."):
+        tab = tab.get(part, {})
+        if not isinstance(tab, dict):
+            raise InputError(fname, None, sec, f"expected a table, got {_tname(tab)}")
+    spec = _SPEC[sec]
+    out = {}
+    for k, v in tab.items():
+        if k in skip:
+            continue
+        if k not in spec:
+            raise InputError(fname, None, f"{sec}.{k}", f"unknown key (allowed: {', '.join(sorted(spec))})")
+        out[k] = _convert(fname, base, sec, k, v, spec[k])
+    return out
+
+
+def load_process_config(path) -> ProcessConfig:
+    """Read a processing config (TOML). Sections ``[run] [imu] [imu.layout] [gnss] [init]
+    [filter]``; quantities are numbers in the key's default unit or ``"<number> <unit>"``
+    strings; relative paths are relative to the config file. Raises :class:`InputError`
+    naming the file and ``section.key`` for an unknown key, a wrong type or unit, and
+    the line for a TOML syntax error."""
+    from ..io.imu_readers import ImuLayout
+    path = Path(path)
+    fname = path.name
+    if not path.is_file():
+        raise InputError(fname, None, None, "config file not found")
+    try:
+        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as e:
+        msg = str(e)
+        import re
+        m = re.search(r"line (\d+)", msg)
+        raise InputError(fname, int(m.group(1)) if m else None, None, f"TOML syntax error: {msg}") from None
+    except UnicodeDecodeError:
+        raise InputError(fname, None, None, "not a UTF-8 text file") from None
+    base = path.resolve().parent
+    for k in doc:
+        if k not in ("run", "imu", "gnss", "init", "filter"):
+            raise InputError(fname, None, k, "unknown section (allowed: run, imu, gnss, init, filter)")
+    run = _section(fname, base, doc, "run")
+    imu = _section(fname, base, doc, "imu", skip=("layout",))
+    if "format" not in imu or "path" not in imu:
+        raise InputError(fname, None, "imu.format" if "format" not in imu else "imu.path", "required key missing")
+    lay = None
+    if imu["format"] == "csv":
+        lk = _section(fname, base, doc, "imu.layout")
+        if "axes" in lk:
+            lk["axes"] = tuple(lk["axes"])
+        try:
+            lay = ImuLayout(**lk)
+        except InputError as e:
+            raise InputError(fname, None, f"imu.layout.{e.field or ''}".rstrip("."), e.reason) from None
+        except (TypeError, ValueError) as e:
+            raise InputError(fname, None, "imu.layout", str(e)) from None
+    elif "layout" in doc.get("imu", {}):
+        raise InputError(fname, None, "imu.layout", "only allowed with format = 'csv'")
+    gn = _section(fname, base, doc, "gnss")
+    if gn.get("format", "psins_mat") == "rinex" and (not gn.get("obs") or not gn.get("nav")):
+        raise InputError(fname, None, "gnss.obs" if not gn.get("obs") else "gnss.nav",
+                         "required with format = 'rinex'")
+    if gn.get("format", "psins_mat") == "psins_mat" and not gn.get("path"):
+        if imu["format"] != "psins_mat":
+            raise InputError(fname, None, "gnss.path", "required (the IMU is not a PSINS .mat file)")
+        gn["path"] = imu["path"]
+    init = _section(fname, base, doc, "init")
+    filt = _section(fname, base, doc, "filter")
+    for sec, d, keys in (("gnss", gn, ("pr_sigma", "prr_sigma")), ("filter", filt, ("cov_rate",)),
+                         ("init", init, ("min_speed",))):
+        for k in keys:
+            if k in d and not d[k] > 0:
+                raise InputError(fname, None, f"{sec}.{k}", "must be positive")
+    return ProcessConfig(
+        imu=ImuSource(layout=lay, **imu), gnss=GnssSource(**gn), init=InitConfig(**init),
+        filter=FilterSettings(**filt), reference=run.get("reference", ""), plots=run.get("plots", True),
+        name=run.get("name", path.stem), source=str(path))
+

@@ -1,0 +1,129 @@
+"""Initialisation of the filter state from the IMU log and the single-point fixes
+(static levelling + GNSS/gyrocompass heading, or a moving start); see the package doc."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..constants import DEG, OMEGA_E
+from .config import ProcessConfig
+from .geometry import _course
+
+__all__ = ["_initialize"]
+
+
+def _initialize(cfg: ProcessConfig, log, T, spp, spp_i, spp_ok, lever):
+    """Returns (i0, C_nb_e, v_e, r_e, p (27,), info)."""
+    from ..attitude import dcm_nb_from_euler, euler_from_dcm_nb
+    from ..earth import dcm_en_ned, ecef_to_geodetic
+    from ..ins.alignment import FineAlignmentConfig, coarse_align_log, fine_align, strapdown_ned
+    ic = cfg.init
+    valid = spp.valid & spp_ok & np.all(np.isfinite(spp.r_e), 1)
+    if not valid.any():
+        raise ValueError("no single-point GNSS fix inside the IMU span: cannot initialize")
+    has_v = valid & np.all(np.isfinite(spp.v_e), 1)
+    course, speed = _course(np.where(has_v[:, None], spp.v_e, 0.0), np.where(valid[:, None], spp.r_e, 1e7))
+    speed = np.where(has_v, speed, np.nan)
+    ev = np.flatnonzero(valid)
+    fast = ev[speed[ev] > ic.min_speed]
+    if not has_v.any() and ic.mode != "static":
+        raise ValueError("no GNSS velocity (Doppler) to detect a static start or to give a heading: "
+                         "set init.mode = 'static' and init.heading = 'gyrocompass'")
+
+    def need_course():
+        if fast.size == 0:
+            raise ValueError(f"the vehicle never exceeds init.min_speed = {ic.min_speed} m/s: no GNSS heading "
+                             f"(a static data set needs init.heading = 'gyrocompass')")
+    info = {}
+    # static window: valid epochs from the first, slower than static_speed
+    e_first = ev[0]
+    slow = ev[(ev >= e_first)]
+    n_static = 0
+    for e in slow:
+        if speed[e] < ic.static_speed or (np.isnan(speed[e]) and ic.mode == "static"):
+            n_static += 1
+        else:
+            break
+    static_epochs = slow[:n_static]
+    t_static = (spp_i[static_epochs[-1]] - spp_i[static_epochs[0]]) * T if n_static > 1 else 0.0
+    mode = ic.mode
+    if mode == "auto":
+        mode = "static" if (t_static >= ic.min_static and spp_i[static_epochs[0]] * T < 5.0) else "moving"
+    info["mode"] = mode
+    p = np.zeros(27)
+    if mode == "static":
+        if n_static < 2:
+            raise ValueError("init.mode = 'static' but the vehicle is not static at the first GNSS epochs")
+        i_end = int(spp_i[static_epochs[-1]]) + 1
+        r_ant = np.mean(spp.r_e[static_epochs], axis=0)
+        lat, lon, h = ecef_to_geodetic(r_ant)
+        ca = coarse_align_log(log, 0, i_end)
+        w_ie_n = OMEGA_E * np.array([np.cos(lat), 0.0, -np.sin(lat)])
+        C_nb = ca.C_nb
+        info.update(static_s=float(i_end * T), roll_deg=float(ca.roll / DEG), pitch_deg=float(ca.pitch / DEG),
+                    gyrocompass_lat_deg=float(ca.lat / DEG), site_lat_deg=float(lat / DEG))
+        if ic.heading == "gyrocompass":
+            fa = fine_align(log, lat, lon, h, C_nb0=C_nb, stop=i_end, config=FineAlignmentConfig(
+                sigma_bg0=cfg.imu.gyro_bias, sigma_ba0=cfg.imu.accel_bias, arw=cfg.imu.arw, vrw=cfg.imu.vrw,
+                sigma_v=0.05))
+            C_nb = fa.C_nb
+            p[15:18] = fa.gyro_bias
+            p[0:3] = fa.accel_bias
+            info.update(heading_source="gyrocompass+fine", heading_deg=float(fa.yaw / DEG),
+                        sigma_heading_deg=float(fa.sigma_yaw / DEG))
+        else:
+            need_course()
+            roll, pitch, _ = euler_from_dcm_nb(C_nb)
+            yaw = 0.0
+            first = fast[: ic.n_course]
+            for _it in range(2):
+                C0 = dcm_nb_from_euler(roll, pitch, yaw)
+                # gyro bias = static mean rate - Earth rate in body axes (heading-dependent part
+                # iterated with the heading)
+                bg = ca.w_b - C0.T @ w_ie_n
+                offs = []
+                C = C0
+                prev = None
+                i_prev = 0
+                for e in first:
+                    i_e = int(spp_i[e]) + 1
+                    C, _, _, prev, _ = strapdown_ned(C, np.zeros(3), lat, lon, h, log.dtheta_b[i_prev:i_e],
+                                                     log.dv_b[i_prev:i_e], log.dt[i_prev:i_e], gyro_bias=bg,
+                                                     move_position=False, prev=prev)
+                    i_prev = i_e
+                    offs.append(course[e] - euler_from_dcm_nb(C)[2])
+                d = float(np.angle(np.mean(np.exp(1j * np.asarray(offs)))))
+                yaw = yaw + d
+            C_nb = dcm_nb_from_euler(roll, pitch, yaw)
+            p[15:18] = bg
+            info.update(heading_source="gnss course back-propagated", heading_deg=float(yaw / DEG),
+                        course_epochs=int(len(first)),
+                        course_spread_deg=float(np.std(np.angle(np.exp(1j * (np.asarray(offs) - d)))) / DEG))
+        info["gyro_bias_init_rad_s"] = p[15:18].tolist()
+        # sigma of the static-mean gyro bias: white noise over the window, plus the Earth
+        # rate projected through the heading uncertainty (horizontal axes)
+        t_s = max(i_end * T, T)
+        s_h = OMEGA_E * math.cos(lat) * ic.att_sigma[2]
+        sg = np.sqrt(cfg.imu.arw ** 2 / t_s + np.array([s_h, s_h, 0.0]) ** 2)
+        info["gyro_bias_static_sigma_rad_s"] = sg.tolist()
+        info["_gyro_sigma"] = sg
+        i0 = 0
+        C_en = dcm_en_ned(lat, lon)
+        C_eb = C_en @ C_nb
+        r_imu = r_ant - C_eb @ lever
+        v_e = np.zeros(3)
+    else:
+        need_course()
+        e0 = fast[0]
+        i_e = int(spp_i[e0])
+        i0 = max(0, i_e - 1)       # engine index of the epoch becomes 1 + (i_e - i0) = 2
+        lat, lon, h = ecef_to_geodetic(spp.r_e[e0])
+        C_nb = dcm_nb_from_euler(0.0, 0.0, course[e0])
+        C_eb = dcm_en_ned(lat, lon) @ C_nb
+        r_imu = spp.r_e[e0] - C_eb @ lever
+        v_e = spp.v_e[e0]
+        info.update(heading_source="gnss course", heading_deg=float(course[e0] / DEG),
+                    start_sow=float(log.t[i0]))
+    return i0, C_eb, v_e, r_imu, p, info
+

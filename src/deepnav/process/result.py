@@ -1,0 +1,28 @@
+"""The result of a processing run (what statistics, outputs and figures read)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import ProcessConfig
+
+__all__ = ["ProcessResult"]
+
+
+@dataclass(frozen=True)
+class ProcessResult:
+    config: ProcessConfig
+    T: float
+    sow0: float                 # GPS sow of processing time 0 (run epoch)
+    week0: int
+    i0: int                     # first IMU sample used (0-based)
+    forward: object             # estimation.smoother.RecordedPass
+    smoothed: object | None     # estimation.smoother.SmoothedResult or None
+    spp: object                 # gnss.spp.SppSolution (all satellites, every epoch)
+    spp_k: np.ndarray           # (E,) engine index of each SPP epoch (< 1: before the filter start)
+    sats: tuple
+    init_info: dict
+    stats: dict
+    reference: object | None = None
+

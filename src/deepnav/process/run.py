@@ -1,0 +1,162 @@
+"""The processing chain: time alignment, SPP, initialisation, measurement preparation,
+forward filter, RTS smoother (package doc)."""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ..io.errors import InputError
+from .config import ProcessConfig
+from .init import _initialize
+from .loading import GnssData, _require_file, align_epochs, load_gnss, load_imu
+from .result import ProcessResult
+from .stats import compute_stats
+
+__all__ = ["process"]
+
+
+def _sigmas(base, el_term, el):
+    s2 = base ** 2 + np.where(np.isfinite(el), (el_term / np.maximum(np.sin(el), 0.05)) ** 2, el_term ** 2 * 4)
+    return np.sqrt(s2)
+
+
+
+def process(cfg: ProcessConfig, log=None, gnss: GnssData | None = None) -> ProcessResult:
+    """Run the whole chain (module doc) without writing anything."""
+    from ..estimation.engine import FilterConfig, LooseEpochs, NavInit, initial_covariance
+    from ..estimation.layout import StateLayout
+    from ..estimation.smoother import rts_smooth, run_recording_filter
+    from ..gnss.preprocess import prepare_tight
+    from ..gnss.spp import SppConfig, solve_spp
+    from ..time import GpsTime
+
+    log = load_imu(cfg.imu) if log is None else log
+    gnss = load_gnss(cfg.gnss) if gnss is None else gnss
+    T = 1.0 / float(log.rate_hz)
+    lever = np.asarray(cfg.filter.lever_arm, float)
+    klob = getattr(gnss.nav, "klobuchar", None)
+    spp_cfg = SppConfig(el_mask=cfg.gnss.el_mask, iono=cfg.gnss.iono and klob is not None, tropo=cfg.gnss.tropo,
+                        prr_sigma_m_s=cfg.gnss.prr_sigma)
+    if cfg.imu.week and cfg.imu.week != gnss.week0:
+        raise InputError(cfg.imu.path, None, "imu.week", f"week {cfg.imu.week} differs from the GNSS week {gnss.week0}")
+    # --- time alignment (GPS sow of week0)
+    i_all, dt_all, ok_all = align_epochs(log.t, gnss.sow, T)
+    inside = ok_all & (gnss.sow >= log.t[0] - T) & (gnss.sow <= log.t[-1] + T / 2)
+    if inside.sum() < 2:
+        raise ValueError(f"fewer than 2 GNSS epochs inside the IMU span ({log.t[0]:.3f} .. {log.t[-1]:.3f} s of "
+                         f"week {gnss.week0}; GNSS {gnss.sow[0]:.3f} .. {gnss.sow[-1]:.3f})")
+    ge = np.flatnonzero(inside)
+    sow_e = gnss.sow[ge]
+    pr_e = gnss.pr[ge] - np.where(np.isfinite(gnss.prr[ge]), gnss.prr[ge], 0.0) * dt_all[ge, None]
+    prr_e = gnss.prr[ge]
+    tag_e = sow_e - dt_all[ge]
+    spp = solve_spp(gnss.week0, tag_e, gnss.sats, pr_e, gnss.nav, spp_cfg, prr=prr_e)
+    spp_i = i_all[ge]
+    i0, C_eb0, v0, r0, p0, info = _initialize(cfg, log, T, spp, spp_i, np.ones(ge.size, bool), lever)
+    info["epochs_dropped_outside_imu"] = int((~inside).sum())
+    info["max_abs_time_offset_s"] = float(np.max(np.abs(dt_all[ge])))
+    info["rms_time_offset_s"] = float(np.sqrt(np.mean(dt_all[ge] ** 2)))
+    # --- engine indices
+    k = spp_i - i0 + 1
+    use = k >= 1
+    sow0 = float(log.t[i0] - T)
+    t0 = GpsTime(gnss.week0, sow0)
+    fl = StateLayout.preset(cfg.filter.layout)
+    ic = cfg.init
+    fcfg = FilterConfig(layout=fl, frame="e", closed_loop=True, use_pr=cfg.gnss.use_pr, use_prr=cfg.gnss.use_prr,
+                        gate=cfg.filter.gate, cov_rate_hz=cfg.filter.cov_rate, pos_sigma=ic.pos_sigma,
+                        vel_sigma=ic.vel_sigma, att_sigma=tuple(ic.att_sigma), clk_sigma=tuple(ic.clk_sigma),
+                        instrument_rw=cfg.filter.instrument_rw, clk_h0=cfg.filter.clk_h0,
+                        clk_hm2=cfg.filter.clk_hm2)
+    spec = cfg.imu.spec(log.rate_hz)
+    P0 = initial_covariance(fcfg, spec)
+    sg = info.pop("_gyro_sigma", None)
+    if sg is not None and "gyro_drift" in fl and ic.static_bias_prior:
+        # the static mean measured the gyro bias: its prior sigma replaces the spec's
+        i = fl.start("gyro_drift")
+        for a in range(3):
+            P0[i + a, i + a] = min(P0[i + a, i + a], max(sg[a], 1e-7) ** 2)
+    # approximate receiver positions for the atmosphere models (SPP, held over gaps)
+    r_apx = spp.r_e[use].copy()
+    okr = np.all(np.isfinite(r_apx), 1)
+    if not okr.any():
+        r_apx[:] = r0
+    else:
+        idx = np.maximum.accumulate(np.where(okr, np.arange(len(okr)), 0))
+        idx[: np.argmax(okr)] = np.argmax(okr)
+        r_apx = r_apx[idx]
+    # a missing rate (no Doppler) must not drop the pseudorange: fill it, and give it a zero
+    # sigma below (the kernel skips rows whose sigma is 0)
+    no_rate = ~np.isfinite(prr_e[use])
+    ep = prepare_tight(gnss.week0, tag_e[use], k[use], gnss.sats, pr_e[use], np.where(no_rate, 0.0, prr_e[use]),
+                       gnss.nav, t0, None, "e",
+                       T, cfg.gnss.pr_sigma, cfg.gnss.prr_sigma, approx_r_e=r_apx,
+                       iono=cfg.gnss.iono and klob is not None, tropo=cfg.gnss.tropo)
+    el = spp.el[use]
+    okm = ep.ok & ~(np.isfinite(el) & (el < cfg.gnss.el_mask))
+    prs = _sigmas(cfg.gnss.pr_sigma, cfg.gnss.pr_sigma_el, el)
+    prrs = np.where(no_rate, 0.0, _sigmas(cfg.gnss.prr_sigma, cfg.gnss.prr_sigma_el, el))
+    info["rates_missing"] = int((no_rate & ep.ok).sum())
+    reduced = ()
+    if cfg.gnss.reduce_to > 0:
+        tk = (k[use]) * T + (sow0 - log.t[0] + T)     # s since the IMU start
+        m = tk >= cfg.gnss.reduce_from
+        if m.any():
+            f = int(np.argmax(m))
+            cand = np.flatnonzero(okm[f])
+            order = cand[np.argsort(-np.nan_to_num(el[f, cand], nan=-1.0))]
+            keep = order[: cfg.gnss.reduce_to]
+            drop = np.ones(okm.shape[1], bool)
+            drop[keep] = False
+            okm[np.ix_(m, drop)] = False
+            reduced = tuple(gnss.sats[j] for j in keep)
+    info["reduced_to"] = list(reduced)
+    ep = dataclasses.replace(ep, ok=okm, pr_sigma=prs, prr_sigma=prrs)
+    # --- clock from the first epoch with satellites
+    cdt = cddt = 0.0
+    for e in range(ep.idx.size):
+        o = ep.ok[e]
+        if o.sum() >= 1:
+            ra = r0 + C_eb0 @ lever
+            rho = np.linalg.norm(ep.sat_pos[e, o] - ra, axis=1)
+            u = (ep.sat_pos[e, o] - ra) / rho[:, None]
+            cdt = float(np.median(ep.pr[e, o] - rho))
+            orr = ep.prr_sigma[e, o] > 0
+            if orr.any():
+                cddt = float(np.median((ep.prr[e, o] - np.einsum("ij,ij->i", ep.sat_vel[e, o] - v0, u))[orr]))
+            else:
+                # no Doppler: the clock drift from consecutive single-point clock biases
+                sc = spp.clk_m[use]
+                okc = np.flatnonzero(np.isfinite(sc))
+                if okc.size >= 2:
+                    a, b = okc[0], okc[1]
+                    cddt = float((sc[b] - sc[a]) / ((k[use][b] - k[use][a]) * T))
+            cdt -= cddt * ep.idx[e] * T        # back to the filter start (processing time 0)
+            break
+    init = NavInit(C_eb0, v0, r0, cdt, cddt, p0)
+    dth = log.dtheta_b[i0:]
+    dvb = log.dv_b[i0:]
+    if cfg.filter.coupling == "tight":
+        meas = ep
+    else:
+        sv = spp.valid[use] & np.all(np.isfinite(spp.v_e[use]), 1)
+        cx = spp.cov_x[use]
+        cv = spp.cov_v[use]
+        scale_p = (cfg.gnss.pr_sigma / 0.5) ** 2          # SPP weights assume ~0.5 m UERE
+        ps = np.sqrt(np.maximum(np.trace(cx[:, :3, :3], axis1=1, axis2=2) / 3 * scale_p, 1e-4))
+        vs = np.sqrt(np.maximum(np.trace(cv[:, :3, :3], axis1=1, axis2=2) / 3, 1e-6))
+        z = np.concatenate([spp.r_e[use], spp.v_e[use]], 1)
+        sig = np.concatenate([np.repeat(ps[:, None], 3, 1), np.repeat(vs[:, None], 3, 1)], 1)
+        meas = LooseEpochs(ep.idx[sv], np.ascontiguousarray(z[sv]), np.ascontiguousarray(np.nan_to_num(sig[sv])))
+    rec = run_recording_filter(None, dth, dvb, T, init, fcfg, spec, meas, P0=P0, lever_b=lever)
+    sm = rts_smooth(rec) if cfg.filter.smoother and rec.meas_idx.size > 1 else None
+    ref = None
+    if cfg.reference:
+        from ..io.reference import read_rtklib_pos
+        _require_file(cfg.reference, "run.reference")
+        ref = read_rtklib_pos(cfg.reference)
+    res = ProcessResult(cfg, T, sow0, gnss.week0, i0, rec, sm, spp, k, gnss.sats, info, {}, ref)
+    stats = compute_stats(res, use)
+    return dataclasses.replace(res, stats=stats)
+

@@ -1,0 +1,184 @@
+"""Statistics of a processing run: innovations, SPP agreement, continuity, instrument
+errors, reference comparison; the summary text and the per-epoch SPP comparison table."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..constants import DEG_PER_H, MG
+from .geometry import _enu_of
+from .result import ProcessResult
+
+__all__ = ["compute_stats", "summary_text", "spp_comparison_table"]
+
+
+def _ant(res, C, r):
+    lever = np.asarray(res.config.filter.lever_arm, float)
+    return r + np.einsum("kij,j->ki", C, lever)
+
+
+def compute_stats(res: ProcessResult, use) -> dict:
+    """Numbers for the report (all SI unless the key says otherwise)."""
+    rec = res.forward
+    L = rec.layout
+    T = res.T
+    st = {"name": res.config.name, "init": res.init_info, "epochs": int(rec.meas_idx.size),
+          "duration_s": float(rec.t[-1])}
+    # innovations (accepted), per kind
+    loose = res.config.filter.coupling == "loose"
+    st["innovation_kinds"] = ["pos", "vel"] if loose else ["pr", "prr"]
+    for kind, name in ((0, "pr"), (1, "prr")):
+        # loose coupling: kind 0 = position components (x, y, z), kind 1 = velocity
+        r = rec.innov[..., kind]
+        v = rec.innov_var[..., kind]
+        a = rec.accepted[..., kind] & np.isfinite(r)
+        tot = np.isfinite(r).sum()
+        z = r[a] / np.sqrt(v[a])
+        st[f"innov_{name}"] = {"n": int(a.sum()), "rejected": int(tot - a.sum()),
+                               "mean": float(np.mean(z)) if z.size else float("nan"),
+                               "std": float(np.std(z)) if z.size else float("nan"),
+                               "rms_m": float(np.sqrt(np.mean(r[a] ** 2))) if z.size else float("nan")}
+    st["nis_mean_per_dof"] = float(np.sum(rec.nis) / max(1, np.sum(rec.nmeas)))
+    st["epochs_with_update"] = int(np.sum(rec.nmeas > 0))
+    st["scalars_per_epoch_min"] = int(np.min(rec.nmeas)) if rec.nmeas.size else 0
+    # SPP agreement (antenna positions) at the epochs; posterior and prior
+    spp = res.spp
+    eu = np.flatnonzero(use)
+    ok = spp.valid[eu] & np.all(np.isfinite(spp.r_e[eu]), 1)
+    j = np.arange(eu.size)[ok]          # epoch rows of the forward record (same order)
+    if j.size:
+        r_post = _ant(res, rec.ep_C[j], rec.ep_r[j])
+        r_prior = _ant(res, rec.ep_C[j], rec.ep_r[j] + rec.dx[j][:, L.pos])
+        C = _enu_of(spp.r_e[eu][ok])
+        uere = res.config.gnss.pr_sigma
+        exp_h = spp.hdop[eu][ok] * uere / np.sqrt(2)
+        exp_u = spp.vdop[eu][ok] * uere
+        for tag, rr in (("post", r_post), ("prior", r_prior)):
+            d = np.einsum("kji,kj->ki", C, spp.r_e[eu][ok] - rr)
+            zE, zN, zU = d[:, 0] / exp_h, d[:, 1] / exp_h, d[:, 2] / exp_u
+            st[f"spp_minus_filter_{tag}"] = {
+                "n": int(j.size), "mean_enu_m": d.mean(0).tolist(), "std_enu_m": d.std(0).tolist(),
+                "rms_h_m": float(np.sqrt(np.mean(d[:, 0] ** 2 + d[:, 1] ** 2))),
+                "rms_u_m": float(np.sqrt(np.mean(d[:, 2] ** 2))),
+                "max_h_m": float(np.max(np.hypot(d[:, 0], d[:, 1]))),
+                "expected_sigma_h_m_median": float(np.median(exp_h)),
+                "expected_sigma_u_m_median": float(np.median(exp_u)),
+                "z_std_enu": [float(np.std(zE)), float(np.std(zN)), float(np.std(zU))],
+                "frac_within_3sigma": float(np.mean((np.abs(zE) < 3) & (np.abs(zN) < 3) & (np.abs(zU) < 3)))}
+        st["spp_pdop_median"] = float(np.median(spp.pdop[eu][ok]))
+        st["spp_nsat_median"] = float(np.median(spp.n_used[eu][ok]))
+    # continuity: corrections at the resets against their predicted sigma
+    dP = np.diagonal(rec.Pm - rec.Pp, axis1=1, axis2=2)
+    upd = rec.nmeas > 0
+    zc = np.abs(rec.dx) / np.sqrt(np.maximum(dP, 1e-30))
+    jumps = np.linalg.norm(rec.dx[:, L.pos], axis=1)
+    dvj = np.linalg.norm(rec.dx[:, L.vel], axis=1)
+    st["continuity"] = {
+        "max_pos_correction_m": float(jumps[upd].max()) if upd.any() else 0.0,
+        "median_pos_correction_m": float(np.median(jumps[upd])) if upd.any() else 0.0,
+        "max_vel_correction_m_s": float(dvj[upd].max()) if upd.any() else 0.0,
+        "max_normalized_pos_correction": float(zc[upd][:, L.pos].max()) if upd.any() else 0.0,
+        "max_normalized_vel_correction": float(zc[upd][:, L.vel].max()) if upd.any() else 0.0,
+        # a velocity jump dv at a 1 Hz epoch is an apparent acceleration dv / 1 s
+        "max_vel_step_between_outputs_m_s": float(np.max(np.linalg.norm(np.diff(rec.v, axis=0), axis=1))),
+        "output_interval_s": float(rec.t[1] - rec.t[0]) if rec.t.size > 1 else 0.0,
+    }
+    # instrument errors: final estimate +- sigma, initial sigma, wander over the last 30 s
+    P0 = rec.Pm[0] if rec.Pm.shape[0] else None
+    inst = {}
+    for blk, unit, scale in (("gyro_drift", "deg/h", 1 / DEG_PER_H), ("accel_bias", "mg", 1 / MG)):
+        if blk not in L:
+            continue
+        sl = L.slices[blk]
+        names = L.labels[sl]
+        for ii, nm in zip(range(sl.start, sl.stop), names):
+            pi = list(L.param_index).index(ii)
+            est = rec.ep_params[:, pi]
+            sig = rec.ep_sigma[:, ii]
+            tt = rec.meas_idx * T
+            last = tt >= tt[-1] - 30.0
+            e = {"unit": unit, "final": float(est[-1] * scale), "sigma_final": float(sig[-1] * scale),
+                 "sigma_initial": float(np.sqrt(P0[ii, ii]) * scale) if P0 is not None else float("nan"),
+                 "change_last_30s": float((est[-1] - est[last][0]) * scale),
+                 "std_last_30s": float(np.std(est[last]) * scale)}
+            if res.smoothed is not None:
+                e["smoothed_start"] = float(res.smoothed.params[0, pi] * scale)
+                e["smoothed_sigma_start"] = float(res.smoothed.sigma[0, ii] * scale)
+            inst[nm] = e
+    st["instrument"] = inst
+    if res.smoothed is not None:
+        sm = res.smoothed
+        d = sm.r - rec.ep_r
+        st["smoother"] = {"rms_pos_change_m": float(np.sqrt(np.mean(np.sum(d ** 2, 1)))),
+                          "mean_pos_sigma_forward_m": float(np.mean(np.linalg.norm(rec.ep_sigma[:, L.pos], axis=1))),
+                          "mean_pos_sigma_smoothed_m": float(np.mean(np.linalg.norm(sm.sigma[:, L.pos], axis=1)))}
+    if res.reference is not None:
+        st["reference"] = _reference_stats(res)
+    return st
+
+
+def _reference_stats(res):
+    """Forward solution (IMU reference point) minus the reference trajectory, ENU, at the
+    filter output times inside the reference span (reference positions linearly
+    interpolated in ECEF; the reference is taken to describe the IMU point)."""
+    ref = res.reference
+    rec = res.forward
+    sow = res.sow0 + rec.t
+    if ref.week0 != res.week0:
+        sow = sow + (res.week0 - ref.week0) * 604800.0
+    m = (sow >= ref.t[0]) & (sow <= ref.t[-1])
+    if not m.any():
+        return {"n": 0, "note": "no overlap in time with the reference"}
+    rr = np.stack([np.interp(sow[m], ref.t, ref.r_e[:, i]) for i in range(3)], 1)
+    C = _enu_of(rr)
+    d = np.einsum("kji,kj->ki", C, rec.r[m] - rr)
+    return {"n": int(m.sum()), "rms_enu_m": np.sqrt(np.mean(d ** 2, 0)).tolist(),
+            "max_h_m": float(np.max(np.hypot(d[:, 0], d[:, 1])))}
+
+
+def summary_text(res: ProcessResult) -> str:
+    s = res.stats
+    L = []
+    L.append(f"deepnav process '{s['name']}': {s['epochs']} GNSS epochs over {s['duration_s']:.1f} s, "
+             f"init {s['init'].get('mode')} (heading {s['init'].get('heading_deg', float('nan')):.2f} deg from "
+             f"{s['init'].get('heading_source')})")
+    for k, lab in zip(("pr", "prr"), s.get("innovation_kinds", ("pr", "prr"))):
+        d = s[f"innov_{k}"]
+        L.append(f"  innovations {lab:3s}: n={d['n']} rejected={d['rejected']} normalized mean={d['mean']:+.3f} "
+                 f"std={d['std']:.3f}")
+    for tag in ("prior", "post"):
+        d = s.get(f"spp_minus_filter_{tag}")
+        if d:
+            L.append(f"  SPP - filter ({tag}): rms horiz {d['rms_h_m']:.2f} m, vert {d['rms_u_m']:.2f} m "
+                     f"(expected sigma h {d['expected_sigma_h_m_median']:.2f}, u {d['expected_sigma_u_m_median']:.2f} m); "
+                     f"within 3 sigma {100 * d['frac_within_3sigma']:.1f} %")
+    c = s["continuity"]
+    L.append(f"  continuity: max position correction {c['max_pos_correction_m']:.3f} m "
+             f"({c['max_normalized_pos_correction']:.2f} sigma), max velocity correction "
+             f"{c['max_vel_correction_m_s']:.3f} m/s")
+    for nm, e in s["instrument"].items():
+        L.append(f"  {nm:4s} = {e['final']:+9.3f} +- {e['sigma_final']:.3f} {e['unit']} "
+                 f"(prior sigma {e['sigma_initial']:.3f}; change over last 30 s {e['change_last_30s']:+.3f})")
+    if "reference" in s:
+        L.append(f"  reference: {s['reference']}")
+    return "\n".join(L)
+
+
+
+def spp_comparison_table(res: ProcessResult):
+    import pyarrow as pa
+    rec = res.forward
+    spp = res.spp
+    sel = np.flatnonzero(res.spp_k >= 1)      # SPP rows of the filter epochs, same order
+    r_post = _ant(res, rec.ep_C, rec.ep_r)
+    rs = spp.r_e[sel]
+    okr = np.all(np.isfinite(rs), 1)
+    C = _enu_of(np.where(okr[:, None], rs, r_post))
+    d = np.einsum("kji,kj->ki", C, rs - r_post)
+    u = res.config.gnss.pr_sigma
+    return pa.table({"t_s": rec.meas_idx * res.T, "gps_sow": res.sow0 + rec.meas_idx * res.T,
+                     "n_used": spp.n_used[sel], "pdop": spp.pdop[sel], "hdop": spp.hdop[sel], "vdop": spp.vdop[sel],
+                     "d_e_m": d[:, 0], "d_n_m": d[:, 1], "d_u_m": d[:, 2],
+                     "sig_h_m": spp.hdop[sel] * u / math.sqrt(2), "sig_u_m": spp.vdop[sel] * u,
+                     "filter_nmeas": rec.nmeas})
