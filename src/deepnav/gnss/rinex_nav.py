@@ -24,6 +24,7 @@ import os
 import numpy as np
 
 from ..constants import BDT_WEEK_OFFSET, GPS_BDT_OFFSET_S, SECONDS_PER_WEEK
+from ..io.compressed import open_text
 from ..time import GPS_EPOCH
 from .ephemeris import BDS_GEO_PRNS, DEFAULT_FIT_S, NavigationData, screen_neighbours
 from .errors import FormatError
@@ -380,7 +381,7 @@ def read_rinex_nav(path, screen: bool = True) -> NavigationData:
     the file cannot be read.
     """
     rd = _Reader(path)
-    with open(path, "r", encoding="ascii", errors="replace") as f:
+    with open_text(path) as f:
         lines = f.read().splitlines()
     version, system, iono, tcorr, leap, end = rd.header(lines)
     major = int(version)

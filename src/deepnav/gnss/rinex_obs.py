@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..io.compressed import open_text
 from ..time import GpsTime
 from .errors import FormatError
 
@@ -394,7 +395,7 @@ def read_rinex_obs(path) -> ObsData:
 
     Raises :class:`FormatError` (file, line, field) on malformed content and
     OSError if the file cannot be read."""
-    with open(path, "r", encoding="ascii", errors="replace") as f:
+    with open_text(path) as f:
         lines = f.read().splitlines()
     version, hdr, start = _header(lines, path)
     b = _Builder()
