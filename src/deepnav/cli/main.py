@@ -467,6 +467,8 @@ def _register_subapps():
     from . import spp as spp_cli
     app.add_typer(spp_cli.app, name="spp")
     app.add_typer(deep_cli.app, name="deep")
+    from . import acquire as acquire_cli
+    app.add_typer(acquire_cli.app, name="acquire")
     from . import process as process_cli
     app.command("process", help="Process a real IMU log and raw GNSS observations (tight or loose).")(
         process_cli.process_cli)
