@@ -52,8 +52,46 @@ def test_increment_units_and_axis_mapping(tmp_path):
     log = read_imu_csv(p, lay, body="frd")
     np.testing.assert_allclose(log.dtheta_b[0], np.array([2.0, 1.0, -3.0]) * DEG / 3600)
     np.testing.assert_allclose(log.dv_b[0], [0.2, 0.1, -0.3])
-    M = axes_matrix(["-z", "x", "y"])
-    np.testing.assert_array_equal(M @ [1, 2, 3], [-3, 1, 2])
+    M = axes_matrix(["z", "x", "y"])
+    np.testing.assert_array_equal(M @ [1, 2, 3], [3, 1, 2])
+
+
+@pytest.mark.parametrize("axes", [("x", "y", "-z"), ("y", "x", "z"), ("-z", "x", "y"), ("-x", "-y", "-z")])
+def test_left_handed_axes_refused(axes):
+    """A signed permutation with determinant -1 is a mirror: refused, naming the field
+    and proposing the right-handed mapping."""
+    with pytest.raises(InputError) as ei:
+        axes_matrix(axes)
+    assert ei.value.field == "axes" and "left-handed" in str(ei.value)
+    with pytest.raises(InputError):
+        ImuLayout(axes=axes)
+
+
+@pytest.mark.parametrize("axes", [("x", "y", "z"), ("y", "x", "-z"), ("-x", "-y", "z"), ("x", "-y", "-z"),
+                                  ("z", "x", "y")])
+def test_right_handed_axes_are_rotations(axes):
+    M = axes_matrix(axes)
+    np.testing.assert_allclose(M @ M.T, np.eye(3))
+    assert np.linalg.det(M) == pytest.approx(1.0)
+    # a rotation maps the cross product to the cross product (a mirror flips it)
+    a, b = np.array([0.3, -1.2, 0.7]), np.array([2.0, 0.1, -0.4])
+    np.testing.assert_allclose(np.cross(M @ a, M @ b), M @ np.cross(a, b))
+
+
+def test_time_scales_declared(tmp_path):
+    with pytest.raises(InputError) as ei:
+        ImuLayout(time_scale="gps_weird")
+    assert ei.value.field == "time_scale"
+    with pytest.raises(InputError) as ei:
+        ImuLayout(time_scale="gps_week_sow")          # needs the week column
+    assert ei.value.field == "week"
+    p = tmp_path / "wk.csv"
+    p.write_text("week,time,gx,gy,gz,ax,ay,az\n" + "".join(
+        f"2374,{604799.98 + 0.01 * k:.2f},0,0,0,0,0,-9.8\n" if k < 2 else
+        f"2375,{0.01 * (k - 2):.2f},0,0,0,0,0,-9.8\n" for k in range(6)))
+    log = read_imu_csv(p, ImuLayout(time_scale="gps_week_sow", week="week"))
+    np.testing.assert_allclose(np.diff(log.t), 0.01, atol=1e-6)       # continuous over the week end
+    assert log.t[2] == pytest.approx(2375 * 604800.0) and log.time_scale == "gps_week_sow"
 
 
 def test_columns_by_index_and_whitespace(tmp_path):

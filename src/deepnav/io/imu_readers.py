@@ -57,7 +57,7 @@ from .errors import InputError
 __all__ = [
     "ImuLayout", "ImuLog", "QualityIssue", "QualityReport", "read_imu_csv",
     "axes_matrix", "GYRO_RATE_UNITS", "GYRO_INCREMENT_UNITS", "ACCEL_RATE_UNITS",
-    "ACCEL_INCREMENT_UNITS", "build_imu_log",
+    "ACCEL_INCREMENT_UNITS", "build_imu_log", "TIME_SCALES",
 ]
 
 # unit name -> multiplier to SI. Accelerometer 'g' units use ImuLayout.g_unit (default G0).
@@ -66,6 +66,7 @@ GYRO_INCREMENT_UNITS = {"rad": 1.0, "deg": DEG, "arcsec": ARCSEC}
 ACCEL_RATE_UNITS = {"m/s^2": 1.0, "g": G0, "mg": MG}
 ACCEL_INCREMENT_UNITS = {"m/s": 1.0, "g*s": G0, "ug*s": 1e-6 * G0}
 TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
+TIME_SCALES = ("rel", "gps_sow", "gps_week_sow", "gpst_unix", "utc_unix", "tag")
 CHANNELS = ("gx", "gy", "gz", "ax", "ay", "az")
 
 
@@ -74,7 +75,11 @@ def axes_matrix(axes: Sequence[str], file="<ImuLayout>") -> np.ndarray:
 
     ``axes[i]`` names the sensor axis (with an optional sign) that becomes body
     axis i: ``['y', 'x', '-z']`` maps right-forward-up sensor axes to
-    forward-right-down body axes.
+    forward-right-down body axes. Both frames are right-handed, so ``M`` must be a
+    rotation (``det M = +1``): a left-handed mapping such as ``['x', 'y', '-z']`` or
+    ``['y', 'x', 'z']`` (a mirror: it would flip the sense of every rotation the
+    gyros measure) is refused with an :class:`InputError`. For a general mounting
+    (any roll/pitch/yaw) see ``[imu] mount_rpy`` of ``deepnav process``.
     """
     if len(axes) != 3:
         raise InputError(file, None, "axes", f"expected 3 entries like ['y','x','-z'], got {list(axes)!r}")
@@ -89,7 +94,18 @@ def axes_matrix(axes: Sequence[str], file="<ImuLayout>") -> np.ndarray:
             raise InputError(file, None, "axes", f"sensor axis {m.group(2)!r} used twice in {list(axes)!r}")
         used.add(k)
         M[i, k] = -1.0 if m.group(1) == "-" else 1.0
+    if np.linalg.det(M) < 0:
+        raise InputError(file, None, "axes", f"{list(axes)!r} is a left-handed mapping (determinant -1: a "
+                         "mirror, not a rotation); one axis sign is wrong, e.g. "
+                         f"{_fix_hint(axes)!r} is the right-handed one with the same first two axes")
     return M
+
+
+def _fix_hint(axes):
+    a = [str(x).strip() for x in axes]
+    last = a[2]
+    a[2] = last[1:] if last.startswith("-") else "-" + last.lstrip("+")
+    return a
 
 
 @dataclass(frozen=True)
@@ -105,8 +121,15 @@ class ImuLayout:
     (gyro rad-like, accel m/s-like). Units: gyro rate {'rad/s','deg/s','deg/h'},
     gyro increment {'rad','deg','arcsec'}, accel rate {'m/s^2','g','mg'}, accel
     increment {'m/s','g*s','ug*s'}; 'g' means ``g_unit`` m/s^2 (default G0).
-    ``time_unit`` in {'s','ms','us','ns'}; ``time_scale`` is a free label
-    (e.g. 'gps_sow'), carried into :class:`ImuLog`.
+    ``time_unit`` in {'s','ms','us','ns'}; ``time_scale`` one of :data:`TIME_SCALES`
+    (what the time column counts, carried into :class:`ImuLog`): ``'rel'`` seconds
+    from an arbitrary origin (``deepnav process``: plus ``[imu] time_offset`` = the GPS
+    second of week of that origin), ``'gps_sow'`` GPS seconds of week, ``'gps_week_sow'``
+    seconds of week with the GPS week in column ``week``, ``'gpst_unix'`` GPST counted
+    as Unix seconds (RTKLIB ``gtime_t``), ``'utc_unix'`` UTC Unix seconds (leap
+    seconds from the navigation header or the built-in table), ``'tag'`` the IMU's own
+    tick, mapped to GPST through the RTKLIB ``.tag`` file of the stream
+    (:mod:`deepnav.io.timetag`). The readers do not convert: ``deepnav process`` does.
     ``axes``: see :func:`axes_matrix`. Saturation limits are in the raw declared
     units (None: no check). ``rate_hz`` None: nominal rate = 1 / median dt.
     ``delimiter`` None splits on whitespace.
@@ -132,6 +155,7 @@ class ImuLayout:
     accel_saturation: float | None = None
     rate_hz: float | None = None
     g_unit: float = G0
+    week: str | int | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "axes", tuple(self.axes))
@@ -152,6 +176,12 @@ class ImuLayout:
                                  f"expected one of {sorted(ok)}")
             if unit not in ok:
                 raise InputError(file, None, fld, f"unknown unit {unit!r}; expected one of {sorted(ok)}")
+        if self.time_scale not in TIME_SCALES:
+            raise InputError(file, None, "time_scale",
+                             f"unknown time scale {self.time_scale!r}; expected one of {', '.join(TIME_SCALES)}")
+        if (self.week is None) != (self.time_scale != "gps_week_sow"):
+            raise InputError(file, None, "week", "a week column is needed with time_scale = 'gps_week_sow' "
+                             "and only then")
         if self.time_unit not in TIME_UNITS:
             raise InputError(file, None, "time_unit",
                              f"unknown unit {self.time_unit!r}; expected one of {sorted(TIME_UNITS)}")
@@ -166,7 +196,10 @@ class ImuLayout:
             raise InputError(file, None, "header_rows", "columns given by name need a header row")
 
     def columns(self) -> dict:
-        return {k: getattr(self, k) for k in ("time",) + CHANNELS}
+        c = {k: getattr(self, k) for k in ("time",) + CHANNELS}
+        if self.week is not None:
+            c["week"] = self.week
+        return c
 
     def scales(self) -> tuple[float, float]:
         """(gyro, accel) multipliers from the declared units to SI."""
@@ -504,6 +537,9 @@ def read_imu_csv(path, layout: ImuLayout, *, on_bad: str = "error", body: str = 
     graw = np.column_stack([vals["gx"], vals["gy"], vals["gz"]])
     araw = np.column_stack([vals["ax"], vals["ay"], vals["az"]])
     t = vals["time"] * TIME_UNITS[layout.time_unit]
+    if layout.week is not None:        # GPS seconds since the GPS epoch (float: ~0.2 us resolution)
+        t = vals["week"] * 604800.0 + t
+        cols = {k: v for k, v in cols.items() if k != "week"}
     names = {k: (v if isinstance(v, str) else k) for k, v in cols.items()}
     return build_imu_log(t, (graw * gs) @ M.T, (araw * as_) @ M.T, kind=layout.kind,
                          rate_hz=layout.rate_hz, on_bad=on_bad, lines=lines, gyro_raw=graw,

@@ -11,7 +11,8 @@ from pathlib import Path
 from ..constants import DEG, DEG_PER_H, MG
 from ..io.errors import InputError
 
-__all__ = ["ImuSource", "GnssSource", "InitConfig", "FilterSettings", "ProcessConfig", "load_process_config"]
+__all__ = ["ImuSource", "GnssSource", "InitConfig", "FilterSettings", "OutageConfig", "ProcessConfig",
+           "load_process_config"]
 
 
 @dataclass(frozen=True)
@@ -19,7 +20,13 @@ class ImuSource:
     """``format``: 'psins_mat', 'psins_imu' or 'csv'; ``path``; ``layout`` (csv only, an
     :class:`~deepnav.io.imu_readers.ImuLayout`); ``on_bad`` 'error' | 'bridge';
     ``time_offset`` s added to the IMU stamps to get GPS seconds of week;
-    ``week`` GPS week of the stamps (0: take the GNSS week).
+    ``week`` GPS week of the stamps (0: take the GNSS week); ``tag`` the RTKLIB
+    ``.tag`` file of a CSV with ``[imu.layout] time_scale = 'tag'`` (default: the CSV
+    path + '.tag'); ``mount_rpy`` (rad) roll, pitch, yaw of the IMU axes (after the
+    layout's ``axes`` mapping) relative to the body axes (FRD), z-y-x Euler angles:
+    ``v_body = C(roll, pitch, yaw) v_imu`` with ``C`` = :func:`deepnav.attitude.dcm_nb_from_euler`
+    (the IMU frame is the body frame turned by yaw about z, then pitch about y, then
+    roll about x).
     Error model (1-sigma, SI): ``gyro_bias`` rad/s, ``accel_bias`` m/s^2, ``gyro_sf``,
     ``accel_sf``, ``gyro_mis``, ``accel_mis`` rad, ``accel_k2`` 1/(m/s^2), ``arw``
     rad/sqrt(s), ``vrw`` m/s/sqrt(s), ``gyro_bi``, ``accel_bi`` bias instability (GM
@@ -31,6 +38,8 @@ class ImuSource:
     on_bad: str = "bridge"
     time_offset: float = 0.0
     week: int = 0
+    tag: str = ""
+    mount_rpy: tuple = (0.0, 0.0, 0.0)
     gyro_bias: float = 6e-4
     accel_bias: float = 0.03
     gyro_sf: float = 1e-3
@@ -63,7 +72,16 @@ class GnssSource:
     (m/s). ``el_mask`` rad; ``iono``/``tropo`` model corrections (Klobuchar needs the
     navigation header); ``exclude`` satellite ids; ``reduce_to`` > 0 keeps only that
     many satellites (the highest at ``reduce_from`` s after the IMU start, then fixed)
-    from ``reduce_from`` on (filter only; SPP always uses all)."""
+    from ``reduce_from`` on (filter only; SPP always uses all).
+
+    ``format = 'pos'``: an RTKLIB ``.pos`` solution (``path``; RTK, PPP or SPP) is the
+    position/velocity input of loose coupling (antenna, GPST). Sigma of each fix:
+    the file's ``sdn sde sdu`` (m) and ``sdvn sdve sdvu`` (m/s), each floored at
+    ``pos_sigma_min`` / ``vel_sigma_min``, times ``q_scale[0|1|2]`` for Q = 1 (fix), 2
+    (float), anything else (single, DGPS, PPP: 5, 4, 6); fixes with a scaled 3-D
+    position sigma above ``max_pos_sigma`` are skipped; ``use_vel = false`` uses the
+    positions only. The ENU sigmas are carried into ECEF per axis (diagonal of
+    ``C diag(s^2) C^T``; the engine's loose update takes uncorrelated components)."""
 
     format: str = "psins_mat"
     path: str = ""
@@ -81,6 +99,11 @@ class GnssSource:
     exclude: tuple = ()
     reduce_to: int = 0
     reduce_from: float = 0.0
+    q_scale: tuple = (1.0, 3.0, 10.0)
+    pos_sigma_min: float = 0.01
+    vel_sigma_min: float = 0.01
+    max_pos_sigma: float = 10.0
+    use_vel: bool = True
 
 
 @dataclass(frozen=True)
@@ -114,11 +137,33 @@ class FilterSettings:
 
 
 @dataclass(frozen=True)
+class OutageConfig:
+    """GNSS withheld in windows (GPS seconds of week of the GNSS week, inclusive):
+    ``windows`` ((a, b), ...) and/or the pattern ``start``, ``length``, ``period``,
+    ``count`` (windows ``[start + k period, start + k period + length]``, k < count).
+    Inside a window no GNSS update is made (the epochs are still recorded, without
+    measurements, so the smoother has states there); the result is evaluated against
+    ``[run] reference`` (module ``deepnav.process.outage``)."""
+
+    windows: tuple = ()
+    start: float = 0.0
+    length: float = 0.0
+    period: float = 0.0
+    count: int = 0
+
+    def all_windows(self) -> tuple:
+        w = [tuple(map(float, x)) for x in self.windows]
+        w += [(self.start + k * self.period, self.start + k * self.period + self.length) for k in range(self.count)]
+        return tuple(sorted(w))
+
+
+@dataclass(frozen=True)
 class ProcessConfig:
     imu: ImuSource
     gnss: GnssSource
     init: InitConfig = field(default_factory=InitConfig)
     filter: FilterSettings = field(default_factory=FilterSettings)
+    outage: OutageConfig = field(default_factory=OutageConfig)
     reference: str = ""             # optional RTKLIB .pos reference trajectory
     plots: bool = True
     name: str = "process"
@@ -129,7 +174,7 @@ class ProcessConfig:
 _SPEC = {
     "run": {"name": ("str",), "plots": ("bool",), "reference": ("path",)},
     "imu": {"format": ("str",), "path": ("path",), "on_bad": ("str",), "time_offset": ("time", "s"),
-            "week": ("int",), "gyro_bias": ("angular_rate", "rad/s"), "accel_bias": ("acceleration", "m/s^2"),
+            "week": ("int",), "tag": ("path",), "mount_rpy": ("angle", "deg", 3), "gyro_bias": ("angular_rate", "rad/s"), "accel_bias": ("acceleration", "m/s^2"),
             "gyro_sf": ("ratio", ""), "accel_sf": ("ratio", ""), "gyro_mis": ("angle", "rad"),
             "accel_mis": ("angle", "rad"), "accel_k2": ("inverse_acceleration", "1/(m/s^2)"),
             "arw": ("angle_random_walk", "deg/sqrt(h)"), "vrw": ("velocity_random_walk", "m/s/sqrt(h)"),
@@ -138,12 +183,15 @@ _SPEC = {
                    "gx": ("col",), "gy": ("col",), "gz": ("col",), "ax": ("col",), "ay": ("col",),
                    "az": ("col",), "delimiter": ("str",), "header_rows": ("int",), "comment": ("str",),
                    "time_unit": ("str",), "time_scale": ("str",), "axes": ("strlist",),
-                   "gyro_saturation": ("float",), "accel_saturation": ("float",), "rate_hz": ("frequency", "Hz")},
+                   "gyro_saturation": ("float",), "accel_saturation": ("float",), "rate_hz": ("frequency", "Hz"),
+                   "week": ("col",)},
     "gnss": {"format": ("str",), "path": ("path",), "obs": ("path",), "nav": ("path",),
              "pr_sigma": ("length", "m"), "pr_sigma_el": ("length", "m"), "prr_sigma": ("speed", "m/s"),
              "prr_sigma_el": ("speed", "m/s"), "el_mask": ("angle", "deg"), "iono": ("bool",),
              "tropo": ("bool",), "use_pr": ("bool",), "use_prr": ("bool",), "exclude": ("strlist",),
-             "reduce_to": ("int",), "reduce_from": ("time", "s")},
+             "reduce_to": ("int",), "reduce_from": ("time", "s"), "q_scale": ("float", None, 3),
+             "pos_sigma_min": ("length", "m"), "vel_sigma_min": ("speed", "m/s"),
+             "max_pos_sigma": ("length", "m"), "use_vel": ("bool",)},
     "init": {"mode": ("str",), "heading": ("str",), "static_speed": ("speed", "m/s"),
              "min_static": ("time", "s"), "min_speed": ("speed", "m/s"), "n_course": ("int",),
              "pos_sigma": ("length", "m"), "vel_sigma": ("speed", "m/s"), "att_sigma": ("angle", "deg", 3),
@@ -151,9 +199,11 @@ _SPEC = {
     "filter": {"coupling": ("str",), "layout": ("str",), "gate": ("float",), "cov_rate": ("frequency", "Hz"),
                "clk_h0": ("float",), "clk_hm2": ("float",), "instrument_rw": ("float",), "smoother": ("bool",),
                "lever_arm": ("length", "m", 3)},
+    "outage": {"windows": ("pairs",), "start": ("time", "s"), "length": ("time", "s"), "period": ("time", "s"),
+               "count": ("int",)},
 }
 _CHOICES = {("imu", "format"): ("psins_mat", "psins_imu", "csv"), ("imu", "on_bad"): ("error", "bridge"),
-            ("gnss", "format"): ("psins_mat", "rinex"), ("init", "mode"): ("auto", "static", "moving"),
+            ("gnss", "format"): ("psins_mat", "rinex", "pos"), ("init", "mode"): ("auto", "static", "moving"),
             ("init", "heading"): ("gnss", "gyrocompass"), ("filter", "coupling"): ("tight", "loose"),
             ("filter", "layout"): ("bias17", "paper38", "nav9")}
 
@@ -207,6 +257,15 @@ def _convert(fname, base: Path, sec, key, value, spec):
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise bad(f"expected a number, got {_tname(value)}")
         return float(value)
+    if kind == "pairs":
+        if not isinstance(value, list) or not all(
+                isinstance(v, list) and len(v) == 2 and all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                                            for x in v) for v in value):
+            raise bad("expected a list of [start, end] pairs of numbers (GPS seconds of week)")
+        for i, (a, b_) in enumerate(value):
+            if not b_ > a:
+                raise bad(f"window {i}: end {b_} not after start {a}")
+        return tuple((float(a), float(b_)) for a, b_ in value)
     if kind == "strlist":
         if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
             raise bad(f"expected a list of strings, got {_tname(value)}")
@@ -256,8 +315,8 @@ def load_process_config(path) -> ProcessConfig:
         raise InputError(fname, None, None, "not a UTF-8 text file") from None
     base = path.resolve().parent
     for k in doc:
-        if k not in ("run", "imu", "gnss", "init", "filter"):
-            raise InputError(fname, None, k, "unknown section (allowed: run, imu, gnss, init, filter)")
+        if k not in ("run", "imu", "gnss", "init", "filter", "outage"):
+            raise InputError(fname, None, k, "unknown section (allowed: run, imu, gnss, init, filter, outage)")
     run = _section(fname, base, doc, "run")
     imu = _section(fname, base, doc, "imu", skip=("layout",))
     if "format" not in imu or "path" not in imu:
@@ -279,12 +338,22 @@ def load_process_config(path) -> ProcessConfig:
     if gn.get("format", "psins_mat") == "rinex" and (not gn.get("obs") or not gn.get("nav")):
         raise InputError(fname, None, "gnss.obs" if not gn.get("obs") else "gnss.nav",
                          "required with format = 'rinex'")
+    if gn.get("format") == "pos":
+        if not gn.get("path"):
+            raise InputError(fname, None, "gnss.path", "required with format = 'pos' (an RTKLIB .pos file)")
+        if _section(fname, base, doc, "filter").get("coupling", "tight") != "loose":
+            raise InputError(fname, None, "filter.coupling", "format = 'pos' gives positions: needs coupling = 'loose'")
     if gn.get("format", "psins_mat") == "psins_mat" and not gn.get("path"):
         if imu["format"] != "psins_mat":
             raise InputError(fname, None, "gnss.path", "required (the IMU is not a PSINS .mat file)")
         gn["path"] = imu["path"]
     init = _section(fname, base, doc, "init")
     filt = _section(fname, base, doc, "filter")
+    out = _section(fname, base, doc, "outage")
+    if out.get("count", 0) and not (out.get("length", 0) > 0 and out.get("period", 0) >= out.get("length", 0)):
+        raise InputError(fname, None, "outage.length", "a window pattern needs length > 0 and period >= length")
+    if (lay is not None and lay.time_scale == "tag") and not imu.get("tag"):
+        imu["tag"] = imu["path"] + ".tag"
     for sec, d, keys in (("gnss", gn, ("pr_sigma", "prr_sigma")), ("filter", filt, ("cov_rate",)),
                          ("init", init, ("min_speed",))):
         for k in keys:
@@ -292,6 +361,6 @@ def load_process_config(path) -> ProcessConfig:
                 raise InputError(fname, None, f"{sec}.{k}", "must be positive")
     return ProcessConfig(
         imu=ImuSource(layout=lay, **imu), gnss=GnssSource(**gn), init=InitConfig(**init),
-        filter=FilterSettings(**filt), reference=run.get("reference", ""), plots=run.get("plots", True),
+        filter=FilterSettings(**filt), outage=OutageConfig(**out), reference=run.get("reference", ""), plots=run.get("plots", True),
         name=run.get("name", path.stem), source=str(path))
 

@@ -12,7 +12,8 @@ from ..constants import C_LIGHT
 from ..io.errors import InputError
 from .config import GnssSource, ImuSource
 
-__all__ = ["GnssData", "nav_from_psins_eph", "load_imu", "load_gnss", "align_epochs"]
+__all__ = ["GnssData", "nav_from_psins_eph", "load_imu", "load_gnss", "align_epochs", "FixSolution",
+           "load_pos_fixes"]
 
 
 @dataclass(frozen=True)
@@ -59,10 +60,23 @@ def _require_file(path, what):
         raise InputError(path, None, None, "file not found")
 
 
-def load_imu(src: ImuSource):
-    """The IMU log (:class:`~deepnav.io.imu_readers.ImuLog`, body FRD, t in GPS sow)."""
+def load_imu(src: ImuSource, week0: int | None = None, leap_s: int | None = None, info: dict | None = None):
+    """The IMU log (:class:`~deepnav.io.imu_readers.ImuLog`, body FRD, ``t`` in GPS
+    seconds of week ``week0`` (the GNSS week), after ``time_offset``).
+
+    Time scales of a CSV (``[imu.layout] time_scale``): ``gps_sow`` as is; ``rel``
+    plus ``time_offset`` (the GPS second of week of the relative origin);
+    ``gps_week_sow`` (week column), ``gpst_unix`` (GPST as Unix seconds, RTKLIB),
+    ``utc_unix`` (UTC Unix seconds + GPST-UTC leap seconds: ``leap_s`` from the
+    navigation header, else the table of :mod:`deepnav.time` at the first stamp) and
+    ``tag`` (the IMU tick through the RTKLIB ``.tag`` file, :mod:`deepnav.io.timetag`)
+    are absolute and need ``week0``. ``mount_rpy`` rotates the increments into the
+    body axes (``v_b = C v_imu``, see :class:`ImuSource`). ``info`` (a dict) receives
+    the tag fit and the conversions made."""
     from ..io.imu_readers import read_imu_csv
     from ..io.psins import read_psins_imu, read_psins_tc_mat
+    from ..io.timetag import GPST_UNIX_OFFSET, stamp_stream_lines
+    info = {} if info is None else info
     _require_file(src.path, "imu.path")
     if src.format == "psins_mat":
         log = read_psins_tc_mat(src.path, on_bad=src.on_bad).imu
@@ -72,8 +86,44 @@ def load_imu(src: ImuSource):
         log = read_imu_csv(src.path, src.layout, on_bad=src.on_bad, body="frd")
     if len(log) < 10:
         raise InputError(src.path, None, None, f"only {len(log)} IMU samples")
+    scale = src.layout.time_scale if src.layout is not None else "gps_sow"
+    t = log.t
+    if scale in ("gps_week_sow", "gpst_unix", "utc_unix", "tag"):
+        if week0 is None:
+            raise InputError(src.path, None, "imu.layout.time_scale", f"time scale {scale!r} needs the GNSS week")
+        if scale == "gpst_unix":
+            t = t - GPST_UNIX_OFFSET
+        elif scale == "utc_unix":
+            import datetime as _dt
+            from ..time import leap_seconds
+            if leap_s is None:
+                leap_s = leap_seconds(_dt.datetime(1970, 1, 1) + _dt.timedelta(seconds=float(t[0])))
+                info["leap_seconds_source"] = "built-in table"
+            else:
+                info["leap_seconds_source"] = "navigation header"
+            info["leap_seconds"] = int(leap_s)
+            t = t - GPST_UNIX_OFFSET + leap_s
+        elif scale == "tag":
+            lay = src.layout
+            _require_file(src.tag, "imu.tag")
+            if not isinstance(lay.time, int):
+                raise InputError(src.path, None, "imu.layout.time", "time_scale 'tag' needs the tick column by index")
+            from ..io.imu_readers import TIME_UNITS
+            fit, tinfo = stamp_stream_lines(src.path, src.tag, lay.time, TIME_UNITS[lay.time_unit],
+                                            lay.delimiter)
+            info["tag_fit"] = fit.as_dict()
+            info["tag"] = tinfo
+            t = fit(t)
+        t = t - week0 * 604800.0
     if src.time_offset:
-        log = dataclasses.replace(log, t=log.t + src.time_offset)
+        t = t + src.time_offset
+    log = dataclasses.replace(log, t=t, time_scale="gps_sow")
+    if any(src.mount_rpy):
+        from ..attitude import dcm_nb_from_euler
+        C = dcm_nb_from_euler(*src.mount_rpy)
+        log = dataclasses.replace(log, dtheta_b=np.ascontiguousarray(log.dtheta_b @ C.T),
+                                  dv_b=np.ascontiguousarray(log.dv_b @ C.T))
+        info["mount_dcm"] = C.tolist()
     return log
 
 
@@ -132,3 +182,81 @@ def align_epochs(t_imu, sow, T: float):
     dt = sow - t_imu[i]
     return i.astype(np.int64), dt, np.abs(dt) <= T
 
+
+
+# ---------------------------------------------------------------------------- external fixes
+@dataclass(frozen=True, eq=False)
+class FixSolution:
+    """Position/velocity fixes of an external solution (RTKLIB ``.pos``) in the shape
+    of :class:`~deepnav.gnss.spp.SppSolution` that initialisation, statistics and the
+    figures read: per epoch ``sow``, ``r_e`` (E,3) antenna ECEF m, ``v_e`` (E,3) m/s
+    (NaN: none), ``q`` (E,) RTKLIB quality flag, ``sigma`` (E,6) ECEF per-axis 1-sigma
+    of [r, v] after the Q scaling and floors (0: not used), ``sig_h``, ``sig_u``
+    (E,) the horizontal (per axis) and vertical position sigmas, ``n_used`` (E,)
+    satellites; ``valid`` (E,) a usable fix. DOPs are NaN (not in the file)."""
+
+    week0: int
+    sow: np.ndarray
+    r_e: np.ndarray
+    v_e: np.ndarray
+    q: np.ndarray
+    sigma: np.ndarray
+    sig_h: np.ndarray
+    sig_u: np.ndarray
+    n_used: np.ndarray
+    valid: np.ndarray
+    source: str = ""
+
+    def take(self, rows) -> "FixSolution":
+        return FixSolution(self.week0, self.sow[rows], self.r_e[rows], self.v_e[rows], self.q[rows],
+                           self.sigma[rows], self.sig_h[rows], self.sig_u[rows], self.n_used[rows],
+                           self.valid[rows], self.source)
+
+    @property
+    def clk_m(self):
+        return np.full(self.sow.shape, np.nan)
+
+    @property
+    def hdop(self):
+        return np.full(self.sow.shape, np.nan)
+
+    pdop = vdop = hdop
+
+
+def load_pos_fixes(src: GnssSource) -> FixSolution:
+    """Read ``src.path`` (RTKLIB ``.pos``) into a :class:`FixSolution` with the sigma
+    model of :class:`GnssSource` (Q scaling, floors, ``max_pos_sigma``, ``use_vel``).
+    ENU sigmas -> ECEF: ``diag(C diag(s_e^2, s_n^2, s_u^2) C^T)`` per epoch (cross terms
+    of the file dropped: RTKLIB writes them signed-sqrt, and the loose update takes
+    uncorrelated components)."""
+    from ..io.reference import read_rtklib_pos
+    from .geometry import _enu_of
+    _require_file(src.path, "gnss.path")
+    ref = read_rtklib_pos(src.path)
+    ex = ref.extra
+    n = len(ref)
+    for k in ("Q", "sdn", "sde", "sdu"):
+        if k not in ex:
+            raise InputError(src.path, None, k, "column needed for the loose input (sigmas and the Q flag)")
+    q = ex["Q"].astype(int)
+    qs = np.where(q == 1, src.q_scale[0], np.where(q == 2, src.q_scale[1], src.q_scale[2]))
+    sp = np.column_stack([ex["sde"], ex["sdn"], ex["sdu"]])
+    sp = np.maximum(np.abs(sp), src.pos_sigma_min) * qs[:, None]
+    C = _enu_of(ref.r_e)                                    # ENU -> ECEF, (E,3,3)
+    var_p = np.einsum("kij,kj->ki", C ** 2, sp ** 2)
+    v_e = np.einsum("kij,kj->ki", C, np.column_stack([ref.v_n[:, 1], ref.v_n[:, 0], -ref.v_n[:, 2]]))
+    if all(k in ex for k in ("sdvn", "sdve", "sdvu")) and src.use_vel:
+        sv = np.maximum(np.abs(np.column_stack([ex["sdve"], ex["sdvn"], ex["sdvu"]])), src.vel_sigma_min) * qs[:, None]
+        var_v = np.einsum("kij,kj->ki", C ** 2, sv ** 2)
+    else:
+        var_v = np.zeros((n, 3))
+    sig = np.sqrt(np.concatenate([var_p, var_v], 1))
+    okv = np.all(np.isfinite(v_e), 1)
+    sig[~okv, 3:] = 0.0
+    if not src.use_vel:
+        sig[:, 3:] = 0.0
+    valid = np.all(np.isfinite(ref.r_e), 1) & (np.linalg.norm(sp, axis=1) <= src.max_pos_sigma)
+    sig[~valid] = 0.0
+    ns = ex.get("ns", np.full(n, np.nan))
+    return FixSolution(int(ref.week0), ref.t.copy(), ref.r_e.copy(), v_e, q, sig,
+                       np.hypot(sp[:, 0], sp[:, 1]) / np.sqrt(2), sp[:, 2], ns, valid, src.path)

@@ -25,4 +25,6 @@ class ProcessResult:
     init_info: dict
     stats: dict
     reference: object | None = None
+    ep_rows: np.ndarray | None = None   # (K,) row of spp for each forward epoch
+    withheld: np.ndarray | None = None  # (K,) bool: epoch inside an outage window (no update)
 

@@ -9,7 +9,7 @@ import numpy as np
 from ..io.errors import InputError
 from .config import ProcessConfig
 from .init import _initialize
-from .loading import GnssData, _require_file, align_epochs, load_gnss, load_imu
+from .loading import FixSolution, GnssData, _require_file, align_epochs, load_gnss, load_imu, load_pos_fixes
 from .result import ProcessResult
 from .stats import compute_stats
 
@@ -22,22 +22,37 @@ def _sigmas(base, el_term, el):
 
 
 
-def process(cfg: ProcessConfig, log=None, gnss: GnssData | None = None) -> ProcessResult:
-    """Run the whole chain (module doc) without writing anything."""
-    from ..estimation.engine import FilterConfig, LooseEpochs, NavInit, initial_covariance
+def in_windows(sow, windows) -> np.ndarray:
+    """(E,) bool: ``sow`` inside any ``(a, b)`` window (inclusive)."""
+    sow = np.asarray(sow, float)
+    m = np.zeros(sow.shape, bool)
+    for a, b in windows:
+        m |= (sow >= a) & (sow <= b)
+    return m
+
+
+def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = None) -> ProcessResult:
+    """Run the whole chain (module doc) without writing anything. ``[gnss] format =
+    'pos'``: loose coupling on the fixes of an RTKLIB ``.pos`` (no SPP; the fixes take
+    its place in the initialisation and the comparisons)."""
+    from ..estimation.engine import FilterConfig, NavInit, initial_covariance
     from ..estimation.layout import StateLayout
     from ..estimation.smoother import rts_smooth, run_recording_filter
-    from ..gnss.preprocess import prepare_tight
-    from ..gnss.spp import SppConfig, solve_spp
-    from ..time import GpsTime
 
-    log = load_imu(cfg.imu) if log is None else log
-    gnss = load_gnss(cfg.gnss) if gnss is None else gnss
+    pos_in = cfg.gnss.format == "pos"
+    load_info = {}
+    lay = cfg.imu.layout
+    if log is None and not (lay is not None and lay.time_scale in ("gps_week_sow", "gpst_unix", "utc_unix", "tag")):
+        log = load_imu(cfg.imu, None, None, load_info)     # no GNSS week needed: read (and check) it first
+    if pos_in:
+        gnss = load_pos_fixes(cfg.gnss) if gnss is None else gnss
+        leap = None
+    else:
+        gnss = load_gnss(cfg.gnss) if gnss is None else gnss
+        leap = getattr(gnss.nav, "leap_seconds", None)
+    log = load_imu(cfg.imu, gnss.week0, leap, load_info) if log is None else log
     T = 1.0 / float(log.rate_hz)
     lever = np.asarray(cfg.filter.lever_arm, float)
-    klob = getattr(gnss.nav, "klobuchar", None)
-    spp_cfg = SppConfig(el_mask=cfg.gnss.el_mask, iono=cfg.gnss.iono and klob is not None, tropo=cfg.gnss.tropo,
-                        prr_sigma_m_s=cfg.gnss.prr_sigma)
     if cfg.imu.week and cfg.imu.week != gnss.week0:
         raise InputError(cfg.imu.path, None, "imu.week", f"week {cfg.imu.week} differs from the GNSS week {gnss.week0}")
     # --- time alignment (GPS sow of week0)
@@ -47,21 +62,28 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | None = None) -> Proce
         raise ValueError(f"fewer than 2 GNSS epochs inside the IMU span ({log.t[0]:.3f} .. {log.t[-1]:.3f} s of "
                          f"week {gnss.week0}; GNSS {gnss.sow[0]:.3f} .. {gnss.sow[-1]:.3f})")
     ge = np.flatnonzero(inside)
-    sow_e = gnss.sow[ge]
-    pr_e = gnss.pr[ge] - np.where(np.isfinite(gnss.prr[ge]), gnss.prr[ge], 0.0) * dt_all[ge, None]
-    prr_e = gnss.prr[ge]
-    tag_e = sow_e - dt_all[ge]
-    spp = solve_spp(gnss.week0, tag_e, gnss.sats, pr_e, gnss.nav, spp_cfg, prr=prr_e)
+    if pos_in:
+        # two fixes on one IMU sample (IMU gap): keep the first
+        ge = ge[np.concatenate([[True], np.diff(i_all[ge]) > 0])]
+        # fix moved to the IMU sample time to first order: r(t_i) = r(s) - v dt
+        fx = gnss.take(ge)
+        dtv = dt_all[ge, None]
+        r_sh = fx.r_e - np.where(np.isfinite(fx.v_e), fx.v_e, 0.0) * dtv
+        spp = dataclasses.replace(fx, r_e=r_sh, sow=fx.sow - dt_all[ge])
+        prep = None
+    else:
+        spp, prep = _raw_spp(cfg, gnss, ge, dt_all)
     spp_i = i_all[ge]
     i0, C_eb0, v0, r0, p0, info = _initialize(cfg, log, T, spp, spp_i, np.ones(ge.size, bool), lever)
+    info.update(load_info)
     info["epochs_dropped_outside_imu"] = int((~inside).sum())
     info["max_abs_time_offset_s"] = float(np.max(np.abs(dt_all[ge])))
     info["rms_time_offset_s"] = float(np.sqrt(np.mean(dt_all[ge] ** 2)))
     # --- engine indices
     k = spp_i - i0 + 1
     use = k >= 1
+    eu = np.flatnonzero(use)
     sow0 = float(log.t[i0] - T)
-    t0 = GpsTime(gnss.week0, sow0)
     fl = StateLayout.preset(cfg.filter.layout)
     ic = cfg.init
     fcfg = FilterConfig(layout=fl, frame="e", closed_loop=True, use_pr=cfg.gnss.use_pr, use_prr=cfg.gnss.use_prr,
@@ -77,6 +99,65 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | None = None) -> Proce
         i = fl.start("gyro_drift")
         for a in range(3):
             P0[i + a, i + a] = min(P0[i + a, i + a], max(sg[a], 1e-7) ** 2)
+    windows = cfg.outage.all_windows()
+    wh = in_windows(spp.sow[eu], windows)          # epochs withheld (recorded without update)
+    info["outage_windows"] = len(windows)
+    info["epochs_withheld"] = int(wh.sum())
+    if pos_in:
+        meas, rows = _pos_measurements(spp, k, eu, wh)
+        cdt = cddt = 0.0
+    else:
+        meas, rows, cdt, cddt = _raw_measurements(cfg, gnss, spp, prep, k, use, eu, wh, T, sow0, log, r0, C_eb0, v0,
+                                                  lever, info)
+    init = NavInit(C_eb0, v0, r0, cdt, cddt, p0)
+    dth = log.dtheta_b[i0:]
+    dvb = log.dv_b[i0:]
+    rec = run_recording_filter(None, dth, dvb, T, init, fcfg, spec, meas, P0=P0, lever_b=lever)
+    sm = rts_smooth(rec) if cfg.filter.smoother and rec.meas_idx.size > 1 else None
+    ref = None
+    if cfg.reference:
+        from ..io.reference import read_rtklib_pos
+        _require_file(cfg.reference, "run.reference")
+        ref = read_rtklib_pos(cfg.reference)
+    withheld = in_windows(spp.sow[rows], windows)
+    res = ProcessResult(cfg, T, sow0, gnss.week0, i0, rec, sm, spp, k, () if pos_in else gnss.sats, info, {}, ref,
+                        rows, withheld)
+    stats = compute_stats(res, use)
+    return dataclasses.replace(res, stats=stats)
+
+
+def _pos_measurements(fx, k, eu, wh):
+    """Loose epochs from external fixes (rows ``eu`` of ``fx``; ``wh`` withheld: sigma 0)."""
+    from ..estimation.engine import LooseEpochs
+    sig = fx.sigma[eu].copy()
+    sig[wh] = 0.0
+    keep = fx.valid[eu] | wh
+    rows = eu[keep]
+    z = np.concatenate([fx.r_e[rows], np.nan_to_num(fx.v_e[rows])], 1)
+    return LooseEpochs(k[rows], np.ascontiguousarray(z), np.ascontiguousarray(sig[keep])), rows
+
+
+def _raw_spp(cfg, gnss, ge, dt_all):
+    from ..gnss.spp import SppConfig, solve_spp
+    klob = getattr(gnss.nav, "klobuchar", None)
+    spp_cfg = SppConfig(el_mask=cfg.gnss.el_mask, iono=cfg.gnss.iono and klob is not None, tropo=cfg.gnss.tropo,
+                        prr_sigma_m_s=cfg.gnss.prr_sigma)
+    sow_e = gnss.sow[ge]
+    pr_e = gnss.pr[ge] - np.where(np.isfinite(gnss.prr[ge]), gnss.prr[ge], 0.0) * dt_all[ge, None]
+    prr_e = gnss.prr[ge]
+    tag_e = sow_e - dt_all[ge]
+    spp = solve_spp(gnss.week0, tag_e, gnss.sats, pr_e, gnss.nav, spp_cfg, prr=prr_e)
+    return spp, (pr_e, prr_e, tag_e, klob)
+
+
+def _raw_measurements(cfg, gnss, spp, prep, k, use, eu, wh, T, sow0, log, r0, C_eb0, v0, lever, info):
+    """Tight epochs (pseudorange + rate) or loose epochs from the SPP fixes; the initial
+    clock. Returns ``(meas, rows, cdt, cddt)``; ``rows`` the SPP row of each epoch."""
+    from ..estimation.engine import LooseEpochs
+    from ..gnss.preprocess import prepare_tight
+    from ..time import GpsTime
+    pr_e, prr_e, tag_e, klob = prep
+    t0 = GpsTime(gnss.week0, sow0)
     # approximate receiver positions for the atmosphere models (SPP, held over gaps)
     r_apx = spp.r_e[use].copy()
     okr = np.all(np.isfinite(r_apx), 1)
@@ -134,29 +215,23 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | None = None) -> Proce
                     cddt = float((sc[b] - sc[a]) / ((k[use][b] - k[use][a]) * T))
             cdt -= cddt * ep.idx[e] * T        # back to the filter start (processing time 0)
             break
-    init = NavInit(C_eb0, v0, r0, cdt, cddt, p0)
-    dth = log.dtheta_b[i0:]
-    dvb = log.dv_b[i0:]
+    okm_w = ep.ok.copy()
+    okm_w[wh] = False                                  # outage windows: no update
     if cfg.filter.coupling == "tight":
-        meas = ep
-    else:
-        sv = spp.valid[use] & np.all(np.isfinite(spp.v_e[use]), 1)
-        cx = spp.cov_x[use]
-        cv = spp.cov_v[use]
-        scale_p = (cfg.gnss.pr_sigma / 0.5) ** 2          # SPP weights assume ~0.5 m UERE
-        ps = np.sqrt(np.maximum(np.trace(cx[:, :3, :3], axis1=1, axis2=2) / 3 * scale_p, 1e-4))
-        vs = np.sqrt(np.maximum(np.trace(cv[:, :3, :3], axis1=1, axis2=2) / 3, 1e-6))
-        z = np.concatenate([spp.r_e[use], spp.v_e[use]], 1)
-        sig = np.concatenate([np.repeat(ps[:, None], 3, 1), np.repeat(vs[:, None], 3, 1)], 1)
-        meas = LooseEpochs(ep.idx[sv], np.ascontiguousarray(z[sv]), np.ascontiguousarray(np.nan_to_num(sig[sv])))
-    rec = run_recording_filter(None, dth, dvb, T, init, fcfg, spec, meas, P0=P0, lever_b=lever)
-    sm = rts_smooth(rec) if cfg.filter.smoother and rec.meas_idx.size > 1 else None
-    ref = None
-    if cfg.reference:
-        from ..io.reference import read_rtklib_pos
-        _require_file(cfg.reference, "run.reference")
-        ref = read_rtklib_pos(cfg.reference)
-    res = ProcessResult(cfg, T, sow0, gnss.week0, i0, rec, sm, spp, k, gnss.sats, info, {}, ref)
-    stats = compute_stats(res, use)
-    return dataclasses.replace(res, stats=stats)
-
+        return dataclasses.replace(ep, ok=okm_w), eu, cdt, cddt
+    # loose from the SPP fixes: position always (when valid), velocity only with Doppler
+    sv = spp.valid[use] & np.all(np.isfinite(spp.r_e[use]), 1)
+    hv = np.all(np.isfinite(spp.v_e[use]), 1)
+    cx = spp.cov_x[use]
+    cv = spp.cov_v[use]
+    scale_p = (cfg.gnss.pr_sigma / 0.5) ** 2          # SPP weights assume ~0.5 m UERE
+    ps = np.sqrt(np.maximum(np.trace(cx[:, :3, :3], axis1=1, axis2=2) / 3 * scale_p, 1e-4))
+    vs = np.sqrt(np.maximum(np.nan_to_num(np.trace(cv[:, :3, :3], axis1=1, axis2=2) / 3), 1e-6))
+    z = np.nan_to_num(np.concatenate([spp.r_e[use], spp.v_e[use]], 1))
+    sig = np.concatenate([np.repeat(ps[:, None], 3, 1), np.repeat(np.where(hv, vs, 0.0)[:, None], 3, 1)], 1)
+    sig[wh] = 0.0
+    keep = sv | wh
+    if not keep.any():
+        raise ValueError("loose coupling: no single-point fix to use")
+    return (LooseEpochs(ep.idx[keep], np.ascontiguousarray(z[keep]), np.ascontiguousarray(np.nan_to_num(sig[keep]))),
+            eu[keep], cdt, cddt)

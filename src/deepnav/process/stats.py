@@ -18,6 +18,21 @@ def _ant(res, C, r):
     return r + np.einsum("kij,j->ki", C, lever)
 
 
+def _rows(res, use):
+    """SPP (or fix) row of each forward epoch (``res.ep_rows``; old results: the used rows)."""
+    return np.asarray(res.ep_rows) if res.ep_rows is not None else np.flatnonzero(use)
+
+
+def _expected_sigmas(res, rows):
+    """(horizontal per axis, vertical) expected sigma of the fixes: ``HDOP pr_sigma /
+    sqrt 2``, ``VDOP pr_sigma`` for SPP; the file's (scaled) sigmas for external fixes."""
+    spp = res.spp
+    if hasattr(spp, "sig_h"):
+        return spp.sig_h[rows], spp.sig_u[rows]
+    u = res.config.gnss.pr_sigma
+    return spp.hdop[rows] * u / math.sqrt(2), spp.vdop[rows] * u
+
+
 def compute_stats(res: ProcessResult, use) -> dict:
     """Numbers for the report (all SI unless the key says otherwise)."""
     rec = res.forward
@@ -44,16 +59,16 @@ def compute_stats(res: ProcessResult, use) -> dict:
     st["scalars_per_epoch_min"] = int(np.min(rec.nmeas)) if rec.nmeas.size else 0
     # SPP agreement (antenna positions) at the epochs; posterior and prior
     spp = res.spp
-    eu = np.flatnonzero(use)
+    eu = _rows(res, use)                # SPP row of each forward epoch
     ok = spp.valid[eu] & np.all(np.isfinite(spp.r_e[eu]), 1)
-    j = np.arange(eu.size)[ok]          # epoch rows of the forward record (same order)
+    if res.withheld is not None:
+        ok &= ~res.withheld             # outage windows: the fix was not used
+    j = np.arange(eu.size)[ok]          # epoch rows of the forward record
     if j.size:
         r_post = _ant(res, rec.ep_C[j], rec.ep_r[j])
         r_prior = _ant(res, rec.ep_C[j], rec.ep_r[j] + rec.dx[j][:, L.pos])
         C = _enu_of(spp.r_e[eu][ok])
-        uere = res.config.gnss.pr_sigma
-        exp_h = spp.hdop[eu][ok] * uere / np.sqrt(2)
-        exp_u = spp.vdop[eu][ok] * uere
+        exp_h, exp_u = _expected_sigmas(res, eu[ok])
         for tag, rr in (("post", r_post), ("prior", r_prior)):
             d = np.einsum("kji,kj->ki", C, spp.r_e[eu][ok] - rr)
             zE, zN, zU = d[:, 0] / exp_h, d[:, 1] / exp_h, d[:, 2] / exp_u
@@ -66,7 +81,8 @@ def compute_stats(res: ProcessResult, use) -> dict:
                 "expected_sigma_u_m_median": float(np.median(exp_u)),
                 "z_std_enu": [float(np.std(zE)), float(np.std(zN)), float(np.std(zU))],
                 "frac_within_3sigma": float(np.mean((np.abs(zE) < 3) & (np.abs(zN) < 3) & (np.abs(zU) < 3)))}
-        st["spp_pdop_median"] = float(np.median(spp.pdop[eu][ok]))
+        st["spp_pdop_median"] = float(np.median(spp.pdop[eu][ok])) if np.isfinite(spp.pdop[eu][ok]).any() \
+            else float("nan")
         st["spp_nsat_median"] = float(np.median(spp.n_used[eu][ok]))
     # continuity: corrections at the resets against their predicted sigma
     dP = np.diagonal(rec.Pm - rec.Pp, axis1=1, axis2=2)
@@ -170,15 +186,14 @@ def spp_comparison_table(res: ProcessResult):
     import pyarrow as pa
     rec = res.forward
     spp = res.spp
-    sel = np.flatnonzero(res.spp_k >= 1)      # SPP rows of the filter epochs, same order
+    sel = _rows(res, res.spp_k >= 1)          # SPP rows of the filter epochs, same order
     r_post = _ant(res, rec.ep_C, rec.ep_r)
     rs = spp.r_e[sel]
     okr = np.all(np.isfinite(rs), 1)
     C = _enu_of(np.where(okr[:, None], rs, r_post))
     d = np.einsum("kji,kj->ki", C, rs - r_post)
-    u = res.config.gnss.pr_sigma
     return pa.table({"t_s": rec.meas_idx * res.T, "gps_sow": res.sow0 + rec.meas_idx * res.T,
                      "n_used": spp.n_used[sel], "pdop": spp.pdop[sel], "hdop": spp.hdop[sel], "vdop": spp.vdop[sel],
                      "d_e_m": d[:, 0], "d_n_m": d[:, 1], "d_u_m": d[:, 2],
-                     "sig_h_m": spp.hdop[sel] * u / math.sqrt(2), "sig_u_m": spp.vdop[sel] * u,
+                     "sig_h_m": _expected_sigmas(res, sel)[0], "sig_u_m": _expected_sigmas(res, sel)[1],
                      "filter_nmeas": rec.nmeas})
