@@ -143,8 +143,10 @@ def sim():
     tb = simulate_observables(track, nav, T0, cfg, np.random.default_rng(2024), rate_hz=1.0,
                               vis=VisibilityConfig(el_mask=10 * DEG))
     week0, sow, sats, pr, prr, k = epochs_from_table(tb)
+    # iono=False: the simulation has no ionosphere (with iono=True and no broadcast
+    # model the SPP would carry an inflated ionospheric sigma, by design)
     scfg = SppConfig(sigma_a_m=SIG, sigma_b_m=0.0, sigma_eph_m=0.0, iono_k=0.0, tropo_k=0.0,
-                     prr_sigma_m_s=0.1, el_mask=5 * DEG)
+                     prr_sigma_m_s=0.1, el_mask=5 * DEG, iono=False)
     return nav, tb, (week0, sow, sats, pr, prr), scfg
 
 

@@ -20,6 +20,21 @@ In semicircles (sc), elevation ``E``, azimuth ``A`` (rad), user ``phi_u, lam_u``
 
 ``I = c T_iono`` on L1; another frequency f scales by ``(F_L1/f)^2``.
 
+Ionosphere: BeiDou Klobuchar (BDS-SIS-ICD-B1I-3.0, 5.2.4.7)
+------------------------------------------------------------
+Eight BDSA/BDSB coefficients, geographic (not geomagnetic) pierce latitude, shell
+``h = 375 km``, Earth radius ``R = 6378 km``, BDT seconds of day ``t_E``::
+
+    psi   = pi/2 - E - asin(R/(R+h) cos E)                 (rad)
+    phi_M = asin(sin phi_u cos psi + cos phi_u sin psi cos A)
+    lam_M = lam_u + asin(sin psi sin A / cos phi_M)
+    t     = (t_E + 43200 lam_M / pi)  mod 86400
+    A2    = max(0, sum alpha_n |phi_M/pi|^n),   A4 = clip(sum beta_n |phi_M/pi|^n, 72000, 172800)
+    I_z   = 5e-9 + A2 cos(2 pi (t - 50400) / A4)  if |t - 50400| < A4/4,  else 5e-9   (s)
+    T_iono(B1I) = I_z / sqrt(1 - (R/(R+h) cos E)^2)
+
+(:func:`bds_klobuchar_delay_s`; scaled to another carrier by ``(F_B1I/f)^2``.)
+
 **Vehicles above the ground (documented model).** Klobuchar describes the total
 slant electron content seen from the ground. For a receiver at height ``h`` only the
 electrons *above* it delay the signal. The vertical electron density is modelled as
@@ -70,7 +85,7 @@ from scipy.special import erfc
 from ..constants import C_LIGHT, F_L1
 
 __all__ = [
-    "klobuchar_delay_s", "klobuchar_delay_m", "iono_fraction_above", "iono_delay_m",
+    "bds_klobuchar_delay_s", "iono_obliquity", "klobuchar_delay_s", "klobuchar_delay_m", "iono_fraction_above", "iono_delay_m",
     "standard_atmosphere", "saastamoinen_zenith", "niell_mapping", "tropo_delay_m",
     "IONO_SHELL_M", "IONO_SCALE_M", "IONO_ZERO_M", "TROPO_TOP_M",
 ]
@@ -111,6 +126,40 @@ def klobuchar_delay_s(alpha, beta, lat, lon, az, el, tow):
     x2 = x * x
     day = F * (5e-9 + amp * (1.0 - x2 / 2.0 + x2 * x2 / 24.0))
     return np.where(np.abs(x) < 1.57, day, F * 5e-9)
+
+
+_BDS_R = 6378e3
+_BDS_H = 375e3
+
+
+def iono_obliquity(el, shell_m: float = _BDS_H, radius_m: float = _BDS_R):
+    """Single-layer slant factor ``1 / sqrt(1 - (R/(R+h) cos el)^2)`` (el rad)."""
+    c = radius_m / (radius_m + shell_m) * np.cos(np.maximum(np.asarray(el, dtype=float), 0.0))
+    return 1.0 / np.sqrt(1.0 - c * c)
+
+
+def bds_klobuchar_delay_s(alpha, beta, lat, lon, az, el, t_bdt_sow):
+    """BeiDou Klobuchar B1I ionospheric delay (s), BDS-SIS-ICD-B1I-3.0 5.2.4.7 (module doc).
+
+    alpha, beta (4,) BDSA/BDSB (s, s/sc, ...); lat, lon (rad) user; az, el (rad);
+    t_bdt_sow BDT seconds of week (``GPST - 14 s``)."""
+    alpha = np.asarray(alpha, dtype=float)
+    beta = np.asarray(beta, dtype=float)
+    lat, lon, az, el, t = np.broadcast_arrays(*(np.asarray(v, dtype=float)
+                                                for v in (lat, lon, az, el, t_bdt_sow)))
+    el = np.maximum(el, 0.0)
+    k = _BDS_R / (_BDS_R + _BDS_H) * np.cos(el)
+    psi = 0.5 * np.pi - el - np.arcsin(k)
+    phi_m = np.arcsin(np.clip(np.sin(lat) * np.cos(psi) + np.cos(lat) * np.sin(psi) * np.cos(az),
+                              -1.0, 1.0))
+    lam_m = lon + np.arcsin(np.clip(np.sin(psi) * np.sin(az) / np.cos(phi_m), -1.0, 1.0))
+    tl = np.mod(np.mod(t, 86400.0) + 43200.0 * lam_m / np.pi, 86400.0)
+    x = np.abs(phi_m / np.pi)
+    a2 = np.maximum(alpha[0] + x * (alpha[1] + x * (alpha[2] + x * alpha[3])), 0.0)
+    a4 = np.clip(beta[0] + x * (beta[1] + x * (beta[2] + x * beta[3])), 72000.0, 172800.0)
+    dt = tl - 50400.0
+    iz = np.where(np.abs(dt) < a4 / 4.0, 5e-9 + a2 * np.cos(2.0 * np.pi * dt / a4), 5e-9)
+    return iz / np.sqrt(1.0 - k * k)
 
 
 def klobuchar_delay_m(alpha, beta, lat, lon, az, el, tow, freq_hz: float = F_L1):

@@ -1,22 +1,39 @@
-"""Single-point positioning: weighted least squares, DOPs, residuals, RAIM (FDE).
+"""Single-point positioning: weighted least squares, DOPs, residuals, RAIM (FDE), for
+GPS, Galileo and BeiDou (MEO, IGSO, GEO), single or dual frequency.
 
-Frame ECEF (WGS-84), units m, s. Per epoch, GPS L1 C/A pseudoranges ``P_j`` at
-the receiver time tag ``t_R`` (GPST, the receiver's clock).
+Frame ECEF (WGS-84), units m, s. Per epoch, code pseudoranges ``P_j`` at the receiver
+time tag ``t_R`` (GPST, the receiver's clock).
 
 Transmit time and satellite state (independent of the receiver clock because
 ``P`` contains it): ``t_s = t_R - P/c - dt_s(t_s)`` (two evaluations); satellite
-ECEF position ``r_s`` at ``t_s``.
+ECEF position ``r_s`` at ``t_s`` (broadcast ephemerides in GPST: BDT = GPST - 14 s and
+GST are converted by the navigation reader; BeiDou GEO by its own rotation).
 
-Pseudorange model (:func:`pseudorange_model`), state ``x = [r (3), c dt_r]``::
+State ``x = [r (3), c dt_1 .. c dt_K]``: **one receiver clock per system** (GPS,
+Galileo, BeiDou), so the inter-system biases -- receiver hardware delays and the
+residual GPST-GST / GPST-BDT offsets -- are estimated, not assumed; ``clk_m`` is the
+clock of the first system of ``cfg.systems`` that has satellites, ``clk_sys_m`` all.
 
-    P_hat = |r_s - r| + (OMEGA_E / c)(x_s y - y_s x) + c dt_r - c (dt_s - TGD) + I + T
-    H_j   = [-u_j + (OMEGA_E / c)(-y_s, x_s, 0),  1],     u_j = (r_s - r) / |r_s - r|
+Pseudorange model (:func:`pseudorange_model`), satellite j of system k::
 
-(first-order Sagnac term; Klobuchar ``I`` from the navigation header; ``T``
-Saastamoinen with Niell mapping, see :mod:`deepnav.gnss.atmosphere`).
+    P_hat = |r_s - r| + (OMEGA_E / c)(x_s y - y_s x) + c dt_k - c (dt_s - g) + I + T
+    H_j   = [-u_j + (OMEGA_E / c)(-y_s, x_s, 0),  e_k],    u_j = (r_s - r) / |r_s - r|
 
-Pseudorange-rate model (:func:`range_rate_model`), state ``y = [v (3), c ddt_r]``,
-from Doppler ``rhodot = -lambda_L1 D1``::
+``g`` is the signal's group delay (GPS TGD x gamma, Galileo BGD, BeiDou TGD1/TGD2;
+table in :mod:`deepnav.gnss.spp_signals`); with two frequencies the
+ionosphere-free code and clock ``P_IF = a1 P1 - a2 P2``, ``dt_IF = dt_s - (a1 g1 -
+a2 g2)`` are used and ``I = 0``. Single frequency: ``I`` from the system's broadcast
+model -- GPS Klobuchar for GPS and Galileo (NeQuick-G is not implemented), BeiDou
+Klobuchar (BDSA/BDSB) for BeiDou, else the GPS one -- scaled by ``(f_ref / f)^2``.
+With no model the delay is left in and its uncertainty carried:
+``sigma_I = iono_sigma_zenith_m * F(el) * (F_L1 / f)^2`` (single-layer obliquity F,
+default 5 m zenith) and ``meta['iono']`` says so. ``T``: Saastamoinen with Niell
+mapping (:mod:`deepnav.gnss.atmosphere`). ``cfg.iono = False`` declares that the
+signal has no ionospheric delay (simulations without it): no term, no inflation.
+
+Pseudorange-rate model (:func:`range_rate_model`), state ``y = [v (3), c ddt_r]``
+(one drift: one oscillator), from Doppler ``rhodot = -lambda D`` (ionosphere-free
+combination of the two rates when both exist and ``doppler_if``)::
 
     rhodot_hat = u . (v_s - v) + (OMEGA_E/c)(v_sx y + x_s v_y - v_sy x - y_s v_x)
                  + c ddt_r - c ddt_s
@@ -24,47 +41,59 @@ from Doppler ``rhodot = -lambda_L1 D1``::
 
 (the light-time rate factor ``1/(1 + u.v_s/c)``, < 3 mm/s, is neglected here).
 
-Weights ``W = diag(1/sigma_j^2)``::
+Weights ``W = diag(1/sigma_j^2)``, per signal ``i`` of the measurement::
 
-    sigma_j^2 = a^2 + b^2 / sin^2(el) + sigma_eph^2 + (k_I I_j)^2 + (k_T T_j)^2
+    s_i^2     = a^2 + b^2 / sin^2(el) + s_cn0^2 10^((C/N0_ref - C/N0_i)/10) + std_i^2
+    sigma_j^2 = sum_i c_i^2 s_i^2 + sigma_eph^2 + (k_I I_j)^2 + (k_T T_j)^2
+                + sigma_I^2 (no model) + sigma_g^2 (unknown group delay)
 
-Gauss-Newton to ``|dx| < 1e-4 m``. DOPs from ``Q = (H^T H)^-1`` with the position
-block rotated to local ENU: ``GDOP = sqrt(tr Q)``, ``PDOP``, ``HDOP`` (E, N),
-``VDOP`` (U), ``TDOP``.
+(``c = 1`` single frequency, ``c = (a1, a2)`` ionosphere-free; the C/N0 term only
+where C/N0 is known in dB-Hz, ``std_i`` the receiver-reported code sigma where it
+has one). Rates: ``prr_sigma^2 (a1^2 + a2^2)`` for a combined rate.
 
-RAIM: global test ``SSE = v^T W v`` against ``chi2_{1-p_fa}(n - 4)``; on failure
-(and ``n - 1 >= 5``) the satellite with the largest normalized residual
-``|v_j| / sqrt((W^-1 - H (H^T W H)^-1 H^T)_jj)`` is excluded, the solution redone
-and re-tested, up to ``max_exclusions`` times.
+Gauss-Newton to ``|dx| < 1e-4 m``, all epochs at once (:mod:`deepnav.gnss.spp_batch`).
+DOPs from ``Q = (H^T H)^-1`` with the position block rotated to local ENU:
+``PDOP``, ``HDOP`` (E, N), ``VDOP`` (U), ``TDOP`` (reference clock),
+``GDOP = sqrt(PDOP^2 + TDOP^2)``.
+
+RAIM: global test ``SSE = v^T W v`` against ``chi2_{1-p_fa}(n - 3 - K_used)``; on
+failure (and one more satellite than the minimum left) the satellite with the
+largest normalized residual ``|v_j| / sqrt((W^-1 - H (H^T W H)^-1 H^T)_jj)`` is
+excluded, the solution redone and re-tested, up to ``max_exclusions`` times.
 """
 from __future__ import annotations
 
+import datetime as _dt
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.stats import chi2
 
-from ..constants import C_LIGHT, DEG, F_L1, OMEGA_E, SECONDS_PER_WEEK
+from ..constants import C_LIGHT, DEG, F_B1I, F_L1, OMEGA_E, SECONDS_PER_WEEK
 from ..earth import dcm_en_enu, ecef_to_geodetic
 from ..time import GpsTime
-from . import atmosphere as atm
+from . import spp_signals as sig
+from .spp_batch import (IONO_BDS_KLOB, IONO_GPS_KLOB, IONO_INFLATE, IONO_NONE, NO_SOLUTION,
+                        RAIM_EXCLUDED, RAIM_FAIL, RAIM_OK, RAIM_UNTESTED, Batch, dops_batch,
+                        solve_batch, velocity_batch)
 
 __all__ = ["SppConfig", "SppSolution", "pseudorange_model", "range_rate_model", "dops",
            "solve_spp", "solve_spp_obs", "epochs_from_table", "satellite_states_at_transmit",
            "RAIM_OK", "RAIM_EXCLUDED", "RAIM_FAIL", "RAIM_UNTESTED", "NO_SOLUTION"]
 
 LAMBDA_L1 = C_LIGHT / F_L1
-
-RAIM_OK = 0          # global test passed
-RAIM_EXCLUDED = 1    # passed after excluding one or more satellites
-RAIM_FAIL = 2        # test failed and exclusion impossible or exhausted
-RAIM_UNTESTED = 3    # n - 4 == 0: no redundancy
-NO_SOLUTION = 4      # fewer than 4 usable satellites or no convergence
+_SYS_ORDER = "GECRJIS"
 
 
 @dataclass(frozen=True)
 class SppConfig:
-    """SPP settings (angles rad, lengths m). See the module doc for the models."""
+    """SPP settings (angles rad, lengths m). See the module doc for the models.
+
+    iono_free: use the ionosphere-free combination where two frequencies are
+    observed (:func:`solve_spp_obs`); doppler_if: combine the Dopplers too;
+    iono_sigma_zenith_m: L1 zenith sigma carried when no ionosphere model exists;
+    gd_unknown_sigma_m: sigma added when a signal's group delay is not broadcast;
+    sigma_cn0_m, cn0_ref_dbhz: C/N0 weighting term; use_rcv_std: add the receiver's
+    reported code sigma."""
 
     el_mask: float = 10.0 * DEG
     sigma_a_m: float = 0.3
@@ -83,6 +112,13 @@ class SppConfig:
     max_exclusions: int = 2
     max_iter: int = 12
     systems: str = "G"
+    iono_free: bool = False
+    doppler_if: bool = True
+    iono_sigma_zenith_m: float = 5.0
+    gd_unknown_sigma_m: float = 1.5
+    sigma_cn0_m: float = 0.3
+    cn0_ref_dbhz: float = 45.0
+    use_rcv_std: bool = True
 
 
 @dataclass(frozen=True)
@@ -90,13 +126,16 @@ class SppSolution:
     """Per-epoch solutions (E epochs, S satellites).
 
     week (E,), sow (E,) receiver time tags; r_e (E,3) m; clk_m (E,) receiver clock
-    bias c dt_r (m); v_e (E,3) m/s and clk_drift_m_s (E,) (NaN without Doppler);
-    n_used (E,); gdop, pdop, hdop, vdop, tdop (E,); sse (E,) weighted sum of squared
-    residuals, threshold (E,); raim (E,) status code; residual_m (E,S) post-fit
-    pseudorange residuals of used satellites (NaN otherwise); residual_rate_m_s (E,S);
-    el, az (E,S) rad; used (E,S) bool; excluded (E,S) bool (by RAIM); sats (S,);
-    cov_x (E,4,4) covariance of [r_e, c dt_r] (m^2) and cov_v (E,4,4) of
-    [v_e, c ddt_r] ((m/s)^2) implied by the weights, ``(H^T W H)^-1``."""
+    bias c dt_r (m) of the reference system; v_e (E,3) m/s and clk_drift_m_s (E,) (NaN
+    without Doppler); n_used (E,); gdop, pdop, hdop, vdop, tdop (E,); sse (E,) weighted
+    sum of squared residuals, threshold (E,); raim (E,) status code; residual_m (E,S)
+    post-fit pseudorange residuals of used satellites (NaN otherwise);
+    residual_rate_m_s (E,S); el, az (E,S) rad; used (E,S) bool; excluded (E,S) bool (by
+    RAIM); sats (S,); cov_x (E,4,4) covariance of [r_e, c dt_ref] (m^2) and cov_v
+    (E,4,4) of [v_e, c ddt_r] ((m/s)^2) implied by the weights, ``(H^T W H)^-1``;
+    clk_sys_m {system: (E,) m} the clock of every system (NaN where it has no used
+    satellite); ref_sys (E,) the system letter of ``clk_m``; meta: config, the
+    ionosphere treatment per system (``meta['iono']``), signal counts."""
 
     week: np.ndarray
     sow: np.ndarray
@@ -123,6 +162,8 @@ class SppSolution:
     cov_x: np.ndarray | None = None
     cov_v: np.ndarray | None = None
     meta: dict = field(default_factory=dict)
+    clk_sys_m: dict = field(default_factory=dict)
+    ref_sys: np.ndarray | None = None
 
     @property
     def valid(self) -> np.ndarray:
@@ -197,13 +238,14 @@ def satellite_states_at_transmit(nav, sats, week0: int, sow_rcv, pr):
 
     sow_rcv (E,) receiver tags in seconds of ``week0`` (may exceed a week); pr (E,S).
     Returns dict of arrays: pos (E,S,3), vel (E,S,3), clk (E,S), drift (E,S),
-    tgd (E,S), valid (E,S)."""
+    tgd (E,S), rec (E,S) ephemeris row (-1 none), valid (E,S)."""
     E, S = pr.shape
     pos = np.full((E, S, 3), np.nan)
     vel = np.full((E, S, 3), np.nan)
     clk = np.full((E, S), np.nan)
     drift = np.full((E, S), np.nan)
     tgd = np.full((E, S), np.nan)
+    rec = np.full((E, S), -1, np.int64)
     valid = np.zeros((E, S), bool)
     for j, sat in enumerate(sats):
         m = np.isfinite(pr[:, j])
@@ -215,127 +257,49 @@ def satellite_states_at_transmit(nav, sats, week0: int, sow_rcv, pr):
         st = nav.sat_state(sat, week0, t1 - c1)
         pos[m, j], vel[m, j], clk[m, j] = st.pos_e, st.vel_e, st.clk_s
         drift[m, j], tgd[m, j] = st.clk_drift, st.tgd_s
+        rec[m, j] = np.asarray(getattr(st, "record", np.full(m.sum(), -1)))
         valid[m, j] = np.asarray(st.valid, bool) & np.all(np.isfinite(st.pos_e), axis=-1)
-    return dict(pos=pos, vel=vel, clk=clk, drift=drift, tgd=tgd, valid=valid)
+    return dict(pos=pos, vel=vel, clk=clk, drift=drift, tgd=tgd, rec=rec, valid=valid)
 
 
-def _corrections(cfg, klob, r, rs, clk, tgd, tow, doy):
-    """Elevation, azimuth, iono, tropo and the additive correction for one epoch."""
-    lat, lon, h = ecef_to_geodetic(r)
-    C = dcm_en_enu(lat, lon)
-    d = rs - r
-    enu = d @ C
-    el = np.arctan2(enu[:, 2], np.hypot(enu[:, 0], enu[:, 1]))
-    az = np.mod(np.arctan2(enu[:, 0], enu[:, 1]), 2 * np.pi)
-    ok_pos = np.linalg.norm(r) > 6.0e6 and abs(h) < 1e6
-    iono = np.zeros(len(el))
-    tropo = np.zeros(len(el))
-    if ok_pos:
-        if cfg.iono and klob is not None:
-            iono = atm.klobuchar_delay_m(klob[0], klob[1], lat, lon, az, el, tow)
-        if cfg.tropo:
-            tropo = atm.tropo_delay_m(lat, h, el, doy, cfg.tropo_mapping)
-    sat_clk = clk - (tgd if cfg.use_tgd else 0.0)
-    corr = -C_LIGHT * sat_clk + iono + tropo
-    return el, az, iono, tropo, corr, ok_pos
-
-
-def _wls(H, v, w):
-    """Weighted LS step and covariance: dx = (H^T W H)^-1 H^T W v."""
-    HW = H.T * w
-    N = HW @ H
-    Ninv = np.linalg.inv(N)
-    return Ninv @ (HW @ v), Ninv
-
-
-def _solve_position(cfg, klob, pr, rs, clk, tgd, tow, doy, x0, use):
-    """Gauss-Newton on the satellites selected by ``use`` (bool mask). Returns
-    (x, residuals over all sats, sigma over all sats, el, az, Ninv, H over all,
-    converged, use mask after the elevation mask)."""
-    x = x0.copy()
-    use = use.copy()
-    conv = False
-    for it in range(cfg.max_iter):
-        el, az, iono, tropo, corr, ok_pos = _corrections(cfg, klob, x[:3], rs, clk, tgd, tow, doy)
-        u_now = use & ((el >= cfg.el_mask) | (not ok_pos))
-        if u_now.sum() < 4:
-            return x, None, None, el, az, None, None, False, u_now
-        pred, H, _ = pseudorange_model(x, rs, corr, cfg.sagnac)
-        sel = np.sin(np.clip(el, 1.0 * DEG, None))
-        var = cfg.sigma_a_m ** 2 + (cfg.sigma_b_m / sel) ** 2 + cfg.sigma_eph_m ** 2 \
-            + (cfg.iono_k * iono) ** 2 + (cfg.tropo_k * tropo) ** 2
-        if not ok_pos:
-            var = np.full(len(el), 100.0 ** 2)
-        v = pr - pred
-        try:
-            dx, Ninv = _wls(H[u_now], v[u_now], 1.0 / var[u_now])
-        except np.linalg.LinAlgError:
-            return x, None, None, el, az, None, None, False, u_now
-        x = x + dx
-        if np.linalg.norm(dx) < 1e-4 and ok_pos:
-            conv = True
-            break
-    el, az, iono, tropo, corr, ok_pos = _corrections(cfg, klob, x[:3], rs, clk, tgd, tow, doy)
-    u_now = use & (el >= cfg.el_mask)
-    pred, H, _ = pseudorange_model(x, rs, corr, cfg.sagnac)
-    sel = np.sin(np.clip(el, 1.0 * DEG, None))
-    var = cfg.sigma_a_m ** 2 + (cfg.sigma_b_m / sel) ** 2 + cfg.sigma_eph_m ** 2 \
-        + (cfg.iono_k * iono) ** 2 + (cfg.tropo_k * tropo) ** 2
-    if u_now.sum() < 4:
-        return x, None, None, el, az, None, None, False, u_now
-    Ninv = np.linalg.inv((H[u_now].T / var[u_now]) @ H[u_now])
-    return x, pr - pred, np.sqrt(var), el, az, Ninv, H, conv, u_now
-
-
-def _epoch(cfg, klob, pr, rs, clk, tgd, tow, doy, x0, avail):
-    """One epoch with RAIM/FDE. Returns a dict."""
-    use = avail.copy()
-    excluded = np.zeros_like(avail)
-    res = None
-    for n_excl in range(cfg.max_exclusions + 1):
-        x, v, sig, el, az, Ninv, H, conv, use_m = _solve_position(cfg, klob, pr, rs, clk, tgd,
-                                                                    tow, doy, x0, use)
-        if v is None or not conv:
-            return dict(x=x, status=NO_SOLUTION, use=use_m, excluded=excluded, el=el, az=az,
-                        v=None, sse=np.nan, thr=np.nan, H=None)
-        n = int(use_m.sum())
-        w = 1.0 / sig[use_m] ** 2
-        sse = float(np.sum(w * v[use_m] ** 2))
-        dof = n - 4
-        thr = float(chi2.ppf(1.0 - cfg.p_fa, dof)) if dof > 0 else np.nan
-        res = dict(x=x, use=use_m, excluded=excluded.copy(), el=el, az=az, v=v, sse=sse,
-                   thr=thr, H=H, Ninv=Ninv)
-        if not cfg.raim:
-            res["status"] = RAIM_UNTESTED if dof == 0 else RAIM_OK
-            return res
-        if dof == 0:
-            res["status"] = RAIM_UNTESTED
-            return res
-        if sse <= thr:
-            res["status"] = RAIM_OK if n_excl == 0 else RAIM_EXCLUDED
-            return res
-        if n - 1 < 5 or n_excl == cfg.max_exclusions:
-            res["status"] = RAIM_FAIL
-            return res
-        # normalized residuals: Cov(v) = W^-1 - H N^-1 H^T
-        Hu = H[use_m]
-        cov_v = np.diag(sig[use_m] ** 2) - Hu @ Ninv @ Hu.T
-        nr = np.abs(v[use_m]) / np.sqrt(np.clip(np.diag(cov_v), 1e-12, None))
-        j = np.flatnonzero(use_m)[int(np.argmax(nr))]
-        use[j] = False
-        excluded[j] = True
-        x0 = x
-    return res
+def _iono_models(nav, systems, cfg):
+    """{system: (model id, text)} for single-frequency signals."""
+    klob = getattr(nav, "klobuchar", None)
+    iono = getattr(nav, "iono", {}) or {}
+    bklob = (np.asarray(iono["BDSA"], float), np.asarray(iono["BDSB"], float)) \
+        if "BDSA" in iono and "BDSB" in iono else None
+    out = {}
+    for s in systems:
+        if not cfg.iono:
+            out[s] = (IONO_NONE, "none (iono=False: no ionospheric delay in the signal)")
+        elif s == "C" and bklob is not None:
+            out[s] = (IONO_BDS_KLOB, "BeiDou Klobuchar (BDSA/BDSB)")
+        elif klob is not None:
+            out[s] = (IONO_GPS_KLOB, "GPS Klobuchar" + (" (no NeQuick-G: GPS model used)"
+                                                        if s == "E" else
+                                                        " (no BDS coefficients)" if s == "C"
+                                                        else ""))
+        else:
+            out[s] = (IONO_INFLATE, f"NO MODEL: delay uncorrected, sigma inflated by "
+                                    f"{cfg.iono_sigma_zenith_m:g} m x obliquity x (f_L1/f)^2")
+    return out, klob, bklob
 
 
 def solve_spp(week0: int, sow_rcv, sats, pr, nav, cfg: SppConfig = SppConfig(), prr=None,
-              x0=None, doy=None) -> SppSolution:
-    """SPP for E epochs from L1 pseudoranges pr (E,S) m (NaN = absent), optional
-    pseudorange rates prr (E,S) m/s (``-lambda D1``). ``sow_rcv`` (E,) receiver time
+              x0=None, doy=None, *, code: sig.CodeObs | None = None) -> SppSolution:
+    """SPP for E epochs from code pseudoranges pr (E,S) m (NaN = absent), optional
+    pseudorange rates prr (E,S) m/s (``-lambda D``). ``sow_rcv`` (E,) receiver time
     tags in seconds of GPST week ``week0``; ``sats`` (S,) ids; nav a broadcast source
-    (``sat_state``, ``klobuchar``). ``x0`` optional initial [r_e, c dt_r]; each epoch
-    starts from the previous solution. ``doy`` day of year for the Niell mapping
-    (default: from week0/sow of the first epoch)."""
+    (``sat_state``, ``klobuchar``, ``iono``). ``x0`` optional initial [r_e, c dt_r]
+    (every epoch starts from it; default the Earth's centre). ``doy`` day of year for
+    the Niell mapping (default: from week0/sow of the first epoch).
+
+    ``code`` (:class:`~deepnav.gnss.spp_signals.CodeObs`, from
+    :func:`solve_spp_obs`) says which signal(s) each cell holds (group delays,
+    ionosphere-free pairs, C/N0 and receiver sigmas); without it every cell is the
+    system's legacy single-frequency signal (GPS L1 C/A, Galileo E1, BeiDou B1I:
+    ``dt_s - tgd`` of the record, GPS Klobuchar at L1 for all systems, as the
+    simulator does)."""
     sow_rcv = np.asarray(sow_rcv, dtype=float)
     pr = np.asarray(pr, dtype=float)
     E, S = pr.shape
@@ -343,82 +307,141 @@ def solve_spp(week0: int, sow_rcv, sats, pr, nav, cfg: SppConfig = SppConfig(), 
     sysmask = np.array([s[0] in cfg.systems for s in sats], bool)
     pr = np.where(sysmask[None, :], pr, np.nan)
     st = satellite_states_at_transmit(nav, sats, week0, sow_rcv, pr)
-    klob = getattr(nav, "klobuchar", None)
     if doy is None:
-        import datetime as _dt
         t = GpsTime(week0, float(sow_rcv[0]) if E else 0.0).to_datetime()
         doy = (t - _dt.datetime(t.year, 1, 1)).total_seconds() / 86400.0 + 1.0
-    out = {k: np.full(E, np.nan) for k in ("clk", "drift", "gdop", "pdop", "hdop", "vdop",
-                                           "tdop", "sse", "thr")}
-    r_e = np.full((E, 3), np.nan)
-    v_e = np.full((E, 3), np.nan)
-    n_used = np.zeros(E, np.int64)
-    status = np.full(E, NO_SOLUTION, np.int64)
-    resid = np.full((E, S), np.nan)
-    resid_r = np.full((E, S), np.nan)
-    el_all = np.full((E, S), np.nan)
-    az_all = np.full((E, S), np.nan)
-    used = np.zeros((E, S), bool)
-    excl = np.zeros((E, S), bool)
+    systems = [s for s in _SYS_ORDER if s in cfg.systems and any(x[0] == s for x in sats)]
+    if not systems:
+        systems = [cfg.systems[0] if cfg.systems else "G"]
+    sysk = np.array([systems.index(s[0]) if s[0] in systems else 0 for s in sats], np.int64)
+    imod, klob, bklob = _iono_models(nav, systems, cfg)
+    avail = st["valid"] & np.isfinite(pr)
+    # ------------------------------------------------------------ signals, clocks, weights
+    if code is None:
+        sig1 = np.broadcast_to(np.array([sig.default_signal(s) for s in sats]), (E, S))
+        sig2 = np.full((E, S), -1)
+        g1 = st["tgd"] if cfg.use_tgd else np.zeros((E, S))
+        sclk = st["clk"] - g1
+        freq = np.full((E, S), F_L1)
+        imodel = np.array([imod[s[0]][0] if s[0] in imod else IONO_NONE for s in sats])
+        imodel = np.where(imodel == IONO_BDS_KLOB, IONO_GPS_KLOB, imodel)   # legacy: L1 model
+        imodel = np.broadcast_to(imodel, (E, S)).copy()
+        nf = np.ones((E, S))
+        var_fix = np.zeros((E, S))
+        rnf = np.ones((E, S))
+        a1 = np.ones((E, S))
+        if klob is None and bklob is not None:
+            imodel[imodel == IONO_GPS_KLOB] = IONO_INFLATE
+    else:
+        sig1, sig2 = np.asarray(code.sig1), np.asarray(code.sig2)
+        dual = sig2 >= 0
+        f1 = np.where(sig1 >= 0, sig.FREQ[np.clip(sig1, 0, None)], F_L1)
+        f2 = np.where(dual, sig.FREQ[np.clip(sig2, 0, None)], np.nan)
+        den = f1 * f1 - np.where(dual, f2 * f2, 0.0)
+        a1 = np.where(dual, f1 * f1 / den, 1.0)
+        a2 = np.where(dual, np.nan_to_num(f2 * f2) / den, 0.0)
+        if cfg.use_tgd:
+            g1 = sig.group_delay_s(sig1, nav, st["rec"])
+            g2 = np.where(dual, sig.group_delay_s(sig2, nav, st["rec"]), 0.0)
+        else:
+            g1 = np.zeros((E, S))
+            g2 = np.zeros((E, S))
+        g = a1 * g1 - a2 * g2
+        unknown = ~np.isfinite(g) & avail
+        sclk = st["clk"] - np.nan_to_num(g)
+        freq = f1
+        imodel = np.array([imod[s[0]][0] if s[0] in imod else IONO_NONE for s in sats])
+        imodel = np.where(dual, IONO_NONE, imodel[None, :])
+        nf = a1 * a1 + a2 * a2
+        rnf = nf if cfg.doppler_if else np.ones((E, S))
+
+        def extra(cn0, std):
+            v = np.zeros((E, S))
+            if cfg.sigma_cn0_m > 0:
+                c = np.asarray(cn0, float)
+                v += np.where(np.isfinite(c), cfg.sigma_cn0_m ** 2
+                              * 10.0 ** ((cfg.cn0_ref_dbhz - np.nan_to_num(c)) / 10.0), 0.0)
+            if cfg.use_rcv_std:
+                sd = np.asarray(std, float)
+                v += np.where(np.isfinite(sd), sd * sd, 0.0)
+            return v
+        var_fix = a1 * a1 * extra(code.cn0_1, code.std1) + a2 * a2 * extra(code.cn0_2, code.std2)
+        var_fix = var_fix + np.where(unknown, cfg.gd_unknown_sigma_m ** 2, 0.0)
+    tow = np.mod(sow_rcv, SECONDS_PER_WEEK)
+    doy_e = doy + (sow_rcv - (sow_rcv[0] if E else 0.0)) / 86400.0
+    clean = avail & np.isfinite(sclk)
+    avail = clean
+    b = Batch(pr=np.where(avail, pr, 0.0),
+              rs=np.where(avail[..., None], st["pos"], np.array([2.6e7, 0.0, 0.0])),
+              sclk=np.where(avail, sclk, 0.0), freq=np.where(avail, freq, F_L1),
+              imodel=np.where(avail, imodel, IONO_NONE), nf=nf, var_fix=var_fix,
+              sysk=sysk, K=len(systems), tow=tow, doy=doy_e, klob=klob, bklob=bklob,
+              prr=None if prr is None else np.asarray(prr, float),
+              vs=st["vel"], drift=st["drift"], rnf=rnf)
+    P = 3 + b.K
+    xinit = np.zeros(P)
+    if x0 is not None:
+        x0 = np.asarray(x0, float)
+        xinit[:3] = x0[:3]
+        if len(x0) > 3:
+            xinit[3:] = x0[3]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        r = solve_batch(b, cfg, E, S, avail, xinit)
+    status, use = r["status"], r["use"]
+    ok = status != NO_SOLUTION
+    x = np.where(ok[:, None], r["x"], np.nan)
+    present = r["present"] & ok[:, None]
+    ref = np.where(present.any(1), np.argmax(present, axis=1), 0)
+    e_ok = np.flatnonzero(ok)
+    clk = np.full(E, np.nan)
+    clk[e_ok] = x[e_ok, 3 + ref[e_ok]]
+    clk_sys = {s: np.where(present[:, k], x[:, 3 + k], np.nan) for k, s in enumerate(systems)}
     cov_x = np.full((E, 4, 4), np.nan)
+    dop = [np.full(E, np.nan) for _ in range(5)]
+    v_e = np.full((E, 3), np.nan)
+    drift = np.full(E, np.nan)
     cov_v = np.full((E, 4, 4), np.nan)
-    xprev = np.zeros(4) if x0 is None else np.asarray(x0, dtype=float)
-    for e in range(E):
-        avail = st["valid"][e] & np.isfinite(pr[e])
-        if avail.sum() < 4:
-            continue
-        tow = np.mod(sow_rcv[e], SECONDS_PER_WEEK)
-        rs = np.where(avail[:, None], st["pos"][e], 0.0)
-        clk = np.where(avail, st["clk"][e], 0.0)
-        tgd = np.where(avail, st["tgd"][e], 0.0)
-        p = np.where(avail, pr[e], 0.0)
-        d = doy + (sow_rcv[e] - sow_rcv[0]) / 86400.0
-        with np.errstate(invalid="ignore", divide="ignore"):
-            res = _epoch(cfg, klob, p, rs, clk, tgd, tow, d, xprev, avail)
-        el_all[e], az_all[e] = np.where(avail, res["el"], np.nan), np.where(avail, res["az"], np.nan)
-        excl[e] = res["excluded"]
-        status[e] = res["status"]
-        if res["status"] == NO_SOLUTION:
-            continue
-        x = res["x"]
-        xprev = x
-        u = res["use"]
-        r_e[e], out["clk"][e] = x[:3], x[3]
-        n_used[e] = u.sum()
-        used[e] = u
-        resid[e, u] = res["v"][u]
-        out["sse"][e], out["thr"][e] = res["sse"], res["thr"]
-        cov_x[e] = res["Ninv"]
-        g = dops(res["H"][u], x[:3])
-        for k, val in zip(("gdop", "pdop", "hdop", "vdop", "tdop"), g):
-            out[k][e] = val
+    resid_r = np.full((E, S), np.nan)
+    if e_ok.size:
+        cols = np.c_[np.zeros(e_ok.size, int), np.ones(e_ok.size, int), np.full(e_ok.size, 2),
+                     3 + ref[e_ok]]
+        Ni = r["Ninv"][e_ok]
+        cov_x[e_ok] = np.take_along_axis(np.take_along_axis(Ni, cols[:, :, None], 1),
+                                         cols[:, None, :], 2)
+        lat, lon, _ = ecef_to_geodetic(x[e_ok, :3])
+        dd = dops_batch(r["H"][e_ok], use[e_ok], dcm_en_enu(lat, lon), 3 + ref[e_ok])
+        for k in range(5):
+            dop[k][e_ok] = dd[k]
         if prr is not None:
-            m = u & np.isfinite(prr[e]) & np.all(np.isfinite(st["vel"][e]), axis=-1)
-            if m.sum() >= 4:
-                y0 = np.zeros(4)
-                pred, Hr = range_rate_model(y0, x[:3], rs[m], st["vel"][e][m],
-                                            C_LIGHT * st["drift"][e][m], cfg.sagnac)
-                # the model is linear in y: one step solves it
-                dy, cov_v[e] = _wls(Hr, prr[e][m] - pred,
-                                    np.full(m.sum(), 1.0 / cfg.prr_sigma_m_s ** 2))
-                pred2, _ = range_rate_model(dy, x[:3], rs[m], st["vel"][e][m],
-                                            C_LIGHT * st["drift"][e][m], cfg.sagnac)
-                v_e[e], out["drift"][e] = dy[:3], dy[3]
-                resid_r[e, m] = prr[e][m] - pred2
-    return SppSolution(np.full(E, week0, np.int64), sow_rcv, r_e, out["clk"], v_e, out["drift"],
-                       n_used, out["gdop"], out["pdop"], out["hdop"], out["vdop"], out["tdop"],
-                       out["sse"], out["thr"], status, resid, resid_r, el_all, az_all, used,
-                       excl, sats, cov_x, cov_v, {"config": repr(cfg)})
+            y, cv, rr = velocity_batch(b, cfg, x[e_ok, :3], use[e_ok], e_ok)
+            v_e[e_ok], drift[e_ok], cov_v[e_ok], resid_r[e_ok] = y[:, :3], y[:, 3], cv, rr
+    resid = np.where(use, r["v"], np.nan)
+    el_all = np.where(avail, r["el"], np.nan)
+    az_all = np.where(avail, r["az"], np.nan)
+    n_used = use.sum(1).astype(np.int64)
+    meta = {"config": repr(cfg), "systems": "".join(systems),
+            "iono": {s: ("ionosphere-free where two frequencies, else " if cfg.iono_free
+                         and code is not None else "") + imod[s][1] for s in systems}}
+    if code is not None:
+        meta["signals"] = code.counts(sats)
+    ref_sys = np.array([systems[k] if o else "" for k, o in zip(ref, ok)])
+    return SppSolution(np.full(E, week0, np.int64), sow_rcv, x[:, :3], clk, v_e, drift,
+                       n_used, dop[0], dop[1], dop[2], dop[3], dop[4], r["sse"], r["thr"],
+                       status, resid, resid_r, el_all, az_all, use, r["excl"], sats, cov_x,
+                       cov_v, meta, clk_sys, ref_sys)
 
 
-def solve_spp_obs(obs, nav, cfg: SppConfig = SppConfig()) -> SppSolution:
-    """SPP on a :class:`~deepnav.gnss.rinex_obs.ObsData` (L1 code, Doppler if present)."""
+def solve_spp_obs(obs, nav, cfg: SppConfig = SppConfig(), std: dict | None = None) -> SppSolution:
+    """SPP on a :class:`~deepnav.gnss.rinex_obs.ObsData`: the signals of each system
+    chosen by :func:`~deepnav.gnss.spp_signals.select_code_obs` (ionosphere-free where
+    ``cfg.iono_free`` and two frequencies are observed), Doppler if present. ``std``
+    optional {code: (E,S) m} receiver-reported code sigmas (u-blox ``UbxLog.std``)."""
     week0 = int(obs.week[0]) if obs.n_epochs else 0
     sow = (obs.week - week0) * float(SECONDS_PER_WEEK) + obs.sow
-    pr = obs.pseudorange_l1()
-    dop = obs.doppler_l1()
-    prr = None if not np.isfinite(dop).any() else -LAMBDA_L1 * dop
-    return solve_spp(week0, sow, obs.sats, pr, nav, cfg, prr)
+    sats, code = sig.select_code_obs(obs, cfg.systems, dual=cfg.iono_free,
+                                     doppler_if=cfg.doppler_if, std=std)
+    prr = code.prr if np.isfinite(code.prr).any() else None
+    return solve_spp(week0, sow, sats, code.pr, nav, cfg, prr, code=code)
 
 
 def epochs_from_table(table):
