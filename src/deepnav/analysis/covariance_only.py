@@ -18,8 +18,8 @@ evaluated at) and on which satellites are tracked::
 The batch update of the engine depends on its rows only through the information
 ``J = sum_i h_i h_i^T / sigma_i^2`` (an 8x8 matrix on the measured states, see
 ``estimation._kernels.batch_update``), so this module accumulates ``J``, factors it
-(``J = sum_k lambda_k e_k e_k^T``) and hands the engine's own ``batch_update`` the
-8 rows ``sqrt(lambda_k) e_k^T`` with unit noise: the same update, 8 rows instead of
+(``J = L L^T``, Cholesky) and hands the engine's own ``batch_update`` the 8 rows
+``L[:, k]^T`` with unit noise: the same update, 8 rows instead of
 ~26. F comes from ``error_model.build_F_nb``, the propagation from
 ``_kernels.propagate_cov`` and the rows from ``measurements.tight_predict_k_nb``: no
 kernel is copied. With the filter's own nominal as the linearization point the
@@ -45,6 +45,7 @@ makes is measured against the full-rate recursion (tested: <1.5 % on s_x, k2_x a
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numba import njit
@@ -106,6 +107,33 @@ class CovarianceResult:
         i = self.layout.labels.index(label)
         j = int(np.searchsorted(self.t, t + 1e-9, side="right")) - 1
         return float(3.0 * self.sigma[max(j, 0), i])
+
+
+@njit(cache=True)
+def _info_rows(Jm, Ha):
+    """Rows ``Ha[:m]`` with ``sum_k Ha_k^T Ha_k = Jm`` (8x8 symmetric positive semi-definite):
+    outer-product Cholesky ``Jm = L L^T``, row k = column k of L; a pivot below 1e-12 of
+    the largest diagonal (fewer than 4 satellites: a rank-deficient J) is dropped with
+    its column, which is then zero to that precision. Destroys Jm. Returns m."""
+    na = Jm.shape[0]
+    dmax = 0.0
+    for a in range(na):
+        dmax = max(dmax, Jm[a, a])
+    m = 0
+    for c in range(na):
+        piv = Jm[c, c]
+        if piv <= 1e-12 * dmax:
+            continue
+        s = np.sqrt(piv)
+        for a in range(na):
+            Ha[m, a] = 0.0
+        for a in range(c, na):
+            Ha[m, a] = Jm[a, c] / s
+        for a in range(c, na):
+            for b in range(c, na):
+                Jm[a, b] -= Ha[m, a] * Ha[m, b]
+        m += 1
+    return m
 
 
 @njit(cache=True)
@@ -192,14 +220,7 @@ def _cov_kernel(frame_id, r0_n, w_ie_n, C, f, w, r, v, dt, ustep, sp, sv, ok, pr
                     cnt += 1
             nsat[km] = cnt
             if cnt > 0:
-                lam, E = np.linalg.eigh(Jm)
-                mm = 0
-                for kk in range(8):
-                    if lam[kk] > 0.0:
-                        s = np.sqrt(lam[kk])
-                        for a in range(8):
-                            Ha[mm, a] = s * E[a, kk]
-                        mm += 1
+                mm = _info_rows(Jm, Ha)
                 batch_update(P, x, aidx, Ha, nu, Rd, mm, 0.0, res, sres, okb)
             km += 1
         for i in range(n):
@@ -233,7 +254,7 @@ def covariance_flight(lin: Linearization, geo: Geometry, cfg: FilterConfig, spec
         raise ValueError(f"Geometry.step: strictly increasing indices in [1, {J}] expected")
     P = initial_covariance(cfg, spec) if P0 is None else np.array(P0, dtype=float)
     qpsd, q2 = process_noise(cfg, spec)
-    ptr, cols = sparsity_pattern(L, "l")
+    ptr, cols = _pattern(L.blocks)
     out_sig = np.empty((J + 1, L.n))
     nsat = np.zeros(step.size, dtype=np.int64)
     prs = np.where(cfg.use_pr, geo.pr_sigma, 0.0)
@@ -248,6 +269,12 @@ def covariance_flight(lin: Linearization, geo: Geometry, cfg: FilterConfig, spec
                 P, qpsd, float(q2), L.param_index, L.start("pos"), L.start("vel"), L.start("att"),
                 L.start("clock"), ptr, cols, out_sig, nsat)
     return CovarianceResult(L, t, out_sig, P, nsat)
+
+
+@lru_cache(maxsize=16)
+def _pattern(blocks):
+    from ..estimation.layout import StateLayout
+    return sparsity_pattern(StateLayout(blocks), "l")
 
 
 # ----------------------------------------------------------------------------- builders

@@ -472,6 +472,9 @@ def _register_subapps():
     from . import process as process_cli
     app.command("process", help="Process a real IMU log and raw GNSS observations (tight or loose).")(
         process_cli.process_cli)
+    from . import design as design_cli
+    app.command("design", help="Design the calibration manoeuvre (covariance-only search of a trajectory class).")(
+        cli_errors(design_cli.design_cli))
 
 
 _register_subapps()

@@ -1,0 +1,237 @@
+"""Excitation design: search a declared trajectory class for the flight that minimises
+chosen filter 3-sigmas at chosen times (the paper's question: can these instrument
+errors be calibrated in flight, and with what manoeuvre?).
+
+A candidate ``z`` of :class:`deepnav.trajectory.ballistic_class.ExcitationClass` is
+evaluated without sensors or Monte Carlo:
+
+1. its flight by :func:`~deepnav.trajectory.ballistic_class.fast_flight` on a grid of
+   ``dt`` (0.1 s), the linearization point of the covariance;
+2. the satellites of the scenario's constellation (precomputed once, in ``l`` at the
+   update times, transmit time taken ``tau = 75 ms`` before reception) and the
+   scenario's visibility rules (:func:`deepnav.gnss.visibility.visibility_flags`) at
+   the candidate's positions;
+3. the filter's covariance recursion (:func:`deepnav.analysis.covariance_only.covariance_flight`),
+   one update per step standing for ``rate * dt`` receiver epochs.
+
+Objective (minimax over the targets)::
+
+    J(z) = max_i  3 sigma_i(t_i) / bound_i   + penalty(z)
+
+``J < 1`` means every target 3-sigma is below its bound: a consistent filter can
+support the claims. ``penalty = 10 + violation`` for a candidate outside the class's
+limits (peak specific force, jerk, powered time, impact before the end). Search:
+``scipy.optimize.differential_evolution`` (global, Latin-hypercube start, fixed seed)
+then ``scipy.optimize.minimize`` (Powell, bounded) from its best point.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..constants import G0
+from ..gnss.visibility import VISIBLE, VisibilityConfig, elevation_azimuth, visibility_flags
+from ..earth import ecef_to_geodetic
+from ..trajectory.ballistic_class import ExcitationClass, coast_min_height, fast_flight
+from .covariance_only import Geometry, Linearization, covariance_flight
+
+__all__ = ["Target", "DesignProblem", "DesignResult", "SatelliteGrid", "run_design", "scenario_toml",
+           "PAPER_TARGETS"]
+
+TAU_TX = 0.075      # s, nominal signal flight time (transmit = reception - tau)
+
+
+@dataclass(frozen=True)
+class Target:
+    label: str          # state label of the layout ('s_x', 'k2_x', ...)
+    t: float            # s
+    bound: float        # SI
+
+
+PAPER_TARGETS = (Target("s_x", 100.0, 2e-5), Target("k2_x", 100.0, 1e-7))
+
+
+class SatelliteGrid:
+    """Satellite states in ``l`` at update times ``t_k = k dt`` (k = 1..K) for every
+    satellite of the scenario's constellation (ECEF kept for visibility)."""
+
+    def __init__(self, sc, t_end: float, dt: float):
+        from ..gnss.observables import SatelliteCache
+        from ..pipeline import make_nav
+        from ..time import GpsTime
+        self.dt = float(dt)
+        K = int(round(t_end / dt))
+        self.t = np.arange(1, K + 1) * dt
+        t0 = GpsTime.from_datetime(sc.gnss.start, "gpst")
+        nav = make_nav(sc, t0)
+        sats = [s for s in nav.satellites() if s[0] in sc.gnss.systems]
+        cache = SatelliteCache(nav, sats, t0, 0.0, t_end + 1.0)
+        frame = sc.ballistic.frame
+        S = len(sats)
+        self.pos_e = np.empty((K, S, 3))
+        self.pos_l = np.empty((K, S, 3))
+        self.vel_l = np.empty((K, S, 3))
+        self.valid = np.empty((K, S), bool)
+        ttx = self.t - TAU_TX
+        for j in range(S):
+            st = cache.states(ttx, np.full(K, j))
+            self.pos_e[:, j] = st.pos_e
+            rl, vl = frame.from_ecef(ttx, st.pos_e, st.vel_e)
+            self.pos_l[:, j], self.vel_l[:, j] = rl, vl
+            self.valid[:, j] = st.valid
+        self.sats = tuple(sats)
+        self.frame = frame
+        g = sc.gnss
+        self.vis = VisibilityConfig(el_mask=g.el_mask, atmosphere_margin_m=g.atmosphere_margin_m,
+                                    boresight_b=g.boresight_b, fov_half_angle=g.fov_half_angle)
+        self.pr_sigma = float(g.errors.pr_sigma_m)
+        self.prr_sigma = float(g.errors.prr_sigma_m_s)
+        self.rate = float(g.rate)
+
+    def geometry(self, r_l_steps, step_of_update, prr_scale: float = 1.0, rate: float | None = None,
+                 sat_keep=None) -> Geometry:
+        """Geometry for a candidate's positions ``r_l_steps (K,3)`` at the update times."""
+        K = r_l_steps.shape[0]
+        r_e = self.frame.to_ecef(self.t[:K], r_l_steps)
+        _, _, h = ecef_to_geodetic(r_e)
+        with np.errstate(invalid="ignore"):
+            el, _ = elevation_azimuth(r_e[:, None, :], self.pos_e[:K])
+        flags = visibility_flags(self.vis, r_e[:, None, :], self.pos_e[:K], h[:, None], el, None,
+                                 self.valid[:K])
+        ok = (flags & VISIBLE).astype(bool)
+        if sat_keep is not None:
+            ok &= sat_keep[None, :]
+        M = ok.shape[1]
+        rate = self.rate if rate is None else rate
+        w = np.full(K, rate * self.dt)
+        return Geometry(step_of_update, self.pos_l[:K], self.vel_l[:K], ok,
+                        np.full((K, M), self.pr_sigma), np.full((K, M), self.prr_sigma * prr_scale), w)
+
+
+@dataclass
+class DesignProblem:
+    """A scenario (IMU, GNSS, filter), a trajectory class and targets."""
+
+    scenario: object
+    cls: ExcitationClass = field(default_factory=ExcitationClass)
+    targets: tuple = PAPER_TARGETS
+    dt: float = 0.1
+    history: list = field(default_factory=list)
+
+    def __post_init__(self):
+        self.t_eval = max(t.t for t in self.targets)
+        self.grid = SatelliteGrid(self.scenario, self.t_eval, self.dt)
+        L = self.scenario.filter.layout
+        for tg in self.targets:
+            if tg.label not in L.labels:
+                raise ValueError(f"design target {tg.label!r} is not a state of layout {L.blocks}")
+
+    # ------------------------------------------------------------------ one candidate
+    def covariance(self, params, cfg=None, spec=None, prr_scale=1.0, rate=None, sat_keep=None):
+        """(FastFlight, CovarianceResult) of a BallisticParams over [0, t_eval]."""
+        sc = self.scenario
+        ff = fast_flight(params, self.t_eval, self.dt)
+        lin = Linearization(ff.t, ff.C_lb, ff.r_l, ff.v_l, ff.f_b, ff.w_b)
+        K = ff.t.size - 1
+        geo = self.grid.geometry(ff.r_l[1:], np.arange(1, K + 1), prr_scale, rate, sat_keep)
+        cr = covariance_flight(lin, geo, cfg or sc.filter, sc.imu if spec is None else spec, sc.ballistic.frame)
+        return ff, cr
+
+    def evaluate_params(self, params, **kw) -> dict:
+        c = self.cls
+        ff, cr = self.covariance(params, **kw)
+        out = {f"{tg.label}_3sigma_{tg.t:g}s": cr.sigma3_at(tg.label, tg.t) for tg in self.targets}
+        ratio = max(cr.sigma3_at(tg.label, tg.t) / tg.bound for tg in self.targets)
+        viol = 0.0
+        viol += max(0.0, ff.f_peak / (c.g_max * G0) - 1.0)
+        viol += max(0.0, ff.jerk_peak / c.jerk_max - 1.0)
+        t_pow = c.powered_end(params)
+        viol += max(0.0, t_pow / c.t_powered_max - 1.0)
+        hmin = coast_min_height(ff, c.duration) if viol == 0.0 else float("nan")
+        if hmin == hmin and hmin < 0.0:
+            viol += 1.0 + min(1.0, -hmin / 1e5)
+        out.update(peak_g=ff.f_peak / G0, jerk_peak=ff.jerk_peak, t_powered=t_pow, h_min=hmin,
+                   ratio=ratio, violation=viol, objective=ratio if viol == 0.0 else 10.0 + viol,
+                   mean_sats=float(np.mean(cr.nsat)))
+        return out
+
+    def objective(self, z) -> float:
+        try:
+            r = self.evaluate_params(self.cls.params(z))
+        except (ValueError, FloatingPointError) as e:        # an impossible candidate
+            r = {"objective": 20.0, "error": str(e)}
+        self.history.append({"z": np.array(z, dtype=float), **r})
+        return float(r["objective"])
+
+
+@dataclass(frozen=True)
+class DesignResult:
+    z: np.ndarray
+    params: object
+    metrics: dict
+    history: list
+    n_global: int
+    n_local: int
+
+
+def run_design(prob: DesignProblem, popsize: int = 6, maxiter: int = 12, local_maxfev: int = 150,
+               seed: int = 1, progress=None, x0=None) -> DesignResult:
+    """Global (differential evolution) then local (Powell) search (module doc).
+    ``progress(n_done)`` is called after every evaluation."""
+    from scipy.optimize import differential_evolution, minimize
+    d = prob.cls.dim
+
+    def f(z):
+        v = prob.objective(z)
+        if progress is not None:
+            progress(len(prob.history))
+        return v
+    init = "latinhypercube"
+    if x0 is not None:
+        rng = np.random.default_rng(seed)
+        init = rng.uniform(0, 1, (popsize * d, d))
+        init[0] = np.clip(x0, 0, 1)
+    de = differential_evolution(f, [(0.0, 1.0)] * d, popsize=popsize, maxiter=maxiter, seed=seed,
+                                polish=False, init=init, tol=1e-3, mutation=(0.5, 1.0), recombination=0.7)
+    n_global = len(prob.history)
+    loc = minimize(f, de.x, method="Powell", bounds=[(0.0, 1.0)] * d,
+                   options={"maxfev": local_maxfev, "xtol": 1e-3, "ftol": 1e-4})
+    z = loc.x if loc.fun <= de.fun else de.x
+    params = prob.cls.params(z)
+    return DesignResult(np.asarray(z), params, prob.evaluate_params(params), prob.history, n_global,
+                        len(prob.history) - n_global)
+
+
+def pareto_front(history, key_x="peak_g", key_y="s_x_3sigma_100s"):
+    """Non-dominated (lower x, lower y) feasible candidates of a history, sorted by x."""
+    pts = [(h[key_x], h[key_y]) for h in history if h.get("violation", 1.0) == 0.0 and key_y in h]
+    pts.sort()
+    front, best = [], math.inf
+    for x, y in pts:
+        if y < best:
+            front.append((x, y))
+            best = y
+    return np.array(front).reshape(-1, 2)
+
+
+def scenario_toml(params, name: str, description: str, extends: str = "paper") -> str:
+    """A scenario file (``extends`` the preset) carrying the thrust and pitch programme of
+    ``params`` (stages and pitch steps, in human units)."""
+    from ..constants import DEG
+    lines = [f'extends = "{extends}"', "", "[scenario]", f'name = "{name}"',
+             f'description = "{description}"', "", "[trajectory.ballistic]"]
+    lines.append("pitch_steps = [")
+    for s in params.pitch_steps:
+        lines.append(f'  {{ t0 = "{s.t0:.6g} s", duration = "{s.duration:.6g} s", '
+                     f'delta = "{s.delta / DEG:.6g} deg" }},')
+    lines.append("]")
+    for st in params.stages:
+        lines += ["", "[[trajectory.ballistic.stages]]", f'burn_time = "{st.burn_time:.6g} s"',
+                  f'accel0 = "{st.accel0:.8g} m/s^2"   # {st.accel0 / G0:.3f} g0 at ignition',
+                  f"mass_ratio = {st.mass_ratio:.6g}   # {st.accel0 / st.mass_ratio / G0:.3f} g0 at burnout",
+                  f'ramp_up = "{st.ramp_up:.6g} s"', f'ramp_down = "{st.ramp_down:.6g} s"',
+                  f'coast_after = "{st.coast_after:.6g} s"']
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,193 @@
+"""``deepnav design [SCENARIO] -o OUTDIR``: excitation design (docs/excitation_design.md).
+
+Searches a declared class of ballistic trajectories (``--pulses`` thrust pulses with
+free burn times, levels, growth and coasts, a free pitch programme; limits on peak
+specific force, jerk and powered time) for the flight minimising the filter's 3-sigma
+of chosen states at chosen times (default: s_x and k2_x at 100 s against the paper's
+2e-5 and 1e-7 1/(m/s^2)), by covariance-only evaluation: differential evolution, then
+Powell. Writes OUTDIR atomically:
+
+* ``best.toml``        the best flight as a scenario file (``extends`` the scenario's preset);
+* ``history.csv``      every evaluated candidate: design vector, 3-sigmas, peak g, limits;
+* ``pareto.png``       peak specific force against s_x 3-sigma at the target time
+  (evaluated candidates, their non-dominated set, the scenario's own flight);
+* ``sigma.png``        3-sigma histories of the targets, scenario flight vs best;
+* ``sensitivity.csv``  the factor table (analysis/design_sensitivity.py) on both flights;
+* ``results.json``     every number printed.
+"""
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+__all__ = ["design_cli", "parse_target"]
+
+
+def parse_target(text: str):
+    """``LABEL@TIME:BOUND`` (time in s, bound in SI), e.g. ``s_x@100:2e-5``."""
+    from ..analysis.design import Target
+    try:
+        lab, rest = text.split("@")
+        t, b = rest.split(":")
+        tg = Target(lab.strip(), float(t), float(b))
+    except ValueError:
+        raise ValueError(f"--target {text!r}: expected LABEL@TIME:BOUND, e.g. s_x@100:2e-5") from None
+    if not (tg.t > 0 and tg.bound > 0) or tg.t != tg.t or tg.bound != tg.bound:
+        raise ValueError(f"--target {text!r}: time and bound must be positive numbers")
+    return tg
+
+
+def _write_csv(path, rows):
+    from ..io.atomic import atomic_write
+    keys = []
+    for r in rows:
+        for k in r:
+            if k not in keys:
+                keys.append(k)
+    with atomic_write(path, newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=keys)
+        w.writeheader()
+        for r in rows:
+            w.writerow(r)
+
+
+def _plots(d, prob, base_p, best_p, hist, front, tg0):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+    key = f"{tg0.label}_3sigma_{tg0.t:g}s"
+    feas = [h for h in hist if h.get("violation", 1.0) == 0.0 and key in h]
+    fig, ax = plt.subplots(figsize=(7, 5))
+    if feas:
+        ax.scatter([h["peak_g"] for h in feas], [h[key] for h in feas], s=6, c="0.7", label="evaluated (within limits)")
+    if front.size:
+        ax.step(front[:, 0], front[:, 1], where="post", color="C0", label="non-dominated")
+    b = prob.evaluate_params(base_p)
+    e = prob.evaluate_params(best_p)
+    ax.plot(b["peak_g"], b[key], "s", color="C3", label="scenario's own flight")
+    ax.plot(e["peak_g"], e[key], "*", ms=12, color="C2", label="best")
+    ax.axhline(tg0.bound, color="k", ls="--", lw=0.8, label=f"bound {tg0.bound:g}")
+    ax.set_yscale("log")
+    ax.set_xlabel("peak specific force (g0)")
+    ax.set_ylabel(f"{tg0.label} 3-sigma at {tg0.t:g} s")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(d / "pareto.png", dpi=120)
+    plt.close(fig)
+    fig, axs = plt.subplots(len(prob.targets) + 1, 1, figsize=(7, 2.4 * (len(prob.targets) + 1)), sharex=True)
+    for p, name, c in ((base_p, "scenario", "C3"), (best_p, "best", "C2")):
+        ff, cr = prob.covariance(p)
+        axs[0].plot(ff.t[1:], np.linalg.norm(ff.f_b, axis=1) / 9.80665, color=c, label=name)
+        for ax, tg in zip(axs[1:], prob.targets):
+            i = cr.layout.labels.index(tg.label)
+            ax.semilogy(cr.t, 3 * cr.sigma[:, i], color=c, label=name)
+            ax.axhline(tg.bound, color="k", ls="--", lw=0.8)
+            ax.set_ylabel(f"{tg.label} 3-sigma")
+    axs[0].set_ylabel("|f_b| (g0)")
+    axs[0].legend(fontsize=8)
+    axs[-1].set_xlabel("t (s)")
+    fig.tight_layout()
+    fig.savefig(d / "sigma.png", dpi=120)
+    plt.close(fig)
+
+
+def design_cli(scenario: Optional[str] = typer.Argument(None, help="Scenario TOML or preset (default: paper)."),
+               out: Path = typer.Option(..., "-o", "--out", help="Output directory (created or replaced atomically)."),
+               target: Optional[List[str]] = typer.Option(None, "--target", help="LABEL@TIME:BOUND (SI), repeatable; "
+                                                          "default s_x@100:2e-5 and k2_x@100:1e-7."),
+               pulses: int = typer.Option(3, help="Thrust pulses of the class."),
+               g_max: float = typer.Option(10.0, help="Peak specific force limit (g0)."),
+               jerk_max: float = typer.Option(150.0, help="Thrust jerk limit (m/s^3)."),
+               t_powered_max: float = typer.Option(150.0, help="Powered flight ends by this time (s)."),
+               dt: float = typer.Option(0.5, help="Covariance step of the search (s)."),
+               popsize: int = typer.Option(8, help="Differential-evolution population per dimension."),
+               maxiter: int = typer.Option(20, help="Differential-evolution generations."),
+               local_maxfev: int = typer.Option(300, help="Evaluations of the local (Powell) polish."),
+               seed: int = typer.Option(1, help="Seed of the search."),
+               name: str = typer.Option("paper-excited", help="Scenario name written into best.toml."),
+               sensitivity: bool = typer.Option(True, help="Also write the factor table.")):
+    """Design the calibration manoeuvre: search the trajectory class for the flight that
+    minimises the chosen 3-sigmas at the chosen times (covariance-only, no Monte Carlo)."""
+    import dataclasses
+    import time
+
+    from ..analysis.design import PAPER_TARGETS, DesignProblem, pareto_front, run_design, scenario_toml
+    from ..analysis.design_sensitivity import sensitivity_table
+    from ..io.atomic import atomic_output_dir, atomic_write_text
+    from ..scenarios.config import load_scenario
+    from ..trajectory.ballistic_class import ExcitationClass
+    from .main import _progress, _write_json, out_console
+    sc = load_scenario(scenario)
+    if sc.trajectory_kind != "ballistic":
+        raise ValueError(f"{sc.source}: design needs a ballistic scenario (trajectory kind {sc.trajectory_kind!r})")
+    if sc.filter_mode != "tight" or sc.filter.frame != "l":
+        raise ValueError(f"{sc.source}: design needs the tight filter in the launch frame 'l'")
+    for k, v in (("--popsize", popsize), ("--maxiter", maxiter), ("--local-maxfev", local_maxfev)):
+        if v < 1:
+            raise ValueError(f"{k} must be >= 1")
+    if not (0.01 <= dt <= 1.0):
+        raise ValueError("--dt must be in [0.01, 1] s")
+    targets = tuple(parse_target(t) for t in target) if target else PAPER_TARGETS
+    for tg in targets:
+        if tg.t > sc.duration:
+            raise ValueError(f"--target {tg.label}@{tg.t:g}: time beyond the scenario duration {sc.duration:g} s")
+        if abs(round(tg.t / dt) * dt - tg.t) > 1e-9:
+            raise ValueError(f"--target {tg.label}@{tg.t:g}: time must be a multiple of --dt {dt:g} s")
+    cls = ExcitationClass(n_pulses=pulses, g_max=g_max, jerk_max=jerk_max, t_powered_max=t_powered_max,
+                          duration=sc.duration, base=sc.ballistic)
+    prob = DesignProblem(sc, cls, targets, dt)
+    base_m = prob.evaluate_params(sc.ballistic)
+    prob.history.clear()
+    budget = popsize * cls.dim * (maxiter + 1) + local_maxfev
+    t0 = time.perf_counter()
+    with _progress() as pg:
+        task = pg.add_task("design search", total=budget)
+        res = run_design(prob, popsize=popsize, maxiter=maxiter, local_maxfev=local_maxfev, seed=seed,
+                         progress=lambda n: pg.update(task, completed=min(n, budget)))
+        pg.update(task, completed=budget)
+    wall = time.perf_counter() - t0
+    tg0 = targets[0]
+    front = pareto_front(res.history, "peak_g", f"{tg0.label}_3sigma_{tg0.t:g}s")
+    meets = res.metrics["violation"] == 0.0 and res.metrics["ratio"] < 1.0
+    best_p = dataclasses.replace(res.params, duration=sc.ballistic.duration)
+    sens = []
+    if sensitivity:
+        labels = tuple(dict.fromkeys(t.label for t in targets))
+        for fl, p in (("scenario", sc.ballistic), ("best", best_p)):
+            for r in sensitivity_table(prob, p, labels, tg0.t):
+                sens.append({"flight": fl, **r})
+    hist_rows = []
+    for i, h in enumerate(res.history):
+        row = {"i": i, "phase": "global" if i < res.n_global else "local"}
+        row.update({k: v for k, v in h.items() if k != "z"})
+        row.update({f"x{j}": float(v) for j, v in enumerate(cls.physical(h["z"]))})
+        hist_rows.append(row)
+    with atomic_output_dir(out, overwrite=True) as d:
+        desc = (f"Excitation designed by deepnav design: {pulses} pulses, <= {g_max:g} g, jerk <= {jerk_max:g} m/s^3; "
+                + ", ".join(f"{t.label} 3-sigma at {t.t:g} s {res.metrics[f'{t.label}_3sigma_{t.t:g}s']:.3g}"
+                            for t in targets))
+        atomic_write_text(d / "best.toml", scenario_toml(best_p, name, desc))
+        _write_csv(d / "history.csv", hist_rows)
+        if sens:
+            _write_csv(d / "sensitivity.csv", sens)
+        _plots(d, prob, sc.ballistic, best_p, res.history, front, tg0)
+        _write_json(d / "results.json", {
+            "scenario": sc.name, "targets": [dataclasses.asdict(t) for t in targets],
+            "class": {k: v for k, v in dataclasses.asdict(cls).items() if k != "base"},
+            "scenario_flight": base_m, "best": res.metrics, "best_design": cls.physical(res.z).tolist(),
+            "meets_all_targets": bool(meets), "evaluations": len(res.history), "n_global": res.n_global,
+            "n_local": res.n_local, "wall_s": wall, "pareto": front.tolist(), "sensitivity": sens})
+    out_console.print(f"{len(res.history)} flights evaluated in {wall:.1f} s")
+    for t in targets:
+        k = f"{t.label}_3sigma_{t.t:g}s"
+        out_console.print(f"{t.label} 3-sigma at {t.t:g} s: scenario flight {base_m[k]:.3g}, best {res.metrics[k]:.3g} "
+                          f"(bound {t.bound:g})")
+    out_console.print(f"best: peak {res.metrics['peak_g']:.2f} g, jerk {res.metrics['jerk_peak']:.0f} m/s^3, "
+                      f"powered until {res.metrics['t_powered']:.0f} s -> "
+                      + ("meets every target" if meets else f"does NOT meet them (worst ratio {res.metrics['ratio']:.2f})"))
+    out_console.print(f"wrote {out}/best.toml, history.csv, pareto.png, sigma.png, results.json")
