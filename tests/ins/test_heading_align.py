@@ -1,0 +1,100 @@
+"""Unknown-heading in-motion alignment (Gaussian sum over yaw): simulated MEMS car runs with
+a random true heading in 0-360 deg, the yaw-free strapdown against the truth, an
+unobservable straight line, bad input."""
+import math
+
+import numpy as np
+import pytest
+from scipy.stats import chi2
+
+from deepnav.constants import DEG, OMEGA_E
+from deepnav.earth import dcm_en_ned
+from deepnav.imu import draw_errors, simulate_imu
+from deepnav.imu.grades import IMU_GRADES
+from deepnav.io.errors import InputError
+from deepnav.ins.alignment import coarse_align
+from deepnav.ins.heading_align import HeadingSearchConfig, search_heading, wrap, yaw_free_sums
+from deepnav.trajectory.segments import Accelerate, Straight, Turn, segment_truth
+
+SPEC = IMU_GRADES["mems"]
+CAR = (Straight(10.0), Accelerate(8.0, 8.0), Straight(5.0), Turn(90 * DEG, rate=15 * DEG),
+       Straight(10.0), Turn(-60 * DEG, rate=10 * DEG), Straight(20.0))
+T_MOTION = 10.0
+
+
+def _run(seed, segs=CAR, speed0=0.0, gnss_step=20, v_sigma=0.05):
+    rng = np.random.default_rng(seed)
+    h0 = rng.uniform(0, 2 * np.pi)
+    tr = segment_truth(list(segs), 40 * DEG, -105 * DEG, 1600.0, h0, speed0, rate_hz=100.0, bank="none")
+    imu = simulate_imu(tr.t[1:], tr.dtheta_b, tr.dv_b, tr.dt, SPEC, draw_errors(SPEC, rng), rng)
+    _, v_e, _ = tr.ecef()
+    v_n = np.einsum("nji,nj->ni", dcm_en_ned(tr.meta["lat"], tr.meta["lon"]), v_e)
+    idx = np.arange(gnss_step, len(tr.t) - 1, gnss_step)      # truth index = IMU sample + 1
+    vz = v_n[idx, :2] + v_sigma * rng.standard_normal((len(idx), 2))
+    # levelling over the first second (static start) or of the level truth (moving start)
+    ca = coarse_align(imu.dv_b[:100].sum(0), imu.dtheta_b[:100].sum(0))
+    cfg = HeadingSearchConfig(gyro_bias_sigma=SPEC.gyro_drift / 3, vrw=SPEC.vrw, arw=SPEC.arw)
+    res = search_heading(imu.dtheta_b, imu.dv_b, tr.dt, idx - 1, vz, roll0=ca.roll, pitch0=ca.pitch,
+                         v_sigma=v_sigma, config=cfg, stop_at_handover=False)
+    return tr, idx, res
+
+
+def test_car_random_heading_converges_within_30s_of_motion():
+    """20 runs, true heading uniform in 0-360 deg, prior none (24 hypotheses): heading error
+    < 2 deg 30 s after the first motion in every run; the normalized errors there are
+    consistent with the mixture sigma (chi-square 99 % band of the mean square); hand-over
+    (sigma < 3 deg) within 10 s of the motion, its error within 3.5 sigma."""
+    z30, zh = [], []
+    for seed in range(20):
+        tr, idx, res = _run(1000 + seed)
+        H = res.history
+        e = wrap(H["yaw"] - tr.meta["heading"][idx])
+        j = np.searchsorted(tr.t[idx], T_MOTION + 30.0)
+        assert abs(e[j]) < 2 * DEG, (seed, e[j] / DEG)
+        z30.append(e[j] / H["sigma"][j])
+        assert res.converged and res.t_handover < T_MOTION + 10.0
+        eh = wrap(res.yaw - tr.meta["heading"][res.i_handover + 1])
+        assert abs(eh) < 3.5 * res.sigma_yaw, (seed, eh / DEG, res.sigma_yaw / DEG)
+        zh.append(eh / res.sigma_yaw)
+        # the heading at the start, carried back through the gyros
+        assert abs(wrap(res.yaw0 - tr.meta["heading"][idx[0]])) < 3.5 * res.sigma_yaw + 0.5 * DEG
+    m = np.mean(np.square(z30))
+    lo, hi = chi2.ppf([0.005, 0.995], 20) / 20
+    assert lo <= m <= hi, m
+
+
+def test_yaw_free_strapdown_matches_truth():
+    """Ideal increments: R3(psi0) C_mb(t) = C_nb(t) up to the ignored rotation of the NED frame,
+    which at a car's speed is the Earth rate: angle = W_E T (0.313 deg after 75 s)."""
+    tr = segment_truth(list(CAR), 40 * DEG, -105 * DEG, 1600.0, 123 * DEG, 0.0, rate_hz=100.0, bank="none")
+    C_m0 = np.eye(3)
+    Cm, cdv, cdt = yaw_free_sums(C_m0, tr.dtheta_b, tr.dv_b, tr.dt)
+    _, _, C_eb = tr.ecef()
+    C_nb = np.einsum("nji,njk->nik", dcm_en_ned(tr.meta["lat"], tr.meta["lon"]), C_eb)
+    c, s = math.cos(123 * DEG), math.sin(123 * DEG)
+    R3 = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+    D = (R3 @ Cm[-1]) @ C_nb[-1].T
+    ang = math.acos(min(1.0, (np.trace(D) - 1) / 2))
+    T = tr.t[-1]
+    assert abs(ang - OMEGA_E * T) < 0.005 * DEG, (ang / DEG, OMEGA_E * T / DEG)
+
+
+def test_straight_constant_speed_is_not_observable():
+    """Moving start on a straight at constant speed: no horizontal specific force, every
+    hypothesis explains the GNSS velocity; the search must not hand over."""
+    tr, idx, res = _run(7, segs=(Straight(40.0),), speed0=10.0)
+    assert not res.converged
+    assert res.history["sigma"][-1] > 30 * DEG
+
+
+def test_bad_input():
+    tr, idx, _ = _run(1, segs=(Straight(3.0),))
+    n = len(tr.dtheta_b)
+    with pytest.raises(InputError, match="i_epoch"):
+        search_heading(tr.dtheta_b, tr.dv_b, tr.dt, [5, 5, 9], np.zeros((3, 2)))
+    with pytest.raises(InputError, match="shapes"):
+        search_heading(tr.dtheta_b, tr.dv_b, tr.dt, [5, 9], np.zeros((3, 2)))
+    with pytest.raises(InputError, match="non-finite"):
+        search_heading(tr.dtheta_b, tr.dv_b, tr.dt, [5, 9], np.array([[0, 0], [np.nan, 0]]))
+    with pytest.raises(InputError, match="i_epoch"):
+        search_heading(tr.dtheta_b, tr.dv_b, tr.dt, [5, n], np.zeros((2, 2)))
