@@ -210,11 +210,19 @@ def test_cli_spp_writes_outputs(tmp_path):
     assert r.exit_code == 0, r.output
     assert "3-D rms" in r.output
     assert sorted(p.name for p in out.iterdir()) == ["dop.png", "residuals.csv", "skyplot.png",
-                                                     "spp.parquet"]
+                                                     "spp.parquet", "spp.pos"]
     t = pq.read_table(out / "spp.parquet")
     assert t.num_rows == 120 and "pdop" in t.column_names
     assert (out / "skyplot.png").read_bytes()[:4] == b"\x89PNG"
     assert [p.name for p in tmp_path.iterdir()] == ["out"]      # no temporaries left
+    # the .pos file holds the same solutions (RTKLIB format, read back by our reader)
+    from deepnav.io.reference import read_rtklib_pos
+    ref = read_rtklib_pos(out / "spp.pos")
+    xyz = np.c_[t.column("x_m").to_numpy(), t.column("y_m").to_numpy(), t.column("z_m").to_numpy()]
+    np.testing.assert_allclose(ref.r_e, xyz, atol=2e-3)
+    np.testing.assert_array_equal(ref.extra["Q"], 5)
+    np.testing.assert_array_equal(ref.extra["ns"], t.column("n_used").to_numpy())
+    assert "ionosphere G: ionosphere-free where two frequencies" in r.output
 
 
 def test_cli_spp_bad_input_exit_2_nothing_written(tmp_path):

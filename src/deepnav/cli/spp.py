@@ -1,4 +1,12 @@
-"""``deepnav spp OBS NAV -o OUTDIR``: single-point positioning of a RINEX observation file.
+"""``deepnav spp OBS [NAV] -o OUTDIR``: single-point positioning of a RINEX observation
+file (plain or compressed: .gz, .Z, Hatanaka .crx/.YYd) or a u-blox ``.ubx`` log.
+
+GPS, Galileo and BeiDou (``--systems``, default ``GEC``) with one receiver clock per
+system; ``--freq auto`` (default) forms the ionosphere-free code where a system's two
+frequencies are observed and falls back to the broadcast ionosphere model per
+satellite, ``--freq single`` uses one frequency everywhere. A ``.ubx`` log supplies
+its own ephemerides when NAV is omitted, and the summary compares the solution with
+the receiver's NAV-PVT fix.
 
 Writes into OUTDIR (created if needed):
 
@@ -9,9 +17,13 @@ Writes into OUTDIR (created if needed):
   ``raim`` (0 ok, 1 excluded, 2 fail, 3 untested, 4 no solution), ``excluded`` (ids
   removed by RAIM, space separated), and, if the header has an approximate position,
   ``de_m, dn_m, du_m`` (solution minus header position in local ENU);
+  ``clk_<sys>_m`` per system clock, and for a ``.ubx`` input ``pvt_de_m, pvt_dn_m,
+  pvt_du_m`` (solution minus NAV-PVT, local ENU);
+* ``spp.pos`` -- the same solutions as an RTKLIB ``.pos`` file (llh, Q = 5 single,
+  ENU sigmas from the WLS covariance, demo5 velocity columns when Doppler exists);
 * ``residuals.csv`` -- per satellite: epochs used, mean, std, rms and max |.| of the
   post-fit pseudorange residual (m), times excluded by RAIM;
-* ``skyplot.png``, ``dop.png``.
+* ``skyplot.png``, ``dop.png`` (unless ``--no-plots``).
 
 Everything is written into a temporary directory beside OUTDIR and moved into place
 at the end, so a failure leaves nothing behind. Bad input prints one line naming
@@ -34,24 +46,58 @@ __all__ = ["app", "spp_command", "run_spp"]
 app = typer.Typer(add_completion=False, help="Single-point positioning (WLS + RAIM) from RINEX files.")
 
 
-def run_spp(obs_path: Path, nav_path: Path, out_dir: Path, el_mask_deg: float = 10.0,
-            raim: bool = True, p_fa: float = 1e-3) -> dict:
-    """Library entry of the command: compute and write the outputs; returns a summary
-    dict. Raises FormatError / OSError / ValueError on bad input (nothing written)."""
-    from ..constants import DEG
-    from ..earth import dcm_en_enu, ecef_to_geodetic
+def _is_ubx(path: Path) -> bool:
+    if str(path).lower().endswith(".ubx"):
+        return True
+    try:
+        with open(path, "rb") as f:
+            return f.read(2) == b"\xb5\x62"
+    except OSError:
+        return False
+
+
+def load_inputs(obs_path: Path, nav_path: Path | None):
+    """(ObsData, NavigationData, std dict or None, NAV-PVT dict or None)."""
     from ..gnss.rinex_nav import read_rinex_nav
     from ..gnss.rinex_obs import read_rinex_obs
+    if _is_ubx(obs_path):
+        try:
+            from ..gnss.ubx import read_ubx
+        except ImportError:
+            raise ValueError(f"{os.path.basename(str(obs_path))}: u-blox input needs "
+                             f"deepnav.gnss.ubx, which is not available") from None
+        log = read_ubx(obs_path)
+        nav = read_rinex_nav(nav_path) if nav_path is not None else log.nav
+        return log.obs, nav, getattr(log, "std", None), getattr(log, "pvt", None)
+    if nav_path is None:
+        raise ValueError(f"{os.path.basename(str(obs_path))}: a RINEX observation file needs "
+                         f"a navigation file (NAV argument)")
+    return read_rinex_obs(obs_path), read_rinex_nav(nav_path), None, None
+
+
+def run_spp(obs_path: Path, nav_path: Path | None, out_dir: Path, el_mask_deg: float = 10.0,
+            raim: bool = True, p_fa: float = 1e-3, systems: str = "GEC", freq: str = "auto",
+            plots: bool = True) -> dict:
+    """Library entry of the command: compute and write the outputs; returns a summary
+    dict. Raises FormatError / InputError / OSError / ValueError on bad input (nothing
+    written)."""
+    from ..constants import DEG
+    from ..earth import dcm_en_enu, ecef_to_geodetic
     from ..gnss.spp import SppConfig, solve_spp_obs
-    from ..plots.gnss import dop_plot, skyplot
+    from ..io.pos_writer import Q_SINGLE, write_pos
 
     t_start = time.perf_counter()
-    obs = read_rinex_obs(obs_path)
-    nav = read_rinex_nav(nav_path)
+    if freq not in ("auto", "single"):
+        raise ValueError(f"--freq must be 'auto' or 'single', got {freq!r}")
+    bad = set(systems) - set("GEC")
+    if not systems or bad:
+        raise ValueError(f"--systems: letters of G, E, C expected, got {systems!r}")
+    obs, nav, std, pvt = load_inputs(obs_path, nav_path)
     if obs.n_epochs == 0:
         raise ValueError(f"{os.path.basename(str(obs_path))}: no observation epochs")
-    cfg = SppConfig(el_mask=el_mask_deg * DEG, raim=raim, p_fa=p_fa)
-    sol = solve_spp_obs(obs, nav, cfg)
+    cfg = SppConfig(el_mask=el_mask_deg * DEG, raim=raim, p_fa=p_fa, systems=systems,
+                    iono_free=(freq == "auto"))
+    sol = solve_spp_obs(obs, nav, cfg, std=std)
 
     import pyarrow as pa
     import pyarrow.parquet as pq
@@ -66,6 +112,8 @@ def run_spp(obs_path: Path, nav_path: Path, out_dir: Path, el_mask_deg: float = 
         "sse": sol.sse, "threshold": sol.threshold, "raim": sol.raim,
         "excluded": [" ".join(s for s, x in zip(sol.sats, row) if x) for row in sol.excluded],
     }
+    for k, v in sol.clk_sys_m.items():
+        cols[f"clk_{k}_m"] = v
     ref = np.asarray(obs.approx_pos_e, dtype=float)
     has_ref = bool(np.all(np.isfinite(ref)) and np.linalg.norm(ref) > 1e6)
     summary = {"epochs": obs.n_epochs, "solutions": int(sol.valid.sum()),
@@ -80,6 +128,13 @@ def run_spp(obs_path: Path, nav_path: Path, out_dir: Path, el_mask_deg: float = 
         summary["rms3d_vs_header_m"] = float(np.sqrt(np.mean(np.sum(enu[ok] ** 2, axis=1)))) if ok.any() else float("nan")
         summary["mean_enu_m"] = [float(v) for v in np.nanmean(enu[ok], axis=0)] if ok.any() else []
     summary["mean_pdop"] = float(np.nanmean(sol.pdop)) if sol.valid.any() else float("nan")
+    summary["iono"] = sol.meta.get("iono", {})
+    summary["signals"] = sol.meta.get("signals", {})
+    if pvt is not None and len(pvt.get("sow", ())):
+        summary["vs_pvt"] = _vs_pvt(sol, pvt)
+        if "enu" in summary["vs_pvt"]:
+            enu = summary["vs_pvt"].pop("enu")
+            cols.update(pvt_de_m=enu[:, 0], pvt_dn_m=enu[:, 1], pvt_du_m=enu[:, 2])
 
     out_dir = Path(out_dir)
     parent = out_dir.resolve().parent
@@ -87,6 +142,16 @@ def run_spp(obs_path: Path, nav_path: Path, out_dir: Path, el_mask_deg: float = 
     tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp", dir=parent))
     try:
         pq.write_table(pa.table(cols), tmp / "spp.parquet")
+        has_v = bool(np.isfinite(sol.v_e).any())
+        write_pos(tmp / "spp.pos", sol.week, sol.sow, sol.r_e, q=Q_SINGLE, ns=sol.n_used,
+                  cov_e=sol.cov_x[:, :3, :3], v_e=sol.v_e if has_v else None,
+                  cov_v=sol.cov_v[:, :3, :3] if has_v else None,
+                  header_lines=[f"inp file  : {obs_path}", f"inp file  : {nav_path or obs_path}",
+                                "pos mode  : single (deepnav spp, WLS + RAIM)",
+                                f"elev mask : {el_mask_deg:.1f} deg",
+                                f"navi sys  : {sol.meta.get('systems', systems)}",
+                                "ionos opt : " + "; ".join(f"{k}: {v}" for k, v in
+                                                           summary["iono"].items())])
         with open(tmp / "residuals.csv", "w", newline="") as f:
             w = csv.writer(f)
             w.writerow(["sat", "n_used", "mean_m", "std_m", "rms_m", "max_abs_m", "n_excluded"])
@@ -100,12 +165,15 @@ def run_spp(obs_path: Path, nav_path: Path, out_dir: Path, el_mask_deg: float = 
                     else (np.nan,) * 4
                 w.writerow([s, r.size] + [f"{v:.4f}" for v in stats] + [nex])
         t_rel = sol.sow - sol.sow[0]
-        skyplot(tmp / "skyplot.png", sol.az, sol.el, sol.sats,
-                title=f"Sky plot {obs.marker or os.path.basename(str(obs_path))}",
-                el_mask_rad=cfg.el_mask)
-        dop_plot(tmp / "dop.png", t_rel, {"GDOP": sol.gdop, "PDOP": sol.pdop, "HDOP": sol.hdop,
-                                          "VDOP": sol.vdop, "TDOP": sol.tdop},
-                 n_sats=sol.n_used, t_label=f"time since first epoch [s] (GPS week {sol.week[0]})")
+        if plots:
+            from ..plots.gnss import dop_plot, skyplot
+            skyplot(tmp / "skyplot.png", sol.az, sol.el, sol.sats,
+                    title=f"Sky plot {obs.marker or os.path.basename(str(obs_path))}",
+                    el_mask_rad=cfg.el_mask)
+            dop_plot(tmp / "dop.png", t_rel, {"GDOP": sol.gdop, "PDOP": sol.pdop,
+                                              "HDOP": sol.hdop, "VDOP": sol.vdop,
+                                              "TDOP": sol.tdop}, n_sats=sol.n_used,
+                     t_label=f"time since first epoch [s] (GPS week {sol.week[0]})")
         m = os.umask(0o022)
         os.umask(m)
         os.chmod(tmp, 0o777 & ~m)
@@ -126,35 +194,78 @@ def run_spp(obs_path: Path, nav_path: Path, out_dir: Path, el_mask_deg: float = 
     return summary
 
 
+def _vs_pvt(sol, pvt: dict) -> dict:
+    """Solution minus the receiver's NAV-PVT fix at the same time tags (local ENU of
+    the PVT position): 3-D, horizontal and vertical rms over epochs with both."""
+    from ..earth import dcm_en_enu, ecef_to_geodetic
+    from ..constants import SECONDS_PER_WEEK
+    t_p = (np.asarray(pvt["week"]) - sol.week[0]) * float(SECONDS_PER_WEEK) + np.asarray(pvt["sow"], float)
+    r_p = np.asarray(pvt["r_e"], float)
+    good = np.all(np.isfinite(r_p), 1)
+    if "fix_type" in pvt:
+        good &= np.asarray(pvt["fix_type"]) >= 3
+    i = np.searchsorted(t_p, sol.sow)
+    i = np.clip(i, 0, len(t_p) - 1)
+    j = np.clip(i - 1, 0, len(t_p) - 1)
+    k = np.where(np.abs(t_p[j] - sol.sow) < np.abs(t_p[i] - sol.sow), j, i)
+    match = (np.abs(t_p[k] - sol.sow) < 0.02) & good[k] & sol.valid
+    enu = np.full((len(sol.sow), 3), np.nan)
+    if not match.any():
+        return {"epochs": 0}
+    lat, lon, _ = ecef_to_geodetic(r_p[k[match]])
+    enu[match] = np.einsum("nji,nj->ni", dcm_en_enu(lat, lon), sol.r_e[match] - r_p[k[match]])
+    e = enu[match]
+    return {"epochs": int(match.sum()), "rms3d_m": float(np.sqrt(np.mean(np.sum(e * e, 1)))),
+            "rms_h_m": float(np.sqrt(np.mean(e[:, 0] ** 2 + e[:, 1] ** 2))),
+            "rms_v_m": float(np.sqrt(np.mean(e[:, 2] ** 2))),
+            "mean_enu_m": [float(v) for v in e.mean(0)], "enu": enu}
+
+
 @app.callback(invoke_without_command=True, no_args_is_help=True,
               context_settings={"allow_interspersed_args": True})
 def spp_command(
-    obs: Path = typer.Argument(..., help="RINEX 2.1x / 3.0x observation file"),
-    nav: Path = typer.Argument(..., help="RINEX navigation file (GPS broadcast ephemerides)"),
+    obs: Path = typer.Argument(..., help="RINEX 2.1x / 3.0x observation file (.gz, .Z, .crx "
+                                         "accepted) or a u-blox .ubx log"),
+    nav: Path = typer.Argument(None, help="RINEX navigation file (optional for .ubx: its "
+                                          "own decoded ephemerides)"),
     out: Path = typer.Option(..., "-o", "--out", help="output directory"),
     el_mask_deg: float = typer.Option(10.0, "--el-mask", help="elevation mask [deg]"),
     raim: bool = typer.Option(True, "--raim/--no-raim", help="RAIM fault detection and exclusion"),
     p_fa: float = typer.Option(1e-3, "--pfa", help="RAIM false-alarm probability"),
+    systems: str = typer.Option("GEC", "--systems", help="constellations: letters of G, E, C"),
+    freq: str = typer.Option("auto", "--freq", help="auto: ionosphere-free where two "
+                                                    "frequencies exist; single: one frequency"),
+    plots: bool = typer.Option(True, "--plots/--no-plots", help="write skyplot.png and dop.png"),
 ) -> None:
-    """Single-point positioning: spp.parquet, residuals.csv, skyplot.png, dop.png in OUT."""
+    """Single-point positioning: spp.parquet, spp.pos, residuals.csv, skyplot.png, dop.png in OUT."""
     from ..gnss.errors import FormatError
+    from ..io.errors import InputError
     try:
-        s = run_spp(obs, nav, out, el_mask_deg, raim, p_fa)
-    except (FormatError, OSError, ValueError) as exc:
+        s = run_spp(obs, nav, out, el_mask_deg, raim, p_fa, systems.upper(), freq, plots)
+    except (FormatError, InputError, OSError, ValueError) as exc:
         msg = str(exc)
         if isinstance(exc, OSError) and exc.filename:
-            msg = f"{exc.filename}: {exc.strerror}"
-        typer.echo(f"error: {msg}", err=True)
+            msg = f"{os.path.basename(str(exc.filename))}: {exc.strerror}"
+        typer.echo(f"error: {' '.join(msg.split())}", err=True)
         raise typer.Exit(code=2)
     rc = s["raim_counts"]
     lines = [f"SPP {obs.name}: {s['solutions']}/{s['epochs']} epochs solved, mean PDOP {s['mean_pdop']:.2f}",
              f"RAIM: {rc['ok']} ok, {rc['excluded']} with exclusion, {rc['fail']} failed, "
              f"{rc['untested']} untested, {rc['none']} without solution"]
+    for k, v in s["iono"].items():
+        n = s["signals"].get(k, {})
+        lines.append(f"ionosphere {k}: {v} ({n.get('dual', 0)} dual-, {n.get('single', 0)} "
+                     f"single-frequency measurements)")
     if "rms3d_vs_header_m" in s:
         e, n, u = s["mean_enu_m"] or (float("nan"),) * 3
         lines.append(f"vs header position: 3-D rms {s['rms3d_vs_header_m']:.3f} m, "
                      f"mean E/N/U {e:+.3f} {n:+.3f} {u:+.3f} m")
-    lines.append(f"wrote {out}/spp.parquet, residuals.csv, skyplot.png, dop.png ({s['seconds']:.2f} s)")
+    if s.get("vs_pvt", {}).get("epochs"):
+        p = s["vs_pvt"]
+        lines.append(f"vs receiver NAV-PVT ({p['epochs']} epochs): 3-D rms {p['rms3d_m']:.3f} m, "
+                     f"horizontal {p['rms_h_m']:.3f} m, vertical {p['rms_v_m']:.3f} m")
+    names = "spp.parquet, spp.pos, residuals.csv" + (", skyplot.png, dop.png" if plots else "")
+    lines.append(f"wrote {out}/{names} ({s['seconds']:.2f} s)")
     typer.echo("\n".join(lines))
 
 
