@@ -1,0 +1,228 @@
+"""Integrity and recovery: divergence detection from the innovations, re-initialisation of the
+navigation states from the GNSS solution (instrument estimates kept), per-output quality
+flags, and the never-worse-than-single-point-positioning invariant.
+
+Divergence test (per GNSS epoch, over the epochs of the last ``window_s`` seconds)
+----------------------------------------------------------------------------------
+With ``a`` accepted and ``r`` rejected (gated) scalars in the window and ``s`` the sum of
+the normalized squared innovations ``nu^2 / S`` of the accepted ones:
+
+* rejection rate ``r / (a + r) > max_reject_rate`` (with ``a + r >= min_scalars``): the
+  predicted measurements no longer match the data (a consistent filter rejects a fraction
+  ``P(chi2_1 > gate)``, 1.5e-6 for a 25 = 5-sigma gate);
+* NIS ``s > chi2.isf(p_nis, a)`` (the accepted scalars' NIS of a consistent filter is
+  chi-square with ``a`` dof; gating makes it slightly smaller, so the test is conservative).
+
+Either fires a ``divergence`` event; after a re-initialisation the monitor is cleared and
+ignores ``cooldown_s`` seconds (the re-started filter's transients).
+
+Re-initialisation (:func:`reinit_covariance`)
+---------------------------------------------
+The nominal position and velocity are set to the GNSS single-point fix (the caller does
+that on its nominal state); in the error-state covariance the position, velocity (and,
+optionally, attitude and clock) blocks are replaced by the new prior sigmas, every
+cross-covariance of those blocks is zeroed, and the instrument blocks with their mutual
+covariances are kept: the calibration survives the reset.
+
+Quality flags (:class:`Quality`, a bit set per output row)
+----------------------------------------------------------
+``GNSS`` at least one GNSS scalar accepted since the previous output row; ``COASTING``
+none (prediction only); ``CONSTRAINED`` a zero-velocity / zero-rate / non-holonomic
+pseudo-measurement applied since the previous row; ``REINIT`` a re-initialisation since
+the previous row.
+
+Never worse than SPP (:func:`spp_invariant`)
+--------------------------------------------
+With a reference: ``rms3d(r_filter - r_ref) <= rms3d(r_spp - r_ref)`` over the common
+epochs. Without one: if the filter and SPP errors are uncorrelated, ``rms3d(r_filter -
+r_spp)^2 = e_f^2 + e_s^2``, so ``e_f <= e_s`` iff ``rms3d(r_filter - r_spp) <= sqrt(2) e_s``
+with ``e_s`` SPP's own scatter, ``sqrt(mean trace cov_spp)`` (its predicted 3-D error). (The
+filter uses the same measurements, so the errors are positively correlated and the test
+is then lenient; the reference form is the real check.)
+"""
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+from enum import IntFlag
+from functools import lru_cache
+
+import numpy as np
+from scipy.stats import chi2
+
+__all__ = ["Quality", "IntegrityConfig", "IntegrityEvent", "DivergenceMonitor", "monitor_epochs",
+           "quality_flags", "reinit_covariance", "spp_invariant", "rms3d"]
+
+
+class Quality(IntFlag):
+    """Per-output quality bits (module doc)."""
+
+    NONE = 0
+    GNSS = 1
+    COASTING = 2
+    CONSTRAINED = 4
+    REINIT = 8
+
+
+@dataclass(frozen=True)
+class IntegrityConfig:
+    """``window_s`` s; ``max_reject_rate``; ``p_nis`` false-alarm probability of the windowed
+    NIS test; ``min_scalars`` in a window before testing; ``cooldown_s`` s after a re-start;
+    reset sigmas ``pos_sigma`` m, ``vel_sigma`` m/s (for :func:`reinit_covariance`)."""
+
+    window_s: float = 10.0
+    max_reject_rate: float = 0.3
+    p_nis: float = 1e-4
+    min_scalars: int = 10
+    cooldown_s: float = 10.0
+    pos_sigma: float = 10.0
+    vel_sigma: float = 1.0
+
+
+@dataclass(frozen=True)
+class IntegrityEvent:
+    """``t`` s, ``kind`` ('divergence' | 'reinit'), ``reason`` ('reject_rate' | 'nis' | ...),
+    ``k`` epoch index, and the window statistics in ``stats``."""
+
+    t: float
+    kind: str
+    reason: str
+    k: int = -1
+    stats: dict = field(default_factory=dict)
+
+    def as_dict(self):
+        return {"t": self.t, "kind": self.kind, "reason": self.reason, "k": self.k, **self.stats}
+
+
+@lru_cache(maxsize=4096)
+def _nis_bound(p: float, dof: int) -> float:
+    return float(chi2.isf(p, dof))
+
+
+class DivergenceMonitor:
+    """Streaming windowed test (module doc). ``update(t, nis, n_acc, n_rej, k)`` per GNSS
+    epoch returns an :class:`IntegrityEvent` when the filter is declared divergent, else
+    None; ``restarted(t)`` after the caller re-initialised. ``events`` keeps everything."""
+
+    def __init__(self, config: IntegrityConfig = IntegrityConfig()):
+        self.cfg = config
+        self.win: deque = deque()
+        self.quiet_until = -math.inf
+        self.events: list[IntegrityEvent] = []
+
+    def update(self, t: float, nis: float, n_acc: int, n_rej: int, k: int = -1):
+        c = self.cfg
+        if not (math.isfinite(t) and math.isfinite(nis)) or n_acc < 0 or n_rej < 0:
+            raise ValueError(f"DivergenceMonitor.update: bad epoch (t={t}, nis={nis}, "
+                             f"accepted={n_acc}, rejected={n_rej})")
+        if t < self.quiet_until:
+            return None
+        self.win.append((t, float(nis), int(n_acc), int(n_rej)))
+        while self.win and self.win[0][0] <= t - c.window_s:
+            self.win.popleft()
+        s = sum(w[1] for w in self.win)
+        a = sum(w[2] for w in self.win)
+        r = sum(w[3] for w in self.win)
+        if a + r < c.min_scalars:
+            return None
+        stats = {"accepted": a, "rejected": r, "nis": s,
+                 "nis_bound": _nis_bound(c.p_nis, a) if a else 0.0}
+        reason = None
+        if r / (a + r) > c.max_reject_rate:
+            reason = "reject_rate"
+        elif a > 0 and s > stats["nis_bound"]:
+            reason = "nis"
+        if reason is None:
+            return None
+        ev = IntegrityEvent(float(t), "divergence", reason, int(k), stats)
+        self.events.append(ev)
+        return ev
+
+    def restarted(self, t: float, k: int = -1, reason: str = "divergence"):
+        """Record a re-initialisation at ``t``; clear the window; quiet for ``cooldown_s``."""
+        self.win.clear()
+        self.quiet_until = t + self.cfg.cooldown_s
+        ev = IntegrityEvent(float(t), "reinit", reason, int(k))
+        self.events.append(ev)
+        return ev
+
+
+def monitor_epochs(t, nis, n_acc, n_rej, config: IntegrityConfig = IntegrityConfig()):
+    """Offline pass of :class:`DivergenceMonitor` over per-epoch arrays (K,) without
+    re-initialising: the list of divergence events (each epoch where the test fires)."""
+    m = DivergenceMonitor(config)
+    out = []
+    for k in range(len(t)):
+        ev = m.update(float(t[k]), float(nis[k]), int(n_acc[k]), int(n_rej[k]), k)
+        if ev is not None:
+            out.append(ev)
+    return out
+
+
+def quality_flags(out_idx, meas_idx, n_accepted, constrained_idx=(), reinit_idx=()) -> np.ndarray:
+    """(J,) int flags (:class:`Quality`) of output rows at IMU sample indices ``out_idx`` (J,)
+    from the GNSS epochs ``meas_idx`` (K,) with ``n_accepted`` (K,) accepted scalars, the
+    sample indices of constraint updates and of re-initialisations. An event at sample i
+    belongs to the first row with ``out_idx >= i`` (so to the interval (row-1, row])."""
+    out_idx = np.asarray(out_idx, dtype=np.int64)
+    J = len(out_idx)
+    flags = np.zeros(J, dtype=np.int64)
+
+    def mark(idx, bit):
+        idx = np.asarray(idx, dtype=np.int64)
+        if idx.size:
+            j = np.searchsorted(out_idx, idx, side="left")
+            j = j[j < J]
+            flags[j] |= int(bit)
+
+    acc = np.asarray(n_accepted) > 0
+    mark(np.asarray(meas_idx, dtype=np.int64)[acc], Quality.GNSS)
+    mark(constrained_idx, Quality.CONSTRAINED)
+    mark(reinit_idx, Quality.REINIT)
+    flags[(flags & int(Quality.GNSS)) == 0] |= int(Quality.COASTING)
+    return flags
+
+
+def reinit_covariance(P, reset) -> np.ndarray:
+    """Covariance after a re-initialisation (module doc). ``reset``: pairs ``(block, sigma)``
+    with ``block`` a slice of the state (e.g. ``layout.pos``) and its new sigma(s) (scalar or
+    per element); those rows and columns are zeroed and their diagonals set; every other
+    block (instrument errors) is kept with its mutual covariances."""
+    Pn = np.array(P, dtype=float, copy=True)
+    for sl, sig in reset:
+        idx = np.arange(Pn.shape[0])[sl]
+        Pn[idx, :] = 0.0
+        Pn[:, idx] = 0.0
+        Pn[idx, idx] = np.broadcast_to(np.asarray(sig, dtype=float), (len(idx),)) ** 2
+    return Pn
+
+
+def rms3d(d) -> float:
+    """sqrt(mean over epochs of |d|^2), NaN rows ignored; d (K,3)."""
+    d = np.asarray(d, dtype=float)
+    ok = np.all(np.isfinite(d), axis=1)
+    return float(np.sqrt(np.mean(np.sum(d[ok] ** 2, axis=1)))) if ok.any() else math.nan
+
+
+def spp_invariant(r_filter, r_spp, r_ref=None, cov_spp=None) -> dict:
+    """Never-worse-than-SPP check (module doc) on common epochs; inputs (K,3) m (same frame,
+    same antenna point), ``cov_spp`` (K,3,3) when there is no reference. Returns a dict
+    with ``mode`` ('reference' | 'scatter'), the rms numbers, ``bound`` and ``ok``."""
+    rf = np.asarray(r_filter, float)
+    rs = np.asarray(r_spp, float)
+    if rf.shape != rs.shape or rf.ndim != 2 or rf.shape[1] != 3:
+        raise ValueError(f"spp_invariant: shapes {rf.shape} and {rs.shape}; expected (K,3) both")
+    if r_ref is not None:
+        rr = np.asarray(r_ref, float)
+        ef, es = rms3d(rf - rr), rms3d(rs - rr)
+        return {"mode": "reference", "filter_rms_m": ef, "spp_rms_m": es, "bound": es, "ok": bool(ef <= es)}
+    if cov_spp is None:
+        raise ValueError("spp_invariant: without a reference give the SPP covariances")
+    C = np.asarray(cov_spp, float)
+    tr = np.trace(C, axis1=1, axis2=2)
+    ok = np.isfinite(tr) & np.all(np.isfinite(rs), axis=1)
+    es = float(math.sqrt(np.mean(tr[ok])))
+    d = rms3d((rf - rs)[ok])
+    return {"mode": "scatter", "filter_minus_spp_rms_m": d, "spp_scatter_m": es,
+            "bound": math.sqrt(2.0) * es, "ok": bool(d <= math.sqrt(2.0) * es)}

@@ -1,0 +1,92 @@
+"""Integrity monitor: chi-square false-alarm rate, detection of a growing innovation bias and of
+mass rejection, quality flags, covariance re-initialisation, the SPP invariant."""
+import math
+
+import numpy as np
+import pytest
+from scipy.stats import binom
+
+from deepnav.estimation.integrity import (DivergenceMonitor, IntegrityConfig, Quality, monitor_epochs,
+                                          quality_flags, reinit_covariance, rms3d, spp_invariant)
+
+
+def test_nis_false_alarm_rate_is_p_nis():
+    """Consistent filter, one epoch per window (1 Hz, window 1 s), 8 scalars an epoch: the
+    fraction of epochs the NIS test fires is p_nis (binomial 99.9 % band)."""
+    rng = np.random.default_rng(5)
+    K, m, p = 40000, 8, 0.01
+    nis = rng.chisquare(m, K)
+    t = np.arange(K, dtype=float)
+    ev = monitor_epochs(t, nis, np.full(K, m), np.zeros(K, int),
+                        IntegrityConfig(window_s=1.0, p_nis=p, min_scalars=1))
+    lo, hi = binom.ppf([0.0005, 0.9995], K, p)
+    assert lo <= len(ev) <= hi, (len(ev), lo, hi)
+    assert all(e.reason == "nis" for e in ev)
+
+
+def test_detects_growing_bias_and_mass_rejection():
+    rng = np.random.default_rng(6)
+    K, m = 600, 8
+    t = np.arange(K, dtype=float)
+    # residuals nu/sqrt(S) ~ N(mu_k, 1): a bias growing from epoch 300 at 0.05 sigma/epoch
+    mu = np.where(t >= 300, 0.05 * (t - 300), 0.0)
+    z = rng.standard_normal((K, m)) + mu[:, None]
+    acc = np.abs(z) < 5.0                        # the filter's 5-sigma gate
+    nis = np.sum(np.where(acc, z * z, 0.0), axis=1)
+    ev = monitor_epochs(t, nis, acc.sum(1), (~acc).sum(1), IntegrityConfig())
+    assert ev and all(e.t >= 300 for e in ev)
+    first = ev[0]
+    assert first.t < 300 + 40            # fires before the bias reaches 2 sigma
+    assert first.reason == "nis"
+    later = [e for e in ev if e.reason == "reject_rate"]
+    assert later and later[0].t > first.t         # at 5+ sigma most scalars are gated out
+
+
+def test_restart_cooldown_and_bad_input():
+    mon = DivergenceMonitor(IntegrityConfig(window_s=5.0, cooldown_s=10.0, min_scalars=4))
+    assert mon.update(0.0, 1000.0, 4, 0) is not None
+    mon.restarted(0.5)
+    assert mon.update(5.0, 1000.0, 4, 0) is None          # quiet
+    assert mon.update(11.0, 1000.0, 4, 0) is not None
+    assert [e.kind for e in mon.events] == ["divergence", "reinit", "divergence"]
+    with pytest.raises(ValueError, match="bad epoch"):
+        mon.update(12.0, math.nan, 4, 0)
+
+
+def test_quality_flags():
+    out_idx = np.array([0, 10, 20, 30, 40])
+    f = quality_flags(out_idx, meas_idx=[5, 15, 25], n_accepted=[3, 0, 2], constrained_idx=[33],
+                      reinit_idx=[25])
+    assert f.tolist() == [Quality.COASTING, Quality.GNSS, Quality.COASTING,
+                          Quality.GNSS | Quality.REINIT, Quality.COASTING | Quality.CONSTRAINED]
+
+
+def test_reinit_covariance_keeps_instruments():
+    rng = np.random.default_rng(1)
+    A = rng.standard_normal((17, 17))
+    P = A @ A.T + 17 * np.eye(17)
+    pos, vel, att, inst = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 17)
+    Pn = reinit_covariance(P, [(pos, 10.0), (vel, [1.0, 1.0, 2.0])])
+    assert np.allclose(Pn[inst, inst], P[inst, inst])
+    assert np.allclose(Pn[att, att], P[att, att]) and np.allclose(Pn[att, inst], P[att, inst])
+    assert np.allclose(Pn[pos, pos], 100 * np.eye(3))
+    assert np.allclose(np.diag(Pn[vel, vel]), [1, 1, 4])
+    assert np.all(Pn[0:6, 6:] == 0) and np.all(Pn[6:, 0:6] == 0)
+    assert np.all(np.linalg.eigvalsh(Pn) > 0)
+
+
+def test_spp_invariant():
+    rng = np.random.default_rng(2)
+    ref = rng.standard_normal((500, 3)) * 100
+    spp = ref + 3.0 * rng.standard_normal((500, 3))
+    good = ref + 0.5 * rng.standard_normal((500, 3))
+    bad = ref + 5.0 * rng.standard_normal((500, 3))
+    assert spp_invariant(good, spp, ref)["ok"] and not spp_invariant(bad, spp, ref)["ok"]
+    assert abs(spp_invariant(good, spp, ref)["spp_rms_m"] - 3 * math.sqrt(3)) < 0.3
+    cov = np.repeat((9.0 * np.eye(3))[None], 500, axis=0)
+    s_good, s_bad = spp_invariant(good, spp, cov_spp=cov), spp_invariant(bad, spp, cov_spp=cov)
+    assert s_good["ok"] and not s_bad["ok"]
+    assert abs(s_good["spp_scatter_m"] - 3 * math.sqrt(3)) < 1e-12
+    assert math.isnan(rms3d(np.full((2, 3), np.nan)))
+    with pytest.raises(ValueError, match="covariances"):
+        spp_invariant(good, spp)
