@@ -199,7 +199,8 @@ def run_design(prob: DesignProblem, popsize: int = 6, maxiter: int = 12, local_m
     n_global = len(prob.history)
     loc = minimize(f, de.x, method="Powell", bounds=[(0.0, 1.0)] * d,
                    options={"maxfev": local_maxfev, "xtol": 1e-3, "ftol": 1e-4})
-    z = loc.x if loc.fun <= de.fun else de.x
+    # the best evaluated candidate (Powell stopped by maxfev may return a worse point)
+    z = min(prob.history, key=lambda h: h["objective"])["z"]
     params = prob.cls.params(z)
     return DesignResult(np.asarray(z), params, prob.evaluate_params(params), prob.history, n_global,
                         len(prob.history) - n_global)

@@ -1,0 +1,104 @@
+"""Excitation design: the trajectory class, the fast flight, a tiny search, the scenario
+file it writes and the CLI's bad-input path."""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from deepnav.analysis.design import DesignProblem, Target, pareto_front, run_design, scenario_toml
+from deepnav.constants import G0
+from deepnav.imu.model import PARAM_NAMES
+from deepnav.scenarios.config import load_scenario
+from deepnav.trajectory.ballistic import ballistic_truth
+from deepnav.trajectory.ballistic_class import ExcitationClass, fast_flight
+
+
+def test_fast_flight_matches_ballistic_truth():
+    p = dataclasses.replace(load_scenario("paper").ballistic, duration=100.0)
+    ff = fast_flight(p, 100.0, 0.1)
+    tr = ballistic_truth(p, 200.0)
+    assert np.abs(ff.r_l - tr.r_l[::20]).max() < 1e-3          # m (5e-6 measured)
+    assert np.abs(ff.v_l - tr.v_l[::20]).max() < 1e-4          # m/s
+    # step means against the true increments over the same 0.1 s (Simpson vs Gauss-Legendre)
+    f_true = tr.dv_b.reshape(-1, 20, 3).sum(1) / 0.1
+    assert np.abs(ff.f_b - f_true).max() < 1e-3                # m/s^2 (2.5e-4: the tail-off kinks)
+    assert ff.f_peak / G0 == pytest.approx(tr.meta["peak_g"], rel=1e-3)
+
+
+def test_class_limits_by_construction():
+    c = ExcitationClass(n_pulses=3, g_max=8.0, jerk_max=100.0)
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        z = rng.uniform(0, 1, c.dim)
+        p = c.params(z)
+        assert len(p.stages) == 3
+        assert p.stages[0].accel0 >= c.min_liftoff_g * G0 - 1e-9
+        for st in p.stages:
+            a_end = st.accel0 / st.mass_ratio
+            assert a_end <= 8.0 * G0 * (1 + 1e-12)
+            # raised-cosine tail-off jerk pi a / (2 ramp) equals the limit
+            assert math.pi * a_end / (2 * st.ramp_down) == pytest.approx(100.0)
+            assert st.ramp_up + st.ramp_down <= st.burn_time
+    with pytest.raises(ValueError):
+        ExcitationClass(n_pulses=0)
+
+
+def test_tiny_search_and_scenario_file(tmp_path):
+    sc = load_scenario("paper")
+    cls = ExcitationClass(n_pulses=1, t_powered_max=60.0, base=sc.ballistic, burn=(10.0, 50.0))
+    prob = DesignProblem(sc, cls, (Target("s_x", 30.0, 2e-5), Target("k2_x", 30.0, 1e-7)), dt=0.5)
+    base = prob.evaluate_params(dataclasses.replace(sc.ballistic))
+    res = run_design(prob, popsize=2, maxiter=1, local_maxfev=6, seed=2)
+    assert res.n_global == 2 * cls.dim * 2 and res.n_local >= 1
+    assert len(res.history) == res.n_global + res.n_local
+    best = min(h["objective"] for h in res.history)
+    assert res.metrics["objective"] == pytest.approx(best)
+    assert res.metrics["objective"] == pytest.approx(max(res.metrics["s_x_3sigma_30s"] / 2e-5,
+                                                         res.metrics["k2_x_3sigma_30s"] / 1e-7)) \
+        or res.metrics["violation"] > 0
+    assert base["s_x_3sigma_30s"] > 0
+    front = pareto_front(res.history, "peak_g", "s_x_3sigma_30s")
+    assert front.ndim == 2 and np.all(np.diff(front[:, 1]) < 0) if len(front) > 1 else True
+    # the scenario file round-trips through the loader to the same flight
+    path = tmp_path / "best.toml"
+    path.write_text(scenario_toml(res.params, "tiny", "tiny search"))
+    sc2 = load_scenario(path)
+    assert sc2.name == "tiny" and sc2.imu == sc.imu and sc2.filter == sc.filter
+    for a, b in zip(sc2.ballistic.stages, res.params.stages):
+        for f in ("burn_time", "accel0", "mass_ratio", "ramp_up", "ramp_down", "coast_after"):
+            assert getattr(a, f) == pytest.approx(getattr(b, f), rel=1e-5, abs=1e-9)
+    assert len(sc2.ballistic.pitch_steps) == len(res.params.pitch_steps)
+    ff = fast_flight(sc2.ballistic, 30.0, 0.5)
+    assert ff.f_peak <= cls.g_max * G0 * 1.001
+
+
+def test_excitation_helps_on_a_known_case():
+    # a constant specific force makes b + s f + k2 f^2 a single number: k2 stays at its
+    # prior (2.04e-6 at 3-sigma) however long the burn; two levels with a coast between
+    # separate the three (measured: k2 3.5x, s 1.8x better at 60 s)
+    sc = load_scenario("paper")
+    prob = DesignProblem(sc, targets=(Target("s_x", 60.0, 2e-5), Target("k2_x", 60.0, 1e-7)), dt=0.5)
+    from deepnav.trajectory.ballistic import Stage
+    flat = dataclasses.replace(sc.ballistic, stages=(Stage(60.0, 2.0 * G0, 1.0),))
+    pulsed = dataclasses.replace(sc.ballistic, stages=(Stage(20.0, 9.0 * G0, 1.0, 0.0, 1.0, 10.0),
+                                                       Stage(25.0, 5.0 * G0, 1.0, 0.6, 0.6, 0.0)))
+    a, b = prob.evaluate_params(flat), prob.evaluate_params(pulsed)
+    assert b["s_x_3sigma_60s"] < 0.7 * a["s_x_3sigma_60s"]
+    assert b["k2_x_3sigma_60s"] < 0.5 * a["k2_x_3sigma_60s"]
+    prior = 3 * sc.imu.sigma_vector()[PARAM_NAMES.index("k2_x")]
+    assert a["k2_x_3sigma_60s"] == pytest.approx(prior, rel=2e-2)
+
+
+def test_cli_bad_target_exit_2(tmp_path):
+    from typer.testing import CliRunner
+
+    from deepnav.cli.main import app
+    r = CliRunner().invoke(app, ["design", "-o", str(tmp_path / "o"), "--target", "s_x:100"])
+    assert r.exit_code == 2
+    assert "LABEL@TIME:BOUND" in r.output
+    assert not (tmp_path / "o").exists()
+    r = CliRunner().invoke(app, ["design", "-o", str(tmp_path / "o"), "--target", "nope@100:1e-5"])
+    assert r.exit_code == 2 and "not a state" in r.output
