@@ -10,8 +10,8 @@ replica code phase p (chip index):
     code NCO      pdot = R_c (1 + f / f_c) - v_dll      (carrier-aided DLL; 'none': R_c - v_dll)
     correlators   E, P, L = sum_m x z_m c(p_m + d/2), c(p_m), c(p_m - d/2)
                   (:func:`deepnav.signals._kernels.correlate_kernel`), scaled to unit noise
-                  variance per component: divided by sqrt(N sigma_x^2 / 2) (real samples,
-                  sigma_x^2 the sample variance) or sqrt(N E|x|^2 / 2) (complex)
+                  variance per component: divided by sqrt(N sigma_n^2), sigma_n^2 from
+                  :func:`noise_floor` (a correlator on an untracked code)
     discriminators and loop filters: ``tracking.discriminators`` (Costas atan, E-L power
                   over the smoothed A^2 estimate, cross/dot FLL) and
                   ``tracking.loopfilters`` (Kaplan gains, rectangular integrators)
@@ -37,7 +37,7 @@ from deepnav.tracking import discriminators as dsc
 from deepnav.tracking.channel import LoopConfig
 from deepnav.tracking.loopfilters import CarrierLoopFilter, CodeLoopFilter
 
-__all__ = ["SampleTrackingOutput", "SampleChannels", "correlate", "correlate_reference"]
+__all__ = ["SampleTrackingOutput", "SampleChannels", "correlate", "correlate_reference", "noise_floor"]
 
 
 def _split(x: np.ndarray):
@@ -72,6 +72,28 @@ def correlate_reference(x, i0: int, n: int, fs: float, theta0, fnco, p0, prate, 
             s = z @ code[np.floor(np.mod(p + off, L)).astype(int)].astype(float)
             out[c, 2 * j], out[c, 2 * j + 1] = s.real, s.imag
     return out
+
+
+def noise_floor(rec: Recording, signal: Signal = GPS_CA, exclude=(), n_blocks: int = 500) -> float:
+    """Noise variance per component and per sample after the mixer (the unit-noise scale):
+    ``mean |Y|^2 / (2 N)`` of a correlator with a code that is not tracked (a PRN absent
+    from ``exclude``) at four IF offsets (12-46 kHz), over up to ``n_blocks`` code periods. Unlike the sample
+    variance it excludes the signals' own power at their codes; the other satellites'
+    signals stay in it (as multiple-access noise, as in a receiver)."""
+    prn = next(p for p in reversed(signal.prns) if p not in set(exclude))
+    N = int(round(rec.fs * signal.period_s))
+    nb = max(1, min(n_blocks, rec.samples.size // N - 1))
+    xr, xi, cplx = _split(rec.samples[: (nb + 1) * N])
+    tab, lens = kn.code_tables([signal.code(prn)])
+    out = np.empty((1, 6))
+    acc = 0.0
+    offs = (12345.0, -23456.0, 34567.0, -45678.0)
+    for b in range(nb):
+        for off in offs:
+            kn.correlate_kernel(xr, xi, cplx, b * N, N, rec.fs, np.zeros(1), np.array([rec.fif + off]),
+                                np.array([0.0]), np.array([signal.chip_rate]), tab, lens, np.array([0.5]), out)
+            acc += out[0, 2] ** 2 + out[0, 3] ** 2
+    return acc / (nb * len(offs)) / (2.0 * N)
 
 
 @dataclass
@@ -113,13 +135,14 @@ class SampleChannels:
     """A bank of sample-level channels on one recording (see the module docstring).
 
     ``code_phase0_chips`` (nch,) received code phases at sample 0 and ``doppler0_hz`` (nch,)
-    -- from acquisition -- initialise the NCOs at sample ``n_start``; the loops are those
+    -- from acquisition -- initialise the NCOs at sample ``n_start``; ``noise_var`` the unit-noise
+    scale (default: :func:`noise_floor`; fs/4 for the generator's real samples); the loops are those
     of ``config`` (:class:`deepnav.tracking.channel.LoopConfig`; ``code_aiding`` 'carrier'
     or 'none'; ``carrier_aiding`` needs the ``aid_doppler_hz`` of :meth:`run`).
     """
 
     def __init__(self, rec: Recording, prns, code_phase0_chips, doppler0_hz, config: LoopConfig,
-                 signal: Signal = GPS_CA, n_start: int = 0, theta0_cyc=0.0):
+                 signal: Signal = GPS_CA, n_start: int = 0, theta0_cyc=0.0, noise_var: float | None = None):
         if config.code_aiding not in ("carrier", "none"):
             raise ValueError("SampleChannels: code_aiding must be 'carrier' or 'none'")
         if config.carrier_loop != "closed":
@@ -130,9 +153,7 @@ class SampleChannels:
         self.codes = [signal.code(p) for p in self.prns]
         self.tab, self.lens = kn.code_tables(self.codes)
         self.xr, self.xi, self.cplx = _split(rec.samples)
-        x = rec.samples[: min(rec.samples.size, 2_000_000)]
-        var = float(np.mean(np.abs(x - x.mean()) ** 2))
-        self.noise_var = 0.5 * var                  # per component after mixing, per sample
+        self.noise_var = noise_floor(rec, signal, exclude=self.prns) if noise_var is None else float(noise_var)
         f0 = np.broadcast_to(np.asarray(doppler0_hz, float), nch).copy()
         rate0 = signal.chip_rate * (1.0 + f0 / signal.carrier_hz)
         self.n = int(n_start)

@@ -1,0 +1,163 @@
+"""Sample level against the correlator level, on the same scenario (same truth arrays):
+generator + sample-level E/P/L correlators and loops vs the correlator-output model."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from deepnav.signals import frontend as fe
+from deepnav.signals.acquisition import GPS_CA, AcqConfig, acquire
+from deepnav.signals.frontend import Recording
+from deepnav.signals.generator import quantize, synthesize, synthesize_reference
+from deepnav.signals.sample_channel import SampleChannels, correlate, correlate_reference
+from deepnav.tracking.channel import LoopConfig, init_state_from_truth, run_channels, truth_from_range
+from deepnav.tracking.correlator import nav_bits
+
+FS = 5.0e6
+FIF = 1.25e6
+T = 1e-3
+PRNS = [3, 7, 11, 19, 24, 31]
+
+
+def scenario(K, cn0, rng, rates=(-480.0, -250.0, -60.0, 90.0, 300.0, 520.0)):
+    nch = len(rates)
+    t = T * np.arange(K + 1)
+    rho0 = 2.0e7 + 3.1e5 * np.arange(nch)
+    rho = rho0[None, :] + np.asarray(rates)[None, :] * t[:, None]
+    bits = np.stack([nav_bits(K, T, rng) for _ in range(nch)], axis=1)
+    return truth_from_range(rho, np.broadcast_to(cn0, (nch,)), T, bits)
+
+
+def start_from_truth(truth, s):
+    """Code phase at sample 0 and carrier phase at t = 0 of satellite s."""
+    fd = truth.doppler_hz[0, s]
+    tau0 = truth.tau_chips[0, s] + fd * GPS_CA.chip_rate / GPS_CA.carrier_hz * 0.5 * T
+    return np.mod(-tau0, 1023), truth.phase_cyc[0, s] - 0.5 * fd * T
+
+
+def test_synthesis_kernel_matches_reference(rng):
+    truth = scenario(5, 45.0, rng)
+    a = synthesize(truth, PRNS, FS, FIF, T, rng, noise=False)
+    b = synthesize_reference(truth, PRNS, FS, FIF, T, a.size)
+    assert np.max(np.abs(a - b)) < 1e-6 * np.max(np.abs(b))
+    ac = synthesize(truth, PRNS, FS, FIF, T, rng, complex_out=True, noise=False)
+    bc = synthesize_reference(truth, PRNS, FS, FIF, T, ac.size, complex_out=True)
+    assert np.max(np.abs(ac - bc)) < 1e-6 * np.max(np.abs(bc))
+
+
+def test_correlator_kernel_matches_reference(rng):
+    x = rng.standard_normal(20000) + 1j * rng.standard_normal(20000)
+    codes = [GPS_CA.code(p) for p in (1, 5, 9)]
+    args = (137, 5003, FS, np.array([0.1, 0.7, -0.3]), np.array([1.25e6 + 900.0, 1.25e6 - 40.0, 1.2e6]),
+            np.array([3.2, 1022.9, 511.5]), np.array([1.023e6 + 0.6, 1.023e6 - 3.0, 1.023e6]), codes, 0.5)
+    a = correlate(x, *args)
+    b = correlate_reference(x, *args)
+    assert np.max(np.abs(a - b)) < 1e-8 * np.max(np.abs(b))
+    a = correlate(x.real.copy(), *args)
+    b = correlate_reference(x.real.copy(), *args)
+    assert np.max(np.abs(a - b)) < 1e-8 * np.max(np.abs(b))
+
+
+def test_generator_amplitude_is_the_correlator_model(rng):
+    """Open loop, NCOs on the truth: the unit-noise prompt has mean |P| = A = sqrt(2 C/N0 T)."""
+    truth = scenario(200, 45.0, rng)
+    x = synthesize(truth, PRNS, FS, FIF, T, rng)
+    rec = Recording(x.astype(np.float32), FS, FIF)
+    p0, th0 = zip(*(start_from_truth(truth, s) for s in range(len(PRNS))))
+    cfg = LoopConfig(T=T, pll_order=3, pll_bn_hz=0.1, dll_bn_hz=0.01)
+    o = SampleChannels(rec, PRNS, p0, truth.doppler_hz[0], cfg, theta0_cyc=np.array(th0),
+                       noise_var=FS / 4).run(200)          # thermal noise: sigma^2/2 = fs/4
+    a_true = np.sqrt(2 * 10 ** 4.5 * T)
+    amp = np.mean(o.IP * truth.bit[: o.IP.shape[0]], axis=0)
+    assert np.all(np.abs(amp / a_true - 1.0) < 0.03)
+    # unit thermal noise plus the other five satellites' signals (multiple-access noise, C each)
+    expected = np.sqrt(1.0 + 5 * 10 ** 4.5 / (FS / 2))                      # 1.031
+    assert abs(np.sqrt(np.mean(o.QP ** 2)) / expected - 1.0) < 0.05
+
+
+@pytest.mark.slow
+def test_sample_level_agrees_with_correlator_model():
+    """Same truth (6 satellites, 40 dB-Hz, static range rates, random data bits), same
+    loops (3rd-order PLL 15 Hz, carrier-aided DLL 1 Hz, d = 1, T = 1 ms), 3 s: true phase
+    and code jitter and the C/N0 estimate agree between the two levels and with theory."""
+    rng = np.random.default_rng(7)
+    K = 3000
+    truth = scenario(K, 40.0, rng)
+    cfg = LoopConfig(T=T, pll_order=3, pll_bn_hz=15.0, dll_order=1, dll_bn_hz=1.0, spacing_chips=1.0)
+    state = init_state_from_truth(cfg, truth)
+    mo = run_channels(truth, state, cfg, rng, diagnostics=True)
+    x = synthesize(truth, PRNS, FS, FIF, T, rng)
+    rec = Recording(x.astype(np.float32), FS, FIF)
+    p0, th0 = zip(*(start_from_truth(truth, s) for s in range(len(PRNS))))
+    so = SampleChannels(rec, PRNS, p0, truth.doppler_hz[0], cfg, theta0_cyc=np.array(th0)).run(K)
+    k = so.IP.shape[0]
+    assert k >= K - 1
+    sl = slice(500, k - 1)
+    # sample-level true errors at mid interval
+    th_mid = so.theta_cyc[:-1] + 0.5 * so.doppler_hz[:-1] * T
+    dphi = truth.phase_cyc[: k - 1] - th_mid
+    dphi = dphi - 0.5 * np.round(2.0 * dphi)                    # Costas: modulo half a cycle
+    dp = np.mod(so.code_phase_chips[1:] - so.code_phase_chips[:-1] + 511.5, 1023) - 511.5
+    p_rep = so.code_phase_chips[:-1] + 0.5 * (GPS_CA.chip_rate * T + dp)   # 1023 chips a period + residual
+    p_sig = GPS_CA.chip_rate * (np.arange(k - 1)[:, None] + 0.5) * T - truth.tau_chips[: k - 1]
+    eps = np.mod(p_rep - p_sig + 511.5, 1023) - 511.5
+    s_phase = np.std(dphi[sl])
+    m_phase = np.std(mo.diag["dphi_cyc"][sl])
+    s_code = np.std(eps[sl])
+    m_code = np.std(mo.diag["eps_chips"][sl])
+    assert 0.85 < s_phase / m_phase < 1.18, (s_phase, m_phase)
+    assert 0.8 < s_code / m_code < 1.25, (s_code, m_code)
+    kaplan_phase = np.sqrt(15.0 / 1e4 * (1 + 1 / (2 * T * 1e4))) / (2 * np.pi)
+    assert 0.85 < s_phase / kaplan_phase < 1.25
+    kaplan_code = np.sqrt(1.0 * 1.0 / (2 * 1e4) * (1 + 2 / ((2 - 1.0) * T * 1e4)))
+    assert 0.8 < s_code / kaplan_code < 1.25
+    cn0_s = so.cn0_dbhz(T, last=2000)
+    assert np.all(np.abs(cn0_s - 40.0) < 0.7)
+    assert np.max(np.abs(np.median(cn0_s) - np.median(mo.cn0_dbhz[-1]))) < 0.7
+    print(f"phase jitter sample/model/Kaplan {s_phase:.5f}/{m_phase:.5f}/{kaplan_phase:.5f} cyc, code"
+          f" {s_code:.5f}/{m_code:.5f}/{kaplan_code:.5f} chip, C/N0 {np.round(cn0_s, 2)}")
+
+
+def test_two_bit_quantisation_loss(rng, tmp_path):
+    """Written as sxnsr2 and read back; the C/N0 seen in the 2-bit samples is lower by the
+    2-bit loss (0.55 dB at the ideal threshold; thresholds at sigma here)."""
+    truth = scenario(400, 45.0, rng)
+    x = synthesize(truth, PRNS, FS, FIF, T, rng)
+    q = quantize(x, 2, FS)
+    fe.write_samples(tmp_path / "s.bin", q, "sxnsr2")
+    rec2 = fe.read_samples(tmp_path / "s.bin", "sxnsr2", FS, FIF)
+    assert np.array_equal(rec2.samples, q)
+    p0, th0 = zip(*(start_from_truth(truth, s) for s in range(len(PRNS))))
+    cfg = LoopConfig(T=T, pll_order=3, pll_bn_hz=0.1, dll_bn_hz=0.01)
+    cn0 = {}
+    for name, r in (("float", Recording(x.astype(np.float32), FS, FIF)), ("2bit", rec2)):
+        o = SampleChannels(r, PRNS, p0, truth.doppler_hz[0], cfg, theta0_cyc=np.array(th0)).run(400)
+        cn0[name] = np.mean(o.cn0_dbhz(T))
+    loss = cn0["float"] - cn0["2bit"]
+    assert 0.35 < loss < 0.8, loss
+    # and the acquisition finds them at the right code phase and Doppler
+    res = acquire(rec2, AcqConfig(prns=tuple(PRNS), doppler_max_hz=3000.0, doppler_step_hz=250.0))
+    assert res.detected.all()
+    assert np.all(np.abs(res.doppler_hz - truth.doppler_hz[0]) < 5.0)
+    cp_err = np.mod(res.code_phase_chips - np.array(p0) + 511.5, 1023) - 511.5
+    assert np.all(np.abs(cp_err) < 0.1)
+
+
+def test_formats_round_trip(tmp_path, rng):
+    for name, f in fe.FORMATS.items():
+        n = 64
+        lv = f.levels if f.bits < 8 else np.arange(-2 ** (f.bits - 1), 2 ** (f.bits - 1)) if f.encoding == "twos" \
+            else np.arange(-128, 128)
+        v = rng.choice(np.asarray(lv, dtype=float), size=n)
+        if f.complex:
+            v = v + 1j * rng.choice(np.asarray(lv, dtype=float), size=n)
+        fe.write_samples(tmp_path / name, v, f)
+        back = fe.read_samples(tmp_path / name, name, 4e6, 1e6 if not f.complex else 0.0)
+        assert np.array_equal(back.samples, v.astype(back.samples.dtype)), name
+
+
+def test_sxnsr2_bit_layout():
+    """README: four samples a byte, least significant pair first, 00=0, 01=+1, 10=-2, 11=-1."""
+    b = np.array([0b11100100], dtype=np.uint8)            # pairs (LSB first): 00, 01, 10, 11
+    assert fe.decode_bytes(b, fe.get_format("sxnsr2")).tolist() == [0.0, 1.0, -2.0, -1.0]
+    assert fe.decode_bytes(np.array([0b01000000], np.uint8), fe.get_format("sign1")).tolist()[:2] == [1.0, -1.0]
