@@ -16,7 +16,9 @@ segments, each a :class:`~deepnav.trajectory.ballistic.Stage` of the existing mo
               (the first pulse ignites at liftoff as a step, as in the paper preset:
               the hold-down release; the jerk limit applies from t = 1 s)
     pitch:    kick of d1 (deg) from 6 s over tau1 s, then d2 over tau2 s starting at
-              6 + tau1 s (the paper's 12 deg / 30 s and 26 deg / 110 s are one point)
+              6 + tau1 s; d1 >= -30 deg and d2 >= -50 deg keep the launch-frame pitch
+              >= 10 deg through the boost (the paper preset: 12 deg / 30 s, then 26 deg /
+              110 s); the preset's exo-atmospheric reorientation (from 240 s) is kept
 
 The design vector ``z`` in ``[0, 1]^d`` maps linearly onto declared bounds
 (:meth:`ExcitationClass.bounds`), ``d = 4 n_pulses + 4``. Limits checked on the
@@ -146,9 +148,9 @@ class ExcitationClass:
     level: tuple = (0.15, 1.0)
     mass_ratio: tuple = (0.3, 1.0)
     coast: tuple = (0.0, 40.0)
-    kick: tuple = (-45.0, -2.0)
+    kick: tuple = (-30.0, -2.0)
     kick_dur: tuple = (5.0, 40.0)
-    pitch2: tuple = (-60.0, 0.0)
+    pitch2: tuple = (-50.0, 0.0)
     pitch2_dur: tuple = (10.0, 120.0)
     base: BallisticParams = dataclasses.field(default_factory=BallisticParams)
 
