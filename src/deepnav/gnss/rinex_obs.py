@@ -130,7 +130,19 @@ def _epoch_dt(y, mo, d, h, mi, sec, path, lineno) -> _dt.datetime:
         raise FormatError(path, lineno, "epoch", f"invalid date/time ({exc})") from None
 
 
+_SAT_CACHE: dict = {}
+
+
 def _norm_sat(s: str, path, lineno) -> str:
+    v = _SAT_CACHE.get(s)
+    if v is not None:
+        return v
+    v = _norm_sat_parse(s, path, lineno)
+    _SAT_CACHE[s] = v
+    return v
+
+
+def _norm_sat_parse(s: str, path, lineno) -> str:
     s3 = s.rjust(3)
     sysc = s3[0] if s3[0] != " " else "G"
     num = s3[1:].strip()
@@ -159,13 +171,45 @@ def _parse_obs_fields(text: str, n: int, path, lineno: int, codes):
     return vals, llis, ssis
 
 
+def _bulk_parse(texts, nt: int, path, linenos, codes):
+    """Parse N records of nt 16-character fields at once -> (vals (N,nt), lli, ssi).
+
+    Fixed-width bytes are viewed as an (N, nt, 16) array; the 14-character values are
+    converted by NumPy (blank -> NaN), the LLI/SSI digits by table. A record NumPy
+    cannot convert is re-parsed alone by :func:`_parse_obs_fields`, which raises the
+    :class:`FormatError` naming its line and field."""
+    n = len(texts)
+    w = 16 * nt
+    if n == 0:
+        return np.zeros((0, nt)), np.zeros((0, nt), np.int8), np.zeros((0, nt), np.int8)
+    buf = "".join(t[:w].ljust(w) for t in texts).encode("ascii", "replace")
+    u = np.frombuffer(buf, np.uint8).reshape(n, nt, 16)
+    num = np.ascontiguousarray(u[:, :, :14])
+    blank = np.all(num == 32, axis=2)
+    sv = num.view("S14").reshape(n, nt)
+    sv = np.where(blank, b"nan", sv)
+    try:
+        vals = sv.astype(float)
+    except ValueError:
+        for t, ln in zip(texts, linenos):
+            _parse_obs_fields(t, nt, path, ln, codes)
+        raise FormatError(path, None, "observations", "unparseable observation value") from None
+
+    def digit(col):
+        c = u[:, :, col].astype(np.int16) - 48
+        return np.where((c >= 0) & (c <= 9), c, -1).astype(np.int8)
+    return vals, digit(14), digit(15)
+
+
 class _Builder:
+    """Collects epochs and, per observation-type list, the raw record texts."""
+
     def __init__(self):
         self.times = []      # (week, sow)
         self.flags = []
         self.clk = []
         self.sat_col = {}
-        self.cells = {}      # code -> list of (epoch, satcol, val, lli, ssi)
+        self.groups = {}     # codes tuple -> lists (texts, epochs, satcols, linenos)
 
     def col(self, sat):
         c = self.sat_col.get(sat)
@@ -173,33 +217,40 @@ class _Builder:
             c = self.sat_col[sat] = len(self.sat_col)
         return c
 
-    def add(self, e, sat, codes, vals, llis, ssis):
-        c = self.col(sat)
-        for code, v, l, s in zip(codes, vals, llis, ssis):
-            if not math.isnan(v) or l >= 0 or s >= 0:
-                self.cells.setdefault(code, []).append((e, c, v, l, s))
+    def add_text(self, e, sat, codes, text, lineno):
+        g = self.groups.get(codes)
+        if g is None:
+            g = self.groups[codes] = ([], [], [], [])
+        g[0].append(text)
+        g[1].append(e)
+        g[2].append(self.col(sat))
+        g[3].append(lineno)
 
-    def build(self, all_codes=()):
-        for c in all_codes:
-            self.cells.setdefault(c, [])
+    def build(self, path, all_codes=()):
         order = sorted(self.sat_col, key=lambda s: ("GRECJIS".find(s[0]), s))
         remap = np.array([0] * len(order), dtype=np.int64)
         for new, s in enumerate(order):
             remap[self.sat_col[s]] = new
         E, S = len(self.times), len(order)
         obs, lli, ssi = {}, {}, {}
-        for code, cells in self.cells.items():
-            a = np.full((E, S), np.nan)
-            la = np.full((E, S), -1, dtype=np.int8)
-            sa = np.full((E, S), -1, dtype=np.int8)
-            if cells:
-                arr = np.array(cells, dtype=float)
-                ei = arr[:, 0].astype(np.int64)
-                si = remap[arr[:, 1].astype(np.int64)]
-                a[ei, si] = arr[:, 2]
-                la[ei, si] = arr[:, 3].astype(np.int8)
-                sa[ei, si] = arr[:, 4].astype(np.int8)
-            obs[code], lli[code], ssi[code] = a, la, sa
+
+        def arrays(code):
+            if code not in obs:
+                obs[code] = np.full((E, S), np.nan)
+                lli[code] = np.full((E, S), -1, dtype=np.int8)
+                ssi[code] = np.full((E, S), -1, dtype=np.int8)
+            return obs[code], lli[code], ssi[code]
+        for codes, (texts, eps, cols, lns) in self.groups.items():
+            vals, ll, ss = _bulk_parse(texts, len(codes), path, lns, codes)
+            ei = np.asarray(eps, dtype=np.int64)
+            si = remap[np.asarray(cols, dtype=np.int64)]
+            for k, code in enumerate(codes):
+                a, la, sa = arrays(code)
+                a[ei, si] = vals[:, k]
+                la[ei, si] = ll[:, k]
+                sa[ei, si] = ss[:, k]
+        for c in all_codes:
+            arrays(c)
         wk = np.array([w for w, _ in self.times], dtype=np.int64)
         sw = np.array([s for _, s in self.times], dtype=float)
         return (wk, sw, np.array(self.flags, dtype=np.int64), np.array(self.clk, dtype=float),
@@ -286,6 +337,7 @@ def _header(lines, path):
 
 def _body_v2(lines, start, path, hdr, b: _Builder):
     types = hdr["types"]["G"]
+    tkey = tuple(types)
     nt = len(types)
     nlines_per = (nt + 4) // 5
     i = start
@@ -341,16 +393,16 @@ def _body_v2(lines, start, path, hdr, b: _Builder):
         for sat in sats:
             if i + nlines_per > N:
                 raise FormatError(path, N, "observations", f"file ends inside the records of {sat}")
-            text = "".join(lines[i + q][:80].ljust(80) for q in range(nlines_per))
-            vals, llis, ssis = _parse_obs_fields(text, nt, path, i + 1, types)
-            b.add(e, sat, types, vals, llis, ssis)
+            text = lines[i] if nlines_per == 1 else \
+                "".join(lines[i + q][:80].ljust(80) for q in range(nlines_per))
+            b.add_text(e, sat, tkey, text, i + 1)
             i += nlines_per
 
 
 def _body_v3(lines, start, path, hdr, b: _Builder):
     i = start
     N = len(lines)
-    tmap = hdr["types"]
+    tmap = {k: tuple(v) for k, v in hdr["types"].items()}
     while i < N:
         ln = lines[i]
         lineno = i + 1
@@ -385,8 +437,7 @@ def _body_v3(lines, start, path, hdr, b: _Builder):
             codes = tmap.get(sat[0])
             if codes is None:
                 raise FormatError(path, i + 1, "satellite", f"system {sat[0]} has no SYS / # / OBS TYPES")
-            vals, llis, ssis = _parse_obs_fields(sl[3:], len(codes), path, i + 1, codes)
-            b.add(e, sat, codes, vals, llis, ssis)
+            b.add_text(e, sat, codes, sl[3:], i + 1)
             i += 1
 
 
@@ -404,7 +455,7 @@ def read_rinex_obs(path) -> ObsData:
     else:
         _body_v3(lines, start, path, hdr, b)
     wk, sw, fl, clk, sats, obs, lli, ssi = b.build(
-        sorted({c for v in hdr["types"].values() for c in v}))
+        path, sorted({c for v in hdr["types"].values() for c in v}))
     types = {k: tuple(v) for k, v in hdr["types"].items()}
     return ObsData(version, hdr["marker"], hdr["approx"], hdr["interval"], types, hdr["tsys"],
                    wk, sw, fl, clk, sats, obs, lli, ssi, str(path),

@@ -369,15 +369,29 @@ def solve_spp(week0: int, sow_rcv, sats, pr, nav, cfg: SppConfig = SppConfig(), 
         var_fix = var_fix + np.where(unknown, cfg.gd_unknown_sigma_m ** 2, 0.0)
     tow = np.mod(sow_rcv, SECONDS_PER_WEEK)
     doy_e = doy + (sow_rcv - (sow_rcv[0] if E else 0.0)) / 86400.0
-    clean = avail & np.isfinite(sclk)
-    avail = clean
-    b = Batch(pr=np.where(avail, pr, 0.0),
-              rs=np.where(avail[..., None], st["pos"], np.array([2.6e7, 0.0, 0.0])),
-              sclk=np.where(avail, sclk, 0.0), freq=np.where(avail, freq, F_L1),
-              imodel=np.where(avail, imodel, IONO_NONE), nf=nf, var_fix=var_fix,
-              sysk=sysk, K=len(systems), tow=tow, doy=doy_e, klob=klob, bklob=bklob,
-              prr=None if prr is None else np.asarray(prr, float),
-              vs=st["vel"], drift=st["drift"], rnf=rnf)
+    avail = avail & np.isfinite(sclk)
+    # compact layout: per epoch only its available satellites (columns order[e, :Sm])
+    Sm = max(int(avail.sum(1).max()) if E else 1, 1)
+    order = np.argsort(~avail, axis=1, kind="stable")[:, :Sm]
+
+    def gather(a, fill=None):
+        a = np.broadcast_to(a, (E, S) + np.shape(a)[2:])
+        idx = order if a.ndim == 2 else order[..., None]
+        return np.take_along_axis(a, idx, axis=1)
+    cav = gather(avail)
+    b = Batch(pr=np.where(cav, gather(pr), 0.0),
+              rs=np.where(cav[..., None], gather(st["pos"]), np.array([2.6e7, 0.0, 0.0])),
+              sclk=np.where(cav, gather(sclk), 0.0), freq=np.where(cav, gather(freq), F_L1),
+              imodel=np.where(cav, gather(imodel), IONO_NONE), nf=gather(nf),
+              var_fix=gather(var_fix), sysk=gather(np.broadcast_to(sysk, (E, S))),
+              K=len(systems), tow=tow, doy=doy_e, klob=klob, bklob=bklob,
+              prr=None if prr is None else gather(np.asarray(prr, float)),
+              vs=gather(st["vel"]), drift=gather(st["drift"]), rnf=gather(rnf))
+
+    def scatter(a, fill):
+        out = np.full((E, S), fill, dtype=np.asarray(a).dtype)
+        np.put_along_axis(out, order, a, axis=1)
+        return out
     P = 3 + b.K
     xinit = np.zeros(P)
     if x0 is not None:
@@ -386,8 +400,9 @@ def solve_spp(week0: int, sow_rcv, sats, pr, nav, cfg: SppConfig = SppConfig(), 
         if len(x0) > 3:
             xinit[3:] = x0[3]
     with np.errstate(invalid="ignore", divide="ignore"):
-        r = solve_batch(b, cfg, E, S, avail, xinit)
-    status, use = r["status"], r["use"]
+        r = solve_batch(b, cfg, E, Sm, cav, xinit)
+    status, cuse = r["status"], r["use"]
+    use = scatter(cuse, False)
     ok = status != NO_SOLUTION
     x = np.where(ok[:, None], r["x"], np.nan)
     present = r["present"] & ok[:, None]
@@ -409,15 +424,19 @@ def solve_spp(week0: int, sow_rcv, sats, pr, nav, cfg: SppConfig = SppConfig(), 
         cov_x[e_ok] = np.take_along_axis(np.take_along_axis(Ni, cols[:, :, None], 1),
                                          cols[:, None, :], 2)
         lat, lon, _ = ecef_to_geodetic(x[e_ok, :3])
-        dd = dops_batch(r["H"][e_ok], use[e_ok], dcm_en_enu(lat, lon), 3 + ref[e_ok])
+        dd = dops_batch(r["H"][e_ok], cuse[e_ok], dcm_en_enu(lat, lon), 3 + ref[e_ok])
         for k in range(5):
             dop[k][e_ok] = dd[k]
         if prr is not None:
-            y, cv, rr = velocity_batch(b, cfg, x[e_ok, :3], use[e_ok], e_ok)
-            v_e[e_ok], drift[e_ok], cov_v[e_ok], resid_r[e_ok] = y[:, :3], y[:, 3], cv, rr
-    resid = np.where(use, r["v"], np.nan)
-    el_all = np.where(avail, r["el"], np.nan)
-    az_all = np.where(avail, r["az"], np.nan)
+            y, cv, rr = velocity_batch(b, cfg, x[e_ok, :3], cuse[e_ok], e_ok)
+            v_e[e_ok], drift[e_ok], cov_v[e_ok] = y[:, :3], y[:, 3], cv
+            rfull = np.full((E, Sm), np.nan)
+            rfull[e_ok] = rr
+            resid_r = scatter(rfull, np.nan)
+    resid = np.where(use, scatter(r["v"], np.nan), np.nan)
+    el_all = np.where(avail, scatter(r["el"], np.nan), np.nan)
+    az_all = np.where(avail, scatter(r["az"], np.nan), np.nan)
+    excl = scatter(r["excl"], False)
     n_used = use.sum(1).astype(np.int64)
     meta = {"config": repr(cfg), "systems": "".join(systems),
             "iono": {s: ("ionosphere-free where two frequencies, else " if cfg.iono_free
@@ -427,7 +446,7 @@ def solve_spp(week0: int, sow_rcv, sats, pr, nav, cfg: SppConfig = SppConfig(), 
     ref_sys = np.array([systems[k] if o else "" for k, o in zip(ref, ok)])
     return SppSolution(np.full(E, week0, np.int64), sow_rcv, x[:, :3], clk, v_e, drift,
                        n_used, dop[0], dop[1], dop[2], dop[3], dop[4], r["sse"], r["thr"],
-                       status, resid, resid_r, el_all, az_all, use, r["excl"], sats, cov_x,
+                       status, resid, resid_r, el_all, az_all, use, excl, sats, cov_x,
                        cov_v, meta, clk_sys, ref_sys)
 
 

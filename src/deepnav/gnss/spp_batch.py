@@ -44,7 +44,7 @@ class Batch:
     ``avail`` is False). pr (E,S) m; rs (E,S,3) m; sclk (E,S) s satellite clock of the
     measurement (group delays applied); freq (E,S) Hz of the iono scaling; imodel (E,S);
     nf (E,S) noise factor on the elevation terms; var_fix (E,S) m^2 additive variance;
-    sysk (S,) clock index; K clocks; tow (E,) GPST s of week; doy (E,); klob, bklob
+    sysk (E,S) clock index of each cell; K clocks; tow (E,) GPST s of week; doy (E,); klob, bklob
     (alpha, beta) or None; prr (E,S) m/s or None, vs (E,S,3), drift (E,S) s/s, rnf (E,S)."""
 
     def __init__(self, **kw):
@@ -56,7 +56,7 @@ def _corrections(b: Batch, cfg, e, X):
     lat, lon, h = ecef_to_geodetic(r)
     C = dcm_en_enu(lat, lon)
     d = b.rs[e] - r[:, None, :]
-    enu = np.einsum("nsi,nij->nsj", d, C)
+    enu = np.matmul(d, C)
     el = np.arctan2(enu[..., 2], np.hypot(enu[..., 0], enu[..., 1]))
     az = np.mod(np.arctan2(enu[..., 0], enu[..., 1]), 2 * np.pi)
     okp = (np.linalg.norm(r, axis=1) > 6.0e6) & (np.abs(h) < 1e6)
@@ -96,14 +96,15 @@ def _model(b: Batch, cfg, e, X, corr):
     rho = np.linalg.norm(d, axis=-1)
     u = d / rho[..., None]
     n, S = rho.shape
-    H = np.zeros((n, S, 3 + b.K))
+    sk = b.sysk[e]
+    H = np.empty((n, S, 3 + b.K))
     H[..., :3] = -u
-    H[..., 3 + b.sysk] = 1.0
+    H[..., 3:] = sk[..., None] == np.arange(b.K)
     if cfg.sagnac:
         rho = rho + _K_SAG * (rs[..., 0] * r[:, None, 1] - rs[..., 1] * r[:, None, 0])
         H[..., 0] -= _K_SAG * rs[..., 1]
         H[..., 1] += _K_SAG * rs[..., 0]
-    clk = X[:, 3:][:, b.sysk]
+    clk = np.take_along_axis(X[:, 3:], sk, axis=1)
     return rho + clk + corr, H
 
 
@@ -114,13 +115,13 @@ def _variance(b, cfg, e, el, iono, tropo, var_i, okp):
     return np.where(okp[:, None], var, 100.0 ** 2)
 
 
-def _normal(b, H, w, use):
+def _normal(b, e, H, w, use):
     """N (n,P,P), system-present mask (n,K)."""
-    N = np.einsum("nsi,ns,nsj->nij", H, w, H)
-    cnt = np.zeros((use.shape[0], b.K), np.int64)
+    N = np.matmul(H.transpose(0, 2, 1), H * w[..., None])
+    sk = b.sysk[e]
+    present = np.zeros((use.shape[0], b.K), bool)
     for k in range(b.K):
-        cnt[:, k] = (use & (b.sysk == k)[None, :]).sum(1)
-    present = cnt > 0
+        present[:, k] = (use & (sk == k)).any(1)
     idx = np.arange(b.K) + 3
     N[:, idx, idx] += (~present).astype(float)
     return N, present
@@ -160,10 +161,10 @@ def _gauss_newton(b, cfg, e, avail, X):
         pred, H = _model(b, cfg, ea, X[a], corr)
         var = _variance(b, cfg, ea, el, iono, tropo, var_i, okp)
         w = np.where(use, 1.0 / var, 0.0)
-        N, present = _normal(b, H, w, use)
+        N, present = _normal(b, ea, H, w, use)
         bad = use.sum(1) < 3 + present.sum(1)
         v = np.where(use, b.pr[ea] - pred, 0.0)
-        dx, ok = _solve(N, np.einsum("nsi,ns->ni", H, w * v))
+        dx, ok = _solve(N, np.matmul((w * v)[:, None, :], H)[:, 0])
         bad |= ~ok
         dead[a[bad]] = True
         g = ~bad
@@ -184,7 +185,7 @@ def _gauss_newton(b, cfg, e, avail, X):
         pred, H = _model(b, cfg, ea, X[a], corr)
         var = _variance(b, cfg, ea, el, iono, tropo, var_i, okp)
         w = np.where(use, 1.0 / var, 0.0)
-        N, pres = _normal(b, H, w, use)
+        N, pres = _normal(b, ea, H, w, use)
         good = use.sum(1) >= 3 + pres.sum(1)
         try:
             Ni = np.linalg.inv(N)
@@ -208,9 +209,10 @@ def _gauss_newton(b, cfg, e, avail, X):
     return out
 
 
-def solve_batch(b: Batch, cfg, E: int, S: int, avail, x0):
-    """All epochs: positions with RAIM/FDE, DOPs, covariances, velocities. Returns a dict
-    of per-epoch arrays (see :class:`deepnav.gnss.spp.SppSolution`)."""
+def solve_batch(b: Batch, cfg, E: int, S: int, avail, x0, warm: bool = True):
+    """All epochs: positions with RAIM/FDE and covariances. Returns a dict of per-epoch
+    arrays (see :class:`deepnav.gnss.spp.SppSolution`). ``warm``: start every epoch
+    from the solution of the first solvable epoch (of the first five) instead of x0."""
     P = 3 + b.K
     e_all = np.arange(E)
     X0 = np.broadcast_to(np.asarray(x0, float), (E, P)).copy()
@@ -232,6 +234,14 @@ def solve_batch(b: Batch, cfg, E: int, S: int, avail, x0):
     chi = chi2.ppf(1.0 - cfg.p_fa, np.arange(1, S + 2))
     todo = e_all[live]
     av = avail.copy()
+    if warm and todo.size > 1:
+        # warm start: the first epochs alone from x0, then every epoch from their solution
+        # (fewer iterations; the converged result does not depend on the start)
+        for e0 in todo[:5]:
+            r0 = _gauss_newton(b, cfg, np.array([e0]), avail[[e0]], X0[[e0]])
+            if r0["ok"][0]:
+                X0[:] = r0["x"][0]
+                break
     xs = X0
     for n_excl in range(cfg.max_exclusions + 1):
         if todo.size == 0:
@@ -266,7 +276,7 @@ def solve_batch(b: Batch, cfg, E: int, S: int, avail, x0):
             break
         # normalized residuals: Cov(v) = W^-1 - H N^-1 H^T
         Hr = H[redo]
-        q = np.einsum("nsi,nij,nsj->ns", Hr, Ninv[redo], Hr)
+        q = np.sum(np.matmul(Hr, Ninv[redo]) * Hr, axis=-1)
         nr = np.abs(v[redo]) / np.sqrt(np.clip(var[redo] - q, 1e-12, None))
         nr = np.where(use[redo], nr, -1.0)
         j = np.argmax(nr, axis=1)
@@ -283,8 +293,8 @@ def dops_batch(H, use, C, ref):
     C (n,3,3) ENU->ECEF; ref (n,) column of the reference clock."""
     n, S, P = H.shape
     Hl = np.where(use[..., None], H, 0.0).copy()
-    Hl[..., :3] = np.einsum("nsi,nij->nsj", Hl[..., :3], C)
-    N = np.einsum("nsi,nsj->nij", Hl, Hl)
+    Hl[..., :3] = np.matmul(Hl[..., :3], C)
+    N = np.matmul(Hl.transpose(0, 2, 1), Hl)
     empty = np.all(Hl == 0.0, axis=1)
     ii = np.arange(P)
     N[:, ii, ii] += empty.astype(float)
@@ -324,7 +334,7 @@ def velocity_batch(b, cfg, x, use, sel):
         Hr[..., 1] += _K_SAG * rs[..., 0]
     w = np.where(m, 1.0 / (cfg.prr_sigma_m_s ** 2 * b.rnf[sel]), 0.0)
     z = np.where(m, prr - pred0, 0.0)
-    N = np.einsum("nsi,ns,nsj->nij", Hr, w, Hr)
+    N = np.matmul(Hr.transpose(0, 2, 1), Hr * w[..., None])
     N[~ok] = np.eye(4)
     y = np.full((n, 4), np.nan)
     cov = np.full((n, 4, 4), np.nan)

@@ -145,19 +145,24 @@ def write_pos(path, week, sow, r_e, *, q, ns, cov_e=None, v_e=None, cov_v=None,
     lines = [f"% program   : {program}"]
     lines += [f"% {s}" for s in header_lines]
     lines += ["%", _LEGEND[form], "%", head]
-    nout = 0
-    for i in np.flatnonzero(keep):
-        if form == "llh":
-            p = f"{np.rad2deg(lat[i]):14.9f} {np.rad2deg(lon[i]):14.9f} {h[i]:10.4f}"
-        else:
-            p = f"{r_e[i, 0]:14.4f} {r_e[i, 1]:14.4f} {r_e[i, 2]:14.4f}"
-        s = " ".join(f"{v:8.4f}" for v in sp[i])
-        ln = f"{ts[i]} {p} {q[i]:3d} {ns[i]:3d} {s} {age[i]:6.2f} {ratio[i]:6.1f}"
-        if with_v:
-            ln += (f" {vel[i, 0]:10.5f} {vel[i, 1]:10.5f} {vel[i, 2]:10.5f} {sv[i, 0]:9.5f} "
-                   + " ".join(f"{v:8.5f}" for v in sv[i, 1:]))
-        lines.append(ln)
-        nout += 1
+    idx = np.flatnonzero(keep)
+    if form == "llh":
+        pos = np.c_[np.rad2deg(lat), np.rad2deg(lon), h]
+        fmt = "%s %14.9f %14.9f %10.4f"
+    else:
+        pos = r_e
+        fmt = "%s %14.4f %14.4f %14.4f"
+    fmt += " %3d %3d" + " %8.4f" * 6 + " %6.2f %6.1f"
+    cols = [pos, q[:, None], ns[:, None], sp, age[:, None], ratio[:, None]]
+    if with_v:
+        fmt += " %10.5f %10.5f %10.5f %9.5f" + " %8.5f" * 5
+        cols += [vel, sv]
+    num = np.concatenate([np.asarray(c, float) for c in cols], axis=1)[idx].tolist()
+    q_, ns_ = q[idx].tolist(), ns[idx].tolist()
+    for k, (i, row) in enumerate(zip(idx, num)):
+        row[3], row[4] = q_[k], ns_[k]            # %3d of the integers as given
+        lines.append(fmt % (ts[i], *row))
+    nout = len(idx)
     with atomic_write(path, "w", newline="\n") as f:
         f.write("\n".join(lines) + "\n")
     return nout
