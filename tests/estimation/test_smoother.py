@@ -147,7 +147,7 @@ def test_lever_arm_jacobian_against_finite_differences():
     """``z - h(nominal) ~= H dx`` for the attitude columns of the lever-arm rows, with
     ``dx = nominal - truth`` and ``C_hat = (I - [phi x]) C``."""
     from deepnav.attitude import rotvec_to_dcm
-    from deepnav.estimation._smoother_kernels import lever_att_row
+    from deepnav.estimation._kernels import lever_att_row
     from deepnav.estimation.measurements import tight_predict_nb
     rng = np.random.default_rng(7)
     C = rotvec_to_dcm(rng.standard_normal(3))

@@ -228,3 +228,39 @@ def test_real_laser_fine_alignment_and_drift(laser):
           f"(N {r.north_m[-1]:.1f}, E {r.east_m[-1]:.1f}), {r.drift_nmi_h:.3f} nmi/h, "
           f"max {r.horizontal_m.max():.1f} m")
     assert 0.0 < r.drift_nmi_h < 3.0   # laser-gyro grade: ~1 nmi/h or better; plausibility only
+
+
+# ---------------------------------------------------------------- irregular sampling
+def test_fine_alignment_irregular_sampling():
+    """Hand-held-log-like steps (6-9 ms) with a dropped sample and a bridged 2 s gap, static
+    base, exact increments (rates held over each sample's own interval). The fine
+    alignment integrates each sample over its own ``dt``: no velocity, no bias appears.
+    The same increments read as if uniformly spaced at the nominal rate leave the
+    gravity integration short and show up as a vertical accelerometer 'bias' of
+    ``g (mean dt / T - 1)`` (the -97 mg of the hand-held log had this cause)."""
+    rate = 1.0 / 0.006
+    rng = np.random.default_rng(3)
+    dt = rng.choice([0.006, 0.007, 0.008, 0.009], size=20000, p=[0.6, 0.2, 0.1, 0.1])
+    dt[5000] += dt[5001]
+    dt = np.delete(dt, 5001)
+    dt[12000] = 2.0
+    yaw = 30.0 * DEG
+    C0 = dcm_nb_from_euler(0.4 * DEG, -0.2 * DEG, yaw)
+    g = float(normal_gravity(LAT, H))
+    w_b = C0.T @ earth_rate_n(LAT)
+    f_b = C0.T @ np.array([0.0, 0.0, -g])
+    t = np.cumsum(dt)
+    log = ImuLog(t, np.outer(dt, w_b), np.outer(dt, f_b), rate, "rel", None, "frd", "synthetic")
+    np.testing.assert_allclose(log.dt[1:], dt[1:], rtol=0, atol=1e-9)
+    res = fine_align(log, LAT, LON, H, C_nb0=C0)
+    assert np.linalg.norm(res.v_n) < 1e-3
+    assert np.abs(res.accel_bias).max() < 5 * MICRO_G, res.accel_bias
+    assert res.roll == pytest.approx(0.4 * DEG, abs=0.002 * DEG)
+    assert res.pitch == pytest.approx(-0.2 * DEG, abs=0.002 * DEG)
+    uniform = ImuLog(np.arange(1, dt.size + 1) / rate, log.dtheta_b, log.dv_b, rate, "rel", None, "frd", "x")
+    bad = fine_align(uniform, LAT, LON, H, C_nb0=C0)
+    # body z is down: the up 'bias' g (mean dt / T - 1) is -that along z (small tilts)
+    # (with the 2 s gap the mean interval is long: the whole record's mean is what counts)
+    expect = -g * (dt[1:].mean() * rate - 1)
+    print("\nirregular fine alignment: bias", res.accel_bias, "uniform-read bias", bad.accel_bias, "expected", expect)
+    assert bad.accel_bias[2] == pytest.approx(expect, rel=0.2), (bad.accel_bias, expect)

@@ -285,23 +285,62 @@ def apply_feedback(q, v, r, clk, p, x, pidx, ipos, ivel, iatt, iclk):
 
 
 @njit(cache=True)
-def run_filter(frame_id, dth_m, dv_m, T, cov_steps,
+def phi_step(Phi, F, ptr, cols, Tc, tmp):
+    """Phi <- (I + F Tc) Phi using the sparse rows of F (the transition the covariance
+    propagation applies, accumulated between measurement epochs for the smoother)."""
+    n = Phi.shape[0]
+    for i in range(n):
+        a, b = ptr[i], ptr[i + 1]
+        for j in range(n):
+            s = 0.0
+            for kk in range(a, b):
+                k = cols[kk]
+                s += F[i, k] * Phi[k, j]
+            tmp[i, j] = Phi[i, j] + Tc * s
+    for i in range(n):
+        for j in range(n):
+            Phi[i, j] = tmp[i, j]
+
+
+@njit(cache=True)
+def lever_att_row(u, a_n, out):
+    """Attitude columns of a range-type row with a lever arm: ``(u x a) . phi`` equals
+    ``u . (a x phi)``, the change of ``u . r_a_hat`` for ``C_hat = (I - [phi x]) C``
+    (``a = C l_b``). Fills ``out (3,)``."""
+    out[0] = u[1] * a_n[2] - u[2] * a_n[1]
+    out[1] = u[2] * a_n[0] - u[0] * a_n[2]
+    out[2] = u[0] * a_n[1] - u[1] * a_n[0]
+
+
+@njit(cache=True)
+def run_filter(frame_id, dth_m, dv_m, T, dts, cov_steps,
                r0_i, C_il, r0_n, w_ie_n,
                nav_s, cnt_s, P, x, qpsd, clk_q2,
                pidx, ipos, ivel, iatt, iclk, ptr, cols,
                meas_idx, mode, sat_pos, sat_vel, pr, prr, pr_sig, prr_sig, ch_ok,
-               loose_z, loose_sig, gate, closed_loop,
+               loose_z, loose_sig, gate, closed_loop, lever_b,
                out_idx, out_q, out_v, out_r, out_clk, out_p, out_x, out_sig,
-               innov, innov_s, accepted, nis, nmeas, pout_idx, out_P, k_start, k_end):
+               innov, innov_s, accepted, nis, nmeas, pout_idx, out_P,
+               record, Phi, rec_Pm, rec_Pp, rec_Phi, rec_dx, rec_q, rec_v, rec_r, rec_clk, rec_p,
+               k_start, k_end):
     """The engine loop over IMU samples ``k_start..k_end`` (inclusive); see engine.py for
     the algorithm. Re-entrant: the whole filter state lives in the arrays ``nav_s``
     (q 0:4, v 4:7, r 7:10, clk 10:12, p 12:39, previous dtheta 39:42 and dv 42:45,
-    accumulated dtheta 45:48 and dv 48:51), ``cnt_s`` (samples since the last covariance
-    propagation, next output slot, next covariance slot, started flag), ``P`` and ``x``,
-    all updated in place, so a run can be cut into chunks (deep coupling)."""
+    accumulated dtheta 45:48 and dv 48:51, mean compensated rate of the last covariance
+    interval 51:54, time accumulated since the last covariance propagation 54),
+    ``cnt_s`` (samples since the last covariance propagation, next output slot, next
+    covariance slot, started flag), ``P``, ``x`` and ``Phi``, all updated in place, so a
+    run can be cut into chunks (deep coupling).
+
+    Sample intervals: ``dts`` (N,) s, the actual length of each IMU interval; an empty
+    ``dts`` means every interval is ``T`` (then ``Tc = s_acc T``, bit-identical to the
+    uniform engine). Mode 1 tight, 2 loose whitened (``loose_sig (K,6,6)`` = W), 3 loose
+    diagonal (``loose_sig[k, c, c]`` = sigma_c). ``lever_b`` (3,) body axes, m (zeros: none).
+    ``record``: at each epoch store P^-, P^+, Phi, dx and the corrected nominal."""
     n = P.shape[0]
     K = meas_idx.shape[0]
     M = sat_pos.shape[1]
+    uniform = dts.shape[0] == 0
     q = nav_s[0:4]
     v = nav_s[4:7]
     r = nav_s[7:10]
@@ -311,20 +350,28 @@ def run_filter(frame_id, dth_m, dv_m, T, cov_steps,
     dv_p = nav_s[42:45]
     w_acc = nav_s[45:48]
     f_acc = nav_s[48:51]
+    w_last = nav_s[51:54]
     F = np.zeros((n, n))
     FP = np.zeros((n, n))
     tmp = np.zeros((n, n))
     qd = np.empty(n)
-    # measured-state subspace: pos(3), vel(3), clock(2) for tight; pos, vel for loose
-    aidx = np.empty(8, dtype=np.int64)
+    has_lever = lever_b[0] != 0.0 or lever_b[1] != 0.0 or lever_b[2] != 0.0
+    # measured-state subspace: pos(3), vel(3), clock(2); with a lever arm (or recording,
+    # whose pass always carried them) also att(3): pos, vel, att, clock
+    wide = has_lever or record
+    na = 11 if wide else 8
+    ic0 = 9 if wide else 6
+    aidx = np.empty(na, dtype=np.int64)
     for i in range(3):
         aidx[i] = ipos + i
         aidx[3 + i] = ivel + i
-    aidx[6] = iclk if iclk >= 0 else ipos
-    aidx[7] = iclk + 1 if iclk >= 0 else ipos
+        if wide:
+            aidx[6 + i] = iatt + i
+    aidx[ic0] = iclk if iclk >= 0 else ipos
+    aidx[ic0 + 1] = iclk + 1 if iclk >= 0 else ipos
     aidx_l = aidx[:6].copy()
     mmax = 2 * M + 6
-    Ha = np.zeros((mmax, 8))
+    Ha = np.zeros((mmax, na))
     Hl = np.zeros((mmax, 6))
     nu_b = np.empty(mmax)
     R_b = np.empty(mmax)
@@ -342,7 +389,15 @@ def run_filter(frame_id, dth_m, dv_m, T, cov_steps,
     r_c = np.empty(3)
     u = np.empty(3)
     hr = np.empty(3)
+    a_n = np.zeros(3)
+    va_n = np.empty(3)
+    r_a = np.empty(3)
+    v_a = np.empty(3)
+    w_eb = np.empty(3)
+    wl = np.empty(3)
+    hatt = np.empty(3)
     s_acc = cnt_s[0]  # IMU samples since the last covariance propagation
+    t_acc = nav_s[54]  # their total duration (irregular sampling)
     jo = cnt_s[1]     # next output slot
     jp = cnt_s[2]     # next full-covariance output slot
     km = 0            # next measurement epoch of this call
@@ -351,21 +406,24 @@ def run_filter(frame_id, dth_m, dv_m, T, cov_steps,
 
     for k in range(k_start, k_end + 1):
         if k > 0:
-            mech_step(frame_id, dth_m[k - 1], dv_m[k - 1], T, Ag, p[15:18], Aa, p[0:3], p[12:15],
+            Tk = T if uniform else dts[k - 1]
+            mech_step(frame_id, dth_m[k - 1], dv_m[k - 1], Tk, Ag, p[15:18], Aa, p[0:3], p[12:15],
                       cnt_s[3] == 0, q, v, r, dth_p, dv_p, r0_i, C_il, work, dth, dv)
             cnt_s[3] = 1
-            clk[0] += clk[1] * T
+            clk[0] += clk[1] * Tk
             for i in range(3):
                 f_acc[i] += dv[i]
                 w_acc[i] += dth[i]
             s_acc += 1
+            t_acc += Tk
         has_meas = km < K and meas_idx[km] == k
         has_out = jo < nout and out_idx[jo] == k
         if s_acc > 0 and (s_acc >= cov_steps or has_meas or has_out):
-            Tc = s_acc * T
+            Tc = s_acc * T if uniform else t_acc
             for i in range(3):
                 f_acc[i] /= Tc
                 w_acc[i] /= Tc
+                w_last[i] = w_acc[i]
             quat_to_dcm_nb(q, C)
             for i in range(3):
                 r_c[i] = r0_n[i] + r[i]
@@ -373,6 +431,8 @@ def run_filter(frame_id, dth_m, dv_m, T, cov_steps,
             for i in range(n):
                 qd[i] = qpsd[i] * Tc
             propagate_cov(P, F, ptr, cols, Tc, qd, FP, tmp)
+            if record:
+                phi_step(Phi, F, ptr, cols, Tc, tmp)
             if iclk >= 0:
                 P[iclk, iclk] += clk_q2 * Tc ** 3 / 3.0
                 P[iclk, iclk + 1] += clk_q2 * Tc ** 2 / 2.0
@@ -389,37 +449,74 @@ def run_filter(frame_id, dth_m, dv_m, T, cov_steps,
             f_acc[:] = 0.0
             w_acc[:] = 0.0
             s_acc = 0
+            t_acc = 0.0
         if has_meas:
+            if record:
+                rec_Pm[km] = P
+                rec_Phi[km] = Phi
             nis_k = 0.0
             cnt = 0
             mm = 0
+            if has_lever:
+                # antenna position/velocity: r_a = r + C l, v_a = v + C (w_nb_b x l)
+                quat_to_dcm_nb(q, C)
+                for i in range(3):
+                    a_n[i] = C[i, 0] * lever_b[0] + C[i, 1] * lever_b[1] + C[i, 2] * lever_b[2]
+                if frame_id == 1:
+                    # w_eb_b = w_ib_b - C^T w_ie_e
+                    for i in range(3):
+                        w_eb[i] = w_last[i] - (C[0, i] * w_ie_n[0] + C[1, i] * w_ie_n[1] + C[2, i] * w_ie_n[2])
+                else:
+                    for i in range(3):
+                        w_eb[i] = w_last[i]
+                wl[0] = w_eb[1] * lever_b[2] - w_eb[2] * lever_b[1]
+                wl[1] = w_eb[2] * lever_b[0] - w_eb[0] * lever_b[2]
+                wl[2] = w_eb[0] * lever_b[1] - w_eb[1] * lever_b[0]
+                for i in range(3):
+                    va_n[i] = C[i, 0] * wl[0] + C[i, 1] * wl[1] + C[i, 2] * wl[2]
+                    r_a[i] = r[i] + a_n[i]
+                    v_a[i] = v[i] + va_n[i]
+            else:
+                for i in range(3):
+                    r_a[i] = r[i]
+                    v_a[i] = v[i]
             if mode == 1:
                 for m in range(M):
                     if not ch_ok[km, m]:
                         continue
-                    rho, rdot, kf = tight_predict_k_nb(r, v, clk[0], clk[1], sat_pos[km, m], sat_vel[km, m], u, hr)
+                    rho, rdot, kf = tight_predict_k_nb(r_a, v_a, clk[0], clk[1], sat_pos[km, m], sat_vel[km, m],
+                                                       u, hr)
                     if pr_sig[km, m] > 0.0:
-                        for i in range(8):
+                        for i in range(na):
                             Ha[mm, i] = 0.0
                         for i in range(3):
                             Ha[mm, i] = u[i]
-                        Ha[mm, 6] = 1.0
+                        if has_lever:
+                            lever_att_row(u, a_n, hatt)
+                            for i in range(3):
+                                Ha[mm, 6 + i] = hatt[i]
+                        Ha[mm, ic0] = 1.0
                         nu_b[mm] = pr[km, m] - rho
                         R_b[mm] = pr_sig[km, m] ** 2
                         slot[mm] = m
                         mm += 1
                     if prr_sig[km, m] > 0.0:
+                        for i in range(na):
+                            Ha[mm, i] = 0.0
                         for i in range(3):
                             Ha[mm, i] = hr[i]
                             Ha[mm, 3 + i] = kf * u[i]
-                        Ha[mm, 6] = 0.0
-                        Ha[mm, 7] = 1.0
+                        if has_lever:
+                            lever_att_row(hr, a_n, hatt)
+                            for i in range(3):
+                                Ha[mm, 6 + i] = hatt[i]
+                        Ha[mm, ic0 + 1] = 1.0
                         nu_b[mm] = prr[km, m] - rdot
                         R_b[mm] = prr_sig[km, m] ** 2
                         slot[mm] = M + m
                         mm += 1
                 nis_k, cnt = batch_update(P, x, aidx, Ha, nu_b, R_b, mm, gate, res_b, s_b, ok_b)
-            elif mode == 2:
+            elif mode == 2 and not wide:
                 # whitened fixes: loose_sig[km] = W (6x6) with W cov W^T = I, so each row
                 # c is a unit-variance scalar  W_c (z - [r, v]) = -W_c [dr, dv] + noise
                 for c in range(6):
@@ -437,6 +534,64 @@ def run_filter(frame_id, dth_m, dv_m, T, cov_steps,
                     slot[mm] = (c % 3) + M * (c // 3)
                     mm += 1
                 nis_k, cnt = batch_update(P, x, aidx_l, Hl, nu_b, R_b, mm, gate, res_b, s_b, ok_b)
+            elif mode == 2:
+                # whitened fixes at the antenna: z - [r_a, v_a] = -[dr + a x phi, dv] + noise
+                for c in range(6):
+                    wsum = 0.0
+                    for i in range(6):
+                        wsum += abs(loose_sig[km, c, i])
+                    if wsum == 0.0:
+                        continue
+                    for i in range(na):
+                        Ha[mm, i] = 0.0
+                    val = 0.0
+                    for i in range(6):
+                        wci = loose_sig[km, c, i]
+                        Ha[mm, i] = -wci
+                        if i < 3:
+                            val += wci * (loose_z[km, i] - r_a[i])
+                        else:
+                            val += wci * (loose_z[km, i] - v_a[i - 3])
+                    if has_lever:
+                        # w . (a x phi) = (w x a) . phi, w = W_c[0:3]
+                        w0, w1, w2 = loose_sig[km, c, 0], loose_sig[km, c, 1], loose_sig[km, c, 2]
+                        Ha[mm, 6] = -(w1 * a_n[2] - w2 * a_n[1])
+                        Ha[mm, 7] = -(w2 * a_n[0] - w0 * a_n[2])
+                        Ha[mm, 8] = -(w0 * a_n[1] - w1 * a_n[0])
+                    nu_b[mm] = val
+                    R_b[mm] = 1.0
+                    slot[mm] = (c % 3) + M * (c // 3)
+                    mm += 1
+                nis_k, cnt = batch_update(P, x, aidx, Ha, nu_b, R_b, mm, gate, res_b, s_b, ok_b)
+            elif mode == 3:
+                # per-component fixes at the antenna, sigma_c = loose_sig[km, c, c]
+                for c in range(6):
+                    sc = loose_sig[km, c, c]
+                    if sc <= 0.0:
+                        continue
+                    for i in range(na):
+                        Ha[mm, i] = 0.0
+                    if c < 3:
+                        Ha[mm, c] = -1.0
+                        if wide:
+                            # -(a x phi)_c = -([a x] phi)_c
+                            if c == 0:
+                                Ha[mm, 7] = a_n[2]
+                                Ha[mm, 8] = -a_n[1]
+                            elif c == 1:
+                                Ha[mm, 6] = -a_n[2]
+                                Ha[mm, 8] = a_n[0]
+                            else:
+                                Ha[mm, 6] = a_n[1]
+                                Ha[mm, 7] = -a_n[0]
+                        nu_b[mm] = loose_z[km, c] - r_a[c]
+                    else:
+                        Ha[mm, c] = -1.0
+                        nu_b[mm] = loose_z[km, c] - v_a[c - 3]
+                    R_b[mm] = sc ** 2
+                    slot[mm] = (c % 3) + M * (c // 3)
+                    mm += 1
+                nis_k, cnt = batch_update(P, x, aidx, Ha, nu_b, R_b, mm, gate, res_b, s_b, ok_b)
             for a in range(mm):
                 ch = slot[a] % M
                 kind = slot[a] // M
@@ -445,9 +600,22 @@ def run_filter(frame_id, dth_m, dv_m, T, cov_steps,
                 accepted[km, ch, kind] = ok_b[a]
             nis[km] = nis_k
             nmeas[km] = cnt
+            if record:
+                rec_dx[km] = x
+                rec_Pp[km] = P
             if closed_loop and cnt > 0:
                 apply_feedback(q, v, r, clk, p, x, pidx, ipos, ivel, iatt, iclk)
                 comp_mats(p, Ag, Aa)
+            if record:
+                rec_q[km] = q
+                rec_v[km] = v
+                rec_r[km] = r
+                rec_clk[km] = clk
+                rec_p[km] = p
+                # restart the transition product from this posterior
+                for i in range(n):
+                    for j in range(n):
+                        Phi[i, j] = 1.0 if i == j else 0.0
             km += 1
         if has_out:
             out_q[jo] = q
@@ -465,4 +633,5 @@ def run_filter(frame_id, dth_m, dv_m, T, cov_steps,
     cnt_s[0] = s_acc
     cnt_s[1] = jo
     cnt_s[2] = jp
+    nav_s[54] = t_acc
     return km

@@ -2,11 +2,12 @@
 
 Algorithm (one pass over the IMU samples ``k = 1..N``, compiled in ``_kernels.run_filter``)::
 
-    for each IMU interval k:
-        (dtheta, dv) <- compensate(raw increments, p_hat)          # instrument feedback
-        strapdown step (l or e)                                     # ins/strapdown.py
-        clock nominal: cdt <- cdt + cddt T
+    for each IMU interval k (length T_k = t_k - t_{k-1}; T_k = T when no ``dt`` is given):
+        (dtheta, dv) <- compensate(raw increments, p_hat, T_k)     # instrument feedback
+        strapdown step (l or e) over T_k                            # ins/strapdown.py
+        clock nominal: cdt <- cdt + cddt T_k
         every `cov_steps` samples, and at every measurement epoch:
+            Tc = sum of the T_k since the last propagation          # actual elapsed time
             F <- F(C_nb, mean f_b, mean w_b, r)                     # error_model.py
             P <- P + Tc (F P + P F^T) + Tc^2 F P F^T + Q Tc         # sparse rows of F
         at a measurement epoch (matched by IMU sample index):
@@ -14,6 +15,13 @@ Algorithm (one pass over the IMU samples ``k = 1..N``, compiled in ``_kernels.ru
             residual^2 > gate * S  (chi-square, 1 dof) -> rejected
             closed loop: r -= dr, v -= dv, C_nb <- exp([phi x]) C_nb,
                          p_hat += eps, clock += d(clock), x <- 0
+
+Irregular sampling: ``dt`` (N,) s gives each sample its own interval; the nominal ``T``
+then only schedules the covariance (``cov_steps = round(1 / (cov_rate_hz T))`` samples per
+propagation) and sets the output grid; gravity, Coriolis, Earth rotation, the bias
+compensation ``b T_k``, the clock and the covariance all use the actual time. Without
+``dt`` the engine is bit-identical to the uniform one. Lever arm ``lever_b`` and the
+smoother's recording (``record=True``) are options of the same loop (docs/engine.md).
 
 In open-loop (feed-forward) mode the INS runs on the initial compensation only, the
 error state is propagated with ``x <- (I + F Tc) x`` and never reset; the corrected
@@ -39,7 +47,7 @@ from .error_model import sparsity_pattern
 from .layout import StateLayout
 
 __all__ = ["FilterConfig", "GnssEpochs", "LooseEpochs", "NavInit", "FilterResult", "FilterSession", "run_filter",
-           "initial_covariance", "process_noise"]
+           "initial_covariance", "process_noise", "sample_intervals"]
 
 
 @dataclass(frozen=True)
@@ -152,6 +160,7 @@ class FilterResult:
     P_final: np.ndarray
     P_idx: np.ndarray          # (Jp,) IMU sample index of each stored full covariance
     P_hist: np.ndarray         # (Jp,n,n) full covariance at those samples
+    meas_t: np.ndarray | None = None   # (K,) s since the start, time of each measurement epoch
 
     def param(self, name: str) -> np.ndarray:
         return self.params[:, PARAM_NAMES.index(name)]
@@ -203,8 +212,27 @@ def process_noise(cfg: FilterConfig, spec: ImuSpec | None):
     return q, q2
 
 
-def _meas_arrays(meas, cfg, L, N_hint=None):
-    """Kernel arrays (mode, midx, sp, sv, pr, prr, prs, prrs, ok, lz, ls, M) of a batch."""
+def sample_intervals(dt, N: int, T: float):
+    """Validate per-sample intervals: returns ``(dts, t_samples)`` for the kernel, ``dts``
+    (N,) s or an empty array when ``dt`` is None (every interval the nominal ``T``), and
+    ``t_samples`` (N+1,) the end time of each sample from the start (``t_samples[0] = 0``;
+    ``k T`` exactly when uniform)."""
+    if dt is None:
+        return np.zeros(0), np.arange(N + 1) * float(T)
+    d = np.ascontiguousarray(dt, dtype=float)
+    if d.shape != (N,):
+        raise ValueError(f"dt: expected one interval per IMU sample, shape ({N},), got {d.shape}")
+    bad = ~np.isfinite(d) | (d <= 0)
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise ValueError(f"dt: sample intervals must be finite and > 0 s; sample {i} has {d[i]!r}")
+    return d, np.concatenate([[0.0], np.cumsum(d)])
+
+
+def _meas_arrays(meas, cfg, L, N_hint=None, diag_loose=False):
+    """Kernel arrays (mode, midx, sp, sv, pr, prr, prs, prrs, ok, lz, ls, M) of a batch.
+    ``diag_loose``: loose fixes given by per-component sigmas go to the kernel's diagonal
+    mode 3 (the recording pass), otherwise they are whitened (mode 2)."""
     if meas is None:
         Kn, M = 0, 1
         z3 = np.zeros((0, M, 3))
@@ -225,6 +253,13 @@ def _meas_arrays(meas, cfg, L, N_hint=None):
     Kn, M = meas.idx.size, 3
     z3 = np.zeros((Kn, M, 3))
     z2 = np.zeros((Kn, M))
+    if diag_loose and meas.cov is None:
+        sd = np.zeros((Kn, 6, 6))
+        s = np.asarray(meas.sigma, dtype=float)
+        for i in range(6):
+            sd[:, i, i] = s[:, i]
+        return (3, np.ascontiguousarray(meas.idx, dtype=np.int64), z3, z3, z2, z2, z2, z2,
+                np.zeros((Kn, M), np.bool_), np.ascontiguousarray(meas.z, float), sd, M)
     return (2, np.ascontiguousarray(meas.idx, dtype=np.int64), z3, z3, z2, z2, z2, z2, np.zeros((Kn, M), np.bool_),
             np.ascontiguousarray(meas.z, float), np.ascontiguousarray(meas.whitening(), float), M)
 
@@ -233,12 +268,25 @@ class FilterSession:
     """The engine as a re-entrant object: ``advance(k_end, meas)`` runs the IMU samples up
     to ``k_end`` and the measurement epochs of ``meas`` that fall in that span, so the
     filter can be driven in chunks (deep coupling feeds each epoch's tracking output in
-    as it is produced). ``run_filter`` is one ``advance`` over the whole record."""
+    as it is produced). ``run_filter`` is one ``advance`` over the whole record.
+
+    Keywords: ``dt`` (N,) s actual interval of each IMU sample (None: all ``T``);
+    ``lever_b`` (3,) m IMU-to-antenna lever arm in body axes (None: zero); ``record``:
+    keep, per measurement epoch, what the RTS smoother needs (closed loop only; see
+    :func:`deepnav.estimation.smoother.run_recording_filter`). ``p_rate_hz`` None or 0:
+    store no full covariance history."""
 
     def __init__(self, frame: LaunchFrame | None, dtheta_m, dv_m, T: float, init: NavInit, cfg: FilterConfig,
-                 spec: ImuSpec | None, P0: np.ndarray | None = None, p_rate_hz: float = 1.0):
+                 spec: ImuSpec | None, P0: np.ndarray | None = None, p_rate_hz: float = 1.0, *,
+                 dt=None, lever_b=None, record: bool = False):
         L = cfg.layout
         self.cfg, self.L, self.T, self.spec = cfg, L, float(T), spec
+        self.record = bool(record)
+        if self.record and not cfg.closed_loop:
+            raise ValueError("recording: closed loop only (FilterConfig.closed_loop=True)")
+        self.lever_b = np.zeros(3) if lever_b is None else np.asarray(lever_b, dtype=float).reshape(3).copy()
+        if not np.isfinite(self.lever_b).all():
+            raise ValueError(f"lever_b: expected 3 finite values (m), got {lever_b!r}")
         self.dth = np.ascontiguousarray(dtheta_m, dtype=float)
         self.dv = np.ascontiguousarray(dv_m, dtype=float)
         if self.dth.ndim != 2 or self.dth.shape[1] != 3 or self.dv.shape != self.dth.shape:
@@ -246,6 +294,7 @@ class FilterSession:
         if not (np.isfinite(self.dth).all() and np.isfinite(self.dv).all()):
             raise ValueError("increments contain NaN or infinite values")
         N = self.N = self.dth.shape[0]
+        self.dts, self.t_samples = sample_intervals(dt, N, self.T)
         self.cov_steps = max(1, int(round(1.0 / (cfg.cov_rate_hz * T))))
         self.out_idx = np.arange(0, N + 1, self.cov_steps, dtype=np.int64)
         J = self.out_idx.size
@@ -260,7 +309,7 @@ class FilterSession:
         self.x = np.zeros(L.n)
         self.qpsd, self.q2 = process_noise(cfg, spec)
         self.ptr, self.cols = sparsity_pattern(L, cfg.frame)
-        self.nav_s = np.zeros(51)
+        self.nav_s = np.zeros(55)
         self.nav_s[0:4] = dcm_to_quat(init.C_nb)
         self.nav_s[4:7] = init.v
         self.nav_s[7:10] = init.r
@@ -272,8 +321,12 @@ class FilterSession:
         self.out_q, self.out_v, self.out_r = np.empty((J, 4)), np.empty((J, 3)), np.empty((J, 3))
         self.out_clk, self.out_p = np.empty((J, 2)), np.empty((J, 27))
         self.out_x, self.out_sig = np.empty((J, n)), np.empty((J, n))
-        p_step = max(self.cov_steps, int(round(1.0 / (p_rate_hz * T))) // self.cov_steps * self.cov_steps)
-        self.pout_idx = np.arange(0, N + 1, p_step, dtype=np.int64)
+        if p_rate_hz is None or p_rate_hz <= 0:
+            self.pout_idx = np.zeros(0, dtype=np.int64)
+        else:
+            p_step = max(self.cov_steps, int(round(1.0 / (p_rate_hz * T))) // self.cov_steps * self.cov_steps)
+            self.pout_idx = np.arange(0, N + 1, p_step, dtype=np.int64)
+        self.Phi = np.eye(n)
         self.out_P = np.empty((self.pout_idx.size, n, n))
         self._batches = []
 
@@ -304,24 +357,28 @@ class FilterSession:
         k_end = int(k_end)
         if not (self.k < k_end <= self.N):
             raise ValueError(f"advance: k_end must be in ({self.k}, {self.N}], got {k_end}")
-        (mode, midx, sp, sv, pr, prr, prs, prrs, ok, lz, ls, M) = _meas_arrays(meas, cfg, L)
+        (mode, midx, sp, sv, pr, prr, prs, prrs, ok, lz, ls, M) = _meas_arrays(meas, cfg, L, diag_loose=self.record)
         if midx.size and (np.any(np.diff(midx) <= 0) or midx[0] <= max(self.k, 0) or midx[-1] > k_end):
             raise ValueError("measurement epochs: IMU sample indices must be strictly increasing in "
                              f"[{max(self.k, 0) + 1}, {k_end}]")
         Kn = midx.size
+        n = L.n
         innov, innov_s = np.full((Kn, M, 2), np.nan), np.full((Kn, M, 2), np.nan)
         accepted = np.zeros((Kn, M, 2), dtype=np.bool_)
         nis, nmeas = np.zeros(Kn), np.zeros(Kn, dtype=np.int64)
+        Kr = Kn if self.record else 0
+        rec = (np.empty((Kr, n, n)), np.empty((Kr, n, n)), np.empty((Kr, n, n)), np.empty((Kr, n)),
+               np.empty((Kr, 4)), np.empty((Kr, 3)), np.empty((Kr, 3)), np.empty((Kr, 2)), np.empty((Kr, 27)))
         fid, r0_i, C_il, r0_n, w_ie_n = self.geo
-        K.run_filter(fid, self.dth, self.dv, self.T, self.cov_steps, r0_i, C_il, r0_n, w_ie_n,
+        K.run_filter(fid, self.dth, self.dv, self.T, self.dts, self.cov_steps, r0_i, C_il, r0_n, w_ie_n,
                      self.nav_s, self.cnt_s, self.P, self.x, self.qpsd, self.q2,
                      L.param_index, L.start("pos"), L.start("vel"), L.start("att"), L.start("clock"),
                      self.ptr, self.cols, midx, mode, sp, sv, pr, prr, prs, prrs, ok, lz, ls,
-                     float(cfg.gate), bool(cfg.closed_loop), self.out_idx, self.out_q, self.out_v, self.out_r,
-                     self.out_clk, self.out_p, self.out_x, self.out_sig, innov, innov_s, accepted, nis, nmeas,
-                     self.pout_idx, self.out_P, self.k + 1, k_end)
+                     float(cfg.gate), bool(cfg.closed_loop), self.lever_b, self.out_idx, self.out_q, self.out_v,
+                     self.out_r, self.out_clk, self.out_p, self.out_x, self.out_sig, innov, innov_s, accepted, nis,
+                     nmeas, self.pout_idx, self.out_P, self.record, self.Phi, *rec, self.k + 1, k_end)
         self.k = k_end
-        self._batches.append((midx, innov, innov_s, accepted, nis, nmeas))
+        self._batches.append((midx, innov, innov_s, accepted, nis, nmeas) + (rec if self.record else ()))
         return innov, innov_s, accepted, nis, nmeas
 
     def result(self) -> FilterResult:
@@ -365,17 +422,19 @@ class FilterSession:
             innov_s = innov_s.reshape(0, Mmax, 2)
             accepted = accepted.reshape(0, Mmax, 2).astype(bool)
         oi = self.out_idx[sl]
-        return FilterResult(L, cfg.frame, cfg.closed_loop, oi, oi * self.T, C, out_v, out_r, out_clk,
+        return FilterResult(L, cfg.frame, cfg.closed_loop, oi, self.t_samples[oi], C, out_v, out_r, out_clk,
                             params, out_x, self.out_sig[sl].copy(), midx, innov, innov_s, accepted, nis, nmeas,
-                            self.P.copy(), self.pout_idx[:Jp], self.out_P[:Jp].copy())
+                            self.P.copy(), self.pout_idx[:Jp], self.out_P[:Jp].copy(), self.t_samples[midx])
 
 
 def run_filter(frame: LaunchFrame | None, dtheta_m, dv_m, T: float, init: NavInit, cfg: FilterConfig,
                spec: ImuSpec | None, meas: GnssEpochs | LooseEpochs | None,
-               P0: np.ndarray | None = None, p_rate_hz: float = 1.0) -> FilterResult:
-    """Run the engine over N raw IMU increments ``(N,3)`` of interval ``T``; the full
-    covariance is stored at ``p_rate_hz`` (for NEES and observability analysis)."""
-    ses = FilterSession(frame, dtheta_m, dv_m, T, init, cfg, spec, P0, p_rate_hz)
+               P0: np.ndarray | None = None, p_rate_hz: float = 1.0, *, dt=None, lever_b=None) -> FilterResult:
+    """Run the engine over N raw IMU increments ``(N,3)`` (rad, m/s) of nominal interval
+    ``T`` s; the full covariance is stored at ``p_rate_hz`` (for NEES and observability
+    analysis). ``dt`` (N,) s: the actual interval of each sample (irregular logs; None =
+    every interval ``T``); ``lever_b`` (3,) m, IMU to antenna in body axes (None = 0)."""
+    ses = FilterSession(frame, dtheta_m, dv_m, T, init, cfg, spec, P0, p_rate_hz, dt=dt, lever_b=lever_b)
     if meas is not None and meas.idx.size and (np.any(np.diff(meas.idx) <= 0) or meas.idx[0] < 1
                                                or meas.idx[-1] > ses.N):
         raise ValueError("measurement epochs: IMU sample indices must be strictly increasing in [1, N]")

@@ -2,9 +2,11 @@
 
 Forward pass (:func:`run_recording_filter`)
 -------------------------------------------
-The closed-loop error-state EKF of :mod:`deepnav.estimation.engine` (same kernels,
-same equations), frame ``l`` or ``e``, plus an IMU-to-antenna lever arm and a record,
-at every measurement epoch ``j = 0..K-1``, of
+The closed-loop error-state EKF of :mod:`deepnav.estimation.engine` itself — the
+engine's loop (:class:`~deepnav.estimation.engine.FilterSession` with ``record=True``,
+one compiled kernel for both), frame ``l`` or ``e``, with the IMU-to-antenna lever arm,
+the per-sample intervals ``dt`` of an irregular log, and a record, at every measurement
+epoch ``j = 0..K-1``, of
 
 * ``Pm[j] = P_j^-`` prior covariance, ``Pp[j] = P_j^+`` posterior covariance;
 * ``Phi[j]``: transition of the error state from the previous epoch's posterior
@@ -60,13 +62,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..attitude import dcm_to_quat, quat_to_dcm, rotvec_to_dcm
-from ..frames import W_IE_E, LaunchFrame
+from ..attitude import quat_to_dcm, rotvec_to_dcm
+from ..frames import LaunchFrame
 from ..imu.grades import ImuSpec
 from ..imu.model import PARAM_NAMES
-from . import _smoother_kernels as SK
-from .engine import FilterConfig, GnssEpochs, LooseEpochs, NavInit, initial_covariance, process_noise
-from .error_model import sparsity_pattern
+from .engine import FilterConfig, FilterSession, GnssEpochs, LooseEpochs, NavInit
 from .layout import StateLayout
 
 __all__ = ["RecordedPass", "SmoothedResult", "run_recording_filter", "rts_smooth"]
@@ -109,8 +109,16 @@ class RecordedPass:
     ep_params: np.ndarray
     P_final: np.ndarray
     lever_b: np.ndarray
+    t_samples: np.ndarray | None = None   # (N+1,) s, end time of each IMU sample from the start
 
     closed_loop = True
+
+    @property
+    def t_meas(self) -> np.ndarray:
+        """(K,) s since the start: time of each measurement epoch (actual sample times)."""
+        if self.t_samples is None:
+            return self.meas_idx * self.T
+        return self.t_samples[self.meas_idx]
 
     @property
     def x(self):
@@ -162,74 +170,28 @@ class SmoothedResult:
 
 def run_recording_filter(frame: LaunchFrame | None, dtheta_m, dv_m, T: float, init: NavInit,
                          cfg: FilterConfig, spec: ImuSpec | None, meas: GnssEpochs | LooseEpochs,
-                         P0: np.ndarray | None = None, lever_b=(0.0, 0.0, 0.0)) -> RecordedPass:
-    """Closed-loop forward pass over N raw increments ``(N,3)`` (rad, m/s) of interval
-    ``T`` s, recording what the smoother needs (module doc). Arguments as
-    :func:`deepnav.estimation.engine.run_filter`; ``lever_b`` (3,) m body axes."""
+                         P0: np.ndarray | None = None, lever_b=(0.0, 0.0, 0.0), *, dt=None) -> RecordedPass:
+    """Closed-loop forward pass over N raw increments ``(N,3)`` (rad, m/s) of nominal
+    interval ``T`` s, recording what the smoother needs (module doc): the engine's own
+    loop (:class:`deepnav.estimation.engine.FilterSession` with ``record=True``).
+    Arguments as :func:`deepnav.estimation.engine.run_filter`; ``lever_b`` (3,) m body
+    axes; ``dt`` (N,) s the actual interval of each sample (None: all ``T``)."""
     if not cfg.closed_loop:
         raise ValueError("run_recording_filter: closed loop only (FilterConfig.closed_loop=True)")
-    L = cfg.layout
-    dtheta_m = np.ascontiguousarray(dtheta_m, dtype=float)
-    dv_m = np.ascontiguousarray(dv_m, dtype=float)
-    N = dtheta_m.shape[0]
-    cov_steps = max(1, int(round(1.0 / (cfg.cov_rate_hz * T))))
-    out_idx = np.arange(0, N + 1, cov_steps, dtype=np.int64)
-    J = out_idx.size
-    if cfg.frame == "l":
-        if frame is None:
-            raise ValueError("run_recording_filter: the launch frame is needed for frame 'l'")
-        r0_i, C_il, r0_n = (np.ascontiguousarray(frame.r0_e), np.ascontiguousarray(frame.C_il),
-                            np.ascontiguousarray(frame.r0_l))
-        w_ie_n, fid = np.zeros(3), 0
-    else:
-        r0_i, C_il, r0_n, w_ie_n, fid = np.zeros(3), np.eye(3), np.zeros(3), W_IE_E.copy(), 1
-    P0 = initial_covariance(cfg, spec) if P0 is None else np.array(P0, dtype=float)
-    qpsd, q2 = process_noise(cfg, spec)
-    ptr, cols = sparsity_pattern(L, cfg.frame)
-    Kn = meas.idx.size
-    if isinstance(meas, GnssEpochs):
-        if "clock" not in L:
-            raise ValueError("tight coupling needs the 'clock' block in the state layout")
-        mode, M = 1, meas.sat_pos.shape[1]
-        sp, sv = np.ascontiguousarray(meas.sat_pos, float), np.ascontiguousarray(meas.sat_vel, float)
-        pr, prr = np.ascontiguousarray(meas.pr, float), np.ascontiguousarray(meas.prr, float)
-        prs = np.ascontiguousarray(np.where(cfg.use_pr, meas.pr_sigma, 0.0), float)
-        prrs = np.ascontiguousarray(np.where(cfg.use_prr, meas.prr_sigma, 0.0), float)
-        ok = np.ascontiguousarray(meas.ok & np.isfinite(meas.pr) & np.isfinite(meas.prr), dtype=np.bool_)
-        lz, ls = np.zeros((Kn, 6)), np.zeros((Kn, 6))
-    else:
-        mode, M = 2, 3
-        sp = sv = np.zeros((Kn, M, 3))
-        pr = prr = prs = prrs = np.zeros((Kn, M))
-        ok = np.zeros((Kn, M), dtype=np.bool_)
-        lz, ls = np.ascontiguousarray(meas.z, float), np.ascontiguousarray(meas.sigma, float)
-    midx = np.ascontiguousarray(meas.idx, dtype=np.int64)
-    if midx.size and (np.any(np.diff(midx) <= 0) or midx[0] < 1 or midx[-1] > N):
+    if frame is None and cfg.frame == "l":
+        raise ValueError("run_recording_filter: the launch frame is needed for frame 'l'")
+    ses = FilterSession(frame, dtheta_m, dv_m, T, init, cfg, spec, P0, None, dt=dt, lever_b=lever_b,
+                        record=True)
+    if meas.idx.size and (np.any(np.diff(meas.idx) <= 0) or meas.idx[0] < 1 or meas.idx[-1] > ses.N):
         raise ValueError("measurement epochs: IMU sample indices must be strictly increasing in [1, N]")
-    n = L.n
-    out_q, out_v, out_r = np.empty((J, 4)), np.empty((J, 3)), np.empty((J, 3))
-    out_clk, out_p, out_sig = np.empty((J, 2)), np.empty((J, 27)), np.empty((J, n))
-    innov, innov_s = np.full((Kn, M, 2), np.nan), np.full((Kn, M, 2), np.nan)
-    accepted = np.zeros((Kn, M, 2), dtype=np.bool_)
-    nis, nmeas = np.zeros(Kn), np.zeros(Kn, dtype=np.int64)
-    rec_Pm, rec_Pp, rec_Phi = np.empty((Kn, n, n)), np.empty((Kn, n, n)), np.empty((Kn, n, n))
-    rec_dx, rec_q, rec_v, rec_r = np.empty((Kn, n)), np.empty((Kn, 4)), np.empty((Kn, 3)), np.empty((Kn, 3))
-    rec_clk, rec_p = np.empty((Kn, 2)), np.empty((Kn, 27))
-    lever = np.asarray(lever_b, dtype=float).reshape(3).copy()
-    Pf = SK.run_recording(
-        fid, dtheta_m, dv_m, float(T), cov_steps, r0_i, C_il, r0_n, w_ie_n,
-        np.ascontiguousarray(dcm_to_quat(init.C_nb)), np.asarray(init.v, float).copy(),
-        np.asarray(init.r, float).copy(), np.array([init.cdt, init.cddt], float),
-        np.asarray(init.p, float).copy(), P0, qpsd, q2,
-        L.param_index, L.start("pos"), L.start("vel"), L.start("att"), L.start("clock"), ptr, cols,
-        midx, mode, sp, sv, pr, prr, prs, prrs, ok, lz, ls, float(cfg.gate), lever,
-        out_idx, out_q, out_v, out_r, out_clk, out_p, out_sig,
-        innov, innov_s, accepted, nis, nmeas,
-        rec_Pm, rec_Pp, rec_Phi, rec_dx, rec_q, rec_v, rec_r, rec_clk, rec_p)
-    return RecordedPass(L, cfg.frame, float(T), out_idx, out_idx * T, quat_to_dcm(out_q), out_v, out_r,
-                        out_clk, out_p, out_sig, midx, innov, innov_s, accepted, nis, nmeas,
-                        rec_Pm, rec_Pp, rec_Phi, rec_dx, quat_to_dcm(rec_q), rec_v, rec_r, rec_clk,
-                        rec_p, Pf, lever)
+    ses.advance(ses.N, meas)
+    res = ses.result()
+    b = ses._batches[0]
+    Pm, Pp, Phi, dx, q, v, r, clk, p = b[6:15]
+    return RecordedPass(res.layout, res.frame, float(T), res.out_idx, res.t, res.C_nb, res.v, res.r, res.clk,
+                        res.params, res.sigma, res.meas_idx, res.innov, res.innov_var, res.accepted, res.nis,
+                        res.nmeas, Pm, Pp, Phi, dx, quat_to_dcm(q), v, r, clk, p, res.P_final, ses.lever_b,
+                        ses.t_samples)
 
 
 def _solve_spd(S, B):
@@ -270,5 +232,5 @@ def rts_smooth(rec: RecordedPass) -> SmoothedResult:
     if "clock" in L:
         clk = clk + d[:, L.clock]
     sig = np.sqrt(np.maximum(np.diagonal(Ps, axis1=1, axis2=2), 0.0))
-    return SmoothedResult(L, rec.frame, rec.meas_idx.copy(), rec.meas_idx * rec.T, C, v, r, clk, params,
+    return SmoothedResult(L, rec.frame, rec.meas_idx.copy(), rec.t_meas, C, v, r, clk, params,
                           d, Ps, sig)

@@ -47,12 +47,15 @@ def dense_epochs(table):
 
 def prepare_tight(week0: int, sow_tag, k, sats, pr, prr, nav, t0: GpsTime, frame: LaunchFrame | None,
                   nav_frame: str, dt_imu: float, pr_sigma: float, prr_sigma: float,
-                  approx_r_e=None, iono: bool = False, tropo: bool = False, doy: float = 180.0):
+                  approx_r_e=None, iono: bool = False, tropo: bool = False, doy: float = 180.0,
+                  t_epoch=None):
     """Build :class:`deepnav.estimation.engine.GnssEpochs` from dense measurements.
 
     ``sow_tag (E,)`` receiver time tags (s of ``week0``), ``k (E,)`` IMU sample index of
     each epoch, ``pr, prr (E,S)`` (NaN = absent), ``approx_r_e (E,3)`` receiver position
-    for the atmosphere models (needed only if ``iono`` or ``tropo``).
+    for the atmosphere models (needed only if ``iono`` or ``tropo``). ``t_epoch (E,)``:
+    processing time of each epoch (s since ``t0``; the actual end time of IMU sample
+    ``k`` for an irregular log); default ``k * dt_imu``.
     """
     from ..estimation.engine import GnssEpochs
 
@@ -74,7 +77,7 @@ def prepare_tight(week0: int, sow_tag, k, sats, pr, prr, nav, t0: GpsTime, frame
         r_i, v_i = ecef_to_eci(tt, pe, ve)
         pos_n, vel_n = frame.from_eci(r_i, v_i)
     else:
-        t_k = np.asarray(k, dtype=float) * dt_imu
+        t_k = np.asarray(k, dtype=float) * dt_imu if t_epoch is None else np.asarray(t_epoch, dtype=float)
         R = rot_z(OMEGA_E * (t_k[:, None] - tt))
         pos_n = np.einsum("esij,esj->esi", R, pe)
         vel_n = np.einsum("esij,esj->esi", R, ve)

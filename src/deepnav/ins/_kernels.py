@@ -267,10 +267,13 @@ def mech_step(frame_id, dth_raw, dv_raw, T, Ag, d, Aa, b, k2, first, q, v, r, dt
 
 
 @njit(cache=True)
-def run_nav(frame_id, q0, v0, r0, dth_m, dv_m, T, r0_i, C_il, Ag, d, Aa, b, k2, q_out, v_out, r_out):
+def run_nav(frame_id, q0, v0, r0, dth_m, dv_m, T, r0_i, C_il, Ag, d, Aa, b, k2, q_out, v_out, r_out, dts):
     """Integrate N increments with compensation in l (``frame_id`` 0; ``r0_i``, ``C_il``
-    give gravitation) or ECEF (1); outputs (N+1, .) arrays."""
+    give gravitation) or ECEF (1); outputs (N+1, .) arrays. ``dts`` (N,) s: the actual
+    interval of each sample (empty: every interval ``T``)."""
     n = dth_m.shape[0]
+    uniform = dts.shape[0] == 0
+    Tk = T
     q = q0.copy()
     v = v0.copy()
     r = r0.copy()
@@ -284,14 +287,16 @@ def run_nav(frame_id, q0, v0, r0, dth_m, dv_m, T, r0_i, C_il, Ag, d, Aa, b, k2, 
     r_out[0] = r
     for k in range(n):
         # mech_step written out: the strapdown loop is 1.45x slower through it (even inlined)
-        compensate_nb(dth_m[k], dv_m[k], T, Ag, d, Aa, b, k2, dth, dv)
+        if not uniform:
+            Tk = dts[k]
+        compensate_nb(dth_m[k], dv_m[k], Tk, Ag, d, Aa, b, k2, dth, dv)
         if k == 0:
             dth_p[:] = dth
             dv_p[:] = dv
         if frame_id == 0:
-            step_l(q, v, r, dth, dv, dth_p, dv_p, T, r0_i, C_il, work)
+            step_l(q, v, r, dth, dv, dth_p, dv_p, Tk, r0_i, C_il, work)
         else:
-            step_e(q, v, r, dth, dv, dth_p, dv_p, T, work)
+            step_e(q, v, r, dth, dv, dth_p, dv_p, Tk, work)
         dth_p[:] = dth
         dv_p[:] = dv
         q_out[k + 1] = q
@@ -302,10 +307,11 @@ def run_nav(frame_id, q0, v0, r0, dth_m, dv_m, T, r0_i, C_il, Ag, d, Aa, b, k2, 
 @njit(cache=True)
 def run_l(q0, v0, r0, dth_m, dv_m, T, r0_i, C_il, Ag, d, Aa, b, k2, q_out, v_out, r_out):
     """:func:`run_nav` in the launch frame."""
-    run_nav(0, q0, v0, r0, dth_m, dv_m, T, r0_i, C_il, Ag, d, Aa, b, k2, q_out, v_out, r_out)
+    run_nav(0, q0, v0, r0, dth_m, dv_m, T, r0_i, C_il, Ag, d, Aa, b, k2, q_out, v_out, r_out, np.zeros(0))
 
 
 @njit(cache=True)
 def run_e(q0, v0, r0, dth_m, dv_m, T, Ag, d, Aa, b, k2, q_out, v_out, r_out):
     """:func:`run_nav` in ECEF."""
-    run_nav(1, q0, v0, r0, dth_m, dv_m, T, np.zeros(3), np.eye(3), Ag, d, Aa, b, k2, q_out, v_out, r_out)
+    run_nav(1, q0, v0, r0, dth_m, dv_m, T, np.zeros(3), np.eye(3), Ag, d, Aa, b, k2, q_out, v_out, r_out,
+            np.zeros(0))

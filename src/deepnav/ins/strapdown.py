@@ -1,6 +1,10 @@
 """Strapdown mechanization from raw increments, in the launch-inertial frame and in ECEF.
 
-Both integrate IMU increments ``dtheta_k, dv_k`` over intervals of length ``T``
+Both integrate IMU increments ``dtheta_k, dv_k`` over intervals of length ``T`` (or,
+with ``dt``, each over its own interval ``T_k = t_k - t_{k-1}``: gravity, Coriolis, the
+Earth-rotation terms and the bias compensation ``b T_k`` all use ``T_k``; the two-sample
+coning/sculling terms assume equal neighbouring intervals, an error of second order in
+the rate change)
 (after instrument-error compensation, the *hook* the closed-loop filter uses:
 :func:`deepnav.imu.model.compensate` with the current estimates).
 
@@ -84,23 +88,35 @@ def _q0(C0):
     return np.ascontiguousarray(dcm_to_quat(np.asarray(C0, dtype=float)))
 
 
+def _intervals(dt, n):
+    if dt is None:
+        return np.zeros(0)
+    d = np.ascontiguousarray(dt, dtype=float)
+    if d.shape != (n,) or not np.all(np.isfinite(d) & (d > 0)):
+        raise ValueError(f"dt: expected ({n},) finite intervals > 0 s, got shape {d.shape}")
+    return d
+
+
 def strapdown_l(frame: LaunchFrame, C_lb0, v_l0, r_l0, dtheta, dv, T: float,
-                comp: ImuErrors | None = None) -> NavStates:
-    """Integrate increments ``(N,3)`` in the launch frame from the initial state."""
+                comp: ImuErrors | None = None, *, dt=None) -> NavStates:
+    """Integrate increments ``(N,3)`` in the launch frame from the initial state; ``dt``
+    (N,) s the actual interval of each sample (None: every interval ``T``)."""
     dtheta, dv = _check(dtheta, dv)
     n = dtheta.shape[0]
     q, v, r = np.empty((n + 1, 4)), np.empty((n + 1, 3)), np.empty((n + 1, 3))
     K.run_nav(0, _q0(C_lb0), np.asarray(v_l0, float), np.asarray(r_l0, float), dtheta, dv, float(T),
               np.ascontiguousarray(frame.r0_e), np.ascontiguousarray(frame.C_il),
-              *compensation_arrays(comp), q, v, r)
+              *compensation_arrays(comp), q, v, r, _intervals(dt, n))
     return NavStates("l", q, v, r)
 
 
-def strapdown_e(C_eb0, v_e0, r_e0, dtheta, dv, T: float, comp: ImuErrors | None = None) -> NavStates:
-    """Integrate increments ``(N,3)`` in ECEF from the initial state."""
+def strapdown_e(C_eb0, v_e0, r_e0, dtheta, dv, T: float, comp: ImuErrors | None = None, *,
+                dt=None) -> NavStates:
+    """Integrate increments ``(N,3)`` in ECEF from the initial state; ``dt`` as in
+    :func:`strapdown_l`."""
     dtheta, dv = _check(dtheta, dv)
     n = dtheta.shape[0]
     q, v, r = np.empty((n + 1, 4)), np.empty((n + 1, 3)), np.empty((n + 1, 3))
     K.run_nav(1, _q0(C_eb0), np.asarray(v_e0, float), np.asarray(r_e0, float), dtheta, dv, float(T),
-              np.zeros(3), np.eye(3), *compensation_arrays(comp), q, v, r)
+              np.zeros(3), np.eye(3), *compensation_arrays(comp), q, v, r, _intervals(dt, n))
     return NavStates("e", q, v, r)
