@@ -14,6 +14,15 @@ rises over ``ramp`` s as a raised cosine, holds, and falls back over ``ramp`` s
 (``ramp = duration / 2`` gives a raised-cosine bell). ``P`` is C2, so the
 rates are C1, accelerations are continuous and the jerk is finite.
 
+Pedestrian legs (:class:`Walk`) add step oscillations at ``step_hz`` on top of the
+trapezoid: forward speed ``V += e(tau) surge sin(w tau)`` and flight-path angle
+``gamma += e(tau) (bounce w / V_ref) cos(w tau)`` (a vertical bounce of about ``bounce`` m,
+vertical specific force ``bounce w^2``), ``w = 2 pi step_hz``, ``V_ref`` the leg's mean speed;
+the device does not pitch with the bounce (pitch = gamma minus its oscillation) and rolls
+side to side, ``roll += e(tau) sway sin(w tau / 2)`` (one sway per stride). The envelope
+``e`` is a raised-cosine ramp over ``min(0.5 s, T/4)`` at both ends, so speed, rates and the
+specific force stay continuous across legs.
+
 Attitude follows the velocity: yaw = ``psi``, pitch = ``gamma`` and, for an
 aircraft (``bank="coordinated"``), the coordinated-turn bank
 ``phi = atan(V dpsi/dt / G0)``; a ground vehicle (``bank="none"``) keeps zero
@@ -51,8 +60,8 @@ from ..frames import LaunchFrame, dcm_ei
 from ._quadrature import euler_lb_rates_to_w_b, integrate_intervals
 from .base import Truth
 
-__all__ = ["Maneuver", "Straight", "Accelerate", "Turn", "Climb", "segment_truth",
-           "aircraft_demo_segments", "ground_demo_segments"]
+__all__ = ["Maneuver", "Straight", "Accelerate", "Turn", "Climb", "Walk", "segment_truth",
+           "aircraft_demo_segments", "ground_demo_segments", "pedestrian_demo_segments"]
 
 
 # ----------------------------------------------------------------------------- segments
@@ -67,6 +76,7 @@ class Maneuver:
     d_heading: float = 0.0
     d_fpa: float = 0.0
     ramp: float | None = None
+    osc: tuple | None = None        # (step_hz, bounce m, surge m/s, sway rad): see Walk
 
     def resolve(self, speed, fpa):
         return [self]
@@ -158,6 +168,47 @@ class Climb:
         return [Maneuver(T, d_fpa=g1), Maneuver(hold), Maneuver(T, d_fpa=-g1)]
 
 
+@dataclass(frozen=True)
+class Walk:
+    """Pedestrian leg of ``duration`` s: steps at ``step_hz`` (module doc: vertical bounce of
+    ``bounce`` m, forward surge of ``surge`` m/s, side sway of ``sway`` rad), while changing
+    the speed by ``d_speed`` m/s (start walking, stop) and the heading by ``d_heading`` rad
+    (a tight turn: 90 deg in 2 s), with trapezoid ramps of ``ramp`` s (None: a bell). The
+    mean speed over the leg must be >= 0.2 m/s; stand still with :class:`Straight`."""
+
+    duration: float
+    d_speed: float = 0.0
+    d_heading: float = 0.0
+    step_hz: float = 2.0
+    bounce: float = 0.02
+    surge: float = 0.1
+    sway: float = 2.0 * DEG
+    ramp: float | None = None
+
+    def resolve(self, speed, fpa):
+        if abs(fpa) > 1e-12:
+            raise ValueError("Walk: must start level")
+        if speed + 0.5 * self.d_speed < 0.2:
+            raise ValueError(f"Walk: mean speed {speed + 0.5 * self.d_speed} m/s below 0.2 m/s")
+        if not (0.5 <= self.step_hz <= 4.0) or min(self.bounce, self.surge, self.sway) < 0:
+            raise ValueError("Walk: step_hz in [0.5, 4] Hz, bounce, surge, sway >= 0")
+        return [Maneuver(self.duration, d_speed=self.d_speed, d_heading=self.d_heading, ramp=self.ramp,
+                         osc=(float(self.step_hz), float(self.bounce), float(self.surge),
+                              float(self.sway)))]
+
+
+def _envelope(tau, T):
+    """Raised-cosine ramps of min(0.5, T/4) s at both ends: (e, e') arrays."""
+    Tr = min(0.5, T / 4.0)
+    tau = np.clip(tau, 0.0, T)
+    u = np.minimum(tau, T - tau)
+    sgn = np.where(tau <= T - tau, 1.0, -1.0)
+    r = u < Tr
+    e = np.where(r, 0.5 * (1 - np.cos(np.pi * u / Tr)), 1.0)
+    de = np.where(r, sgn * 0.5 * np.pi / Tr * np.sin(np.pi * u / Tr), 0.0)
+    return e, de
+
+
 # ----------------------------------------------------------------------------- profile
 def _profile(tau, T, Tr):
     """Smooth-trapezoid step P(tau) on [0, T] with rate ramps Tr: (P, P', P'') arrays."""
@@ -186,7 +237,7 @@ class _Path:
     """Table of resolved segments, with vectorized (V, psi, gamma) and derivatives."""
 
     def __init__(self, segments, speed0, heading0):
-        self.t0, self.T, self.Tr, self.q0, self.dq = [], [], [], [], []
+        self.t0, self.T, self.Tr, self.q0, self.dq, self.osc = [], [], [], [], [], []
         t, q = 0.0, np.array([speed0, heading0, 0.0])
         for i, seg in enumerate(segments):
             try:
@@ -213,6 +264,7 @@ class _Path:
                 self.Tr.append(Tr)
                 self.q0.append(q.copy())
                 self.dq.append(dq)
+                self.osc.append(m.osc if m.osc is not None else (0.0, 0.0, 0.0, 0.0))
                 t += m.duration
                 q = q + dq
         if not self.t0:
@@ -222,6 +274,8 @@ class _Path:
         self.Tr = np.array(self.Tr)
         self.q0 = np.array(self.q0)
         self.dq = np.array(self.dq)
+        self.osc = np.array(self.osc, dtype=float)
+        self.has_osc = bool(np.any(self.osc[:, 0] > 0))
         self.t_end = t
         bps = [self.t0, self.t0 + self.Tr, self.t0 + self.T - self.Tr, self.t0 + self.T]
         self.breakpoints = np.unique(np.concatenate(bps))
@@ -238,7 +292,40 @@ class _Path:
             m = k == j
             P[m], dP[m], d2P[m] = _profile(ts[m] - self.t0[j], T[m][0], Tr[m][0])
         dq = self.dq[k]
-        return (self.q0[k] + dq * P[:, None], dq * dP[:, None], dq * d2P[:, None])
+        q, dq1, dq2 = self.q0[k] + dq * P[:, None], dq * dP[:, None], dq * d2P[:, None]
+        if self.has_osc:
+            o = self.oscillation(ts, k)
+            q[:, 0] += o[0]
+            dq1[:, 0] += o[1]
+            q[:, 2] += o[2]
+            dq1[:, 2] += o[3]
+        return q, dq1, dq2
+
+    def oscillation(self, ts, k=None):
+        """Step oscillations (module doc): (dV, dV', dgamma, dgamma', droll, droll') arrays."""
+        ts = np.atleast_1d(np.asarray(ts, dtype=float))
+        if k is None:
+            k = np.clip(np.searchsorted(self.t0, ts, side="right") - 1, 0, len(self.t0) - 1)
+        out = np.zeros((6, ts.size))
+        for j in np.unique(k):
+            f, bounce, surge, sway = self.osc[j]
+            if f <= 0:
+                continue
+            m = k == j
+            tau = ts[m] - self.t0[j]
+            e, de = _envelope(tau, self.T[j])
+            w = 2 * np.pi * f
+            vref = self.q0[j][0] + 0.5 * self.dq[j][0]
+            s1, c1 = np.sin(w * tau), np.cos(w * tau)
+            s2, c2 = np.sin(0.5 * w * tau), np.cos(0.5 * w * tau)
+            g = bounce * w / vref
+            out[0, m] = e * surge * s1
+            out[1, m] = de * surge * s1 + e * surge * w * c1
+            out[2, m] = e * g * c1
+            out[3, m] = de * g * c1 - e * g * w * s1
+            out[4, m] = e * sway * s2
+            out[5, m] = de * sway * s2 + e * sway * 0.5 * w * c2
+        return out
 
 
 # ----------------------------------------------------------------------------- truth
@@ -317,10 +404,15 @@ class _Model:
         else:
             roll = np.zeros_like(V)
             droll = np.zeros_like(V)
-        C_nb = dcm_nb_from_euler(roll, gam, psi)
+        pitch, dpitch = gam, dgam
+        if self.path.has_osc:                  # pedestrian: no pitch with the bounce; side sway
+            o = self.path.oscillation(ts)
+            pitch, dpitch = gam - o[2], dgam - o[3]
+            roll, droll = roll + o[4], droll + o[5]
+        C_nb = dcm_nb_from_euler(roll, pitch, psi)
         C_eb = C_en @ C_nb
         f_b = np.einsum("nji,nj->ni", C_eb, f_e)
-        w_nb_b = euler_lb_rates_to_w_b(psi, gam, roll, dpsi, dgam, droll)   # same z-y-x order
+        w_nb_b = euler_lb_rates_to_w_b(psi, pitch, roll, dpsi, dpitch, droll)   # same z-y-x order
         w_in_n = np.einsum("nji,j->ni", C_en, w) + w_en_n
         w_ib_b = np.einsum("nji,nj->ni", C_nb, w_in_n) + w_nb_b
         return r_e, v_e, a_i, C_eb, w_ib_b, f_b
@@ -361,6 +453,9 @@ def segment_truth(segments, lat0, lon0, h0, heading0, speed0=0.0, rate_hz=200.0,
     q, _, _ = path.eval(t)
     meta = dict(lat=geo[:, 0], lon=geo[:, 1], h=geo[:, 2], speed=q[:, 0], heading=q[:, 1],
                 fpa=q[:, 2], breakpoints=path.breakpoints, duration=path.t_end, bank=bank)
+    if path.has_osc:
+        o = path.oscillation(t)
+        meta.update(pitch=q[:, 2] - o[2], roll_sway=o[4])
     return Truth(frame, t, r_l, v_l, C_lb, f_b, w_ib_b, dtheta, dv, a_l, name=name, meta=meta)
 
 
@@ -380,3 +475,13 @@ def ground_demo_segments():
             Straight(120.0), Turn(-90 * DEG, rate=10 * DEG), Accelerate(15.0, -15.0),
             Straight(60.0)]
     return segs, (40.0 * DEG, 116.0 * DEG, 50.0, 0.0, 0.0)
+
+
+def pedestrian_demo_segments():
+    """A 120 s hand-held walk from rest: start, straight walking, tight turns (90 deg in 2 s,
+    180 deg in 3 s), two stops: (segments, start tuple); ground attitude (``bank='none'``)."""
+    segs = [Straight(10.0), Walk(3.0, d_speed=1.4), Walk(15.0), Walk(2.0, d_heading=90 * DEG),
+            Walk(12.0), Walk(2.5, d_speed=-1.4), Straight(8.0), Walk(3.0, d_speed=1.3),
+            Walk(10.0), Walk(3.0, d_heading=-180 * DEG), Walk(15.0), Walk(2.0, d_heading=-90 * DEG),
+            Walk(10.0), Walk(2.5, d_speed=-1.3), Straight(22.0)]
+    return segs, (40.097 * DEG, -105.147 * DEG, 1600.0, 30.0 * DEG, 0.0)
