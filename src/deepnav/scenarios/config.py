@@ -79,7 +79,8 @@ KEY_UNITS: dict[str, dict[str, tuple[str, str]]] = {
     "leg": {"duration": ("time", "s"), "d_speed": ("speed", "m/s"), "ramp": ("time", "s"),
             "d_heading": ("angle", "deg"), "rate": ("angular_rate", "deg/s"), "radius": ("length", "m"),
             "d_height": ("length", "m"), "fpa": ("angle", "deg"), "transition": ("time", "s"),
-            "d_fpa": ("angle", "deg")},
+            "d_fpa": ("angle", "deg"), "step_hz": ("frequency", "Hz"), "bounce": ("length", "m"),
+            "surge": ("speed", "m/s"), "sway": ("angle", "deg")},
 }
 
 
@@ -223,8 +224,9 @@ def _override(obj, table: dict, units: dict, where: str, nested: dict | None = N
 
 def _segments(tab: dict, where: str):
     """((lat0, lon0, h0, heading0, speed0, bank), legs) from [trajectory.segments]."""
-    from ..trajectory.segments import Accelerate, Climb, Maneuver, Straight, Turn
-    kinds = {"straight": Straight, "accelerate": Accelerate, "turn": Turn, "climb": Climb, "maneuver": Maneuver}
+    from ..trajectory.segments import Accelerate, Climb, Maneuver, Straight, Turn, Walk
+    kinds = {"straight": Straight, "accelerate": Accelerate, "turn": Turn, "climb": Climb, "maneuver": Maneuver,
+             "walk": Walk}
     _only(tab, {"lat0", "lon0", "h0", "heading0", "speed0", "bank", "legs"}, where)
     u = KEY_UNITS["segments"]
     start = []
