@@ -193,3 +193,29 @@ def test_cli_bad_input_one_error_line(tmp_path):
     r = CliRunner().invoke(app, ["acquire", str(p), "--format", "sxnsr2", "--fs", "20.48e6", "--fif", "5.5e6",
                                  "--nav", str(p.parent / "sxnsr_flight.12n"), "-o", str(out)])
     assert r.exit_code == 2 and "go together" in r.output and not out.exists()
+
+
+def test_short_tracking_on_the_samples(flight, plain):
+    """Sample-level channels (FLL-assisted 2nd-order PLL 25 Hz -- wide, to settle within the
+    107 ms; 15 Hz is still pulling in at the end -- carrier-aided DLL 2 Hz) started from the
+    acquisition track all nine plain-search satellites: over the last 40 ms the phase-lock
+    indicator NBD/NBP exceeds 0.8 (measured 0.96-1.00), the C/N0 of the last 60 ms agrees with the
+    acquisition estimate within 2 dB, and the NCO Doppler stays within 10 Hz of the
+    acquisition's refined Doppler (the aircraft's LOS acceleration is far below 1 Hz/0.1 s)."""
+    from deepnav.signals.sample_channel import SampleChannels
+    from deepnav.tracking.channel import LoopConfig
+    rec, _ = flight
+    d = plain.detected
+    from deepnav.tracking.discriminators import phase_lock_indicator
+    cfg = LoopConfig(T=1e-3, pll_order=2, pll_bn_hz=25.0, fll_order=1, fll_bn_hz=10.0, dll_order=1,
+                     dll_bn_hz=2.0, spacing_chips=1.0)
+    o = SampleChannels(rec, plain.prn[d], plain.code_phase_chips[d], plain.doppler_hz[d], cfg).run(107)
+    assert o.IP.shape[0] >= 106
+    last = slice(-60, None)
+    blk = lambda a: np.moveaxis(a[-40:].reshape(2, 20, -1), 1, -1)          # two 20-ms blocks
+    pli = phase_lock_indicator(blk(o.IP), blk(o.QP)).mean(axis=0)
+    assert np.all(pli > 0.8), pli
+    cn0 = o.cn0_dbhz(1e-3, last=60)
+    assert np.all(np.abs(cn0 - plain.cn0_dbhz[d]) < 2.0), (cn0, plain.cn0_dbhz[d])
+    assert np.all(np.abs(o.doppler_hz[-1] - plain.doppler_hz[d]) < 10.0)
+    assert np.all(np.abs(np.mean(o.ec_chips[last], axis=0)) < 0.1)
