@@ -215,10 +215,13 @@ def _vs_pvt(sol, pvt: dict) -> dict:
     lat, lon, _ = ecef_to_geodetic(r_p[k[match]])
     enu[match] = np.einsum("nji,nj->ni", dcm_en_enu(lat, lon), sol.r_e[match] - r_p[k[match]])
     e = enu[match]
+    c = e - e.mean(0)
     return {"epochs": int(match.sum()), "rms3d_m": float(np.sqrt(np.mean(np.sum(e * e, 1)))),
             "rms_h_m": float(np.sqrt(np.mean(e[:, 0] ** 2 + e[:, 1] ** 2))),
             "rms_v_m": float(np.sqrt(np.mean(e[:, 2] ** 2))),
-            "mean_enu_m": [float(v) for v in e.mean(0)], "enu": enu}
+            "mean_enu_m": [float(v) for v in e.mean(0)],
+            "std_h_m": float(np.sqrt(np.mean(c[:, 0] ** 2 + c[:, 1] ** 2))),
+            "std_v_m": float(np.sqrt(np.mean(c[:, 2] ** 2))), "enu": enu}
 
 
 @app.callback(invoke_without_command=True, no_args_is_help=True,
@@ -262,8 +265,11 @@ def spp_command(
                      f"mean E/N/U {e:+.3f} {n:+.3f} {u:+.3f} m")
     if s.get("vs_pvt", {}).get("epochs"):
         p = s["vs_pvt"]
+        e, n, u = p["mean_enu_m"]
         lines.append(f"vs receiver NAV-PVT ({p['epochs']} epochs): 3-D rms {p['rms3d_m']:.3f} m, "
-                     f"horizontal {p['rms_h_m']:.3f} m, vertical {p['rms_v_m']:.3f} m")
+                     f"horizontal {p['rms_h_m']:.3f} m, vertical {p['rms_v_m']:.3f} m; mean "
+                     f"E/N/U {e:+.2f} {n:+.2f} {u:+.2f} m, scatter about it horizontal "
+                     f"{p['std_h_m']:.2f} m, vertical {p['std_v_m']:.2f} m")
     names = "spp.parquet, spp.pos, residuals.csv" + (", skyplot.png, dop.png" if plots else "")
     lines.append(f"wrote {out}/{names} ({s['seconds']:.2f} s)")
     typer.echo("\n".join(lines))

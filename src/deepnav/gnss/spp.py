@@ -279,6 +279,9 @@ def _iono_models(nav, systems, cfg):
                                                         if s == "E" else
                                                         " (no BDS coefficients)" if s == "C"
                                                         else ""))
+        elif bklob is not None:
+            out[s] = (IONO_BDS_KLOB, "BeiDou Klobuchar (BDSA/BDSB; no GPS coefficients"
+                                     + (", no NeQuick-G)" if s == "E" else ")"))
         else:
             out[s] = (IONO_INFLATE, f"NO MODEL: delay uncorrected, sigma inflated by "
                                     f"{cfg.iono_sigma_zenith_m:g} m x obliquity x (f_L1/f)^2")

@@ -45,7 +45,7 @@ import numpy as np
 
 from ..constants import C_LIGHT, F_B1I, F_L1, F_L2, F_L5
 
-__all__ = ["SIGNALS", "PAIRS", "SINGLE", "signal_id", "default_signal", "group_delay_s",
+__all__ = ["SIGNALS", "PAIRS", "UNKNOWN_GD_PAIRS", "SINGLE", "signal_id", "default_signal", "group_delay_s",
            "CodeObs", "select_code_obs"]
 
 F_E5B = 1207.14e6
@@ -71,6 +71,9 @@ FREQ = np.array([f for _, _, f, _ in SIGNALS])
 #: ionosphere-free pairs in preference order
 PAIRS = {"G": (("L1", "L2"), ("L1", "L5")), "E": (("E1", "E5a"), ("E1", "E5b")),
          "C": (("B1I", "B3I"), ("B1C", "B2a"), ("B1I", "B2I"))}
+#: pairs whose group delays no legacy broadcast message (LNAV, I/NAV, F/NAV, D1/D2)
+#: carries: used only with ``unknown_gd=True`` (the SPP then adds gd_unknown_sigma_m)
+UNKNOWN_GD_PAIRS = {("C", "B1C", "B2a")}
 #: single-frequency signals in preference order
 SINGLE = {"G": ("L1", "L2", "L5"), "E": ("E1", "E5a", "E5b"), "C": ("B1I", "B3I", "B2I", "B1C")}
 
@@ -160,11 +163,14 @@ def _get(obs, sats_col, code):
 
 
 def select_code_obs(obs, systems: str = "GEC", dual: bool = True, doppler_if: bool = True,
-                    std: dict | None = None) -> tuple[tuple, CodeObs]:
+                    std: dict | None = None, unknown_gd: bool = False) -> tuple[tuple, CodeObs]:
     """Choose per cell the code measurement of an :class:`~deepnav.gnss.rinex_obs.ObsData`
     (see module doc): ionosphere-free where ``dual`` and a pair is observed, else the
     first single-frequency signal present. ``std`` optional {code: (E,S) m} receiver
-    code sigmas (u-blox). Returns (sats, CodeObs) for the satellites of ``systems``."""
+    code sigmas (u-blox). A pair of :data:`UNKNOWN_GD_PAIRS` (BeiDou B1C/B2a, whose
+    group delays only CNAV1/2 carry) is used only with ``unknown_gd``: otherwise such a
+    satellite falls back to its single-frequency signal (B3I needs no group delay: the
+    D1/D2 clock refers to it). Returns (sats, CodeObs) for the satellites of ``systems``."""
     cols = [j for j, s in enumerate(obs.sats) if s[0] in systems and s[0] in PAIRS]
     sats = tuple(obs.sats[j] for j in cols)
     E, S = obs.n_epochs, len(cols)
@@ -212,6 +218,8 @@ def select_code_obs(obs, systems: str = "GEC", dual: bool = True, doppler_if: bo
             return cache[b]
         if dual:
             for b1, b2 in PAIRS[s]:
+                if (s, b1, b2) in UNKNOWN_GD_PAIRS and not unknown_gd:
+                    continue
                 c1, r1, n1, s1 = get(b1)
                 c2, r2, n2, s2 = get(b2)
                 m = np.isnan(pr) & np.isfinite(c1) & np.isfinite(c2)
