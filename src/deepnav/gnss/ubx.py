@@ -120,6 +120,14 @@ class UbxLog:
 
 
 # ---------------------------------------------------------------------- framing
+def _next_header(data: bytes, i: int) -> int:
+    """Offset of the next possible frame start (UBX sync or '$') at or after ``i``."""
+    a = data.find(_SYNC, i)
+    b = data.find(b"$", i)
+    c = [x for x in (a, b) if x >= 0]
+    return min(c) if c else len(data)
+
+
 def _scan(data: bytes, path) -> tuple[list, dict]:
     """Split ``data`` into checksum-valid UBX frames: list of (offset, id2, payload)."""
     n = len(data)
@@ -134,7 +142,15 @@ def _scan(data: bytes, path) -> tuple[list, dict]:
         rdr = UBXReader(stream, protfilter=UBX_PROTOCOL | NMEA_PROTOCOL | RTCM3_PROTOCOL,
                         quitonerror=0, parsing=0, validate=0)
         restart = None
-        for raw, _ in rdr:
+        while True:
+            before = stream.tell()
+            try:
+                raw, _ = rdr.read()
+            except Exception:        # pyubx2 lets some junk through (e.g. non-ASCII '$')
+                restart = _next_header(data, before + 1)
+                break
+            if raw is None:
+                break
             end = stream.tell()
             start = end - len(raw)
             if raw[:2] == _SYNC:
@@ -142,19 +158,18 @@ def _scan(data: bytes, path) -> tuple[list, dict]:
                     st["bad_checksum"] += 1
                     if st["first_bad_offset"] is None:
                         st["first_bad_offset"] = start
-                    st["non_ubx_bytes"] += start - last_end
                     nxt = data[end:end + 2]
                     if nxt == _SYNC or nxt[:1] == b"$" or end >= n:
+                        st["non_ubx_bytes"] += start - last_end
                         last_end = end      # length field plausible: skip the frame
                         continue
-                    restart = start + 1     # length may be corrupt: rescan inside
+                    restart = _next_header(data, start + 1)   # length may be corrupt
                     break
                 st["non_ubx_bytes"] += start - last_end
                 out.append((start, raw[2:4], raw[6:-2]))
             elif raw[:1] == b"$":
                 if _SYNC in raw or len(raw) > 1024 or not raw.endswith(b"\n"):
-                    st["non_ubx_bytes"] += start - last_end
-                    restart = start + 1     # a '$' in junk swallowed real frames
+                    restart = _next_header(data, start + 1)   # '$' in junk
                     break
                 st["nmea"] += 1
                 st["non_ubx_bytes"] += start - last_end
@@ -163,7 +178,7 @@ def _scan(data: bytes, path) -> tuple[list, dict]:
                 st["non_ubx_bytes"] += start - last_end
             last_end = end
         if restart is not None:
-            st["non_ubx_bytes"] += 1        # the byte at the abandoned frame start
+            st["non_ubx_bytes"] += max(restart - last_end, 0)
             last_end = pos = restart
             continue
         # the reader stopped at EOF: anything after last_end is junk or a truncated frame
