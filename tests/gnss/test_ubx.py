@@ -281,10 +281,9 @@ def _residuals(log, sys_, codes, freqs, clock, iono=None):
         dts = clock(st, nav)
         res[:, q] = p - rng + C_LIGHT * dts - tropo_delay_m(lat, h, el)
         if iono is not None:
-            n_ = np.cross(np.stack([-np.sin(lon), np.cos(lon), np.zeros_like(lon)], 1), up)
-            az = np.arctan2(np.sum(los * np.stack([-np.sin(lon), np.cos(lon),
-                                                   np.zeros_like(lon)], 1), 1),
-                            np.sum(los * n_, 1))
+            east = np.stack([-np.sin(lon), np.cos(lon), np.zeros_like(lon)], 1)
+            north = np.cross(up, east)
+            az = np.arctan2(np.sum(los * east, 1), np.sum(los * north, 1))
             res[:, q] -= iono(log, o.sats[j], el, az, lat, lon)
         res[el < math.radians(10), q] = np.nan
     res -= np.nanmedian(res, axis=1, keepdims=True)
@@ -318,10 +317,12 @@ def test_decoded_orbits_fit_pseudoranges(log, sys_, codes, freqs, clock, iono, m
     position (NAV-PVT carrSoln = 2, hAcc 1-2 cm), leave pseudorange residuals of a
     few metres once one clock per system and epoch is removed: an end-to-end check
     of the GPS, Galileo and BeiDou decoders (a misplaced field gives km-level
-    residuals). Bounds: rms 6 m, per-satellite mean 10 m -- a handheld receiver in a
-    backyard: the ionosphere-free combination triples code noise and multipath
-    (~1-2 m), and G23 keeps a -7 m mean in L1 and IF alike with an ephemeris that
-    RTKLIB decodes identically, i.e. a site/signal effect, not a decoding one."""
+    residuals). Bounds: rms 6 m; per-satellite means: median 3.5 m, all but one
+    7.5 m, one up to 12 m -- a handheld receiver in a backyard: the ionosphere-free
+    combination triples code noise and multipath (~1-2 m); G23 keeps a -7 m mean in
+    L1 and IF alike and C22 a -10 m mean on B3I, both with ephemerides RTKLIB decodes
+    bit-identically, i.e. site/signal effects, not decoding ones. Measured: rms
+    4.4 (G), 4.8 (E), 4.5 m (C)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         res = _residuals(log, sys_, codes, freqs, clock, iono)
@@ -331,8 +332,9 @@ def test_decoded_orbits_fit_pseudoranges(log, sys_, codes, freqs, clock, iono, m
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         bias = np.nanmean(res, axis=0)
+    ab = np.sort(np.abs(bias[np.isfinite(bias)]))
     assert rms < 6.0, rms
-    assert np.nanmax(np.abs(bias)) < 10.0, bias
+    assert np.median(ab) < 3.5 and ab[-2] < 7.5 and ab[-1] < 12.0, bias
 
 
 def test_gps_spp_near_receiver_fix(log):
