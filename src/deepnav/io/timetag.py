@@ -190,15 +190,16 @@ def fit_tick_to_gpst(tick_s, t_recv, iters: int = 20) -> TickFit:
         sw = np.sqrt(w)
         coef_new, *_ = np.linalg.lstsq(X * sw[:, None], (y - y0) * sw, rcond=None)
         res = (y - y0) - X @ coef_new
-        s = 1.4826 * float(np.median(np.abs(res - np.median(res)))) or 1e-6
-        u = res / (4.685 * s)
+        med = float(np.median(res))          # outliers bias the first (unweighted) intercept
+        s = 1.4826 * float(np.median(np.abs(res - med))) or 1e-6
+        u = (res - med) / (4.685 * s)
         w = np.where(np.abs(u) < 1, (1 - u ** 2) ** 2, 0.0)
         done = np.allclose(coef_new, coef, rtol=0, atol=1e-9)
         coef = coef_new
         if done:
             break
     res = (y - y0) - X @ coef
-    inl = np.abs(res) < 4 * s
+    inl = np.abs(res - np.median(res)) < 4 * s
     return TickFit(a=y0 + float(coef[0]), b=float(coef[1]), tick_ref=x0,
                    rms=float(np.sqrt(np.mean(res[inl] ** 2))), mad=s, p01=float(np.percentile(res, 1)),
                    p99=float(np.percentile(res, 99)), n=int(x.size), n_out=int((~inl).sum()))

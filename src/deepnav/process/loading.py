@@ -121,6 +121,8 @@ def load_imu(src: ImuSource, week0: int | None = None, leap_s: int | None = None
     if any(src.mount_rpy):
         from ..attitude import dcm_nb_from_euler
         C = dcm_nb_from_euler(*src.mount_rpy)
+        if src.mount_inverse:
+            C = C.T
         log = dataclasses.replace(log, dtheta_b=np.ascontiguousarray(log.dtheta_b @ C.T),
                                   dv_b=np.ascontiguousarray(log.dv_b @ C.T))
         info["mount_dcm"] = C.tolist()

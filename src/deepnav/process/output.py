@@ -20,7 +20,11 @@ def write_outputs(res: ProcessResult, out, overwrite: bool = False) -> list[str]
     ``innovations.parquet``, ``spp_comparison.parquet`` (per epoch: ``gps_sow``, SPP
     ``n_used``, DOPs, ``d_{e,n,u}_m`` = SPP minus filter antenna position (posterior, ENU),
     expected sigmas ``sig_h_m = HDOP pr_sigma / sqrt 2``, ``sig_u_m = VDOP pr_sigma``),
-    ``summary.json``, ``config.toml`` (a copy) and PNG figures."""
+    ``summary.json``, ``config.toml`` (a copy) and PNG figures; ``solution.pos`` /
+    ``smoothed.pos`` (RTKLIB format, :func:`deepnav.io.pos_writer.write_pos`) at the GNSS
+    epochs (withheld ones included): the *antenna* position ``r + C_eb l_b`` (comparable
+    with a receiver's .pos) and velocity, the filter's position sigmas (diagonal),
+    ``Q = 1`` at an epoch with a GNSS update, ``Q = 5`` when coasting (no update)."""
     import pyarrow as pa
     from ..io.atomic import atomic_output_dir, atomic_write_text
     from ..io.results import innovations_table, solution_table, write_parquet
@@ -42,6 +46,7 @@ def write_outputs(res: ProcessResult, out, overwrite: bool = False) -> list[str]
         it = it.append_column("gps_sow", pa.array(res.sow0 + np.asarray(it["t_s"])))
         write_parquet(it, tmp / "innovations.parquet")
         write_parquet(spp_comparison_table(res), tmp / "spp_comparison.parquet")
+        _write_pos_files(res, tmp)
         atomic_write_text(tmp / "summary.json", json.dumps(res.stats, indent=2, default=float))
         if os.path.isfile(res.config.source):
             atomic_write_text(tmp / "config.toml", Path(res.config.source).read_text(encoding="utf-8"))
@@ -51,3 +56,31 @@ def write_outputs(res: ProcessResult, out, overwrite: bool = False) -> list[str]
         names = sorted(p.name for p in tmp.iterdir())
     return names
 
+
+
+def _write_pos_files(res, tmp):
+    try:
+        from ..io.pos_writer import write_pos
+    except ImportError:                       # older checkout without the writer
+        return
+    rec = res.forward
+    L = rec.layout
+    lever = np.asarray(res.config.filter.lever_arm, float)
+    sow = res.sow0 + rec.meas_idx * res.T
+    q = np.where(rec.nmeas > 0, 1, 5)
+    hdr = [f" deepnav process '{res.config.name}': antenna position (IMU + C_eb lever arm), "
+           "Q=1 GNSS update, Q=5 coasting"]
+
+    def cov(sig):
+        c = np.zeros((sig.shape[0], 3, 3))
+        for i in range(3):
+            c[:, i, i] = sig[:, L.start("pos") + i] ** 2
+        return c
+    ra = rec.ep_r + np.einsum("kij,j->ki", rec.ep_C, lever)
+    write_pos(tmp / "solution.pos", res.week0, sow, ra, q=q, ns=0, cov_e=cov(rec.ep_sigma), v_e=rec.ep_v,
+              header_lines=hdr)
+    if res.smoothed is not None:
+        sm = res.smoothed
+        rs = sm.r + np.einsum("kij,j->ki", sm.C_nb, lever)
+        write_pos(tmp / "smoothed.pos", res.week0, res.sow0 + sm.t, rs, q=q, ns=0, cov_e=cov(sm.sigma),
+                  v_e=sm.v, header_lines=hdr + [" RTS smoothed"])

@@ -74,7 +74,10 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
     else:
         spp, prep = _raw_spp(cfg, gnss, ge, dt_all)
     spp_i = i_all[ge]
-    i0, C_eb0, v0, r0, p0, info = _initialize(cfg, log, T, spp, spp_i, np.ones(ge.size, bool), lever)
+    # fixes inside outage windows are withheld from the initialisation too
+    tags = gnss.sow[ge]                            # the GNSS epochs' own time tags (windows refer to them)
+    i0, C_eb0, v0, r0, p0, info = _initialize(cfg, log, T, spp, spp_i,
+                                              ~in_windows(tags, cfg.outage.all_windows()), lever)
     info.update(load_info)
     info["epochs_dropped_outside_imu"] = int((~inside).sum())
     info["max_abs_time_offset_s"] = float(np.max(np.abs(dt_all[ge])))
@@ -100,7 +103,7 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
         for a in range(3):
             P0[i + a, i + a] = min(P0[i + a, i + a], max(sg[a], 1e-7) ** 2)
     windows = cfg.outage.all_windows()
-    wh = in_windows(spp.sow[eu], windows)          # epochs withheld (recorded without update)
+    wh = in_windows(tags[eu], windows)          # epochs withheld (recorded without update)
     info["outage_windows"] = len(windows)
     info["epochs_withheld"] = int(wh.sum())
     if pos_in:
@@ -112,14 +115,16 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
     init = NavInit(C_eb0, v0, r0, cdt, cddt, p0)
     dth = log.dtheta_b[i0:]
     dvb = log.dv_b[i0:]
-    rec = run_recording_filter(None, dth, dvb, T, init, fcfg, spec, meas, P0=P0, lever_b=lever)
+    # each sample integrated over its own interval (the engine's dt keyword; T stays the nominal)
+    dts = np.ascontiguousarray(log.dt[i0:], dtype=float)
+    rec = run_recording_filter(None, dth, dvb, T, init, fcfg, spec, meas, P0=P0, lever_b=lever, dt=dts)
     sm = rts_smooth(rec) if cfg.filter.smoother and rec.meas_idx.size > 1 else None
     ref = None
     if cfg.reference:
         from ..io.reference import read_rtklib_pos
         _require_file(cfg.reference, "run.reference")
         ref = read_rtklib_pos(cfg.reference)
-    withheld = in_windows(spp.sow[rows], windows)
+    withheld = in_windows(tags[rows], windows)
     res = ProcessResult(cfg, T, sow0, gnss.week0, i0, rec, sm, spp, k, () if pos_in else gnss.sats, info, {}, ref,
                         rows, withheld)
     stats = compute_stats(res, use)

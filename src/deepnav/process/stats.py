@@ -131,6 +131,9 @@ def compute_stats(res: ProcessResult, use) -> dict:
                           "mean_pos_sigma_smoothed_m": float(np.mean(np.linalg.norm(sm.sigma[:, L.pos], axis=1)))}
     if res.reference is not None:
         st["reference"] = _reference_stats(res)
+        if res.config.outage.all_windows():
+            from .outage import outage_stats
+            st["outage"] = outage_stats(res)
     return st
 
 
