@@ -9,6 +9,10 @@
 * ``instrument.png``: gyro drifts (deg/h) and accelerometer biases (mg) with the
   forward +-1 sigma band (and the smoothed estimate).
 * ``attitude.png``: roll, pitch, heading (deg) and the GNSS course.
+* ``outage_NN.png`` (with ``[outage]`` windows and a reference): per window, the
+  horizontal and vertical antenna error (m) against the reference over the window and
+  5 s after, forward (causal) and RTS-smoothed; ``outages.png``: the forward and
+  smoothed horizontal error at each window end.
 """
 from __future__ import annotations
 
@@ -155,6 +159,45 @@ def plot_attitude(res, path):
     _save(fig, path)
 
 
+def plot_outage_window(res, k, path):
+    from ..process.outage import _err
+    a, b = res.config.outage.all_windows()[k]
+    tt = np.linspace(a - 2.0, b + 5.0, 300)
+    fig = Figure(figsize=(7, 5))
+    ax1, ax2 = fig.add_subplot(2, 1, 1), fig.add_subplot(2, 1, 2)
+    for which, st in (("forward", "-"), ("smoothed", "--")):
+        if which == "smoothed" and res.smoothed is None:
+            continue
+        d, _ = _err(res, which, tt, res.reference)
+        ax1.plot(tt - a, np.hypot(d[:, 0], d[:, 1]), st, lw=1.2, label=which)
+        ax2.plot(tt - a, d[:, 2], st, lw=1.2, label=which)
+    for ax, lab in ((ax1, "horizontal error [m]"), (ax2, "vertical error [m]")):
+        ax.axvspan(0.0, b - a, color="0.85", label="GNSS withheld")
+        ax.set_ylabel(lab)
+        ax.grid(True, alpha=0.3)
+    ax1.legend(fontsize=8)
+    ax1.set_title(f"{res.config.name}: outage {k} [{a:.3f}, {b:.3f}] s of week")
+    ax2.set_xlabel("time from the window start [s]")
+    _save(fig, path)
+
+
+def plot_outages(res, path):
+    o = res.stats.get("outage", {})
+    W = o.get("windows", [])
+    fig = Figure(figsize=(7, 4))
+    ax = fig.add_subplot()
+    k = np.arange(len(W))
+    ax.bar(k - 0.2, [w["forward_h_m"] for w in W], 0.4, label=f"forward (mean {o.get('forward_mean_h_m', 0):.2f} m)")
+    if res.smoothed is not None:
+        ax.bar(k + 0.2, [w["smoothed_h_m"] for w in W], 0.4,
+               label=f"smoothed (mean {o.get('smoothed_mean_h_m', 0):.3f} m)")
+    ax.set_xlabel("window")
+    ax.set_ylabel("horizontal error at the window end [m]")
+    ax.grid(True, alpha=0.3, axis="y")
+    ax.legend(fontsize=8)
+    _save(fig, path)
+
+
 def plot_all(res, out_dir) -> list[Path]:
     out = Path(out_dir)
     paths = []
@@ -163,4 +206,10 @@ def plot_all(res, out_dir) -> list[Path]:
                      ("attitude.png", plot_attitude)):
         fn(res, out / name)
         paths.append(out / name)
+    if res.reference is not None and res.stats.get("outage", {}).get("windows"):
+        for k in range(len(res.stats["outage"]["windows"])):
+            plot_outage_window(res, k, out / f"outage_{k:02d}.png")
+            paths.append(out / f"outage_{k:02d}.png")
+        plot_outages(res, out / "outages.png")
+        paths.append(out / "outages.png")
     return paths

@@ -8,7 +8,9 @@ antenna, linearly interpolated in ECEF at the evaluation time) at the window end
 
 * forward (causal) solution: the recorded output rows (``cov_rate``), interpolated
   linearly to ``b`` (position and velocity; attitude of the nearest row for the arm);
-* RTS-smoothed solution: its states at the (withheld) epochs, interpolated to ``b``.
+* RTS-smoothed solution: its states at the (withheld) epochs, interpolated to ``b``
+  (pinned by the first fix after the window: also reported, the largest smoothed error
+  over the whole window, ``smoothed_max_in_window_h_m``).
 
 Errors are ``solution - reference`` in the local ENU frame of the reference point:
 horizontal ``hypot(dE, dN)``, vertical ``dU``, 3-D velocity error norm (IMU-point
@@ -81,7 +83,15 @@ def outage_stats(res, skip_s: float = 0.0) -> dict:
             e[f"{which}_u_m"] = float(d[0, 2])
             e[f"{which}_vel_m_s"] = float(dv[0])
         out["windows"].append(e)
+    # the whole window (the smoother bridges it; its error at the end is pinned by the next fix)
+    for e, (a, b) in zip(out["windows"], windows):
+        tt = np.linspace(a, b, 31)
+        for which in ("forward",) + (("smoothed",) if have_s else ()):
+            d, _ = _err(res, which, tt, ref)
+            e[f"{which}_max_in_window_h_m"] = float(np.nanmax(np.hypot(d[:, 0], d[:, 1])))
     W = out["windows"]
+    if have_s:
+        out["smoothed_max_mid_h_m"] = float(np.nanmax([w["smoothed_max_in_window_h_m"] for w in W]))
     for which in ("forward",) + (("smoothed",) if have_s else ()):
         h = np.array([w[f"{which}_h_m"] for w in W])
         vv = np.array([w[f"{which}_vel_m_s"] for w in W])

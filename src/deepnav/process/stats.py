@@ -181,6 +181,19 @@ def summary_text(res: ProcessResult) -> str:
                  f"(prior sigma {e['sigma_initial']:.3f}; change over last 30 s {e['change_last_30s']:+.3f})")
     if "reference" in s:
         L.append(f"  reference: {s['reference']}")
+    o = s.get("outage")
+    if o and o.get("windows"):
+        L.append(f"  outages ({len(o['windows'])} windows, error at the window end, horizontal):")
+        for k, w in enumerate(o["windows"]):
+            L.append(f"    {k:2d} [{w['start_sow']:.3f}, {w['end_sow']:.3f}] forward {w['forward_h_m']:7.2f} m "
+                     f"(vel {w['forward_vel_m_s']:.2f} m/s)" + (f", smoothed {w['smoothed_h_m']:.3f} m"
+                                                                if "smoothed_h_m" in w else ""))
+        L.append(f"    mean forward {o['forward_mean_h_m']:.2f} m (max {o['forward_max_h_m']:.2f}), velocity "
+                 f"{o['forward_mean_vel_m_s']:.2f} m/s" + (f"; smoothed {o['smoothed_mean_h_m']:.3f} m (mid-window "
+                 f"max {o.get('smoothed_max_mid_h_m', float('nan')):.2f} m)" if "smoothed_mean_h_m" in o else ""))
+        if "outside" in o:
+            L.append(f"    outside the windows: {o['outside']['rms_h_m']:.3f} m rms horizontal, "
+                     f"{o['outside']['rms_u_m']:.3f} m vertical ({o['outside']['n']} epochs)")
     return "\n".join(L)
 
 
