@@ -406,3 +406,21 @@ def test_truncated_and_damaged_messages_counted(tmp_path):
     p5.write_bytes(data[first:first + 50])
     with pytest.raises(FormatError, match=r"stub\.ubx: byte 0"):
         read_ubx(p5)
+
+
+def test_randomly_damaged_log_never_crashes(tmp_path):
+    """300 random byte flips across the real log: it still reads, every damaged
+    message is counted (not fatal), and every epoch kept is one of the originals."""
+    data = bytearray(_need().read_bytes())
+    ref = read_ubx(UBX)
+    rng = np.random.default_rng(11)
+    for pos in rng.integers(0, len(data), 300):
+        data[pos] ^= int(rng.integers(1, 256))
+    p = tmp_path / "damaged.ubx"
+    p.write_bytes(bytes(data))
+    lg = read_ubx(p)
+    assert lg.stats["bad_checksum"] > 50
+    assert 0 < lg.obs.n_epochs < ref.obs.n_epochs
+    assert set(np.round(lg.obs.sow, 3)) <= set(np.round(ref.obs.sow, 3))
+    n_ok = sum(lg.stats["messages"].values())
+    assert n_ok + lg.stats["bad_checksum"] >= 0.95 * sum(ref.stats["messages"].values())
