@@ -34,6 +34,11 @@ With signal, E[S] = K (1 + C/N0 T_c) at the true cell (unit-noise convention of
 (biased low by the Doppler-bin scallop (sinc(df T_c)^2), the delay-cell offset,
 quantisation and front-end filtering: it is the *effective* C/N0 of the recording).
 
+Aided search (``code_center_chips``, ``code_halfwidth_chips``, ``doppler_center_hz``,
+``doppler_max_hz``): only the cells inside the window count, for the peak and for
+N_cells; the smaller N_cells lowers the threshold at the same p_fa (see
+:mod:`deepnav.signals.reacquisition` for windows from a predicted covariance).
+
 Outputs per PRN: ``doppler_hz`` (refined, see :func:`refine_doppler`), the code phase
 ``code_phase_chips`` = p_0, the chip index of the received code at the first sample
 (in [0, code length)), refined to a fraction of a sample by a parabola through the
@@ -100,6 +105,8 @@ class AcqConfig:
     prns: tuple[int, ...] | None = None
     signal: Signal = GPS_CA
     start_s: float = 0.0
+    code_center_chips: float | None = None     # aided search: code-phase window centre (chips at
+    code_halfwidth_chips: float = 1023.0       # sample 0) and half-width; None: the full period
 
     def __post_init__(self):
         if self.coherent_ms < 1 or self.noncoherent < 1:
@@ -189,14 +196,23 @@ def acquire(rec: Recording, cfg: AcqConfig = AcqConfig()) -> AcqResult:
             for k in range(K):
                 # block k sees the code start at m0 - k (N - M per): sample it there
                 acc += np.roll(P[k], shifts[k])
-    n_cells = dops.size * N
+    mask = None
+    if cfg.code_center_chips is not None and cfg.code_halfwidth_chips < 0.5 * sig.code_len:
+        rate_c = sig.chip_rate * (1.0 + cfg.doppler_center_hz / sig.carrier_hz)
+        cp_cells = (-(np.arange(N) + i0) * rate_c / fs) % sig.code_len   # code phase (sample 0) of cell m
+        dcp = np.mod(cp_cells - cfg.code_center_chips + 0.5 * sig.code_len, sig.code_len) - 0.5 * sig.code_len
+        mask = np.abs(dcp) <= cfg.code_halfwidth_chips
+        if not mask.any():
+            raise ValueError("AcqConfig: the code window holds no delay cell")
+    n_cells = dops.size * (N if mask is None else int(mask.sum()))
     thr = detection_threshold(cfg.p_fa, K, n_cells)
     out = {k: np.empty(len(prns)) for k in ("dop", "dopc", "cp", "cn0", "met")}
     for i, p in enumerate(prns):
-        Si = S[i] / (S[i].mean() / K)               # unit noise: E[S] = K under noise
+        S0 = S[i] / (S[i].mean() / K)               # unit noise: E[S] = K under noise
+        Si = S0 if mask is None else np.where(mask[None, :], S0, -np.inf)
         j, m = np.unravel_index(int(np.argmax(Si)), Si.shape)
         peak = float(Si[j, m])
-        a, b, c = float(Si[j, (m - 1) % N]), peak, float(Si[j, (m + 1) % N])
+        a, b, c = float(S0[j, (m - 1) % N]), peak, float(S0[j, (m + 1) % N])
         den = a - 2.0 * b + c
         dm = 0.5 * (a - c) / den if den < 0.0 else 0.0
         dm = float(np.clip(dm, -0.5, 0.5))
