@@ -11,7 +11,7 @@ broadcast ephemerides of 1 July 2010 (``orbits-2010-07-01/brdc1820.10n``) for
 clock, 0.5 m white code noise, 10 deg mask), and written as RINEX 2.11 (``C1``,
 ``D1``, ``S1``) into a temporary directory with the navigation file beside it.
 
-Timed, each the best of 3 runs:
+Timed, interleaved, each the best of 5 runs:
 
 1. RTKLIB 2.4.3 (PyPI ``pyrtklib``) ``postpos``: PMODE_SINGLE, GPS, broadcast
    ionosphere (Klobuchar), Saastamoinen, 10 deg mask; reads both files, writes .pos.
@@ -189,10 +189,16 @@ def main(argv=None) -> dict:
                             str(tmp / "prof"))
             pstats.Stats(str(tmp / "prof")).sort_stats("cumulative").print_stats(25)
         from deepnav.cli.spp import run_spp
-        t_rtk = best_of(lambda: run_rtklib(obs, nav, tmp / "rtk.pos"))
-        t_dn = best_of(lambda: run_deepnav(obs, nav, tmp / "dn.pos"))
-        t_cli = best_of(lambda: run_spp(obs, nav, tmp / "cli", systems="G", freq="single",
-                                        plots=False))
+        # interleaved, best of 5 each: load from other jobs hits both programs alike
+        jobs = {"rtk": lambda: run_rtklib(obs, nav, tmp / "rtk.pos"),
+                "dn": lambda: run_deepnav(obs, nav, tmp / "dn.pos"),
+                "cli": lambda: run_spp(obs, nav, tmp / "cli", systems="G", freq="single",
+                                       plots=False)}
+        best = {k: np.inf for k in jobs}
+        for _ in range(5):
+            for k, fn in jobs.items():
+                best[k] = min(best[k], best_of(fn, 1))
+        t_rtk, t_dn, t_cli = best["rtk"], best["dn"], best["cli"]
         e_rtk, n_rtk = rms_vs(tmp / "rtk.pos")
         e_dn, n_dn = rms_vs(tmp / "dn.pos")
         res = {"epochs": n_ep, "sats_per_epoch": n_sat, "rtklib_s": t_rtk, "deepnav_s": t_dn,
