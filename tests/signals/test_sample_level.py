@@ -75,7 +75,6 @@ def test_generator_amplitude_is_the_correlator_model(rng):
     assert abs(np.sqrt(np.mean(o.QP ** 2)) / expected - 1.0) < 0.05
 
 
-@pytest.mark.slow
 def test_sample_level_agrees_with_correlator_model():
     """Same truth (6 satellites, 40 dB-Hz, static range rates, random data bits), same
     loops (3rd-order PLL 15 Hz, carrier-aided DLL 1 Hz, d = 1, T = 1 ms), 3 s: true phase
@@ -161,3 +160,29 @@ def test_sxnsr2_bit_layout():
     b = np.array([0b11100100], dtype=np.uint8)            # pairs (LSB first): 00, 01, 10, 11
     assert fe.decode_bytes(b, fe.get_format("sxnsr2")).tolist() == [0.0, 1.0, -2.0, -1.0]
     assert fe.decode_bytes(np.array([0b01000000], np.uint8), fe.get_format("sign1")).tolist()[:2] == [1.0, -1.0]
+
+
+def test_beidou_b1i_generate_acquire_track(rng):
+    """BeiDou B1I (2046 chips, 2.046 Mchip/s, 1561.098 MHz): generated at 10 MHz real IF,
+    acquired at the right code phase and Doppler, then tracked with the same loops."""
+    from deepnav.constants import B1I_CHIP_RATE, F_B1I
+    from deepnav.signals.acquisition import BDS_B1I
+    fs, fif = 10e6, 2.5e6
+    prns = [6, 14, 33]
+    K = 300
+    t = T * np.arange(K + 1)
+    rho = np.array([2.2e7, 3.6e7, 2.5e7])[None, :] + np.array([-350.0, 40.0, 610.0])[None, :] * t[:, None]
+    truth = truth_from_range(rho, np.array([44.0, 42.0, 46.0]), T, carrier_hz=F_B1I, chip_rate=B1I_CHIP_RATE)
+    x = synthesize(truth, prns, fs, fif, T, rng, signal=BDS_B1I)
+    rec = Recording(quantize(x, 2, fs), fs, fif)
+    res = acquire(rec, AcqConfig(signal=BDS_B1I, prns=tuple(prns) + (1, 20), doppler_max_hz=4000.0))
+    assert res.detected.tolist() == [True, True, True, False, False]
+    tau0 = truth.tau_chips[0] + truth.doppler_hz[0] / F_B1I * B1I_CHIP_RATE * 0.5 * T
+    cp_err = np.mod(res.code_phase_chips[:3] + tau0 + 1023, 2046) - 1023
+    assert np.all(np.abs(cp_err) < 0.1)
+    assert np.all(np.abs(res.doppler_hz[:3] - truth.doppler_hz[0]) < 5.0)
+    cfg = LoopConfig(T=T, pll_order=2, pll_bn_hz=20.0, fll_order=1, fll_bn_hz=10.0, dll_bn_hz=2.0,
+                     carrier_hz=F_B1I, chip_rate=B1I_CHIP_RATE)
+    o = SampleChannels(rec, prns, res.code_phase_chips[:3], res.doppler_hz[:3], cfg, signal=BDS_B1I).run(K)
+    cn0 = o.cn0_dbhz(T, last=150)
+    assert np.all(np.abs(cn0 - (np.array([44.0, 42.0, 46.0]) - 0.7)) < 1.0), cn0

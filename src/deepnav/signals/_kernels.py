@@ -25,35 +25,49 @@ def synth_kernel(out_re, out_im, n0, fs, fif, T, tau_mid, tau_rate, ph_mid, f_d,
     phi(t) = ph_mid[k,s] + f_d[k,s] (t - t_mid,k) (cycles), received code phase
     p = R_c t - tau (chips, mod L). Real: amp D c(p) cos(2 pi (f_IF t + phi)) with
     amp = sqrt(2 C); complex: amp D c(p) exp(j 2 pi (f_IF t + phi)) with amp = sqrt(C).
+    Within an interval the carrier is a unit-phasor recurrence started from the exact
+    phase at the interval's first sample, and p is accumulated (linear in t).
     """
     N = out_re.shape[0]
     K = tau_mid.shape[0]
     ns = tau_mid.shape[1]
-    for i in range(N):
-        n = n0 + i
-        t = n / fs
-        k = int(math.floor(t / T))
-        if k >= K:
-            k = K - 1
-        dtm = t - (k + 0.5) * T
-        accr = 0.0
-        acci = 0.0
-        for s in range(ns):
+    for s in range(ns):
+        L = code_len[s]
+        for k in range(K):
             a = amp[k, s]
             if a == 0.0:
                 continue
-            tau = tau_mid[k, s] + tau_rate[k, s] * dtm
-            p = chip_rate * t - tau
-            p = p - code_len[s] * math.floor(p / code_len[s])
-            c = codes[s, int(p)]
-            ph = TWO_PI * (fif * t + ph_mid[k, s] + f_d[k, s] * dtm)
-            g = a * bit[k, s] * c
-            accr += g * math.cos(ph)
-            if is_complex:
-                acci += g * math.sin(ph)
-        out_re[i] += accr
-        if is_complex:
-            out_im[i] += acci
+            ia = int(math.ceil(k * T * fs)) - n0
+            ib = int(math.ceil((k + 1) * T * fs)) - n0 if k < K - 1 else N
+            if ia < 0:
+                ia = 0
+            if ib > N:
+                ib = N
+            if ia >= ib:
+                continue
+            t = (n0 + ia) / fs
+            dtm = t - (k + 0.5) * T
+            p = chip_rate * t - (tau_mid[k, s] + tau_rate[k, s] * dtm)
+            p = p - L * math.floor(p / L)
+            dp = (chip_rate - tau_rate[k, s]) / fs
+            ph = TWO_PI * ((fif * t - math.floor(fif * t)) + ph_mid[k, s] + f_d[k, s] * dtm)
+            zr = math.cos(ph)
+            zi = math.sin(ph)
+            w = TWO_PI * (fif + f_d[k, s]) / fs
+            rr = math.cos(w)
+            ri = math.sin(w)
+            g = a * bit[k, s]
+            for i in range(ia, ib):
+                c = g * codes[s, int(p)]
+                out_re[i] += c * zr
+                if is_complex:
+                    out_im[i] += c * zi
+                tmp = zr * rr - zi * ri
+                zi = zr * ri + zi * rr
+                zr = tmp
+                p += dp
+                if p >= L:
+                    p -= L
 
 
 @njit(cache=True)
