@@ -317,17 +317,18 @@ def run_filter(frame_id, dth_m, dv_m, T, dts, cov_steps,
                r0_i, C_il, r0_n, w_ie_n,
                nav_s, cnt_s, P, x, qpsd, clk_q2,
                pidx, ipos, ivel, iatt, iclk, ptr, cols,
-               meas_idx, mode, sat_pos, sat_vel, pr, prr, pr_sig, prr_sig, ch_ok,
+               meas_idx, mode, sat_pos, sat_vel, pr, prr, pr_sig, prr_sig, ch_ok, sys_idx, isb_s,
                loose_z, loose_sig, gate, closed_loop, lever_b,
-               out_idx, out_q, out_v, out_r, out_clk, out_p, out_x, out_sig,
+               out_idx, out_q, out_v, out_r, out_clk, out_p, out_isb, out_x, out_sig,
                innov, innov_s, accepted, nis, nmeas, pout_idx, out_P,
-               record, Phi, rec_Pm, rec_Pp, rec_Phi, rec_dx, rec_q, rec_v, rec_r, rec_clk, rec_p,
+               record, Phi, rec_Pm, rec_Pp, rec_Phi, rec_dx, rec_q, rec_v, rec_r, rec_clk, rec_p, rec_isb,
                k_start, k_end):
     """The engine loop over IMU samples ``k_start..k_end`` (inclusive); see engine.py for
     the algorithm. Re-entrant: the whole filter state lives in the arrays ``nav_s``
     (q 0:4, v 4:7, r 7:10, clk 10:12, p 12:39, previous dtheta 39:42 and dv 42:45,
     accumulated dtheta 45:48 and dv 48:51, mean compensated rate of the last covariance
-    interval 51:54, time accumulated since the last covariance propagation 54),
+    interval 51:54, time accumulated since the last covariance propagation 54, nominal
+    inter-system biases 55:60 per system index G, E, C, R, J (m; G is the reference)),
     ``cnt_s`` (samples since the last covariance propagation, next output slot, next
     covariance slot, started flag), ``P``, ``x`` and ``Phi``, all updated in place, so a
     run can be cut into chunks (deep coupling).
@@ -336,7 +337,10 @@ def run_filter(frame_id, dth_m, dv_m, T, dts, cov_steps,
     ``dts`` means every interval is ``T`` (then ``Tc = s_acc T``, bit-identical to the
     uniform engine). Mode 1 tight, 2 loose whitened (``loose_sig (K,6,6)`` = W), 3 loose
     diagonal (``loose_sig[k, c, c]`` = sigma_c). ``lever_b`` (3,) body axes, m (zeros: none).
-    ``record``: at each epoch store P^-, P^+, Phi, dx and the corrected nominal."""
+    ``record``: at each epoch store P^-, P^+, Phi, dx and the corrected nominal.
+    ``sys_idx (K, M)`` system index of each satellite column, ``isb_s (5,)`` state index of
+    each system's inter-system bias (-1: none): its pseudorange is predicted with
+    ``rho + isb[sys]`` and its row has a 1 in that state's column."""
     n = P.shape[0]
     K = meas_idx.shape[0]
     M = sat_pos.shape[1]
@@ -351,6 +355,7 @@ def run_filter(frame_id, dth_m, dv_m, T, dts, cov_steps,
     w_acc = nav_s[45:48]
     f_acc = nav_s[48:51]
     w_last = nav_s[51:54]
+    isb = nav_s[55:60]
     F = np.zeros((n, n))
     FP = np.zeros((n, n))
     tmp = np.zeros((n, n))
@@ -359,9 +364,19 @@ def run_filter(frame_id, dth_m, dv_m, T, dts, cov_steps,
     # measured-state subspace: pos(3), vel(3), clock(2); with a lever arm (or recording,
     # whose pass always carried them) also att(3): pos, vel, att, clock
     wide = has_lever or record
-    na = 11 if wide else 8
+    na0 = 11 if wide else 8
     ic0 = 9 if wide else 6
+    # inter-system bias states join the subspace after the clock
+    isb_col = np.full(5, -1, dtype=np.int64)
+    na = na0
+    for s_ in range(5):
+        if isb_s[s_] >= 0:
+            isb_col[s_] = na
+            na += 1
     aidx = np.empty(na, dtype=np.int64)
+    for s_ in range(5):
+        if isb_col[s_] >= 0:
+            aidx[isb_col[s_]] = isb_s[s_]
     for i in range(3):
         aidx[i] = ipos + i
         aidx[3 + i] = ivel + i
@@ -486,6 +501,9 @@ def run_filter(frame_id, dth_m, dv_m, T, dts, cov_steps,
                         continue
                     rho, rdot, kf = tight_predict_k_nb(r_a, v_a, clk[0], clk[1], sat_pos[km, m], sat_vel[km, m],
                                                        u, hr)
+                    sy = sys_idx[km, m]
+                    if sy > 0:
+                        rho += isb[sy]
                     if pr_sig[km, m] > 0.0:
                         for i in range(na):
                             Ha[mm, i] = 0.0
@@ -496,6 +514,8 @@ def run_filter(frame_id, dth_m, dv_m, T, dts, cov_steps,
                             for i in range(3):
                                 Ha[mm, 6 + i] = hatt[i]
                         Ha[mm, ic0] = 1.0
+                        if isb_col[sy] >= 0:
+                            Ha[mm, isb_col[sy]] = 1.0
                         nu_b[mm] = pr[km, m] - rho
                         R_b[mm] = pr_sig[km, m] ** 2
                         slot[mm] = m
@@ -604,6 +624,9 @@ def run_filter(frame_id, dth_m, dv_m, T, dts, cov_steps,
                 rec_dx[km] = x
                 rec_Pp[km] = P
             if closed_loop and cnt > 0:
+                for s_ in range(5):
+                    if isb_s[s_] >= 0:
+                        isb[s_] += x[isb_s[s_]]
                 apply_feedback(q, v, r, clk, p, x, pidx, ipos, ivel, iatt, iclk)
                 comp_mats(p, Ag, Aa)
             if record:
@@ -612,6 +635,7 @@ def run_filter(frame_id, dth_m, dv_m, T, dts, cov_steps,
                 rec_r[km] = r
                 rec_clk[km] = clk
                 rec_p[km] = p
+                rec_isb[km] = isb
                 # restart the transition product from this posterior
                 for i in range(n):
                     for j in range(n):
@@ -623,6 +647,7 @@ def run_filter(frame_id, dth_m, dv_m, T, dts, cov_steps,
             out_r[jo] = r
             out_clk[jo] = clk
             out_p[jo] = p
+            out_isb[jo] = isb
             out_x[jo] = x
             for i in range(n):
                 out_sig[jo, i] = np.sqrt(max(P[i, i], 0.0))

@@ -44,7 +44,7 @@ from ..imu.grades import ImuSpec
 from ..imu.model import PARAM_NAMES
 from . import _kernels as K
 from .error_model import sparsity_pattern
-from .layout import StateLayout
+from .layout import SYSTEMS, StateLayout, system_of
 
 __all__ = ["FilterConfig", "GnssEpochs", "LooseEpochs", "NavInit", "FilterResult", "FilterSession", "run_filter",
            "initial_covariance", "process_noise", "sample_intervals"]
@@ -68,6 +68,10 @@ class FilterConfig:
     instrument_rw: float = 0.0       # random-walk PSD factor on instrument states: q = (rw*sigma)^2 / 1 h
     clk_h0: float = 2e-19            # Allan parameters of the oscillator model the filter assumes
     clk_hm2: float = 2e-20
+    # inter-system bias states (layout blocks isb_E, isb_C, ...): initial 1-sigma and the
+    # PSD of their random walk
+    isb_sigma: float = 100.0         # m
+    isb_rw: float = 0.0              # m^2/s
 
     def __post_init__(self):
         if self.frame not in ("l", "e"):
@@ -86,6 +90,7 @@ class NavInit:
     cdt: float = 0.0
     cddt: float = 0.0
     p: np.ndarray = field(default_factory=lambda: np.zeros(27))
+    isb: np.ndarray = field(default_factory=lambda: np.zeros(5))   # m, per system index G E C R J
 
 
 @dataclass(frozen=True)
@@ -96,7 +101,10 @@ class GnssEpochs:
     IMU interval ``idx``; strictly increasing); ``sat_pos, sat_vel (K, M, 3)`` satellite
     at the transmit time given by its time tag (``t_rx - PR/c`` corrected for the
     satellite clock); ``pr, prr (K, M)`` pseudorange (m) and rate (m/s), corrected for
-    satellite clock, group delay and modelled atmosphere; sigmas (K, M), ``ok (K, M)``.
+    satellite clock, group delay and modelled atmosphere; sigmas (K, M), ``ok (K, M)``;
+    ``sats (M,)`` names ('G05', 'C12', ...); ``sys_idx`` (M,) or (K, M) int, the system
+    index of each measurement in ``layout.SYSTEMS`` = 'GECRJ' (G 0, E 1, C 2, R 3, J 4);
+    None: from the first letter of ``sats`` (all GPS if ``sats`` is empty).
     """
 
     idx: np.ndarray
@@ -108,6 +116,21 @@ class GnssEpochs:
     prr_sigma: np.ndarray
     ok: np.ndarray
     sats: tuple = ()
+    sys_idx: np.ndarray | None = None
+
+    def system_index(self) -> np.ndarray:
+        """(K, M) int64 system index of every measurement (class doc)."""
+        K, M = self.pr.shape
+        if self.sys_idx is not None:
+            s = np.asarray(self.sys_idx, dtype=np.int64)
+            s = np.broadcast_to(s, (K, M)) if s.ndim == 1 else s
+        elif self.sats:
+            s = np.broadcast_to(np.array([system_of(n) for n in self.sats], dtype=np.int64), (K, M))
+        else:
+            s = np.zeros((K, M), np.int64)
+        if s.shape != (K, M) or (s.size and (s.min() < 0 or s.max() >= len(SYSTEMS))):
+            raise ValueError(f"GnssEpochs.sys_idx: expected (K, M) = {(K, M)} indices in 0..4, got {s.shape}")
+        return np.ascontiguousarray(s)
 
 
 @dataclass(frozen=True)
@@ -161,6 +184,7 @@ class FilterResult:
     P_idx: np.ndarray          # (Jp,) IMU sample index of each stored full covariance
     P_hist: np.ndarray         # (Jp,n,n) full covariance at those samples
     meas_t: np.ndarray | None = None   # (K,) s since the start, time of each measurement epoch
+    isb: np.ndarray | None = None      # (J,5) m, inter-system biases per system index G E C R J
 
     def param(self, name: str) -> np.ndarray:
         return self.params[:, PARAM_NAMES.index(name)]
@@ -175,6 +199,9 @@ def initial_covariance(cfg: FilterConfig, spec: ImuSpec | None) -> np.ndarray:
     d[L.att] = np.asarray(cfg.att_sigma) ** 2
     if "clock" in L:
         d[L.clock] = np.asarray(cfg.clk_sigma) ** 2
+    for s in L.isb_index:
+        if s >= 0:
+            d[s] = cfg.isb_sigma ** 2
     if spec is not None:
         sig = spec.sigma_vector()
         for k, s in enumerate(L.param_index):
@@ -203,6 +230,9 @@ def process_noise(cfg: FilterConfig, spec: ImuSpec | None):
             for k, s in enumerate(L.param_index):
                 if s >= 0:
                     q[s] = (cfg.instrument_rw * sig[k]) ** 2 / 3600.0
+    for s in L.isb_index:
+        if s >= 0:
+            q[s] = cfg.isb_rw
     q2 = 0.0
     if "clock" in L:
         i = L.start("clock")
@@ -238,7 +268,7 @@ def _meas_arrays(meas, cfg, L, N_hint=None, diag_loose=False):
         z3 = np.zeros((0, M, 3))
         z2 = np.zeros((0, M))
         return (0, np.zeros(0, np.int64), z3, z3, z2, z2, z2, z2, np.zeros((0, M), np.bool_),
-                np.zeros((0, 6)), np.zeros((0, 6, 6)), M)
+                np.zeros((0, 6)), np.zeros((0, 6, 6)), M, np.zeros((0, M), np.int64))
     if isinstance(meas, GnssEpochs):
         if "clock" not in L:
             raise ValueError("tight coupling needs the 'clock' block in the state layout")
@@ -249,7 +279,7 @@ def _meas_arrays(meas, cfg, L, N_hint=None, diag_loose=False):
         prrs = np.ascontiguousarray(np.where(cfg.use_prr, meas.prr_sigma, 0.0), dtype=float)
         ok = np.ascontiguousarray(meas.ok & np.isfinite(meas.pr) & np.isfinite(meas.prr), dtype=np.bool_)
         return (1, np.ascontiguousarray(meas.idx, dtype=np.int64), sp, sv, pr, prr, prs, prrs, ok,
-                np.zeros((Kn, 6)), np.zeros((Kn, 6, 6)), M)
+                np.zeros((Kn, 6)), np.zeros((Kn, 6, 6)), M, meas.system_index())
     Kn, M = meas.idx.size, 3
     z3 = np.zeros((Kn, M, 3))
     z2 = np.zeros((Kn, M))
@@ -259,9 +289,10 @@ def _meas_arrays(meas, cfg, L, N_hint=None, diag_loose=False):
         for i in range(6):
             sd[:, i, i] = s[:, i]
         return (3, np.ascontiguousarray(meas.idx, dtype=np.int64), z3, z3, z2, z2, z2, z2,
-                np.zeros((Kn, M), np.bool_), np.ascontiguousarray(meas.z, float), sd, M)
+                np.zeros((Kn, M), np.bool_), np.ascontiguousarray(meas.z, float), sd, M, np.zeros((Kn, M), np.int64))
     return (2, np.ascontiguousarray(meas.idx, dtype=np.int64), z3, z3, z2, z2, z2, z2, np.zeros((Kn, M), np.bool_),
-            np.ascontiguousarray(meas.z, float), np.ascontiguousarray(meas.whitening(), float), M)
+            np.ascontiguousarray(meas.z, float), np.ascontiguousarray(meas.whitening(), float), M,
+            np.zeros((Kn, M), np.int64))
 
 
 class FilterSession:
@@ -309,17 +340,18 @@ class FilterSession:
         self.x = np.zeros(L.n)
         self.qpsd, self.q2 = process_noise(cfg, spec)
         self.ptr, self.cols = sparsity_pattern(L, cfg.frame)
-        self.nav_s = np.zeros(55)
+        self.nav_s = np.zeros(60)
         self.nav_s[0:4] = dcm_to_quat(init.C_nb)
         self.nav_s[4:7] = init.v
         self.nav_s[7:10] = init.r
         self.nav_s[10:12] = (init.cdt, init.cddt)
         self.nav_s[12:39] = init.p
+        self.nav_s[55:60] = np.asarray(init.isb, dtype=float).reshape(5)
         self.cnt_s = np.zeros(4, dtype=np.int64)
         self.k = -1                               # last IMU sample processed
         n = L.n
         self.out_q, self.out_v, self.out_r = np.empty((J, 4)), np.empty((J, 3)), np.empty((J, 3))
-        self.out_clk, self.out_p = np.empty((J, 2)), np.empty((J, 27))
+        self.out_clk, self.out_p, self.out_isb = np.empty((J, 2)), np.empty((J, 27)), np.empty((J, 5))
         self.out_x, self.out_sig = np.empty((J, n)), np.empty((J, n))
         if p_rate_hz is None or p_rate_hz <= 0:
             self.pout_idx = np.zeros(0, dtype=np.int64)
@@ -357,7 +389,8 @@ class FilterSession:
         k_end = int(k_end)
         if not (self.k < k_end <= self.N):
             raise ValueError(f"advance: k_end must be in ({self.k}, {self.N}], got {k_end}")
-        (mode, midx, sp, sv, pr, prr, prs, prrs, ok, lz, ls, M) = _meas_arrays(meas, cfg, L, diag_loose=self.record)
+        (mode, midx, sp, sv, pr, prr, prs, prrs, ok, lz, ls, M, sysi) = _meas_arrays(meas, cfg, L,
+                                                                                diag_loose=self.record)
         if midx.size and (np.any(np.diff(midx) <= 0) or midx[0] <= max(self.k, 0) or midx[-1] > k_end):
             raise ValueError("measurement epochs: IMU sample indices must be strictly increasing in "
                              f"[{max(self.k, 0) + 1}, {k_end}]")
@@ -368,14 +401,16 @@ class FilterSession:
         nis, nmeas = np.zeros(Kn), np.zeros(Kn, dtype=np.int64)
         Kr = Kn if self.record else 0
         rec = (np.empty((Kr, n, n)), np.empty((Kr, n, n)), np.empty((Kr, n, n)), np.empty((Kr, n)),
-               np.empty((Kr, 4)), np.empty((Kr, 3)), np.empty((Kr, 3)), np.empty((Kr, 2)), np.empty((Kr, 27)))
+               np.empty((Kr, 4)), np.empty((Kr, 3)), np.empty((Kr, 3)), np.empty((Kr, 2)), np.empty((Kr, 27)),
+               np.empty((Kr, 5)))
         fid, r0_i, C_il, r0_n, w_ie_n = self.geo
         K.run_filter(fid, self.dth, self.dv, self.T, self.dts, self.cov_steps, r0_i, C_il, r0_n, w_ie_n,
                      self.nav_s, self.cnt_s, self.P, self.x, self.qpsd, self.q2,
                      L.param_index, L.start("pos"), L.start("vel"), L.start("att"), L.start("clock"),
-                     self.ptr, self.cols, midx, mode, sp, sv, pr, prr, prs, prrs, ok, lz, ls,
+                     self.ptr, self.cols, midx, mode, sp, sv, pr, prr, prs, prrs, ok, sysi, L.isb_index, lz, ls,
                      float(cfg.gate), bool(cfg.closed_loop), self.lever_b, self.out_idx, self.out_q, self.out_v,
-                     self.out_r, self.out_clk, self.out_p, self.out_x, self.out_sig, innov, innov_s, accepted, nis,
+                     self.out_r, self.out_clk, self.out_p, self.out_isb, self.out_x, self.out_sig, innov, innov_s,
+                     accepted, nis,
                      nmeas, self.pout_idx, self.out_P, self.record, self.Phi, *rec, self.k + 1, k_end)
         self.k = k_end
         self._batches.append((midx, innov, innov_s, accepted, nis, nmeas) + (rec if self.record else ()))
@@ -390,7 +425,11 @@ class FilterSession:
         out_x = self.out_x[sl].copy()
         C = quat_to_dcm(self.out_q[sl])
         params = self.out_p[sl].copy()
+        isb = self.out_isb[sl].copy()
         if not cfg.closed_loop:
+            for k, s in enumerate(L.isb_index):
+                if s >= 0:
+                    isb[:, k] += out_x[:, s]
             from ..attitude import rotvec_to_dcm
             out_r = out_r - out_x[:, L.pos]
             out_v = out_v - out_x[:, L.vel]
@@ -424,7 +463,7 @@ class FilterSession:
         oi = self.out_idx[sl]
         return FilterResult(L, cfg.frame, cfg.closed_loop, oi, self.t_samples[oi], C, out_v, out_r, out_clk,
                             params, out_x, self.out_sig[sl].copy(), midx, innov, innov_s, accepted, nis, nmeas,
-                            self.P.copy(), self.pout_idx[:Jp], self.out_P[:Jp].copy(), self.t_samples[midx])
+                            self.P.copy(), self.pout_idx[:Jp], self.out_P[:Jp].copy(), self.t_samples[midx], isb)
 
 
 def run_filter(frame: LaunchFrame | None, dtheta_m, dv_m, T: float, init: NavInit, cfg: FilterConfig,

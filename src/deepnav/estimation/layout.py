@@ -19,6 +19,11 @@ Blocks and the meaning/sign of their states::
     gyro_sf     (e_x e_y e_z)     (-)
     gyro_mis    (n_xy ... n_zy)   (rad)
     clock       (cdt, cddt)       residual = true - estimated (m, m/s)
+    isb_E, isb_C, isb_R, isb_J    inter-system bias of Galileo / BeiDou / GLONASS / QZSS
+                (m): that system's receiver clock offset minus GPS's, including the
+                fractional part of the system-time offset (GST/BDT - GPST) the
+                broadcast does not remove and the receiver's inter-system hardware
+                delay; residual = true - estimated; a random walk (FilterConfig.isb_rw)
 
 Presets: ``paper38`` (all of them, the paper's 38 states) and ``bias17``
 (pos, vel, att, accel_bias, gyro_drift, clock: the textbooks' 17-state filter).
@@ -32,7 +37,7 @@ import numpy as np
 
 from ..imu.model import ACCEL_NAMES, GYRO_NAMES, PARAM_NAMES
 
-__all__ = ["BLOCKS", "StateLayout", "LAYOUT_PRESETS"]
+__all__ = ["BLOCKS", "StateLayout", "LAYOUT_PRESETS", "SYSTEMS", "system_of"]
 
 _AX = ("x", "y", "z")
 BLOCKS: dict[str, tuple[str, ...]] = {
@@ -47,17 +52,32 @@ BLOCKS: dict[str, tuple[str, ...]] = {
     "gyro_sf": tuple(GYRO_NAMES[3:6]),
     "gyro_mis": tuple(GYRO_NAMES[6:12]),
     "clock": ("cdt", "cddt"),
+    "isb_E": ("isb_E",),
+    "isb_C": ("isb_C",),
+    "isb_R": ("isb_R",),
+    "isb_J": ("isb_J",),
 }
+# system index of the measurement tables (GnssEpochs.sys_idx): GPS is the reference clock
+SYSTEMS = "GECRJ"
 NAV_BLOCKS = ("pos", "vel", "att")
 UNITS = {"pos": "m", "vel": "m/s", "att": "rad", "accel_bias": "m/s^2", "accel_sf": "-",
          "accel_mis": "rad", "accel_k2": "1/(m/s^2)", "gyro_drift": "rad/s", "gyro_sf": "-",
-         "gyro_mis": "rad", "clock": "m, m/s"}
+         "gyro_mis": "rad", "clock": "m, m/s", "isb_E": "m", "isb_C": "m", "isb_R": "m", "isb_J": "m"}
 
 LAYOUT_PRESETS = {
-    "paper38": tuple(BLOCKS),
+    "paper38": ("pos", "vel", "att", "accel_bias", "accel_sf", "accel_mis", "accel_k2", "gyro_drift", "gyro_sf",
+                "gyro_mis", "clock"),
     "bias17": ("pos", "vel", "att", "accel_bias", "gyro_drift", "clock"),
     "nav9": ("pos", "vel", "att", "clock"),
 }
+
+
+def system_of(sat: str) -> int:
+    """System index (in ``SYSTEMS``) of a satellite name such as 'G05', 'C12', 'E11'."""
+    i = SYSTEMS.find(str(sat)[:1].upper())
+    if i < 0:
+        raise ValueError(f"satellite {sat!r}: unknown system letter (known: {', '.join(SYSTEMS)})")
+    return i
 
 
 @dataclass(frozen=True)
@@ -117,6 +137,17 @@ class StateLayout:
         lab = {l: i for i, l in enumerate(self.labels)}
         for k, name in enumerate(PARAM_NAMES):
             idx[k] = lab.get(name, -1)
+        return idx
+
+    @cached_property
+    def isb_index(self) -> np.ndarray:
+        """(5,) int: state index of the inter-system bias of each system of ``SYSTEMS``
+        ('GECRJ'; GPS, the reference, is always -1), -1 if not estimated."""
+        idx = -np.ones(5, dtype=np.int64)
+        for k, c in enumerate(SYSTEMS[1:], start=1):
+            b = f"isb_{c}"
+            if b in self.blocks:
+                idx[k] = self.slices[b].start
         return idx
 
     def start(self, block: str) -> int:

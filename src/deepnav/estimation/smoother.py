@@ -110,6 +110,8 @@ class RecordedPass:
     P_final: np.ndarray
     lever_b: np.ndarray
     t_samples: np.ndarray | None = None   # (N+1,) s, end time of each IMU sample from the start
+    ep_isb: np.ndarray | None = None      # (K,5) m inter-system biases (G E C R J) at the epochs
+    isb: np.ndarray | None = None         # (J,5) m at the output rate
 
     closed_loop = True
 
@@ -153,6 +155,7 @@ class SmoothedResult:
     d: np.ndarray
     P: np.ndarray
     sigma: np.ndarray
+    isb: np.ndarray | None = None    # (K,5) m smoothed inter-system biases (G E C R J)
 
     closed_loop = True
 
@@ -187,11 +190,11 @@ def run_recording_filter(frame: LaunchFrame | None, dtheta_m, dv_m, T: float, in
     ses.advance(ses.N, meas)
     res = ses.result()
     b = ses._batches[0]
-    Pm, Pp, Phi, dx, q, v, r, clk, p = b[6:15]
+    Pm, Pp, Phi, dx, q, v, r, clk, p, isb = b[6:16]
     return RecordedPass(res.layout, res.frame, float(T), res.out_idx, res.t, res.C_nb, res.v, res.r, res.clk,
                         res.params, res.sigma, res.meas_idx, res.innov, res.innov_var, res.accepted, res.nis,
                         res.nmeas, Pm, Pp, Phi, dx, quat_to_dcm(q), v, r, clk, p, res.P_final, ses.lever_b,
-                        ses.t_samples)
+                        ses.t_samples, isb, res.isb)
 
 
 def _solve_spd(S, B):
@@ -231,6 +234,11 @@ def rts_smooth(rec: RecordedPass) -> SmoothedResult:
     clk = rec.ep_clk.copy()
     if "clock" in L:
         clk = clk + d[:, L.clock]
+    isb = None if rec.ep_isb is None else rec.ep_isb.copy()
+    if isb is not None:
+        for k, s in enumerate(L.isb_index):
+            if s >= 0:
+                isb[:, k] += d[:, s]
     sig = np.sqrt(np.maximum(np.diagonal(Ps, axis1=1, axis2=2), 0.0))
     return SmoothedResult(L, rec.frame, rec.meas_idx.copy(), rec.t_meas, C, v, r, clk, params,
-                          d, Ps, sig)
+                          d, Ps, sig, isb)

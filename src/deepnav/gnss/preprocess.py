@@ -104,6 +104,7 @@ def prepare_tight(week0: int, sow_tag, k, sats, pr, prr, nav, t0: GpsTime, frame
     ok &= np.isfinite(pr_c) & np.isfinite(prr_c)
     pr_c = np.where(ok, pr_c, 0.0)
     prr_c = np.where(ok, prr_c, 0.0)
+    from ..estimation.layout import system_of
     return GnssEpochs(np.asarray(k, dtype=np.int64), np.ascontiguousarray(pos_n), np.ascontiguousarray(vel_n),
                       pr_c, prr_c, np.full((E, S), float(pr_sigma)), np.full((E, S), float(prr_sigma)),
-                      ok, tuple(sats))
+                      ok, tuple(sats), np.array([system_of(s) for s in sats], dtype=np.int64))
