@@ -55,7 +55,15 @@ def prepare_tight(week0: int, sow_tag, k, sats, pr, prr, nav, t0: GpsTime, frame
     each epoch, ``pr, prr (E,S)`` (NaN = absent), ``approx_r_e (E,3)`` receiver position
     for the atmosphere models (needed only if ``iono`` or ``tropo``). ``t_epoch (E,)``:
     processing time of each epoch (s since ``t0``; the actual end time of IMU sample
-    ``k`` for an irregular log); default ``k * dt_imu``.
+    ``k`` for an irregular log); default ``k * dt_imu``. The result carries the system
+    index of each satellite column (``GnssEpochs.sys_idx``, (S,), 'GECRJ' order) for the
+    filter's inter-system bias states.
+
+    System times: the broadcast ephemerides of each system are evaluated in their own
+    time (``satellite_states_at_transmit``: BDT = GPST - 14 s, GST = GPST); what remains
+    of the system-time offset (the fractional GPST-BDT / GGTO, tens of ns) and the
+    receiver's inter-system hardware delays are common to all satellites of a system:
+    the filter's ``isb_X`` states absorb them.
     """
     from ..estimation.engine import GnssEpochs
 
