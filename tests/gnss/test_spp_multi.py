@@ -19,7 +19,6 @@
 """
 from __future__ import annotations
 
-import dataclasses
 import datetime as dt
 import math
 import os

@@ -68,7 +68,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..constants import C_LIGHT, DEG, F_B1I, F_L1, OMEGA_E, SECONDS_PER_WEEK
+from ..constants import C_LIGHT, DEG, F_L1, OMEGA_E, SECONDS_PER_WEEK
 from ..earth import dcm_en_enu, ecef_to_geodetic
 from ..time import GpsTime
 from . import spp_signals as sig
@@ -377,7 +377,7 @@ def solve_spp(week0: int, sow_rcv, sats, pr, nav, cfg: SppConfig = SppConfig(), 
     Sm = max(int(avail.sum(1).max()) if E else 1, 1)
     order = np.argsort(~avail, axis=1, kind="stable")[:, :Sm]
 
-    def gather(a, fill=None):
+    def gather(a):
         a = np.broadcast_to(a, (E, S) + np.shape(a)[2:])
         idx = order if a.ndim == 2 else order[..., None]
         return np.take_along_axis(a, idx, axis=1)

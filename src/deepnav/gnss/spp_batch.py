@@ -217,7 +217,6 @@ def solve_batch(b: Batch, cfg, E: int, S: int, avail, x0, warm: bool = True):
     e_all = np.arange(E)
     X0 = np.broadcast_to(np.asarray(x0, float), (E, P)).copy()
     live = avail.sum(1) >= 4
-    res = {k: None for k in ("x",)}
     x = np.full((E, P), np.nan)
     status = np.full(E, NO_SOLUTION, np.int64)
     use = np.zeros((E, S), bool)
