@@ -129,12 +129,36 @@ def compute_stats(res: ProcessResult, use) -> dict:
         st["smoother"] = {"rms_pos_change_m": float(np.sqrt(np.mean(np.sum(d ** 2, 1)))),
                           "mean_pos_sigma_forward_m": float(np.mean(np.linalg.norm(rec.ep_sigma[:, L.pos], axis=1))),
                           "mean_pos_sigma_smoothed_m": float(np.mean(np.linalg.norm(sm.sigma[:, L.pos], axis=1)))}
+    st["mounting_check"] = _mounting_check(res)
     if res.reference is not None:
         st["reference"] = _reference_stats(res)
         if res.config.outage.all_windows():
             from .outage import outage_stats
             st["outage"] = outage_stats(res)
     return st
+
+
+def _mounting_check(res, min_speed: float = 3.0) -> dict:
+    """What the solution says about the body axes against the direction of travel: with
+    ``v_b = C_eb^T v`` (smoothed solution if any, else the forward epochs) at speeds above
+    ``min_speed``, the median sideslip ``atan2(v_b_y, v_b_x)`` and climb angle
+    ``atan2(-v_b_z, v_b_x)`` (deg). For a car (no sideslip, no climb along its own axes on
+    average) they are the residual yaw and pitch mounting misalignment of the configured
+    ``mount_rpy`` (positive: the body x axis points left of / below the travel direction).
+    Not a filter estimate: the loose filter has no state for the mounting."""
+    src = res.smoothed if res.smoothed is not None else None
+    C = src.C_nb if src is not None else res.forward.ep_C
+    v = src.v if src is not None else res.forward.ep_v
+    vb = np.einsum("kji,kj->ki", C, v)
+    m = np.hypot(vb[:, 0], vb[:, 1]) > min_speed
+    if m.sum() < 10:
+        return {"n": int(m.sum())}
+    slip = np.degrees(np.arctan2(vb[m, 1], vb[m, 0]))
+    climb = np.degrees(np.arctan2(-vb[m, 2], vb[m, 0]))
+    return {"n": int(m.sum()), "source": "smoothed" if src is not None else "forward",
+            "sideslip_median_deg": float(np.median(slip)), "sideslip_mad_deg": float(1.4826 * np.median(
+                np.abs(slip - np.median(slip)))), "climb_median_deg": float(np.median(climb)),
+            "climb_mad_deg": float(1.4826 * np.median(np.abs(climb - np.median(climb))))}
 
 
 def _reference_stats(res):
@@ -181,6 +205,11 @@ def summary_text(res: ProcessResult) -> str:
                  f"(prior sigma {e['sigma_initial']:.3f}; change over last 30 s {e['change_last_30s']:+.3f})")
     if "reference" in s:
         L.append(f"  reference: {s['reference']}")
+    mc = s.get("mounting_check", {})
+    if "sideslip_median_deg" in mc:
+        L.append(f"  mounting check ({mc['source']}, {mc['n']} epochs > 3 m/s): sideslip {mc['sideslip_median_deg']:+.2f} "
+                 f"deg (MAD {mc['sideslip_mad_deg']:.2f}), climb along body x {mc['climb_median_deg']:+.2f} deg "
+                 f"(MAD {mc['climb_mad_deg']:.2f})")
     o = s.get("outage")
     if o and o.get("windows"):
         L.append(f"  outages ({len(o['windows'])} windows, error at the window end, horizontal):")
