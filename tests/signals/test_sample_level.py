@@ -3,7 +3,6 @@ generator + sample-level E/P/L correlators and loops vs the correlator-output mo
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from deepnav.signals import frontend as fe
 from deepnav.signals.acquisition import GPS_CA, AcqConfig, acquire
