@@ -10,7 +10,7 @@ evaluated without sensors or Monte Carlo:
 2. the satellites of the scenario's constellation (precomputed once, in ``l`` at the
    update times, transmit time taken ``tau = 75 ms`` before reception) and the
    scenario's visibility rules (:func:`deepnav.gnss.visibility.visibility_flags`) at
-   the candidate's positions;
+   the candidate's positions, every second (held in between);
 3. the filter's covariance recursion (:func:`deepnav.analysis.covariance_only.covariance_flight`),
    one update per step standing for ``rate * dt`` receiver epochs.
 
@@ -58,11 +58,12 @@ class SatelliteGrid:
     """Satellite states in ``l`` at update times ``t_k = k dt`` (k = 1..K) for every
     satellite of the scenario's constellation (ECEF kept for visibility)."""
 
-    def __init__(self, sc, t_end: float, dt: float):
+    def __init__(self, sc, t_end: float, dt: float, vis_dt: float = 1.0):
         from ..gnss.observables import SatelliteCache
         from ..pipeline import make_nav
         from ..time import GpsTime
         self.dt = float(dt)
+        self.vis_dt = float(vis_dt)
         K = int(round(t_end / dt))
         self.t = np.arange(1, K + 1) * dt
         t0 = GpsTime.from_datetime(sc.gnss.start, "gpst")
@@ -95,13 +96,17 @@ class SatelliteGrid:
                  sat_keep=None) -> Geometry:
         """Geometry for a candidate's positions ``r_l_steps (K,3)`` at the update times."""
         K = r_l_steps.shape[0]
-        r_e = self.frame.to_ecef(self.t[:K], r_l_steps)
+        # visibility evaluated every vis_dt seconds and held in between (a satellite
+        # rises or sets up to vis_dt late: negligible for the covariance, tested)
+        st = max(1, int(round(self.vis_dt / self.dt)))
+        sel = np.arange(0, K, st)
+        r_e = self.frame.to_ecef(self.t[sel], r_l_steps[sel])
         _, _, h = ecef_to_geodetic(r_e)
         with np.errstate(invalid="ignore"):
-            el, _ = elevation_azimuth(r_e[:, None, :], self.pos_e[:K])
-        flags = visibility_flags(self.vis, r_e[:, None, :], self.pos_e[:K], h[:, None], el, None,
-                                 self.valid[:K])
-        ok = (flags & VISIBLE).astype(bool)
+            el, _ = elevation_azimuth(r_e[:, None, :], self.pos_e[sel])
+        flags = visibility_flags(self.vis, r_e[:, None, :], self.pos_e[sel], h[:, None], el, None,
+                                 self.valid[sel])
+        ok = np.repeat((flags & VISIBLE).astype(bool), st, axis=0)[:K] & self.valid[:K]
         if sat_keep is not None:
             ok &= sat_keep[None, :]
         M = ok.shape[1]
