@@ -168,6 +168,7 @@ def rms_vs(pos_path: Path) -> tuple[float, int]:
 
 
 def main(argv=None) -> dict:
+    warnings.simplefilter("ignore")       # the broadcast file has one bad record (screened)
     ap = argparse.ArgumentParser()
     ap.add_argument("--profile", action="store_true")
     ap.add_argument("--keep", type=Path, default=None)
