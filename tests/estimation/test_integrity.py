@@ -18,7 +18,7 @@ def test_nis_false_alarm_rate_is_p_nis():
     nis = rng.chisquare(m, K)
     t = np.arange(K, dtype=float)
     ev = monitor_epochs(t, nis, np.full(K, m), np.zeros(K, int),
-                        IntegrityConfig(window_s=1.0, p_nis=p, min_scalars=1))
+                        IntegrityConfig(window_s=1.0, p_nis=p, min_scalars=1, persist_s=0.0))
     lo, hi = binom.ppf([0.0005, 0.9995], K, p)
     assert lo <= len(ev) <= hi, (len(ev), lo, hi)
     assert all(e.reason == "nis" for e in ev)
@@ -37,13 +37,14 @@ def test_detects_growing_bias_and_mass_rejection():
     assert ev and all(e.t >= 300 for e in ev)
     first = ev[0]
     assert first.t < 300 + 40            # fires before the bias reaches 2 sigma
+    assert first.t - first.stats["firing_since"] >= 5.0          # persistence (persist_s)
     assert first.reason == "nis"
     later = [e for e in ev if e.reason == "reject_rate"]
     assert later and later[0].t > first.t         # at 5+ sigma most scalars are gated out
 
 
 def test_restart_cooldown_and_bad_input():
-    mon = DivergenceMonitor(IntegrityConfig(window_s=5.0, cooldown_s=10.0, min_scalars=4))
+    mon = DivergenceMonitor(IntegrityConfig(window_s=5.0, cooldown_s=10.0, min_scalars=4, persist_s=0.0))
     assert mon.update(0.0, 1000.0, 4, 0) is not None
     mon.restarted(0.5)
     assert mon.update(5.0, 1000.0, 4, 0) is None          # quiet
@@ -90,3 +91,17 @@ def test_spp_invariant():
     assert math.isnan(rms3d(np.full((2, 3), np.nan)))
     with pytest.raises(ValueError, match="covariances"):
         spp_invariant(good, spp)
+
+
+def test_persistence_ignores_momentary_excess():
+    """A 2-s NIS excess (a single bad window) is not a divergence with persist_s = 5 s; a
+    lasting one is, once, after 5 s."""
+    K, m = 100, 8
+    t = np.arange(K, dtype=float)
+    nis = np.full(K, float(m))
+    nis[20:22] = 200.0
+    nis[50:] = 200.0
+    ev = monitor_epochs(t, nis, np.full(K, m), np.zeros(K, int),
+                        IntegrityConfig(window_s=1.0, min_scalars=1, persist_s=5.0))
+    assert [e.t for e in ev][:1] == [55.0]
+    assert all(e.t >= 55.0 for e in ev) and len(ev) == len(range(55, K, 6))

@@ -13,8 +13,11 @@ the normalized squared innovations ``nu^2 / S`` of the accepted ones:
 * NIS ``s > chi2.isf(p_nis, a)`` (the accepted scalars' NIS of a consistent filter is
   chi-square with ``a`` dof; gating makes it slightly smaller, so the test is conservative).
 
-Either fires a ``divergence`` event; after a re-initialisation the monitor is cleared and
-ignores ``cooldown_s`` seconds (the re-started filter's transients).
+A ``divergence`` event is declared when either test has fired at every epoch for
+``persist_s`` seconds (a momentary excess, expected now and then from overlapping windows
+tested at every epoch, is not a divergence); one event per episode (the persistence clock
+restarts after it). After a re-initialisation the monitor is cleared and ignores
+``cooldown_s`` seconds (the re-started filter's transients).
 
 Re-initialisation (:func:`reinit_covariance`)
 ---------------------------------------------
@@ -68,13 +71,15 @@ class Quality(IntFlag):
 @dataclass(frozen=True)
 class IntegrityConfig:
     """``window_s`` s; ``max_reject_rate``; ``p_nis`` false-alarm probability of the windowed
-    NIS test; ``min_scalars`` in a window before testing; ``cooldown_s`` s after a re-start;
+    NIS test; ``min_scalars`` in a window before testing; ``persist_s`` s a test must keep
+    firing before a divergence is declared (0: at once); ``cooldown_s`` s after a re-start;
     reset sigmas ``pos_sigma`` m, ``vel_sigma`` m/s (for :func:`reinit_covariance`)."""
 
     window_s: float = 10.0
     max_reject_rate: float = 0.3
     p_nis: float = 1e-4
     min_scalars: int = 10
+    persist_s: float = 5.0
     cooldown_s: float = 10.0
     pos_sigma: float = 10.0
     vel_sigma: float = 1.0
@@ -109,6 +114,7 @@ class DivergenceMonitor:
         self.cfg = config
         self.win: deque = deque()
         self.quiet_until = -math.inf
+        self.fire_since = None
         self.events: list[IntegrityEvent] = []
 
     def update(self, t: float, nis: float, n_acc: int, n_rej: int, k: int = -1):
@@ -125,6 +131,7 @@ class DivergenceMonitor:
         a = sum(w[2] for w in self.win)
         r = sum(w[3] for w in self.win)
         if a + r < c.min_scalars:
+            self.fire_since = None
             return None
         stats = {"accepted": a, "rejected": r, "nis": s,
                  "nis_bound": _nis_bound(c.p_nis, a) if a else 0.0}
@@ -134,7 +141,14 @@ class DivergenceMonitor:
         elif a > 0 and s > stats["nis_bound"]:
             reason = "nis"
         if reason is None:
+            self.fire_since = None
             return None
+        if self.fire_since is None:
+            self.fire_since = t
+        if t - self.fire_since < c.persist_s:
+            return None
+        stats["firing_since"] = float(self.fire_since)
+        self.fire_since = None
         ev = IntegrityEvent(float(t), "divergence", reason, int(k), stats)
         self.events.append(ev)
         return ev
@@ -142,6 +156,7 @@ class DivergenceMonitor:
     def restarted(self, t: float, k: int = -1, reason: str = "divergence"):
         """Record a re-initialisation at ``t``; clear the window; quiet for ``cooldown_s``."""
         self.win.clear()
+        self.fire_since = None
         self.quiet_until = t + self.cfg.cooldown_s
         ev = IntegrityEvent(float(t), "reinit", reason, int(k))
         self.events.append(ev)
