@@ -365,9 +365,14 @@ def test_ubx_multi_gnss_spp_against_nav_pvt(ubx_log):
     assert v["std_h_m"] < 1.0 and v["std_v_m"] < 2.5
     assert v["std_h_m"] < res["G", False][1]["std_h_m"]        # 4 GPS ephemerides only
     assert np.median(res["GEC", False][0].n_used) >= 15
+    s = res["GEC", False][0]
+    # Doppler velocity against NAV-PVT's (no datum issue for a velocity): 0.30 m/s rms
+    # with the receiver's Doppler sigmas in the weights (0.51 m/s, NEES 48 without)
+    dv = s.v_e - ubx_log.pvt["v_e"]
+    nees_v = np.einsum("ni,nij,nj->n", dv, np.linalg.inv(s.cov_v[:, :3, :3]), dv)
+    assert np.sqrt(np.mean(np.sum(dv * dv, 1))) < 0.45 and np.mean(nees_v) < 15.0
     # the receiver's own per-system clocks: BeiDou differs from GPS by the BDT offset
     # residual and hardware delays, a few metres, not 14 s
-    s = res["GEC", False][0]
     assert np.nanmax(np.abs(s.clk_sys_m["C"] - s.clk_sys_m["G"])) < 50.0
 
 

@@ -49,7 +49,8 @@ Weights ``W = diag(1/sigma_j^2)``, per signal ``i`` of the measurement::
 
 (``c = 1`` single frequency, ``c = (a1, a2)`` ionosphere-free; the C/N0 term only
 where C/N0 is known in dB-Hz, ``std_i`` the receiver-reported code sigma where it
-has one). Rates: ``prr_sigma^2 (a1^2 + a2^2)`` for a combined rate.
+has one). Rates: ``prr_sigma^2 (a1^2 + a2^2)`` for a combined rate, plus the
+receiver-reported Doppler sigma squared (``lambda sigma_D``) where it has one.
 
 Gauss-Newton to ``|dx| < 1e-4 m``, all epochs at once (:mod:`deepnav.gnss.spp_batch`).
 DOPs from ``Q = (H^T H)^-1`` with the position block rotated to local ENU:
@@ -332,6 +333,7 @@ def solve_spp(week0: int, sow_rcv, sats, pr, nav, cfg: SppConfig = SppConfig(), 
         nf = np.ones((E, S))
         var_fix = np.zeros((E, S))
         rnf = np.ones((E, S))
+        rvar = np.zeros((E, S))
         a1 = np.ones((E, S))
         if klob is None and bklob is not None:
             imodel[imodel == IONO_GPS_KLOB] = IONO_INFLATE
@@ -357,6 +359,7 @@ def solve_spp(week0: int, sow_rcv, sats, pr, nav, cfg: SppConfig = SppConfig(), 
         imodel = np.where(dual, IONO_NONE, imodel[None, :])
         nf = a1 * a1 + a2 * a2
         rnf = nf if cfg.doppler_if else np.ones((E, S))
+        rvar = np.zeros((E, S))
 
         def extra(cn0, std):
             v = np.zeros((E, S))
@@ -370,6 +373,9 @@ def solve_spp(week0: int, sow_rcv, sats, pr, nav, cfg: SppConfig = SppConfig(), 
             return v
         var_fix = a1 * a1 * extra(code.cn0_1, code.std1) + a2 * a2 * extra(code.cn0_2, code.std2)
         var_fix = var_fix + np.where(unknown, cfg.gd_unknown_sigma_m ** 2, 0.0)
+        if cfg.use_rcv_std and code.prr_std is not None:
+            q = np.asarray(code.prr_std, float)
+            rvar = np.where(np.isfinite(q), q * q, 0.0)
     tow = np.mod(sow_rcv, SECONDS_PER_WEEK)
     doy_e = doy + (sow_rcv - (sow_rcv[0] if E else 0.0)) / 86400.0
     avail = avail & np.isfinite(sclk)
@@ -389,7 +395,8 @@ def solve_spp(week0: int, sow_rcv, sats, pr, nav, cfg: SppConfig = SppConfig(), 
               var_fix=gather(var_fix), sysk=gather(np.broadcast_to(sysk, (E, S))),
               K=len(systems), tow=tow, doy=doy_e, klob=klob, bklob=bklob,
               prr=None if prr is None else gather(np.asarray(prr, float)),
-              vs=gather(st["vel"]), drift=gather(st["drift"]), rnf=gather(rnf))
+              vs=gather(st["vel"]), drift=gather(st["drift"]), rnf=gather(rnf),
+              rvar=gather(rvar))
 
     def scatter(a, fill):
         out = np.full((E, S), fill, dtype=np.asarray(a).dtype)

@@ -45,7 +45,8 @@ class Batch:
     measurement (group delays applied); freq (E,S) Hz of the iono scaling; imodel (E,S);
     nf (E,S) noise factor on the elevation terms; var_fix (E,S) m^2 additive variance;
     sysk (E,S) clock index of each cell; K clocks; tow (E,) GPST s of week; doy (E,); klob, bklob
-    (alpha, beta) or None; prr (E,S) m/s or None, vs (E,S,3), drift (E,S) s/s, rnf (E,S)."""
+    (alpha, beta) or None; prr (E,S) m/s or None, vs (E,S,3), drift (E,S) s/s, rnf (E,S)
+    rate noise factor, rvar (E,S) (m/s)^2 additive rate variance."""
 
     def __init__(self, **kw):
         self.__dict__.update(kw)
@@ -331,7 +332,7 @@ def velocity_batch(b, cfg, x, use, sel):
         pred0 = pred0 + _K_SAG * (vs0[..., 0] * x[:, None, 1] - vs0[..., 1] * x[:, None, 0])
         Hr[..., 0] -= _K_SAG * rs[..., 1]
         Hr[..., 1] += _K_SAG * rs[..., 0]
-    w = np.where(m, 1.0 / (cfg.prr_sigma_m_s ** 2 * b.rnf[sel]), 0.0)
+    w = np.where(m, 1.0 / (cfg.prr_sigma_m_s ** 2 * b.rnf[sel] + b.rvar[sel]), 0.0)
     z = np.where(m, prr - pred0, 0.0)
     N = np.matmul(Hr.transpose(0, 2, 1), Hr * w[..., None])
     N[~ok] = np.eye(4)

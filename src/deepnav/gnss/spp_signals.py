@@ -129,7 +129,9 @@ class CodeObs:
     (E,S) signal ids (index into :data:`SIGNALS`; sig2 = -1 for single frequency);
     prr (E,S) m/s pseudorange rate from Doppler (``-lambda D``, IF-combined when both
     Dopplers exist and ``doppler_if``), NaN if absent; cn0_1, cn0_2 (E,S) dB-Hz (NaN if
-    absent); std1, std2 (E,S) m receiver-reported code sigma (NaN if absent)."""
+    absent); std1, std2 (E,S) m receiver-reported code sigma (NaN if absent); prr_std
+    (E,S) m/s receiver-reported sigma of ``prr`` (``lambda sigma_D``, combined like the
+    rate; NaN if absent)."""
 
     pr: np.ndarray
     sig1: np.ndarray
@@ -139,6 +141,7 @@ class CodeObs:
     cn0_2: np.ndarray
     std1: np.ndarray
     std2: np.ndarray
+    prr_std: np.ndarray | None = None
 
     def counts(self, sats) -> dict:
         """{system: {'dual': n cells, 'single': n cells}}."""
@@ -179,16 +182,16 @@ def select_code_obs(obs, systems: str = "GEC", dual: bool = True, doppler_if: bo
     prr = np.full(shape, np.nan)
     sig1 = np.full(shape, -1, np.int64)
     sig2 = np.full(shape, -1, np.int64)
-    cn1, cn2, sd1, sd2 = (np.full(shape, np.nan) for _ in range(4))
+    cn1, cn2, sd1, sd2, rsd = (np.full(shape, np.nan) for _ in range(5))
     cols = np.asarray(cols, dtype=np.int64)
     sysv = np.array([s[0] for s in sats])
     std = std or {}
 
     def band(sys_, b):
-        """(code, doppler, cn0, std) arrays (E,S) of the first code present per cell."""
+        """(code, rate, cn0, std, rate std) arrays (E,S) of the first code present."""
         sid = _ID[(sys_, b)]
         c = np.full(shape, np.nan)
-        d, n, sd = (np.full(shape, np.nan) for _ in range(3))
+        d, n, sd, dsd = (np.full(shape, np.nan) for _ in range(4))
         for code in SIGNALS[sid][3]:
             a = _get(obs, cols, code)
             if a is None:
@@ -203,11 +206,14 @@ def select_code_obs(obs, systems: str = "GEC", dual: bool = True, doppler_if: bo
                     arr[m] = x[m]
             if code in std:
                 sd[m] = np.asarray(std[code], float)[:, cols][m]
+            dkey = _sibling(code, "D")
+            if dkey in std:
+                dsd[m] = np.asarray(std[dkey], float)[:, cols][m]
         # RINEX 2 signal strength is in receiver units, not dB-Hz: not used as C/N0
         if obs.version < 3.0:
             n[:] = np.nan
         lam = C_LIGHT / SIGNALS[sid][2]
-        return c, -lam * d, n, sd
+        return c, -lam * d, n, sd, lam * dsd
 
     for s in sorted(set(sysv.tolist())):
         cache = {}
@@ -220,8 +226,8 @@ def select_code_obs(obs, systems: str = "GEC", dual: bool = True, doppler_if: bo
             for b1, b2 in PAIRS[s]:
                 if (s, b1, b2) in UNKNOWN_GD_PAIRS and not unknown_gd:
                     continue
-                c1, r1, n1, s1 = get(b1)
-                c2, r2, n2, s2 = get(b2)
+                c1, r1, n1, s1, q1 = get(b1)
+                c2, r2, n2, s2, q2 = get(b2)
                 m = np.isnan(pr) & np.isfinite(c1) & np.isfinite(c2)
                 if not m.any():
                     continue
@@ -230,16 +236,18 @@ def select_code_obs(obs, systems: str = "GEC", dual: bool = True, doppler_if: bo
                 pr[m] = a1 * c1[m] - a2 * c2[m]
                 if doppler_if:
                     rif = a1 * r1 - a2 * r2
+                    qif = np.sqrt((a1 * q1) ** 2 + (a2 * q2) ** 2)
                     prr[m] = np.where(np.isfinite(rif[m]), rif[m], r1[m])
+                    rsd[m] = np.where(np.isfinite(rif[m]), qif[m], q1[m])
                 else:
-                    prr[m] = r1[m]
+                    prr[m], rsd[m] = r1[m], q1[m]
                 sig1[m], sig2[m] = _ID[(s, b1)], _ID[(s, b2)]
                 cn1[m], cn2[m], sd1[m], sd2[m] = n1[m], n2[m], s1[m], s2[m]
         for b in SINGLE[s]:
-            c1, r1, n1, s1 = get(b)
+            c1, r1, n1, s1, q1 = get(b)
             m = np.isnan(pr) & np.isfinite(c1)
             if not m.any():
                 continue
-            pr[m], prr[m], sig1[m] = c1[m], r1[m], _ID[(s, b)]
+            pr[m], prr[m], sig1[m], rsd[m] = c1[m], r1[m], _ID[(s, b)], q1[m]
             cn1[m], sd1[m] = n1[m], s1[m]
-    return sats, CodeObs(pr, sig1, sig2, prr, cn1, cn2, sd1, sd2)
+    return sats, CodeObs(pr, sig1, sig2, prr, cn1, cn2, sd1, sd2, rsd)
