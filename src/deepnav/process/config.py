@@ -82,7 +82,9 @@ class GnssSource:
     ``pos_sigma_min`` / ``vel_sigma_min``, times ``q_scale[0|1|2]`` for Q = 1 (fix), 2
     (float), anything else (single, DGPS, PPP: 5, 4, 6); fixes with a scaled 3-D
     position sigma above ``max_pos_sigma`` are skipped; ``use_vel = false`` uses the
-    positions only. The ENU sigmas are carried into ECEF per axis (diagonal of
+    positions only; ``vel_lag`` (s): the file's velocities describe the instant
+    ``vel_lag`` earlier than their tag (a filtered velocity that lags the positions): the
+    velocity used at epoch ``t`` is the file's interpolated at ``t + vel_lag``. The ENU sigmas are carried into ECEF per axis (diagonal of
     ``C diag(s^2) C^T``; the engine's loose update takes uncorrelated components)."""
 
     format: str = "psins_mat"
@@ -106,6 +108,7 @@ class GnssSource:
     vel_sigma_min: float = 0.01
     max_pos_sigma: float = 10.0
     use_vel: bool = True
+    vel_lag: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -194,7 +197,7 @@ _SPEC = {
              "tropo": ("bool",), "use_pr": ("bool",), "use_prr": ("bool",), "exclude": ("strlist",),
              "reduce_to": ("int",), "reduce_from": ("time", "s"), "q_scale": ("float", None, 3),
              "pos_sigma_min": ("length", "m"), "vel_sigma_min": ("speed", "m/s"),
-             "max_pos_sigma": ("length", "m"), "use_vel": ("bool",)},
+             "max_pos_sigma": ("length", "m"), "use_vel": ("bool",), "vel_lag": ("time", "s")},
     "init": {"mode": ("str",), "heading": ("str",), "static_speed": ("speed", "m/s"),
              "min_static": ("time", "s"), "min_speed": ("speed", "m/s"), "n_course": ("int",),
              "pos_sigma": ("length", "m"), "vel_sigma": ("speed", "m/s"), "att_sigma": ("angle", "deg", 3),

@@ -247,6 +247,9 @@ def load_pos_fixes(src: GnssSource) -> FixSolution:
     C = _enu_of(ref.r_e)                                    # ENU -> ECEF, (E,3,3)
     var_p = np.einsum("kij,kj->ki", C ** 2, sp ** 2)
     v_e = np.einsum("kij,kj->ki", C, np.column_stack([ref.v_n[:, 1], ref.v_n[:, 0], -ref.v_n[:, 2]]))
+    if src.vel_lag:
+        v_e = np.stack([np.interp(ref.t + src.vel_lag, ref.t, v_e[:, i], left=np.nan, right=np.nan)
+                        for i in range(3)], 1)
     if all(k in ex for k in ("sdvn", "sdve", "sdvu")) and src.use_vel:
         sv = np.maximum(np.abs(np.column_stack([ex["sdve"], ex["sdvn"], ex["sdvu"]])), src.vel_sigma_min) * qs[:, None]
         var_v = np.einsum("kij,kj->ki", C ** 2, sv ** 2)
