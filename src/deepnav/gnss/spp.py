@@ -322,21 +322,17 @@ def solve_spp(week0: int, sow_rcv, sats, pr, nav, cfg: SppConfig = SppConfig(), 
     avail = st["valid"] & np.isfinite(pr)
     # ------------------------------------------------------------ signals, clocks, weights
     if code is None:
-        sig1 = np.broadcast_to(np.array([sig.default_signal(s) for s in sats]), (E, S))
-        sig2 = np.full((E, S), -1)
         g1 = st["tgd"] if cfg.use_tgd else np.zeros((E, S))
         sclk = st["clk"] - g1
         freq = np.full((E, S), F_L1)
         imodel = np.array([imod[s[0]][0] if s[0] in imod else IONO_NONE for s in sats])
-        imodel = np.where(imodel == IONO_BDS_KLOB, IONO_GPS_KLOB, imodel)   # legacy: L1 model
+        if klob is not None:           # legacy: the GPS model at L1 for every system
+            imodel = np.where(imodel == IONO_BDS_KLOB, IONO_GPS_KLOB, imodel)
         imodel = np.broadcast_to(imodel, (E, S)).copy()
         nf = np.ones((E, S))
         var_fix = np.zeros((E, S))
         rnf = np.ones((E, S))
         rvar = np.zeros((E, S))
-        a1 = np.ones((E, S))
-        if klob is None and bklob is not None:
-            imodel[imodel == IONO_GPS_KLOB] = IONO_INFLATE
     else:
         sig1, sig2 = np.asarray(code.sig1), np.asarray(code.sig2)
         dual = sig2 >= 0

@@ -45,8 +45,8 @@ import numpy as np
 
 from ..constants import C_LIGHT, F_B1I, F_L1, F_L2, F_L5
 
-__all__ = ["SIGNALS", "PAIRS", "UNKNOWN_GD_PAIRS", "SINGLE", "signal_id", "default_signal", "group_delay_s",
-           "CodeObs", "select_code_obs"]
+__all__ = ["SIGNALS", "PAIRS", "UNKNOWN_GD_PAIRS", "SINGLE", "signal_id", "default_signal",
+           "group_delay_s", "CodeObs", "select_code_obs"]
 
 F_E5B = 1207.14e6
 F_B3I = 1268.52e6
