@@ -219,3 +219,19 @@ def test_short_tracking_on_the_samples(flight, plain):
     assert np.all(np.abs(cn0 - plain.cn0_dbhz[d]) < 2.0), (cn0, plain.cn0_dbhz[d])
     assert np.all(np.abs(o.doppler_hz[-1] - plain.doppler_hz[d]) < 10.0)
     assert np.all(np.abs(np.mean(o.ec_chips[last], axis=0)) < 0.1)
+
+
+def test_coarse_time_fix_excludes_a_false_satellite(flight, plain):
+    """A false acquisition (PRN 29, below the horizon, with a made-up code phase) added to
+    the nine: the residual check fails, the satellite is excluded, the fix is the same."""
+    from deepnav.signals.snapshot import coarse_time_fix
+    _, nav = flight
+    d = plain.detected
+    sats = [f"G{p:02d}" for p in plain.prn[d]] + ["G29"]
+    cps = list(plain.code_phase_chips[d]) + [844.9]
+    fx = coarse_time_fix(nav, sats, cps, WEEK, SOW, REF_R)
+    assert fx.info["excluded"] == ["G29"]
+    assert fx.checked and np.linalg.norm(fx.r_e - REF_R) < 20.0
+    # without exclusion it is not accepted (never a fake fix)
+    raw = coarse_time_fix(nav, sats, cps, WEEK, SOW, REF_R, max_exclusions=0)
+    assert not raw.checked and raw.rms_m > 50.0

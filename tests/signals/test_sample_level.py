@@ -185,3 +185,20 @@ def test_beidou_b1i_generate_acquire_track(rng):
     o = SampleChannels(rec, prns, res.code_phase_chips[:3], res.doppler_hz[:3], cfg, signal=BDS_B1I).run(K)
     cn0 = o.cn0_dbhz(T, last=150)
     assert np.all(np.abs(cn0 - (np.array([44.0, 42.0, 46.0]) - 0.7)) < 1.0), cn0
+
+
+def test_decimated_search_matches_full_rate(rng):
+    """Search on baseband decimated by 5 (20 -> 4 MHz), re-measured at full rate: same
+    detections, code phases within 0.02 chip and Dopplers within 1 Hz of the full-rate search."""
+    fs, fif = 20e6, 4.5e6
+    truth = scenario(30, 42.0, rng)
+    x = quantize(synthesize(truth, PRNS, fs, fif, T, rng), 2, fs)
+    rec = Recording(x, fs, fif)
+    prns = tuple(PRNS) + (2, 30)
+    full = acquire(rec, AcqConfig(prns=prns, doppler_max_hz=2500.0))
+    dec = acquire(rec, AcqConfig(prns=prns, doppler_max_hz=2500.0, decimate=5))
+    assert dec.info["decimation"] == 5
+    assert full.detected.tolist() == dec.detected.tolist() == [True] * 6 + [False] * 2
+    dcp = np.mod(full.code_phase_chips[:6] - dec.code_phase_chips[:6] + 511.5, 1023) - 511.5
+    assert np.all(np.abs(dcp) < 0.02)
+    assert np.all(np.abs(full.doppler_hz[:6] - dec.doppler_hz[:6]) < 1.0)

@@ -13,8 +13,11 @@ Writes into OUT (assembled in a temporary sibling, moved into place on success):
 * ``snapshot.json`` (with ``--nav``, ``--approx`` and ``--time``) -- the coarse-time fix:
   ``x_m, y_m, z_m`` (ECEF), ``lat_deg, lon_deg, h_m``, receiver time of the first sample
   (``week``, ``sow_s``), ``dt_s`` (solved minus given time), ``clock_m``, per-satellite
-  ``residuals_m``, ``rms_m``, ``checked``; and the common receiver clock drift seen in
-  the Dopplers (``clock_drift_hz``).
+  ``residuals_m``, ``rms_m``, ``checked``, ``excluded`` (satellites left out by the
+  residual check); and the common receiver clock drift seen in the Dopplers
+  (``clock_drift_hz``). A solution that fails the residual check (>= 6 satellites, rms
+  above 50 m even after excluding up to two) is not written; a 5-satellite fix (no
+  redundancy) is written with ``checked: false``.
 
 Bad input (unknown format, impossible rates, a size that does not fit the format)
 prints one ``error:`` line and exits 2 with nothing written. When no satellite is
@@ -134,14 +137,18 @@ def run_acquire(recording: Path, fmt: str, fs: float, fif: float, out_dir: Path,
             w.writerow(cols)
             for r in rows:
                 w.writerow([r[c] if not isinstance(r[c], float) else f"{r[c]:.4f}" for c in cols])
-        if fix is not None and np.all(np.isfinite(fix.r_e)):
+        consistent = fix is not None and np.all(np.isfinite(fix.r_e)) and (fix.checked or fix.n_used == 5)
+        if fix is not None and not consistent:
+            summary["fix_rejected"] = dict(rms_m=float(fix.rms_m), n_used=int(fix.n_used))
+        if consistent:
             from ..earth import ecef_to_geodetic
             lat, lon, h = ecef_to_geodetic(fix.r_e)
             snap = dict(x_m=fix.r_e[0], y_m=fix.r_e[1], z_m=fix.r_e[2], lat_deg=np.rad2deg(lat),
                         lon_deg=np.rad2deg(lon), h_m=h, week=fix.week, sow_s=fix.sow, dt_s=fix.dt_s,
                         clock_m=fix.clock_m, rms_m=fix.rms_m, checked=fix.checked, n_used=fix.n_used,
                         sats=fix.sats, residuals_m=[float(x) for x in fix.residuals_m],
-                        clock_drift_hz=drift, approx_offset_m=float(np.linalg.norm(fix.r_e - r_a)))
+                        clock_drift_hz=drift, approx_offset_m=float(np.linalg.norm(fix.r_e - r_a)),
+                        excluded=fix.info.get("excluded", []))
             (tmp / "snapshot.json").write_text(json.dumps(snap, indent=2, default=float) + "\n")
             summary["fix"] = snap
     summary["clock_drift_hz"] = drift
@@ -197,6 +204,10 @@ def acquire_command(
         lines.append(f"snapshot fix: {fx['lat_deg']:.6f} {fx['lon_deg']:.6f} {fx['h_m']:.1f} m, time"
                      f" {fx['week']}:{fx['sow_s']:.4f} (dt {fx['dt_s']:+.4f} s), residual rms {fx['rms_m']:.1f} m"
                      f"{'' if fx['checked'] else ' (NOT checked: no redundancy or large residuals)'}")
+    elif "fix_rejected" in s:
+        fr = s["fix_rejected"]
+        lines.append(f"no snapshot fix: no consistent solution from {fr['n_used']} satellites (residual rms"
+                     f" {fr['rms_m']:.0f} m; approximate position or time too far off? try --grid-radius)")
     elif nav is not None:
         lines.append("no snapshot fix (fewer than 5 satellites detected)")
     lines.append(f"wrote {out}/acquisition.csv{', snapshot.json' if 'fix' in s else ''}")

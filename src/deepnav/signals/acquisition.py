@@ -61,7 +61,7 @@ from deepnav.signals.frontend import Recording
 from deepnav.tracking.codes import bds_b1i_code, gps_ca_code
 
 __all__ = ["Signal", "GPS_CA", "BDS_B1I", "AcqConfig", "AcqResult", "acquire", "detection_threshold",
-           "sampled_code", "refine_doppler"]
+           "sampled_code", "refine_doppler", "decimation_factor", "to_baseband", "prompt_series"]
 
 
 @dataclass(frozen=True)
@@ -107,6 +107,7 @@ class AcqConfig:
     start_s: float = 0.0
     code_center_chips: float | None = None     # aided search: code-phase window centre (chips at
     code_halfwidth_chips: float = 1023.0       # sample 0) and half-width; None: the full period
+    decimate: int | None = 1                   # search on baseband decimated by D; None: auto
 
     def __post_init__(self):
         if self.coherent_ms < 1 or self.noncoherent < 1:
@@ -164,8 +165,55 @@ def _mix(x: np.ndarray, f: float, fs: float, n0: int, inverted: bool) -> np.ndar
     return x * lo
 
 
+def decimation_factor(rec: Recording, cfg: AcqConfig) -> int:
+    """D for the search: ``cfg.decimate``, or automatically floor(fs / (4 R_c)) (>= 4
+    samples a chip after decimation), 1 = none."""
+    if cfg.decimate is not None:
+        return int(cfg.decimate)
+    return max(1, int(np.floor(rec.fs / (4.0 * cfg.signal.chip_rate))))
+
+
+def to_baseband(rec: Recording, D: int) -> Recording:
+    """Complex baseband at fs / D: mix by exp(-j 2 pi f_IF t) (conjugate for an inverted
+    front end, so the result is never inverted), low-pass and decimate by D
+    (``scipy.signal.resample_poly``, Kaiser FIR, zero group delay: sample n of the result
+    is sample n D of the input)."""
+    from scipy.signal import resample_poly
+    bb = _mix(rec.samples, rec.fif, rec.fs, 0, rec.inverted)
+    if rec.inverted:
+        bb = np.conj(bb)
+    y = resample_poly(bb, 1, D).astype(np.complex64)
+    return Recording(y, rec.fs / D, 0.0, False, rec.t0_offset_s, rec.source)
+
+
 def acquire(rec: Recording, cfg: AcqConfig = AcqConfig()) -> AcqResult:
-    """Search every PRN of ``cfg`` in ``rec``; see the module docstring."""
+    """Search every PRN of ``cfg`` in ``rec``; see the module docstring.
+
+    With decimation (:func:`decimation_factor` > 1) the search (detection, metric,
+    threshold) runs on the decimated baseband; each detected PRN's code phase, C/N0 and
+    fine Doppler are then re-measured at the full rate in a +/-2-chip window at its bin.
+    Off by default: on the flight recording (fs/5 = 4.096 MHz) it is not faster (the
+    filter costs what the smaller FFTs save) and its lower threshold (5x fewer, less
+    correlated cells) let one noise peak through at P_fa = 1e-3 (PRN 29, 40 below the
+    horizon: S = 40.4 against 39.9; at full rate 40.9 against 41.9)."""
+    D = decimation_factor(rec, cfg)
+    if D < 2:
+        return _acquire_at(rec, cfg)
+    res = _acquire_at(to_baseband(rec, D), cfg, refine=False)
+    for i in np.flatnonzero(res.detected):
+        c1 = AcqConfig(**{**cfg.__dict__, "prns": (int(res.prn[i]),), "doppler_center_hz": float(res.doppler_coarse_hz[i]),
+                          "doppler_max_hz": 0.0, "code_center_chips": float(res.code_phase_chips[i]),
+                          "code_halfwidth_chips": 2.0, "decimate": 1})
+        r1 = _acquire_at(rec, c1)
+        res.code_phase_chips[i] = r1.code_phase_chips[0]
+        res.cn0_dbhz[i] = r1.cn0_dbhz[0]
+        res.doppler_hz[i] = r1.doppler_hz[0]
+    res.fs = rec.fs
+    res.info["decimation"] = D
+    return res
+
+
+def _acquire_at(rec: Recording, cfg: AcqConfig, refine: bool = True) -> AcqResult:
     sig = cfg.signal
     fs = rec.fs
     M, K = cfg.coherent_ms, cfg.noncoherent
@@ -228,7 +276,7 @@ def acquire(rec: Recording, cfg: AcqConfig = AcqConfig()) -> AcqResult:
     res = AcqResult(np.array(prns), out["dop"], out["cp"], out["cn0"], out["met"],
                     np.full(len(prns), thr), det, out["dopc"], cfg, fs,
                     info=dict(n_cells=n_cells, n_dopplers=int(dops.size), samples_per_block=N))
-    for i in np.flatnonzero(det):
+    for i in np.flatnonzero(det) if refine else ():
         res.doppler_hz[i] = refine_doppler(rec, sig, int(prns[i]), res.code_phase_chips[i],
                                            res.doppler_coarse_hz[i], cfg.doppler_step_hz, i0)
     return res

@@ -203,12 +203,41 @@ def _solve_from(nav, sats, p_lc, lp, week, sow_a, r0, max_iter=20):
 
 def coarse_time_fix(nav, sats, code_phase_chips, week: int, sow_approx: float, r_approx,
                     chip_rate: float = 1.023e6, code_len: int = 1023, max_rms_m: float = 50.0,
-                    grid_radius_m: float = 0.0, grid_step_m: float = 60e3) -> SnapshotFix:
+                    grid_radius_m: float = 0.0, grid_step_m: float = 60e3,
+                    max_exclusions: int = 2) -> SnapshotFix:
     """Coarse-time fix from code phases (module docstring). ``code_phase_chips`` (n,) are
     the received code phases at the first sample; (week, sow_approx) the approximate
     receive time; ``r_approx`` (3,) the approximate position. ``grid_radius_m`` > 0 also
     tries starts on rings around it (for approximate positions beyond ~70 km).
+    When the residual check fails with n >= 7, each satellite in turn is left out (a
+    false acquisition, a wrong code phase) and the best checked subset kept, up to
+    ``max_exclusions`` satellites (listed in ``info['excluded']``).
     Raises ValueError with fewer than 5 satellites."""
+    fix = _coarse_time_fix(nav, list(sats), code_phase_chips, week, sow_approx, r_approx, chip_rate,
+                           code_len, max_rms_m, grid_radius_m, grid_step_m)
+    excluded: list = []
+    p = list(np.asarray(code_phase_chips, dtype=float))
+    cur = list(sats)
+    while not fix.checked and len(excluded) < max_exclusions and len(cur) >= 7:
+        start = fix.start if np.all(np.isfinite(fix.r_e)) else np.asarray(r_approx, dtype=float)
+        trials = []
+        for j in range(len(cur)):
+            sub = cur[:j] + cur[j + 1:]
+            psub = p[:j] + p[j + 1:]
+            f = _coarse_time_fix(nav, sub, psub, week, sow_approx, start, chip_rate, code_len, max_rms_m,
+                                 grid_radius_m, grid_step_m)
+            trials.append((f.rms_m if np.isfinite(f.rms_m) else np.inf, j, f))
+        rms, j, f = min(trials, key=lambda x: x[0])
+        if not np.isfinite(rms):
+            break
+        excluded.append(cur[j])
+        cur, p, fix = cur[:j] + cur[j + 1:], p[:j] + p[j + 1:], f
+    fix.info["excluded"] = excluded
+    return fix
+
+
+def _coarse_time_fix(nav, sats, code_phase_chips, week, sow_approx, r_approx, chip_rate, code_len,
+                     max_rms_m, grid_radius_m, grid_step_m) -> SnapshotFix:
     sats = list(sats)
     p = np.asarray(code_phase_chips, dtype=float)
     if len(sats) < 5 or p.size != len(sats):
