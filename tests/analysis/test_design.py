@@ -102,3 +102,25 @@ def test_cli_bad_target_exit_2(tmp_path):
     assert not (tmp_path / "o").exists()
     r = CliRunner().invoke(app, ["design", "-o", str(tmp_path / "o"), "--target", "nope@100:1e-5"])
     assert r.exit_code == 2 and "not a state" in r.output
+
+
+def test_paper_excited_preset_full_filter_agrees_with_design():
+    # the preset written by the search, run through the full pipeline (truth at 200 Hz,
+    # IMU, GNSS observables, receiver, closed-loop filter) over 0-100 s: the filter's
+    # own 3-sigma at 100 s is the design path's to < 1 %, and s_x is below the paper's bound
+    from deepnav import pipeline
+    sc = load_scenario("paper-excited")
+    sc = dataclasses.replace(sc, duration=100.0, ballistic=dataclasses.replace(sc.ballistic, duration=100.0))
+    rr = pipeline.run(sc)
+    j = np.searchsorted(rr.result.t, 100.0)
+    L = sc.filter.layout
+    s3 = {lab: 3 * rr.result.sigma[j, L.labels.index(lab)] for lab in ("s_x", "k2_x")}
+    prob = DesignProblem(load_scenario("paper"), targets=(Target("s_x", 100.0, 2e-5), Target("k2_x", 100.0, 1e-7)),
+                         dt=0.5)
+    m = prob.evaluate_params(load_scenario("paper-excited").ballistic)
+    assert m["violation"] == 0.0 and m["peak_g"] <= 10.0 + 1e-6
+    assert s3["s_x"] == pytest.approx(m["s_x_3sigma_100s"], rel=1e-2)
+    assert s3["k2_x"] == pytest.approx(m["k2_x_3sigma_100s"], rel=1e-2)
+    assert s3["s_x"] < 2e-5
+    # against the paper preset's 7.5e-5 and 1.27e-6 (README): 5x and 10x better
+    assert s3["s_x"] < 7.53e-5 / 4 and s3["k2_x"] < 1.27e-6 / 8
