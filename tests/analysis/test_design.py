@@ -124,3 +124,21 @@ def test_paper_excited_preset_full_filter_agrees_with_design():
     assert s3["s_x"] < 2e-5
     # against the paper preset's 7.5e-5 and 1.27e-6 (README): 5x and 10x better
     assert s3["s_x"] < 7.53e-5 / 4 and s3["k2_x"] < 1.27e-6 / 8
+
+
+def test_cli_tiny_run_writes_outputs(tmp_path):
+    import json
+
+    from typer.testing import CliRunner
+
+    from deepnav.cli.main import app
+    out = tmp_path / "d"
+    r = CliRunner().invoke(app, ["design", "-o", str(out), "--pulses", "1", "--popsize", "1", "--maxiter", "1",
+                                 "--local-maxfev", "2", "--target", "s_x@20:2e-5", "--no-sensitivity",
+                                 "--t-powered-max", "60", "--name", "tiny"])
+    assert r.exit_code == 0, r.output
+    for f in ("best.toml", "history.csv", "pareto.png", "sigma.png", "results.json"):
+        assert (out / f).is_file(), f
+    res = json.loads((out / "results.json").read_text())
+    assert res["evaluations"] == res["n_global"] + res["n_local"] >= 2 * 8
+    assert load_scenario(out / "best.toml").name == "tiny"
