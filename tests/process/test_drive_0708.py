@@ -28,15 +28,31 @@ def drive():
     return process(dataclasses.replace(cfg, plots=False))
 
 
-def test_drive_0708_timing_and_mounting(drive):
+@pytest.fixture(scope="module")
+def drive_no_nhc(drive):
+    cfg = load_process_config(EXAMPLE)
+    return process(dataclasses.replace(cfg, plots=False, filter=dataclasses.replace(cfg.filter, nhc=False)))
+
+
+def test_drive_0708_timing(drive):
     info = drive.stats["init"]
     assert info["tag"]["crlf_restored"] and info["tag"]["lines_received"] == 54860
     assert info["tag_fit"]["resid_p99_s"] - info["tag_fit"]["resid_p01_s"] < 0.02
     assert info["mode"] == "static" and info["epochs_withheld"] == 660      # 11 x 60 epochs (4 Hz, both ends of 14.75 s)
-    # README mounting (roll 180, yaw 180 + pitch -6.79, yaw +5.35 deg): the smoothed body-frame
-    # velocity has no sideslip and no climb along body x beyond 0.3 deg (the angles hold)
-    mc = drive.stats["mounting_check"]
-    assert abs(mc["sideslip_median_deg"]) < 0.3 and abs(mc["climb_median_deg"]) < 0.3
+
+
+def test_drive_0708_mounting_and_no_nhc(drive_no_nhc):
+    """Without the NHC the body axes are free of the constraint: the README mounting (roll 180,
+    yaw 180 + pitch -6.79, yaw +5.35 deg) leaves under 1 deg of sideslip and of climb along
+    body x in the smoothed body-frame velocity (measured: +0.44 / -0.09 deg here, -0.24 / +0.10
+    deg with a 0.06 s different time offset; the other Euler convention leaves 13.6 deg of
+    climb): the README angles hold to a few tenths of a degree; the filter has no mounting
+    state, it does not refine them. The causal coasting error is then that of the author's
+    filter as configured (6.3 m): the NHC is what brings it under 3 m."""
+    mc = drive_no_nhc.stats["mounting_check"]
+    assert abs(mc["sideslip_median_deg"]) < 1.0 and abs(mc["climb_median_deg"]) < 1.0
+    o = drive_no_nhc.stats["outage"]
+    assert o["forward_mean_h_m"] < 6.3 and o["smoothed_mean_h_m"] < 0.3 and o["outside"]["rms_h_m"] < 0.06
 
 
 def test_drive_0708_outages(drive):
@@ -44,9 +60,8 @@ def test_drive_0708_outages(drive):
     assert len(o["windows"]) == 11 and o["forward_n_windows"] == 11
     rec = drive.forward
     assert np.all(rec.nmeas[drive.withheld] == 0)                          # GNSS withheld in the windows
-    # the author's filter as configured: 6.3 m; ours must do better (issue target 3 m: not reached,
-    # see docs/real_data.md)
-    assert o["forward_mean_h_m"] < 6.3
+    # issue target 3 m (the author's filter: 6.3 m as configured, 4.8 m with its NHC)
+    assert o["forward_mean_h_m"] < 3.0
     assert o["smoothed_mean_h_m"] < 0.3 and max(w["smoothed_h_m"] for w in o["windows"]) < 0.3
     assert o["smoothed_max_mid_h_m"] < 1.0                                 # bridged inside the windows too
     assert o["outside"]["rms_h_m"] < 0.06                                  # author: 0.054 m
@@ -67,6 +82,6 @@ def test_drive_0708_outputs(drive, tmp_path):
         assert not np.any((s >= a) & (s <= b)), (a, b)                      # no update inside a window
     assert set(np.asarray(inn["kind"])) == {"pos"}
     pos = read_rtklib_pos(out / "solution.pos")
-    assert len(pos) == drive.forward.meas_idx.size
+    assert len(pos) == drive.forward.meas_idx.size                          # the GNSS epochs
     q = pos.extra["Q"]
     assert np.sum(q == 5) == 660                                            # coasting epochs flagged

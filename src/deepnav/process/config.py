@@ -139,6 +139,9 @@ class FilterSettings:
     instrument_rw: float = 0.0
     smoother: bool = True
     lever_arm: tuple = (0.0, 0.0, 0.0)   # m, body FRD, IMU -> antenna
+    nhc: bool = False               # non-holonomic constraint (land vehicle), engine constraints
+    nhc_sigma: float = 0.1          # m/s, body lateral and vertical velocity
+    nhc_rate: float = 10.0          # Hz, constraint epochs (every sample after the first)
 
 
 @dataclass(frozen=True)
@@ -204,7 +207,8 @@ _SPEC = {
              "clk_sigma": ("float", None, 2), "static_bias_prior": ("bool",)},
     "filter": {"coupling": ("str",), "layout": ("str",), "gate": ("float",), "cov_rate": ("frequency", "Hz"),
                "clk_h0": ("float",), "clk_hm2": ("float",), "instrument_rw": ("float",), "smoother": ("bool",),
-               "lever_arm": ("length", "m", 3)},
+               "lever_arm": ("length", "m", 3), "nhc": ("bool",), "nhc_sigma": ("speed", "m/s"),
+               "nhc_rate": ("frequency", "Hz")},
     "outage": {"windows": ("pairs",), "start": ("time", "s"), "length": ("time", "s"), "period": ("time", "s"),
                "count": ("int",)},
 }

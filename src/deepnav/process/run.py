@@ -93,7 +93,8 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
                         gate=cfg.filter.gate, cov_rate_hz=cfg.filter.cov_rate, pos_sigma=ic.pos_sigma,
                         vel_sigma=ic.vel_sigma, att_sigma=tuple(ic.att_sigma), clk_sigma=tuple(ic.clk_sigma),
                         instrument_rw=cfg.filter.instrument_rw, clk_h0=cfg.filter.clk_h0,
-                        clk_hm2=cfg.filter.clk_hm2)
+                        clk_hm2=cfg.filter.clk_hm2,
+                        **({"nhc_sigma": cfg.filter.nhc_sigma} if cfg.filter.nhc else {}))
     spec = cfg.imu.spec(log.rate_hz)
     P0 = initial_covariance(fcfg, spec)
     sg = info.pop("_gyro_sigma", None)
@@ -117,8 +118,20 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
     dvb = log.dv_b[i0:]
     # each sample integrated over its own interval (the engine's dt keyword; T stays the nominal)
     dts = np.ascontiguousarray(log.dt[i0:], dtype=float)
-    rec = run_recording_filter(None, dth, dvb, T, init, fcfg, spec, meas, P0=P0, lever_b=lever, dt=dts)
+    kw = {}
+    if cfg.filter.nhc:
+        kw["constraints"] = _nhc_epochs(cfg, dth.shape[0], T)
+    rec = run_recording_filter(None, dth, dvb, T, init, fcfg, spec, meas, P0=P0, lever_b=lever, dt=dts, **kw)
     sm = rts_smooth(rec) if cfg.filter.smoother and rec.meas_idx.size > 1 else None
+    if kw:
+        # constraint-only epochs joined the record: smoothed over all, reported at the GNSS epochs
+        sel = np.isin(rec.meas_idx, meas.idx)
+        info["constraint_epochs"] = int((~sel).sum())
+        if getattr(rec, "cons_res", None) is not None:
+            cr = np.asarray(rec.cons_res)[:, 6:8]
+            info["nhc_residual_rms_m_s"] = np.sqrt(np.nanmean(cr ** 2, axis=0)).tolist()
+        rec = _keep_epochs(rec, sel)
+        sm = _keep_epochs(sm, sel) if sm is not None else None
     ref = None
     if cfg.reference:
         from ..io.reference import read_rtklib_pos
@@ -240,3 +253,31 @@ def _raw_measurements(cfg, gnss, spp, prep, k, use, eu, wh, T, sow0, log, r0, C_
         raise ValueError("loose coupling: no single-point fix to use")
     return (LooseEpochs(ep.idx[keep], np.ascontiguousarray(z[keep]), np.ascontiguousarray(np.nan_to_num(sig[keep]))),
             eu[keep], cdt, cddt)
+
+
+def _nhc_epochs(cfg, N: int, T: float):
+    """Non-holonomic constraint epochs every ``1 / nhc_rate`` s over the whole run (a
+    car has no lateral or vertical velocity in its own axes, at rest too: the engine's
+    NHC rows, :mod:`deepnav.estimation.constraints`). Needs ``mount_rpy`` to put the
+    body axes on the vehicle's."""
+    try:
+        from ..estimation.constraints import NHC, ConstraintEpochs
+    except ImportError:
+        raise InputError(cfg.source, None, "filter.nhc", "this engine has no constraint updates") from None
+    step = max(1, int(round(1.0 / (cfg.filter.nhc_rate * T))))
+    idx = np.arange(step, N + 1, step, dtype=np.int64)
+    return ConstraintEpochs(idx, np.full(idx.size, NHC, dtype=np.int64))
+
+
+def _keep_epochs(obj, sel):
+    """The same record / smoothed result restricted to the epochs ``sel`` (K,) bool: every
+    per-epoch array (first axis K) is sliced; the output-rate arrays are kept."""
+    K = sel.size
+    out_rate = {"t", "C_nb", "v", "r", "clk", "params", "sigma", "out_idx", "t_samples", "x"}
+    smoothed = not hasattr(obj, "meas_idx")
+    ch = {}
+    for f in dataclasses.fields(obj):
+        v = getattr(obj, f.name)
+        if isinstance(v, np.ndarray) and v.ndim >= 1 and v.shape[0] == K and (smoothed or f.name not in out_rate):
+            ch[f.name] = v[sel]
+    return dataclasses.replace(obj, **ch)
