@@ -202,3 +202,61 @@ def test_decimated_search_matches_full_rate(rng):
     dcp = np.mod(full.code_phase_chips[:6] - dec.code_phase_chips[:6] + 511.5, 1023) - 511.5
     assert np.all(np.abs(dcp) < 0.02)
     assert np.all(np.abs(full.doppler_hz[:6] - dec.doppler_hz[:6]) < 1.0)
+
+
+def test_aided_narrow_loop_keeps_lock_at_7g():
+    """The deep-coupling path at sample level: the line-of-sight acceleration ramps from 0
+    to 7 g in 0.5 s (jerk 137 m/s^3) and holds, 40 dB-Hz, 1.2 s. A 3-Hz 3rd-order PLL at
+    T = 10 ms with carrier aiding (Doppler and rate from the truth + 0.05 m/s white error,
+    as a navigation filter supplies) keeps the true phase error within +/-0.1 cycle; the
+    same loop unaided slips (its jerk error jerk/(lambda w0^3) = 13 cycles); the unaided
+    18-Hz loop at T = 1 ms (jerk error 0.06 cycle) holds."""
+    from deepnav.constants import C_LIGHT, F_L1, G0
+    rng = np.random.default_rng(5)
+    lam = C_LIGHT / F_L1
+    amax, tr, v0, r0 = 7 * G0, 0.5, -150.0, 2.2e7
+    j = amax / tr
+
+    def kin(t):
+        t = np.asarray(t, dtype=float)
+        t1 = np.minimum(t, tr)
+        t2 = np.maximum(t - tr, 0.0)
+        r = r0 + v0 * t + j * t1 ** 3 / 6 + 0.5 * j * tr ** 2 * t2 + 0.5 * amax * t2 ** 2
+        v = v0 + 0.5 * j * t1 ** 2 + amax * t2
+        acc = np.where(t < tr, j * t, amax)
+        return r, v, acc
+
+    Tg = 1e-3
+    K = 1200
+    truth = truth_from_range(kin(Tg * np.arange(K + 1))[0][:, None], np.array([40.0]), Tg,
+                             np.repeat(rng.choice([-1.0, 1.0], size=K // 20 + 1), 20)[:K, None])
+    rec = Recording(synthesize(truth, [9], FS, FIF, Tg, rng).astype(np.float32), FS, FIF)
+    p0, th0 = start_from_truth(truth, 0)
+
+    def run(cfg, aided):
+        Tl = cfg.T
+        Kl = int(round(K * Tg / Tl))
+        ts = Tl * np.arange(Kl)
+        _, v, acc = kin(ts)
+        aid_f = aid_r = None
+        f0 = truth.doppler_hz[0, 0]
+        if aided:
+            aid_f = ((-(v + rng.normal(0.0, 0.05, Kl))) / lam)[:, None]
+            aid_r = (-acc / lam)[:, None]
+            f0 = 0.0
+        o = SampleChannels(rec, [9], [p0], [f0], cfg, theta0_cyc=th0).run(Kl, aid_f, aid_r)
+        tm = ts[: o.IP.shape[0]] + 0.5 * Tl
+        dphi = -kin(tm)[0] / lam - (o.theta_cyc[:, 0] + 0.5 * o.doppler_hz[:, 0] * Tl)
+        dphi = dphi - np.round(dphi[0])                      # whole cycles of the start
+        return dphi - 0.5 * np.round(2.0 * dphi)              # Costas: modulo half a cycle, and
+        # a slip shows as |dphi| reaching 1/4
+
+    narrow = dict(T=0.01, pll_order=3, pll_bn_hz=3.0, dll_bn_hz=0.5, output_rate_hz=100.0)
+    d_aided = run(LoopConfig(**narrow, carrier_aiding=True), True)
+    d_unaided = run(LoopConfig(**narrow), False)
+    d_wide = run(LoopConfig(T=1e-3, pll_order=3, pll_bn_hz=18.0, dll_bn_hz=1.0), False)
+    print(f"max |dphi| aided {np.max(np.abs(d_aided)):.3f}, unaided narrow {np.max(np.abs(d_unaided)):.3f},"
+          f" unaided wide {np.max(np.abs(d_wide)):.3f} cycles")
+    assert np.max(np.abs(d_aided)) < 0.1, np.max(np.abs(d_aided))
+    assert np.max(np.abs(d_unaided)) > 0.24
+    assert np.max(np.abs(d_wide)) < 0.15, np.max(np.abs(d_wide))
