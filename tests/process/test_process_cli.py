@@ -132,3 +132,50 @@ def test_typer_app_exit_code(tmp_path):
     assert r.exit_code == 2
     assert "absent.csv" in r.output
     assert not (tmp_path / "o").exists()
+
+
+POS_CFG = """
+[run]
+plots = false
+[imu]
+format = "csv"
+path = "imu.csv"
+[imu.layout]
+header_rows = 0
+gx = 0
+gy = 1
+gz = 2
+ax = 3
+ay = 4
+az = 5
+time = 6
+time_unit = "ms"
+time_scale = "tag"
+[gnss]
+format = "pos"
+path = "x.pos"
+[filter]
+coupling = "loose"
+"""
+
+
+def _pos(path):
+    path.write_text("%  GPST                  latitude(deg) longitude(deg)  height(m)   Q  ns   sdn(m)   sde(m)   sdu(m)"
+                    "  sdne(m)  sdeu(m)  sdun(m) age(s)  ratio\n"
+                    "2374 243000.000   40.000000000 -105.000000000  1600.0000   1  12   0.0100   0.0100   0.0100"
+                    "   0.0000   0.0000   0.0000   0.00    0.0\n")
+
+
+def test_tag_not_matching_its_stream(tmp_path, capsys):
+    """A .tag whose offsets run past the CSV (another stream's tag): one error line naming
+    the tag file and the record, exit 2, nothing written."""
+    import struct
+    rows = [f"0,0,0,0,0,-9.8,{1000 + 10 * i}" for i in range(50)]
+    (tmp_path / "imu.csv").write_text("\n".join(rows) + "\n")
+    with open(tmp_path / "imu.csv.tag", "wb") as f:
+        f.write(b"TIMETAG RTKLIB demo5".ljust(60, b"\0") + struct.pack("<I", 0) + struct.pack("<Id", 1751760000, 0.5))
+        for k in range(40):
+            f.write(struct.pack("<II", 10 * k, 100 * (k + 1)))          # to 4000 bytes: the CSV has 1000
+    _pos(tmp_path / "x.pos")
+    code, err, out = _run(tmp_path, capsys, POS_CFG)
+    _assert_bad(code, err, out, "imu.csv.tag", "record 10", "beyond the size of imu.csv")
