@@ -5,8 +5,11 @@ Reads the IMU log and the GNSS data named in CONFIG (see
 loose) ECEF filter, the RTS smoother, the comparisons, and writes into OUTDIR
 atomically (a temporary sibling directory moved into place at the end; nothing is
 left behind on failure): ``solution.parquet``, ``smoothed.parquet``,
-``innovations.parquet``, ``spp_comparison.parquet``, ``summary.json``, ``config.toml``
-and PNG figures. A short summary goes to stdout.
+``innovations.parquet``, ``spp_comparison.parquet``, ``solution.pos`` / ``smoothed.pos``
+(RTKLIB), ``summary.json``, ``config.toml`` and PNG figures (with ``[outage]`` windows
+and a reference: one figure per window). A short summary goes to stdout. Inputs: raw
+GNSS (RINEX, PSINS) for tight or loose coupling, or an RTKLIB ``.pos`` for loose
+coupling (``examples/process_drive_0708.toml``).
 
 Exit codes: 0 success; 2 bad input (one line on stderr naming file, line and field:
 missing or truncated file, wrong column count, text in a numeric field, unknown key,
@@ -20,7 +23,7 @@ import typer
 
 __all__ = ["app", "process_command"]
 
-app = typer.Typer(add_completion=False, help="Real-data tight INS/GNSS processing.")
+app = typer.Typer(add_completion=False, help="Real-data INS/GNSS processing (tight, or loose from raw GNSS or a .pos).")
 
 
 def _one_line(exc) -> str:
@@ -62,7 +65,7 @@ def process_command(config: Path, out: Path, overwrite: bool = False) -> int:
 def process_cli(config: Path = typer.Argument(..., help="processing config (TOML)"),
                 out: Path = typer.Option(..., "-o", "--out", help="output directory (must not exist)"),
                 overwrite: bool = typer.Option(False, "--overwrite", help="replace an existing OUTDIR")):
-    """Process a recorded IMU log with raw GNSS (tight coupling, RTS smoother)."""
+    """Process a recorded IMU log with raw GNSS (tight/loose) or an RTKLIB .pos (loose), RTS smoother."""
     code = process_command(config, out, overwrite)
     if code:
         raise typer.Exit(code=code)
