@@ -277,3 +277,20 @@ def test_loose_on_rinex_without_doppler(tmp_path):
     assert np.all(np.isnan(rec.innov[..., 1]))
     assert np.linalg.norm(rec.ep_r[-1] - R) < 5.0
     assert res.stats["spp_minus_filter_post"]["n"] == 11
+
+
+def test_outage_errors_closed_form(static_pos_case):
+    """Shift the forward solution by a known ENU vector: the window-end error is that vector
+    (horizontal norm, vertical), independently of the filter."""
+    from deepnav.process.outage import outage_stats
+    from deepnav.process.geometry import _enu_of
+    res, _ = static_pos_case
+    C = _enu_of(res.forward.r[0])
+    shift = C @ np.array([3.0, -4.0, 0.5])                     # E, N, U -> ECEF
+    f2 = dataclasses.replace(res.forward, r=res.forward.r + shift, ep_r=res.forward.ep_r + shift)
+    o0 = outage_stats(res)
+    o = outage_stats(dataclasses.replace(res, forward=f2))
+    w0, w = o0["windows"][0], o["windows"][0]
+    assert w["forward_h_m"] == pytest.approx(5.0, abs=w0["forward_h_m"] + 1e-6)
+    assert w["forward_u_m"] == pytest.approx(w0["forward_u_m"] + 0.5, abs=1e-6)
+    assert o["outside"]["rms_h_m"] == pytest.approx(5.0, abs=o0["outside"]["rms_h_m"] + 1e-6)
