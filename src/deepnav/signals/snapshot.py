@@ -35,8 +35,9 @@ to the reference satellite stays below Lp/2 = 149.9 km, i.e. while
 ``|e_r| |u_i - u_k| + |dt| |rhodot_i - rhodot_k| < 149.9 km``; |u_i - u_k| <= 2, so a
 position error below ~70 km (and |dt| of seconds) is always safe, larger ones depend on
 geometry. Beyond, :func:`coarse_time_fix` tries a grid of starting positions (rings of
-``grid_step_m`` around the approximate position out to ``grid_radius_m``) and keeps the
-solution with the smallest residuals, accepted only if its residual rms is below
+``grid_step_m`` around the approximate position out to ``grid_radius_m``, nearest ring
+first) and stops at the first solution that passes the residual check (with n = 5, or if
+none passes, the smallest-residual one is returned unchecked); accepted only if its residual rms is below
 ``max_rms_m`` with at least one redundant satellite (n >= 6); with n = 5 there is no
 check and the fix is flagged ``checked = False``.
 """
@@ -263,7 +264,7 @@ def _coarse_time_fix(nav, sats, code_phase_chips, week, sow_approx, r_approx, ch
         sol["start"] = s0
         if best is None or rms < best["rms"]:
             best = sol
-        if len(sats) >= 6 and rms < max_rms_m and grid_radius_m == 0.0:
+        if len(sats) >= 6 and rms < max_rms_m:       # nearest consistent start wins
             break
     if best is None:
         nanv = np.full(3, np.nan)
