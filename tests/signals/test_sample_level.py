@@ -260,3 +260,24 @@ def test_aided_narrow_loop_keeps_lock_at_7g():
     assert np.max(np.abs(d_aided)) < 0.1, np.max(np.abs(d_aided))
     assert np.max(np.abs(d_unaided)) > 0.24
     assert np.max(np.abs(d_wide)) < 0.15, np.max(np.abs(d_wide))
+
+
+def test_longer_coherent_integration_gains(rng):
+    """4-ms coherent blocks (bit-aligned here) x 3 against 1 ms x 12 on the same 12 ms of
+    a 37 dB-Hz signal: the per-block SNR S/K - 1 = C/N0 T_c is 4x larger (20 against 5;
+    same bin scallop, 62.5- against 250-Hz steps) and both find the right code phase."""
+    truth = scenario(12, 37.0, rng)
+    x = synthesize(truth, PRNS, FS, FIF, T, rng, n_samples=int(12 * T * FS))
+    rec = Recording(x.astype(np.float32), FS, FIF)
+    f = truth.doppler_hz[0, 0]
+    c4 = acquire(rec, AcqConfig(coherent_ms=4, noncoherent=3, prns=(PRNS[0],), doppler_center_hz=f,
+                                doppler_max_hz=250.0, doppler_step_hz=62.5))
+    c1 = acquire(rec, AcqConfig(coherent_ms=1, noncoherent=12, prns=(PRNS[0],), doppler_center_hz=f,
+                                doppler_max_hz=250.0, doppler_step_hz=250.0))
+    p0, _ = start_from_truth(truth, 0)
+    for r in (c4, c1):
+        assert r.detected[0]
+        assert abs((r.code_phase_chips[0] - p0 + 511.5) % 1023 - 511.5) < 0.1
+    snr4 = c4.metric[0] / 3 - 1
+    snr1 = c1.metric[0] / 12 - 1
+    assert 2.5 < snr4 / snr1 < 6.0, (snr4, snr1)
