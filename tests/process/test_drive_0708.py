@@ -59,7 +59,7 @@ def test_drive_0708_outages(drive):
     o = drive.stats["outage"]
     assert len(o["windows"]) == 11 and o["forward_n_windows"] == 11
     rec = drive.forward
-    assert np.all(rec.nmeas[drive.withheld] == 0)                          # GNSS withheld in the windows
+    assert not np.isfinite(rec.innov[drive.withheld]).any()                # GNSS withheld in the windows
     # issue target 3 m (the author's filter: 6.3 m as configured, 4.8 m with its NHC)
     assert o["forward_mean_h_m"] < 3.0
     assert o["smoothed_mean_h_m"] < 0.3 and max(w["smoothed_h_m"] for w in o["windows"]) < 0.3

@@ -106,7 +106,8 @@ def outage_stats(res, skip_s: float = 0.0) -> dict:
     lever = np.asarray(res.config.filter.lever_arm, float)
     sow_ep = res.sow0 + rec.meas_idx * res.T
     wh = res.withheld if res.withheld is not None else np.zeros(sow_ep.size, bool)
-    m = (~wh) & (rec.nmeas > 0) & (sow_ep >= sow_ep[0] + skip_s)
+    gnss_upd = np.any(rec.accepted & np.isfinite(rec.innov), axis=(1, 2))   # a GNSS row accepted (not NHC)
+    m = (~wh) & gnss_upd & (sow_ep >= sow_ep[0] + skip_s)
     for a, b in windows:
         m &= ~((sow_ep >= a) & (sow_ep <= b))
     if m.any():

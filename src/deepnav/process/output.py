@@ -67,7 +67,7 @@ def _write_pos_files(res, tmp):
     L = rec.layout
     lever = np.asarray(res.config.filter.lever_arm, float)
     sow = res.sow0 + rec.meas_idx * res.T
-    q = np.where(rec.nmeas > 0, 1, 5)
+    q = np.where(np.any(rec.accepted & np.isfinite(rec.innov), axis=(1, 2)), 1, 5)   # GNSS rows, not NHC
     hdr = [f" deepnav process '{res.config.name}': antenna position (IMU + C_eb lever arm), "
            "Q=1 GNSS update, Q=5 coasting"]
 
