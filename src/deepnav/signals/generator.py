@@ -31,11 +31,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from deepnav.constants import C_LIGHT
 from deepnav.signals import _kernels as kn
 from deepnav.signals.acquisition import GPS_CA, Signal
 from deepnav.tracking.channel import SignalTruth
 
-__all__ = ["synthesize", "quantize", "synthesize_reference"]
+__all__ = ["synthesize", "quantize", "synthesize_reference", "truth_from_table"]
 
 _CLIP_SIGMA = {1: 1.0, 2: 2.0, 4: 3.0, 8: 4.0, 16: 4.0}
 
@@ -105,3 +106,45 @@ def quantize(x: np.ndarray, bits: int, fs: float) -> np.ndarray:
     if np.iscomplexobj(x):
         return (q(x.real) + 1j * q(x.imag)).astype(np.complex64)
     return q(x).astype(np.float32)
+
+
+def truth_from_table(table, t_start: float, duration: float, T: float = 1e-3,
+                     signal: Signal = GPS_CA) -> tuple[list, SignalTruth]:
+    """The deep loop's signal table (``deepnav.deep.SignalTable``: code and carrier
+    pseudoranges ``pr_code``/``pr_phase`` (m, receiver clock included, carrier advanced by
+    the ionosphere), ``cn0_dbhz``, ``visible`` on the aiding grid t = g / rate_hz, data
+    ``bits`` per 20 ms from t = 0) resampled to the coherent intervals of
+    [t_start, t_start + duration): cubic splines through the grid give the edge values, then
+
+        tau_k = pr_code(t_mid,k) / L_chip,  phase_k = -pr_phase(t_mid,k) / lambda,
+        f_D,k = -(pr_phase(t_k+1) - pr_phase(t_k)) / (lambda T)
+
+    (mid values by the edge mean, as :func:`deepnav.tracking.channel.truth_from_range`),
+    C/N0 linear in time and set to -inf dB-Hz (no signal) where not visible. Returns
+    (PRNs, SignalTruth) for the satellites of ``signal``'s system visible at t_start;
+    the samples' time origin is t_start."""
+    from scipy.interpolate import CubicSpline
+    lam = C_LIGHT / signal.carrier_hz
+    lc = C_LIGHT / signal.chip_rate
+    sys_letter = "G" if signal.name == "gps_ca" else "C"
+    g = np.arange(table.pr_code.shape[0]) / table.rate_hz
+    K = int(round(duration / T))
+    te = t_start + T * np.arange(K + 1)
+    if te[0] < g[0] or te[-1] > g[-1]:
+        raise ValueError(f"window [{t_start}, {t_start + duration}] s outside the table [0, {g[-1]}] s")
+    i0 = int(np.floor(t_start * table.rate_hz + 1e-9))
+    cols = [j for j, s in enumerate(table.sats) if str(s).startswith(sys_letter) and table.visible[i0, j]]
+    if not cols:
+        raise ValueError(f"no {signal.name} satellite visible at t = {t_start} s")
+    code = CubicSpline(g, table.pr_code[:, cols])(te)
+    carr = CubicSpline(g, table.pr_phase[:, cols])(te)
+    tm = 0.5 * (te[1:] + te[:-1])
+    cn0 = np.stack([np.interp(tm, g, table.cn0_dbhz[:, j]) for j in cols], axis=1)
+    vis = np.stack([np.interp(tm, g, table.visible[:, j].astype(float)) > 0.5 for j in cols], axis=1)
+    cn0 = np.where(vis, cn0, -np.inf)
+    kb = np.minimum((tm / 0.02).astype(int), table.bits.shape[1] - 1)
+    bits = table.bits[np.asarray(cols)][:, kb].T
+    mid_c = 0.5 * (code[1:] + code[:-1])
+    mid_p = 0.5 * (carr[1:] + carr[:-1])
+    prns = [int(str(table.sats[j])[1:]) for j in cols]
+    return prns, SignalTruth(mid_c / lc, -mid_p / lam, -(carr[1:] - carr[:-1]) / (lam * T), cn0, bits)
