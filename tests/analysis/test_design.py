@@ -55,6 +55,10 @@ def test_tiny_search_and_scenario_file(tmp_path):
     assert res.n_global == 2 * cls.dim * 2 and res.n_local >= 1
     assert len(res.history) == res.n_global + res.n_local
     best = min(h["objective"] for h in res.history)
+    inside = [h["objective"] for h in res.history if h.get("violation", 1.0) == 0.0]
+    outside = [h["objective"] for h in res.history if h.get("violation", 1.0) > 0.0]
+    assert inside and outside
+    assert min(outside) > max(inside)      # a flight outside the limits never wins
     assert res.metrics["objective"] == pytest.approx(best)
     assert res.metrics["objective"] == pytest.approx(max(res.metrics["s_x_3sigma_30s"] / 2e-5,
                                                          res.metrics["k2_x_3sigma_30s"] / 1e-7)) \

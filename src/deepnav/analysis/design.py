@@ -19,8 +19,10 @@ Objective (minimax over the targets)::
     J(z) = max_i  3 sigma_i(t_i) / bound_i   + penalty(z)
 
 ``J < 1`` means every target 3-sigma is below its bound: a consistent filter can
-support the claims. ``penalty = 10 + violation`` for a candidate outside the class's
-limits (peak specific force, jerk, powered time, impact before the end). Search:
+support the claims. A candidate outside the class's limits (peak specific force, jerk,
+powered time, impact before the end) scores ``P (1 + violation)`` with ``P`` twice the
+largest prior ratio ``3 sigma_i(0) / bound_i``, so that it is worse than any candidate
+inside the limits (without instrument process noise no sigma ends above its prior). Search:
 ``scipy.optimize.differential_evolution`` (global, Latin-hypercube start, fixed seed)
 then ``scipy.optimize.minimize`` (Powell, bounded) from its best point.
 """
@@ -133,6 +135,11 @@ class DesignProblem:
         for tg in self.targets:
             if tg.label not in L.labels:
                 raise ValueError(f"design target {tg.label!r} is not a state of layout {L.blocks}")
+        # any candidate outside the limits must score worse than every candidate inside:
+        # twice the prior's ratio (no flight ends above its prior sigma without process noise)
+        from ..estimation.engine import initial_covariance
+        s0 = np.sqrt(np.diag(initial_covariance(self.scenario.filter, self.scenario.imu)))
+        self.penalty = 2.0 * max(3.0 * s0[L.labels.index(tg.label)] / tg.bound for tg in self.targets)
 
     # ------------------------------------------------------------------ one candidate
     def covariance(self, params, cfg=None, spec=None, prr_scale=1.0, rate=None, sat_keep=None):
@@ -159,7 +166,8 @@ class DesignProblem:
         if hmin == hmin and hmin < 0.0:
             viol += 1.0 + min(1.0, -hmin / 1e5)
         out.update(peak_g=ff.f_peak / G0, jerk_peak=ff.jerk_peak, t_powered=t_pow, h_min=hmin,
-                   ratio=ratio, violation=viol, objective=ratio if viol == 0.0 else 10.0 + viol,
+                   ratio=ratio, violation=viol,
+                   objective=ratio if viol == 0.0 else self.penalty * (1.0 + viol),
                    mean_sats=float(np.mean(cr.nsat)))
         return out
 
@@ -167,7 +175,7 @@ class DesignProblem:
         try:
             r = self.evaluate_params(self.cls.params(z))
         except (ValueError, FloatingPointError) as e:        # an impossible candidate
-            r = {"objective": 20.0, "error": str(e)}
+            r = {"objective": 3.0 * self.penalty, "error": str(e)}
         self.history.append({"z": np.array(z, dtype=float), **r})
         return float(r["objective"])
 
