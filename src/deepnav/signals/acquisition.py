@@ -237,13 +237,15 @@ def _acquire_at(rec: Recording, cfg: AcqConfig, refine: bool = True) -> AcqResul
         # expected delay change of block k: code period shrinks by (1 + fd/fc)
         per = samples_per_period / (1.0 + fd / sig.carrier_hz)
         shifts = np.rint(np.arange(K) * (N - M * per)).astype(int)
-        for i in range(len(prns)):
-            Y = sfft.ifft(X * creps[i][None, :], axis=1)
-            P = (Y.real ** 2 + Y.imag ** 2).astype(np.float32)
-            acc = S[i, j]
+        for i0p in range(0, len(prns), 8):              # PRNs in batches of 8 (memory)
+            Y = sfft.ifft(X[None, :, :] * creps[i0p:i0p + 8, None, :], axis=-1)
+            P = Y.real ** 2 + Y.imag ** 2
+            if not shifts.any():
+                S[i0p:i0p + 8, j] = P.sum(axis=1)
+                continue
             for k in range(K):
                 # block k sees the code start at m0 - k (N - M per): sample it there
-                acc += np.roll(P[k], shifts[k])
+                S[i0p:i0p + 8, j] += np.roll(P[:, k], shifts[k], axis=-1)
     mask = None
     if cfg.code_center_chips is not None and cfg.code_halfwidth_chips < 0.5 * sig.code_len:
         rate_c = sig.chip_rate * (1.0 + cfg.doppler_center_hz / sig.carrier_hz)
