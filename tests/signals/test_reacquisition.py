@@ -59,3 +59,22 @@ def test_aided_reacquires_faster_after_outage_at_7g():
     assert aided["reacquired"] == 1.0 and aided["max_s"] <= 0.03
     assert unaided["median_s"] > 2 * aided["median_s"]
     assert aided["cells"] < 20 and unaided["cells"] > 100000
+
+
+def test_false_alarm_rate_on_noise():
+    """Pure complex white noise at 2 samples a chip, 3 Doppler bins: over 300 searches the
+    stated P_fa = 0.05 per search is not exceeded (the threshold treats the N_cells as
+    independent: conservative for correlated neighbours) and not absurdly conservative."""
+    from deepnav.signals.frontend import Recording
+    rng = np.random.default_rng(42)
+    fs, K = 2.046e6, 4
+    n = int(fs * 1e-3) * K
+    alarms = 0
+    for _ in range(300):
+        x = (rng.standard_normal(n) + 1j * rng.standard_normal(n)).astype(np.complex64)
+        rec = Recording(x, fs, 0.0)
+        r = acquire(rec, AcqConfig(noncoherent=K, prns=(7,), doppler_max_hz=500.0, p_fa=0.05))
+        alarms += int(r.detected[0])
+    assert alarms <= 0.05 * 300 + 2 * np.sqrt(0.05 * 0.95 * 300), alarms       # <= 22
+    print(f"false alarms {alarms}/300 at P_fa 0.05")
+    assert alarms >= 3                                                           # not absurdly conservative
