@@ -31,7 +31,15 @@ sums ``du = sum [C_mb dv'_k]_h`` (sculling-corrected), ``A = sum [C_mb]_hh dt_k`
     psi+ = psi - b_gz T;  b_gz, a, c: random walks
 
 and its Jacobian ``F`` (rows v: ``[I, R'(du - A a), -R' B, -R A, -T I]``). Process noise:
-``Q_v = vrw^2 T I + q_a T^3/3``, ``Q_psi = arw^2 T``, ``Q_bgz = q_g T``, ``Q_a = Q_c = q_a T``.
+``Q_v = vrw^2 T I + q_a T^3/3``, ``Q_psi = arw^2 T``, ``Q_bgz = q_g T``, ``Q_a = q_a T`` and
+``Q_c = (q_a + (g s_gh)^2 tau_t) T``: the horizontal gyro bias ``s_gh`` tilts the frame ``m``
+at a steady rate, so ``c`` ramps by ``g s_gh`` per second in a direction that turns with the
+body; a random walk of that density matches the ramp's spread after ``tau_t`` seconds (an
+approximation that keeps the state small; the ramp itself is not estimated). Turns add
+the gyro scale-factor and misalignment errors as independent increments per step:
+``Q_psi += (s_sf |dpsi|)^2`` (``|dpsi|`` the rotation about the vertical in the step) and
+``Q_c += (g s_mis |dtheta|)^2`` (the tilt a misaligned gyro gives over a rotation
+``|dtheta|``).
 Measurement: GNSS horizontal velocity ``z = v + w``, ``H = [I2, 0]``, ``R = sigma_v^2 I``.
 
 Gaussian sum
@@ -76,7 +84,10 @@ class HeadingSearchConfig:
     initial); ``accel_sigma`` m/s^2 (body-fixed horizontal accelerometer error, initial);
     ``level_sigma`` m/s^2 (level-frame error: ``g`` times the levelling error); ``arw``
     rad/sqrt(s), ``vrw`` m/s/sqrt(s); ``q_gyro`` rad^2/s^3 and ``q_accel`` (m/s^2)^2/s
-    random-walk densities; ``handover_sigma`` rad; ``min_epochs``; ``prune`` relative
+    random-walk densities; ``gyro_bias_h_sigma`` rad/s horizontal gyro bias (None: as
+    ``gyro_bias_sigma``) and ``tilt_tau`` s for the level-frame error's process noise;
+    ``gyro_sf_sigma``, ``gyro_mis_sigma`` (rad) gyro scale factor and misalignment;
+    ``handover_sigma`` rad; ``min_epochs``; ``prune`` relative
     weight; ``max_step`` s of IMU data per propagation step (splits long GNSS gaps)."""
 
     n_hyp: int = 24
@@ -88,6 +99,10 @@ class HeadingSearchConfig:
     vrw: float = 0.005
     q_gyro: float = 1e-8
     q_accel: float = 1e-5
+    gyro_bias_h_sigma: float | None = None
+    tilt_tau: float = 10.0
+    gyro_sf_sigma: float = 1e-3
+    gyro_mis_sigma: float = 1e-3
     handover_sigma: float = 3.0 * math.pi / 180
     min_epochs: int = 3
     prune: float = 1e-9
@@ -260,6 +275,10 @@ def search_heading(dtheta_b, dv_b, dt, i_epoch, v_ne, *, roll0: float = 0.0, pit
     hist = {k: [] for k in ("t", "yaw", "sigma", "n_alive", "w_max")}
     hand = None
     max_n = max(1, int(round(cfg.max_step / float(np.median(dts)))))
+    rot_v = np.concatenate([[0.0], np.cumsum(np.abs(np.einsum("nj,nj->n", Cm[:, 2, :], dth)))])
+    rot_all = np.concatenate([[0.0], np.cumsum(np.linalg.norm(dth, axis=1))])
+    s_gh = cfg.gyro_bias_sigma if cfg.gyro_bias_h_sigma is None else cfg.gyro_bias_h_sigma
+    q_c = cfg.q_accel + (9.81 * s_gh) ** 2 * cfg.tilt_tau
 
     def propagate(X, P, a, b):
         """Samples a..b-1 (interval from end of sample a-1 to end of b-1)."""
@@ -279,8 +298,11 @@ def search_heading(dtheta_b, dv_b, dt, i_epoch, v_ne, *, roll0: float = 0.0, pit
         F[:, 0:2, 4:6] = -R @ A
         F[:, 0:2, 6:8] = -T * np.eye(2)
         F[:, 2, 3] = -T
+        rot = rot_v[b] - rot_v[a]                   # |rotation| about the vertical, about all axes
+        rtot = rot_all[b] - rot_all[a]
         Q = np.diag([cfg.vrw ** 2 * T + cfg.q_accel * T ** 3 / 3] * 2
-                    + [cfg.arw ** 2 * T, cfg.q_gyro * T] + [cfg.q_accel * T] * 4)
+                    + [cfg.arw ** 2 * T + (cfg.gyro_sf_sigma * rot) ** 2, cfg.q_gyro * T]
+                    + [cfg.q_accel * T] * 2 + [q_c * T + (9.81 * cfg.gyro_mis_sigma * rtot) ** 2] * 2)
         Pn = F @ P @ np.swapaxes(F, 1, 2) + Q
         return Xn, Pn
 
