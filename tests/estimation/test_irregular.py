@@ -13,13 +13,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from deepnav.constants import C_LIGHT, OMEGA_E
-from deepnav.earth import dcm_en_ned, geodetic_to_ecef, gravitation
+from deepnav.constants import C_LIGHT
+from deepnav.earth import dcm_en_ned, geodetic_to_ecef
 from deepnav.estimation.engine import FilterConfig, FilterSession, LooseEpochs, NavInit, run_filter
 from deepnav.estimation.layout import StateLayout
 from deepnav.estimation.smoother import rts_smooth, run_recording_filter
-from deepnav.frames import W_IE_E
-from deepnav.ins.strapdown import strapdown_e
+from deepnav.ins.strapdown import earth_fixed_increments, strapdown_e
 
 LAT, LON, H = np.radians(45.0), np.radians(10.0), 100.0
 T_NOM = 1.0 / 150.0          # nominal rate of the log (the header's)
@@ -30,10 +29,7 @@ def earth_fixed(dt, yaw=0.3):
     r = np.asarray(geodetic_to_ecef(LAT, LON, H), float)
     c, s = np.cos(yaw), np.sin(yaw)
     C_eb = dcm_en_ned(LAT, LON) @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
-    g = gravitation(r) + np.array([OMEGA_E ** 2 * r[0], OMEGA_E ** 2 * r[1], 0.0])
-    f_b = C_eb.T @ (-g)
-    w_b = C_eb.T @ W_IE_E
-    return r, C_eb, np.outer(dt, w_b), np.outer(dt, f_b)
+    return (r, C_eb) + earth_fixed_increments(r, C_eb, dt)
 
 
 def jitter(n, rng):

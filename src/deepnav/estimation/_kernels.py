@@ -8,6 +8,7 @@ import numpy as np
 from numba import njit
 
 from ..ins._kernels import comp_mats, mech_step, quat_left_rotvec, quat_to_dcm_nb
+from .constraints import nhc_row, zaru_row, zupt_row
 from .error_model import build_F_nb
 from .measurements import tight_predict_k_nb
 
@@ -318,6 +319,7 @@ def run_filter(frame_id, dth_m, dv_m, T, dts, cov_steps,
                nav_s, cnt_s, P, x, qpsd, clk_q2,
                pidx, ipos, ivel, iatt, iclk, ptr, cols,
                meas_idx, mode, sat_pos, sat_vel, pr, prr, pr_sig, prr_sig, ch_ok, sys_idx, isb_s,
+               c_kind, c_sig, c_res, c_var, c_acc,
                loose_z, loose_sig, gate, closed_loop, lever_b,
                out_idx, out_q, out_v, out_r, out_clk, out_p, out_isb, out_x, out_sig,
                innov, innov_s, accepted, nis, nmeas, pout_idx, out_P,
@@ -340,7 +342,11 @@ def run_filter(frame_id, dth_m, dv_m, T, dts, cov_steps,
     ``record``: at each epoch store P^-, P^+, Phi, dx and the corrected nominal.
     ``sys_idx (K, M)`` system index of each satellite column, ``isb_s (5,)`` state index of
     each system's inter-system bias (-1: none): its pseudorange is predicted with
-    ``rho + isb[sys]`` and its row has a 1 in that state's column."""
+    ``rho + isb[sys]`` and its row has a 1 in that state's column.
+    Constraints (:mod:`deepnav.estimation.constraints`): ``c_kind (K,)`` bit mask per
+    epoch (ZUPT 1, ZARU 2, NHC 4), ``c_sig (3,)`` their sigmas, residual / variance /
+    accepted flag of each scalar into ``c_res, c_var, c_acc (K, 8)``; sequential scalar
+    Joseph updates after the epoch's batch update, before the feedback."""
     n = P.shape[0]
     K = meas_idx.shape[0]
     M = sat_pos.shape[1]
@@ -411,6 +417,11 @@ def run_filter(frame_id, dth_m, dv_m, T, dts, cov_steps,
     w_eb = np.empty(3)
     wl = np.empty(3)
     hatt = np.empty(3)
+    hidx = np.zeros(8, dtype=np.int64)
+    hval = np.zeros(8)
+    Ph = np.empty(n)
+    Kg = np.empty(n)
+    Tc_last = T
     s_acc = cnt_s[0]  # IMU samples since the last covariance propagation
     t_acc = nav_s[54]  # their total duration (irregular sampling)
     jo = cnt_s[1]     # next output slot
@@ -435,6 +446,7 @@ def run_filter(frame_id, dth_m, dv_m, T, dts, cov_steps,
         has_out = jo < nout and out_idx[jo] == k
         if s_acc > 0 and (s_acc >= cov_steps or has_meas or has_out):
             Tc = s_acc * T if uniform else t_acc
+            Tc_last = Tc
             for i in range(3):
                 f_acc[i] /= Tc
                 w_acc[i] /= Tc
@@ -618,6 +630,31 @@ def run_filter(frame_id, dth_m, dv_m, T, dts, cov_steps,
                 innov[km, ch, kind] = res_b[a]
                 innov_s[km, ch, kind] = s_b[a]
                 accepted[km, ch, kind] = ok_b[a]
+            ck = c_kind[km]
+            if ck != 0:
+                quat_to_dcm_nb(q, C)
+                for a in range(8):
+                    nh = 0
+                    nu = 0.0
+                    Rc = 0.0
+                    if a < 3 and (ck & 1) != 0:
+                        nh, nu = zupt_row(a, v, ivel, hidx, hval)
+                        Rc = c_sig[0] ** 2
+                    elif 3 <= a < 6 and (ck & 2) != 0:
+                        nh, nu = zaru_row(a - 3, C, w_last, w_ie_n, pidx, iatt, hidx, hval)
+                        Rc = c_sig[1] ** 2 + qpsd[iatt] / Tc_last
+                    elif a >= 6 and (ck & 4) != 0:
+                        nh, nu = nhc_row(a - 5, C, v, ivel, iatt, hidx, hval)
+                        Rc = c_sig[2] ** 2
+                    if nh == 0:
+                        continue
+                    res, Sc, okc = joseph_scalar(P, x, hidx, hval, nh, nu, Rc, Ph, Kg, gate)
+                    c_res[km, a] = res
+                    c_var[km, a] = Sc
+                    c_acc[km, a] = okc
+                    if okc:
+                        cnt += 1
+                        nis_k += res * res / Sc
             nis[km] = nis_k
             nmeas[km] = cnt
             if record:

@@ -44,6 +44,7 @@ from ..imu.grades import ImuSpec
 from ..imu.model import PARAM_NAMES
 from . import _kernels as K
 from .error_model import sparsity_pattern
+from .constraints import N_SLOTS
 from .layout import SYSTEMS, StateLayout, system_of
 
 __all__ = ["FilterConfig", "GnssEpochs", "LooseEpochs", "NavInit", "FilterResult", "FilterSession", "run_filter",
@@ -72,6 +73,10 @@ class FilterConfig:
     # PSD of their random walk
     isb_sigma: float = 100.0         # m
     isb_rw: float = 0.0              # m^2/s
+    # constraint pseudo-measurements (estimation/constraints.py), 1-sigma
+    zupt_sigma: float = 0.02         # m/s, each ECEF velocity component at rest
+    zaru_sigma: float = 1e-5         # rad/s, each body rate component at rest (+ ARW^2 / Tc)
+    nhc_sigma: float = 0.1           # m/s, body lateral and vertical velocity of a land vehicle
 
     def __post_init__(self):
         if self.frame not in ("l", "e"):
@@ -185,6 +190,10 @@ class FilterResult:
     P_hist: np.ndarray         # (Jp,n,n) full covariance at those samples
     meas_t: np.ndarray | None = None   # (K,) s since the start, time of each measurement epoch
     isb: np.ndarray | None = None      # (J,5) m, inter-system biases per system index G E C R J
+    cons_kind: np.ndarray | None = None  # (K,) constraint bit mask applied at each epoch (0: none)
+    cons_res: np.ndarray | None = None   # (K,8) constraint residuals: ZUPT x y z (m/s), ZARU x y z (rad/s), NHC y z (m/s)
+    cons_var: np.ndarray | None = None   # (K,8) their predicted variances
+    cons_acc: np.ndarray | None = None   # (K,8) accepted by the gate
 
     def param(self, name: str) -> np.ndarray:
         return self.params[:, PARAM_NAMES.index(name)]
@@ -257,6 +266,35 @@ def sample_intervals(dt, N: int, T: float):
         i = int(np.argmax(bad))
         raise ValueError(f"dt: sample intervals must be finite and > 0 s; sample {i} has {d[i]!r}")
     return d, np.concatenate([[0.0], np.cumsum(d)])
+
+
+def _with_constraints(arrs, cons, lo: int, hi: int, cfg):
+    """Merge constraint epochs into the kernel arrays of a batch: the epoch list becomes
+    the union of both index sets; rows added for constraint-only epochs carry no
+    measurement (ok False, sigmas 0, whitening 0). Returns (arrays, c_kind (K,))."""
+    midx = arrs[1]
+    if cons is None or np.asarray(cons.idx).size == 0:
+        return arrs, np.zeros(midx.size, np.int64)
+    if cfg.frame != "e":
+        raise ValueError("constraint updates (ZUPT, ZARU, NHC) need the ECEF frame ('e')")
+    cidx = np.asarray(cons.idx, dtype=np.int64)
+    if cidx[0] < lo or cidx[-1] > hi:
+        raise ValueError(f"constraint epochs: IMU sample indices must be in [{lo}, {hi}]")
+    u = np.union1d(midx, cidx)
+    if u.size == midx.size:
+        out = list(arrs)
+    else:
+        pm = np.searchsorted(u, midx)
+        out = list(arrs)
+        out[1] = u
+        for j in (2, 3, 4, 5, 6, 7, 8, 9, 10, 12):
+            a = arrs[j]
+            b = np.zeros((u.size,) + a.shape[1:], dtype=a.dtype)
+            b[pm] = a
+            out[j] = b
+    ck = np.zeros(u.size, np.int64)
+    ck[np.searchsorted(u, cidx)] = np.asarray(cons.kind, dtype=np.int64)
+    return tuple(out), ck
 
 
 def _meas_arrays(meas, cfg, L, N_hint=None, diag_loose=False):
@@ -383,18 +421,26 @@ class FilterSession:
     def compensation(self):
         return self.nav_s[12:39].copy()
 
-    def advance(self, k_end: int, meas=None):
-        """Process IMU samples ``self.k + 1 .. k_end`` and the epochs of ``meas`` in that span."""
+    def advance(self, k_end: int, meas=None, constraints=None):
+        """Process IMU samples ``self.k + 1 .. k_end`` and the epochs of ``meas`` and of
+        ``constraints`` (:class:`deepnav.estimation.constraints.ConstraintEpochs`) in that
+        span. A constraint at a sample without measurements makes an epoch of its own
+        (recorded like the others); the results' epoch list is the union."""
         cfg, L = self.cfg, self.L
         k_end = int(k_end)
         if not (self.k < k_end <= self.N):
             raise ValueError(f"advance: k_end must be in ({self.k}, {self.N}], got {k_end}")
-        (mode, midx, sp, sv, pr, prr, prs, prrs, ok, lz, ls, M, sysi) = _meas_arrays(meas, cfg, L,
-                                                                                diag_loose=self.record)
-        if midx.size and (np.any(np.diff(midx) <= 0) or midx[0] <= max(self.k, 0) or midx[-1] > k_end):
-            raise ValueError("measurement epochs: IMU sample indices must be strictly increasing in "
-                             f"[{max(self.k, 0) + 1}, {k_end}]")
+        arrs = _meas_arrays(meas, cfg, L, diag_loose=self.record)
+        midx = arrs[1]
+        lo = max(self.k, 0) + 1
+        if midx.size and (np.any(np.diff(midx) <= 0) or midx[0] < lo or midx[-1] > k_end):
+            raise ValueError(f"measurement epochs: IMU sample indices must be strictly increasing in [{lo}, {k_end}]")
+        arrs, ckind = _with_constraints(arrs, constraints, lo, k_end, cfg)
+        (mode, midx, sp, sv, pr, prr, prs, prrs, ok, lz, ls, M, sysi) = arrs
         Kn = midx.size
+        c_res, c_var = np.full((Kn, N_SLOTS), np.nan), np.full((Kn, N_SLOTS), np.nan)
+        c_acc = np.zeros((Kn, N_SLOTS), dtype=np.bool_)
+        c_sig = np.array([cfg.zupt_sigma, cfg.zaru_sigma, cfg.nhc_sigma], dtype=float)
         n = L.n
         innov, innov_s = np.full((Kn, M, 2), np.nan), np.full((Kn, M, 2), np.nan)
         accepted = np.zeros((Kn, M, 2), dtype=np.bool_)
@@ -407,13 +453,15 @@ class FilterSession:
         K.run_filter(fid, self.dth, self.dv, self.T, self.dts, self.cov_steps, r0_i, C_il, r0_n, w_ie_n,
                      self.nav_s, self.cnt_s, self.P, self.x, self.qpsd, self.q2,
                      L.param_index, L.start("pos"), L.start("vel"), L.start("att"), L.start("clock"),
-                     self.ptr, self.cols, midx, mode, sp, sv, pr, prr, prs, prrs, ok, sysi, L.isb_index, lz, ls,
+                     self.ptr, self.cols, midx, mode, sp, sv, pr, prr, prs, prrs, ok, sysi, L.isb_index,
+                     ckind, c_sig, c_res, c_var, c_acc, lz, ls,
                      float(cfg.gate), bool(cfg.closed_loop), self.lever_b, self.out_idx, self.out_q, self.out_v,
                      self.out_r, self.out_clk, self.out_p, self.out_isb, self.out_x, self.out_sig, innov, innov_s,
                      accepted, nis,
                      nmeas, self.pout_idx, self.out_P, self.record, self.Phi, *rec, self.k + 1, k_end)
         self.k = k_end
-        self._batches.append((midx, innov, innov_s, accepted, nis, nmeas) + (rec if self.record else ()))
+        self._batches.append((midx, innov, innov_s, accepted, nis, nmeas, ckind, c_res, c_var, c_acc)
+                             + (rec if self.record else ()))
         return innov, innov_s, accepted, nis, nmeas
 
     def result(self) -> FilterResult:
@@ -456,6 +504,13 @@ class FilterSession:
         accepted = cat(3, False)
         nis = np.concatenate([b[4] for b in self._batches]) if self._batches else np.zeros(0)
         nmeas = np.concatenate([b[5] for b in self._batches]) if self._batches else np.zeros(0, np.int64)
+
+        def cat2(i, shape, fill, dtype):
+            # batches written by other drivers (federated.py) may carry no constraint arrays
+            parts = [b[i] if len(b) > i else np.full((b[0].size,) + shape[1:], fill, dtype) for b in self._batches]
+            return np.concatenate(parts) if parts else np.zeros(shape, dtype)
+        cons = (cat2(6, (0,), 0, np.int64), cat2(7, (0, N_SLOTS), np.nan, float),
+                cat2(8, (0, N_SLOTS), np.nan, float), cat2(9, (0, N_SLOTS), False, bool))
         if innov.ndim == 1:
             innov = innov.reshape(0, Mmax, 2)
             innov_s = innov_s.reshape(0, Mmax, 2)
@@ -463,19 +518,23 @@ class FilterSession:
         oi = self.out_idx[sl]
         return FilterResult(L, cfg.frame, cfg.closed_loop, oi, self.t_samples[oi], C, out_v, out_r, out_clk,
                             params, out_x, self.out_sig[sl].copy(), midx, innov, innov_s, accepted, nis, nmeas,
-                            self.P.copy(), self.pout_idx[:Jp], self.out_P[:Jp].copy(), self.t_samples[midx], isb)
+                            self.P.copy(), self.pout_idx[:Jp], self.out_P[:Jp].copy(), self.t_samples[midx], isb,
+                            *cons)
 
 
 def run_filter(frame: LaunchFrame | None, dtheta_m, dv_m, T: float, init: NavInit, cfg: FilterConfig,
                spec: ImuSpec | None, meas: GnssEpochs | LooseEpochs | None,
-               P0: np.ndarray | None = None, p_rate_hz: float = 1.0, *, dt=None, lever_b=None) -> FilterResult:
+               P0: np.ndarray | None = None, p_rate_hz: float = 1.0, *, dt=None, lever_b=None,
+               constraints=None) -> FilterResult:
     """Run the engine over N raw IMU increments ``(N,3)`` (rad, m/s) of nominal interval
     ``T`` s; the full covariance is stored at ``p_rate_hz`` (for NEES and observability
     analysis). ``dt`` (N,) s: the actual interval of each sample (irregular logs; None =
-    every interval ``T``); ``lever_b`` (3,) m, IMU to antenna in body axes (None = 0)."""
+    every interval ``T``); ``lever_b`` (3,) m, IMU to antenna in body axes (None = 0);
+    ``constraints``: :class:`deepnav.estimation.constraints.ConstraintEpochs` (ZUPT, ZARU,
+    NHC at flagged samples; frame 'e')."""
     ses = FilterSession(frame, dtheta_m, dv_m, T, init, cfg, spec, P0, p_rate_hz, dt=dt, lever_b=lever_b)
     if meas is not None and meas.idx.size and (np.any(np.diff(meas.idx) <= 0) or meas.idx[0] < 1
                                                or meas.idx[-1] > ses.N):
         raise ValueError("measurement epochs: IMU sample indices must be strictly increasing in [1, N]")
-    ses.advance(ses.N, meas)
+    ses.advance(ses.N, meas, constraints)
     return ses.result()

@@ -112,6 +112,10 @@ class RecordedPass:
     t_samples: np.ndarray | None = None   # (N+1,) s, end time of each IMU sample from the start
     ep_isb: np.ndarray | None = None      # (K,5) m inter-system biases (G E C R J) at the epochs
     isb: np.ndarray | None = None         # (J,5) m at the output rate
+    cons_kind: np.ndarray | None = None   # (K,) constraints applied per epoch (see FilterResult)
+    cons_res: np.ndarray | None = None
+    cons_var: np.ndarray | None = None
+    cons_acc: np.ndarray | None = None
 
     closed_loop = True
 
@@ -173,12 +177,15 @@ class SmoothedResult:
 
 def run_recording_filter(frame: LaunchFrame | None, dtheta_m, dv_m, T: float, init: NavInit,
                          cfg: FilterConfig, spec: ImuSpec | None, meas: GnssEpochs | LooseEpochs,
-                         P0: np.ndarray | None = None, lever_b=(0.0, 0.0, 0.0), *, dt=None) -> RecordedPass:
+                         P0: np.ndarray | None = None, lever_b=(0.0, 0.0, 0.0), *, dt=None,
+                         constraints=None) -> RecordedPass:
     """Closed-loop forward pass over N raw increments ``(N,3)`` (rad, m/s) of nominal
     interval ``T`` s, recording what the smoother needs (module doc): the engine's own
     loop (:class:`deepnav.estimation.engine.FilterSession` with ``record=True``).
     Arguments as :func:`deepnav.estimation.engine.run_filter`; ``lever_b`` (3,) m body
-    axes; ``dt`` (N,) s the actual interval of each sample (None: all ``T``)."""
+    axes; ``dt`` (N,) s the actual interval of each sample (None: all ``T``);
+    ``constraints`` (ZUPT/ZARU/NHC epochs, :mod:`deepnav.estimation.constraints`): their
+    epochs join the record (the epoch list is the union with ``meas``)."""
     if not cfg.closed_loop:
         raise ValueError("run_recording_filter: closed loop only (FilterConfig.closed_loop=True)")
     if frame is None and cfg.frame == "l":
@@ -187,14 +194,14 @@ def run_recording_filter(frame: LaunchFrame | None, dtheta_m, dv_m, T: float, in
                         record=True)
     if meas.idx.size and (np.any(np.diff(meas.idx) <= 0) or meas.idx[0] < 1 or meas.idx[-1] > ses.N):
         raise ValueError("measurement epochs: IMU sample indices must be strictly increasing in [1, N]")
-    ses.advance(ses.N, meas)
+    ses.advance(ses.N, meas, constraints)
     res = ses.result()
     b = ses._batches[0]
-    Pm, Pp, Phi, dx, q, v, r, clk, p, isb = b[6:16]
+    Pm, Pp, Phi, dx, q, v, r, clk, p, isb = b[10:20]
     return RecordedPass(res.layout, res.frame, float(T), res.out_idx, res.t, res.C_nb, res.v, res.r, res.clk,
                         res.params, res.sigma, res.meas_idx, res.innov, res.innov_var, res.accepted, res.nis,
                         res.nmeas, Pm, Pp, Phi, dx, quat_to_dcm(q), v, r, clk, p, res.P_final, ses.lever_b,
-                        ses.t_samples, isb, res.isb)
+                        ses.t_samples, isb, res.isb, res.cons_kind, res.cons_res, res.cons_var, res.cons_acc)
 
 
 def _solve_spd(S, B):

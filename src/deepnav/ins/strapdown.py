@@ -49,7 +49,7 @@ from ..frames import LaunchFrame
 from ..imu.model import ImuErrors
 from . import _kernels as K
 
-__all__ = ["NavStates", "strapdown_l", "strapdown_e", "compensation_arrays"]
+__all__ = ["NavStates", "strapdown_l", "strapdown_e", "compensation_arrays", "earth_fixed_increments"]
 
 
 @dataclass(frozen=True)
@@ -120,3 +120,20 @@ def strapdown_e(C_eb0, v_e0, r_e0, dtheta, dv, T: float, comp: ImuErrors | None 
     K.run_nav(1, _q0(C_eb0), np.asarray(v_e0, float), np.asarray(r_e0, float), dtheta, dv, float(T),
               np.zeros(3), np.eye(3), *compensation_arrays(comp), q, v, r, _intervals(dt, n))
     return NavStates("e", q, v, r)
+
+
+def earth_fixed_increments(r_e, C_eb, dt):
+    """Exact increments ``(dtheta, dv)`` (N,3) rad, m/s of an IMU fixed on the rotating
+    Earth at ``r_e`` (3,) m ECEF with attitude ``C_eb`` (3,3), over the intervals ``dt``
+    (N,) s. In body axes the rate ``w_b = C_eb^T w_ie`` and the specific force
+    ``f_b = -C_eb^T (G(r) + w_ie x (w_ie x r))`` (G: J2..J6 gravitation) are constant, so
+    the increments are ``w_b dt_k`` and ``f_b dt_k`` whatever the partition: a closed-form
+    truth for static and irregular-sampling tests."""
+    from ..constants import OMEGA_E
+    from ..earth import gravitation
+    from ..frames import W_IE_E
+    r = np.asarray(r_e, dtype=float)
+    C = np.asarray(C_eb, dtype=float)
+    g = gravitation(r) + np.array([OMEGA_E ** 2 * r[0], OMEGA_E ** 2 * r[1], 0.0])
+    d = np.asarray(dt, dtype=float)
+    return np.outer(d, C.T @ W_IE_E), np.outer(d, C.T @ (-g))
