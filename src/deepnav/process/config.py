@@ -116,7 +116,7 @@ class InitConfig:
     """Initialization (module doc). Angles rad, speeds m/s, times s."""
 
     mode: str = "auto"              # auto | static | moving
-    heading: str = "gnss"           # gnss | gyrocompass
+    heading: str = "gnss"           # gnss | gyrocompass | search (unknown heading: ins.heading_align)
     static_speed: float = 0.3
     min_static: float = 10.0
     min_speed: float = 2.0
@@ -214,7 +214,7 @@ _SPEC = {
 }
 _CHOICES = {("imu", "format"): ("psins_mat", "psins_imu", "csv"), ("imu", "on_bad"): ("error", "bridge"),
             ("gnss", "format"): ("psins_mat", "rinex", "pos"), ("init", "mode"): ("auto", "static", "moving"),
-            ("init", "heading"): ("gnss", "gyrocompass"), ("filter", "coupling"): ("tight", "loose"),
+            ("init", "heading"): ("gnss", "gyrocompass", "search"), ("filter", "coupling"): ("tight", "loose"),
             ("filter", "layout"): ("bias17", "paper38", "nav9")}
 
 
