@@ -103,6 +103,11 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
         i = fl.start("gyro_drift")
         for a in range(3):
             P0[i + a, i + a] = min(P0[i + a, i + a], max(sg[a], 1e-7) ** 2)
+    att_ned = info.pop("_att_sigma_ned", None)
+    if att_ned is not None:            # heading search: roll, pitch, heading prior sigmas (NED) -> ECEF phi
+        from ..earth import dcm_en_ned, ecef_to_geodetic
+        C = dcm_en_ned(*ecef_to_geodetic(r0)[:2])
+        P0[fl.att, fl.att] = C @ np.diag(np.square(att_ned)) @ C.T
     windows = cfg.outage.all_windows()
     wh = in_windows(tags[eu], windows)          # epochs withheld (recorded without update)
     info["outage_windows"] = len(windows)
