@@ -13,6 +13,61 @@ from .geometry import _course
 __all__ = ["_initialize"]
 
 
+def _search_heading(cfg: ProcessConfig, log, T, spp, spp_i, usable, i_end, lat, lon, h, roll, pitch, ca):
+    """``init.heading = 'search'`` on a static start: the heading is unknown (any value).
+
+    Gyro bias from the *static* spans of the window (:func:`deepnav.ins.static_detect.detect_static`
+    with the IMU's declared noise; the whole window if none) minus the Earth rate (its
+    horizontal part needs the heading: iterated twice with the search result); then the
+    Gaussian-sum search (:func:`deepnav.ins.heading_align.search_heading`) from the last
+    static epoch over the GNSS velocities (NED) of the usable epochs, with the bias removed
+    from the gyro increments. Returns (yaw at the start (rad), gyro bias (3,), info); the
+    filter's heading prior sigma becomes the search's mixture sigma at hand-over
+    (``info['_att_sigma_ned']``, applied in NED by the run)."""
+    from ..attitude import dcm_nb_from_euler
+    from ..earth import dcm_en_ned, normal_gravity
+    from ..ins.heading_align import HeadingSearchConfig, search_heading
+    from ..ins.static_detect import StaticDetectorConfig, detect_static, span_means
+    im = cfg.imu
+    dcfg = StaticDetectorConfig.from_densities(
+        im.vrw, im.arw, log.rate_hz, g=float(normal_gravity(lat, h)), g_tol=3 * im.accel_bias + 0.05,
+        rate_tol=3 * im.gyro_bias + OMEGA_E)
+    det = detect_static(log.dtheta_b[:i_end], log.dv_b[:i_end], log.dt[:i_end], dcfg)
+    if len(det.static_spans):
+        w_s, _, t_s = span_means(log.dtheta_b, log.dv_b, log.dt, det.static_spans)
+    else:
+        w_s, t_s = ca.w_b, float(np.sum(log.dt[:i_end]))
+    w_ie_n = OMEGA_E * np.array([math.cos(lat), 0.0, -math.sin(lat)])
+    eps = np.flatnonzero(usable & (spp_i >= i_end - 1))
+    if eps.size < 3:
+        raise ValueError("init.heading = 'search': fewer than 3 GNSS velocities after the static start")
+    C_ne = dcm_en_ned(lat, lon).T
+    v_ne = (spp.v_e[eps] @ C_ne.T)[:, :2]
+    sv = np.asarray(spp.sigma)[eps, 3:5] if getattr(spp, "sigma", None) is not None else np.zeros((eps.size, 2))
+    v_sig = np.where(np.all(sv > 0, axis=1), np.sqrt(np.mean(sv ** 2, axis=1)), 0.1)
+    s_g = math.sqrt(im.arw ** 2 / max(t_s, T) + (OMEGA_E * math.cos(lat)) ** 2)
+    hcfg = HeadingSearchConfig(gyro_bias_sigma=s_g, accel_sigma=im.accel_bias, level_sigma=im.accel_bias,
+                               arw=im.arw, vrw=im.vrw, gyro_sf_sigma=im.gyro_sf, gyro_mis_sigma=im.gyro_mis)
+    yaw = 0.0
+    stop = int(spp_i[eps[-1]]) + 1
+    for _it in range(2):
+        bg = w_s - dcm_nb_from_euler(roll, pitch, yaw).T @ w_ie_n
+        dth = log.dtheta_b[:stop] - bg * log.dt[:stop, None]
+        res = search_heading(dth, log.dv_b[:stop], log.dt[:stop], spp_i[eps], v_ne, roll0=roll, pitch0=pitch,
+                             v_sigma=v_sig, config=hcfg)
+        if not res.converged:
+            raise ValueError("init.heading = 'search': the heading search did not converge "
+                             f"(mixture sigma {res.sigma_yaw / DEG:.1f} deg at the last epoch; a straight "
+                             "line at constant speed does not show the heading)")
+        yaw = res.yaw0
+    info = {"heading_source": f"search (Gaussian sum, {hcfg.n_hyp} hypotheses, GNSS velocity)",
+            "heading_deg": float(yaw / DEG), "sigma_heading_deg": float(res.sigma_yaw / DEG),
+            "search_handover_s": float(res.i_handover * T), "search_epochs": int(res.k_handover + 1),
+            "static_spans_s": (det.static_spans * T).tolist(), "static_span_total_s": float(t_s),
+            "_att_sigma_ned": (cfg.init.att_sigma[0], cfg.init.att_sigma[1], float(res.sigma_yaw))}
+    return yaw, bg, info
+
+
 def _initialize(cfg: ProcessConfig, log, T, spp, spp_i, spp_ok, lever):
     """Returns (i0, C_nb_e, v_e, r_e, p (27,), info)."""
     from ..attitude import dcm_nb_from_euler, euler_from_dcm_nb
@@ -72,6 +127,13 @@ def _initialize(cfg: ProcessConfig, log, T, spp, spp_i, spp_ok, lever):
             p[0:3] = fa.accel_bias
             info.update(heading_source="gyrocompass+fine", heading_deg=float(fa.yaw / DEG),
                         sigma_heading_deg=float(fa.sigma_yaw / DEG))
+        elif ic.heading == "search":
+            roll, pitch, _ = euler_from_dcm_nb(C_nb)
+            yaw, bg, sinfo = _search_heading(cfg, log, T, spp, spp_i, valid & has_v, i_end, lat, lon, h,
+                                             roll, pitch, ca)
+            C_nb = dcm_nb_from_euler(roll, pitch, yaw)
+            p[15:18] = bg
+            info.update(sinfo)
         else:
             need_course()
             roll, pitch, _ = euler_from_dcm_nb(C_nb)
