@@ -281,3 +281,22 @@ def test_longer_coherent_integration_gains(rng):
     snr4 = c4.metric[0] / 3 - 1
     snr1 = c1.metric[0] / 12 - 1
     assert 2.5 < snr4 / snr1 < 6.0, (snr4, snr1)
+
+
+def test_spectrally_inverted_front_end(rng):
+    """A front end that inverts the spectrum (complex samples conjugated, IF -> -IF):
+    declared ``inverted=True``, acquisition and tracking see the same Dopplers, code
+    phases and C/N0 as on the original samples."""
+    truth = scenario(200, 44.0, rng)
+    x = synthesize(truth, PRNS, FS, FIF, T, rng, complex_out=True)
+    normal = Recording(x.astype(np.complex64), FS, FIF)
+    inv = Recording(np.conj(x).astype(np.complex64), FS, -FIF, inverted=True)
+    cfg = AcqConfig(prns=tuple(PRNS), doppler_max_hz=3000.0)
+    a, b = acquire(normal, cfg), acquire(inv, cfg)
+    assert a.detected.all() and b.detected.all()
+    assert np.allclose(a.doppler_hz, b.doppler_hz, atol=0.5)
+    assert np.allclose(a.code_phase_chips, b.code_phase_chips, atol=0.02)
+    lc = LoopConfig(T=T, pll_order=2, pll_bn_hz=20.0, fll_order=1, fll_bn_hz=10.0, dll_bn_hz=2.0)
+    ca = SampleChannels(normal, PRNS, a.code_phase_chips, a.doppler_hz, lc).run(200).cn0_dbhz(T, last=100)
+    cb = SampleChannels(inv, PRNS, b.code_phase_chips, b.doppler_hz, lc).run(200).cn0_dbhz(T, last=100)
+    assert np.all(np.abs(ca - cb) < 0.5) and np.all(np.abs(ca - 44.0) < 1.5)

@@ -46,7 +46,8 @@ three delay cells around the peak, ``cn0_dbhz``, ``metric`` = S_peak, ``threshol
 ``detected`` = S_peak > threshold.
 
 Doppler sign: f_D > 0 for an approaching satellite (received frequency above f_IF);
-for a spectrally inverted front end (``Recording.inverted``) the mixer is conjugated.
+for a spectrally inverted front end (``Recording.inverted``) the carrier appears at
+f_IF - f_D (and its phase with the opposite sign), and the search mixes there.
 """
 from __future__ import annotations
 
@@ -157,12 +158,16 @@ def sampled_code(sig: Signal, prn: int, fs: float, n: int, phase0_chips: float =
     return sig.code(prn).astype(np.float32)[idx]
 
 
-def _mix(x: np.ndarray, f: float, fs: float, n0: int, inverted: bool) -> np.ndarray:
+def carrier_in_samples(rec: Recording, doppler_hz: float) -> float:
+    """Frequency (Hz) at which a carrier of Doppler f_D appears in the samples:
+    f_IF + f_D, or f_IF - f_D for a spectrally inverted front end."""
+    return rec.fif - doppler_hz if rec.inverted else rec.fif + doppler_hz
+
+
+def _mix(x: np.ndarray, f: float, fs: float, n0: int) -> np.ndarray:
+    """x exp(-j 2 pi f t), t = (n0 + n) / fs."""
     ph = (-2.0 * np.pi * f / fs) * (n0 + np.arange(x.size))
-    lo = np.exp(1j * ph).astype(np.complex64)
-    if inverted:
-        lo = np.conj(lo)
-    return x * lo
+    return x * np.exp(1j * ph).astype(np.complex64)
 
 
 def decimation_factor(rec: Recording, cfg: AcqConfig) -> int:
@@ -179,7 +184,7 @@ def to_baseband(rec: Recording, D: int) -> Recording:
     (``scipy.signal.resample_poly``, Kaiser FIR, zero group delay: sample n of the result
     is sample n D of the input)."""
     from scipy.signal import resample_poly
-    bb = _mix(rec.samples, rec.fif, rec.fs, 0, rec.inverted)
+    bb = _mix(rec.samples, rec.fif, rec.fs, 0)
     if rec.inverted:
         bb = np.conj(bb)
     y = resample_poly(bb, 1, D).astype(np.complex64)
@@ -232,7 +237,7 @@ def _acquire_at(rec: Recording, cfg: AcqConfig, refine: bool = True) -> AcqResul
     S = np.zeros((len(prns), dops.size, N), dtype=np.float32)
     samples_per_period = fs * sig.period_s
     for j, fd in enumerate(dops):
-        mixed = _mix(x, rec.fif + fd, fs, i0, rec.inverted).reshape(K, N)
+        mixed = _mix(x, carrier_in_samples(rec, fd), fs, i0).reshape(K, N)
         X = sfft.fft(mixed, axis=1)
         # expected delay change of block k: code period shrinks by (1 + fd/fc)
         per = samples_per_period / (1.0 + fd / sig.carrier_hz)
@@ -302,9 +307,7 @@ def prompt_series(rec: Recording, sig: Signal, prn: int, code_phase_chips: float
     starts = starts[keep]
     code = sampled_code(sig, prn, fs, n, 0.0, rate)
     idx = starts[:, None] + np.arange(n)[None, :]
-    lo = np.exp((-2j * np.pi * (rec.fif + doppler_hz) / fs) * idx)
-    if rec.inverted:
-        lo = np.conj(lo)
+    lo = np.exp((-2j * np.pi * carrier_in_samples(rec, doppler_hz) / fs) * idx)
     seg = rec.samples[idx] * lo.astype(np.complex64)
     return seg @ code.astype(np.complex64)
 
@@ -322,4 +325,5 @@ def refine_doppler(rec: Recording, sig: Signal, prn: int, code_phase_chips: floa
     lim = min(step_hz, 0.25 / sig.period_s)
     grid = np.arange(-lim, lim + 0.25, 0.25)
     spec = np.abs(np.exp(-2j * np.pi * 2.0 * np.outer(grid, t)) @ z2)
-    return float(coarse_hz + grid[int(np.argmax(spec))])
+    sign = -1.0 if rec.inverted else 1.0              # inverted: the prompt phase turns backwards
+    return float(coarse_hz + sign * grid[int(np.argmax(spec))])

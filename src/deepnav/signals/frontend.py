@@ -13,9 +13,10 @@ A *format* says how bytes become samples:
 Samples come back as integers as written (float32 arrays of the decoded values; no
 offset removed, no scaling), real ``(N,)`` or complex ``(N,)``. Frequencies: ``fs`` the
 sampling rate (Hz), ``fif`` the intermediate frequency (Hz) of the carrier in the
-samples (0 for baseband I/Q). A spectrally inverted front end is declared with
-``inverted=True`` (the receiver then conjugates the complex mix, i.e. the Doppler sign
-flips; not needed for the shared file).
+samples (0 for baseband I/Q): the frequency at which a carrier of zero Doppler appears.
+A spectrally inverted front end (e.g. a low-side LO) is declared with ``inverted=True``:
+a carrier of Doppler f_D then appears at ``fif - f_D`` with its phase reversed (the
+shared file is not inverted: its Dopplers match the prediction with ``inverted=False``).
 
 Registered names (:data:`FORMATS`): ``int8``, ``int8iq``, ``int16``, ``int16iq``,
 ``uint8`` (offset binary), ``int4``/``int4iq`` (two nibbles a byte, low nibble

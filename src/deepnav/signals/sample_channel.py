@@ -6,7 +6,8 @@ with NCO state (theta, p) at n_k -- carrier phase theta (cycles, IF excluded) an
 replica code phase p (chip index):
 
     carrier NCO   f = f_aid + f_loop              (Doppler, Hz; f_aid = 0 unaided)
-                  mixer exp(-j 2 pi ((f_IF + f) t + theta)) (conjugated for an inverted front end)
+                  mixer exp(-j 2 pi ((f_IF + f) t + theta)); inverted front end: f_IF - f, -theta,
+                  and the correlator outputs conjugated
     code NCO      pdot = R_c (1 + f / f_c) - v_dll      (carrier-aided DLL; 'none': R_c - v_dll)
     correlators   E, P, L = sum_m x z_m c(p_m + d/2), c(p_m), c(p_m - d/2)
                   (:func:`deepnav.signals._kernels.correlate_kernel`), scaled to unit noise
