@@ -105,3 +105,32 @@ def test_persistence_ignores_momentary_excess():
                         IntegrityConfig(window_s=1.0, min_scalars=1, persist_s=5.0))
     assert [e.t for e in ev][:1] == [55.0]
     assert all(e.t >= 55.0 for e in ev) and len(ev) == len(range(55, K, 6))
+
+
+def test_psins_vehicle_never_worse_than_spp():
+    """Real PSINS vehicle file (no reference): the filter's antenna position against SPP of
+    the same GNSS data stays inside sqrt(2) x SPP's own predicted 3-D scatter (module doc),
+    and the windowed monitor declares no divergence on the real innovations."""
+    import dataclasses
+    from pathlib import Path
+
+    from deepnav.process import load_process_config, process
+    from deepnav.process.stats import spp_comparison_table
+
+    from ..conftest import data_path
+    data_path("psins-vehicle", "insgpseo_tc.mat")
+    cfg = load_process_config(Path(__file__).resolve().parents[2] / "examples" / "process_psins_vehicle.toml")
+    res = process(dataclasses.replace(cfg, filter=dataclasses.replace(cfg.filter, smoother=False)))
+    tab = spp_comparison_table(res).to_pydict()
+    d = np.column_stack([tab["d_e_m"], tab["d_n_m"], tab["d_u_m"]])      # SPP minus filter, ENU
+    sh, su = np.asarray(tab["sig_h_m"]), np.asarray(tab["sig_u_m"])
+    cov = np.zeros((len(sh), 3, 3))
+    cov[:, 0, 0] = cov[:, 1, 1] = sh ** 2
+    cov[:, 2, 2] = su ** 2
+    inv = spp_invariant(np.zeros_like(d), d, cov_spp=cov)
+    assert inv["ok"], inv
+    assert inv["filter_minus_spp_rms_m"] < 0.6 * inv["bound"]
+    fw = res.forward
+    n_rows = np.sum(np.isfinite(fw.innov_var) & (fw.innov_var > 0), axis=(1, 2))
+    ev = monitor_epochs(fw.meas_idx * res.T, fw.nis, fw.nmeas, np.maximum(n_rows - fw.nmeas, 0))
+    assert not ev

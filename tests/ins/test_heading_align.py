@@ -120,3 +120,45 @@ def test_bad_input():
         search_heading(tr.dtheta_b, tr.dv_b, tr.dt, [5, 9], np.array([[0, 0], [np.nan, 0]]))
     with pytest.raises(InputError, match="i_epoch"):
         search_heading(tr.dtheta_b, tr.dv_b, tr.dt, [5, n], np.zeros((2, 2)))
+
+
+def test_drive_0708_unknown_heading():
+    """Real car (drive-0708, MEMS, RTK .pos as the loose input, the author's 11 outage windows):
+    started with the heading unknown (prior sigma 180 deg, init.heading = 'search'), the
+    search hands over within 30 s of the first motion and from first motion + 30 s on the
+    filter heading stays within 2 deg of the converged solution of the run initialised the
+    usual way (GNSS course back-propagated); so does the searched start heading."""
+    import dataclasses
+    from pathlib import Path
+
+    from deepnav.attitude import euler_from_dcm_nb
+    from deepnav.earth import ecef_to_geodetic
+    from deepnav.process import load_process_config, process
+
+    from ..conftest import data_path
+    data_path("drive-0708", "imu_1934.csv")
+    ex = Path(__file__).resolve().parents[2] / "examples" / "process_drive_0708.toml"
+    cfg = load_process_config(ex)
+    cfg = dataclasses.replace(cfg, filter=dataclasses.replace(cfg.filter, smoother=False))
+    cfg_s = dataclasses.replace(cfg, init=dataclasses.replace(cfg.init, heading="search",
+                                                              att_sigma=(1 * DEG, 1 * DEG, 180 * DEG)),
+                                gnss=dataclasses.replace(cfg.gnss, vel_lag=0.1))   # the .pos velocities lag ~0.1 s (example config)
+    r0, rs = process(cfg), process(cfg_s)
+
+    def heading(res):
+        fw = res.forward
+        lat, lon, _ = ecef_to_geodetic(fw.r[0])
+        C_nb = np.einsum("ij,njk->nik", dcm_en_ned(lat, lon).T, fw.C_nb)
+        return fw.t, np.array([euler_from_dcm_nb(C)[2] for C in C_nb])
+
+    t0, y0 = heading(r0)
+    ts, ys = heading(rs)
+    assert np.array_equal(t0, ts)
+    speed = np.linalg.norm(r0.spp.v_e, axis=1)
+    t_move = float(r0.spp.sow[np.argmax(speed > 0.5)] - r0.sow0)
+    info = rs.init_info
+    assert info["heading_source"].startswith("search")
+    assert info["search_handover_s"] <= t_move + 30.0, (info["search_handover_s"], t_move)
+    assert abs(wrap(info["heading_deg"] * DEG - y0[0])) < 2 * DEG
+    late = t0 >= t_move + 30.0
+    assert np.max(np.abs(wrap(ys[late] - y0[late]))) < 2 * DEG
