@@ -137,6 +137,10 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
             info["nhc_residual_rms_m_s"] = np.sqrt(np.nanmean(cr ** 2, axis=0)).tolist()
         rec = _keep_epochs(rec, sel)
         sm = _keep_epochs(sm, sel) if sm is not None else None
+    from ..estimation.integrity import integrity_summary     # divergence events, quality bits (no re-init)
+    age = int(1.5 * np.median(np.diff(rec.meas_idx))) if rec.meas_idx.size > 1 else 0   # GNSS: 1.5 intervals
+    info["integrity"], _ = integrity_summary(rec.meas_idx * T, rec.meas_idx, rec.innov, rec.innov_var, rec.accepted,
+                                             rec.out_idx, kw["constraints"].idx if kw else (), max_age=age)
     ref = None
     if cfg.reference:
         from ..io.reference import read_rtklib_pos
