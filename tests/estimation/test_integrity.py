@@ -60,6 +60,13 @@ def test_quality_flags():
                       reinit_idx=[25])
     assert f.tolist() == [Quality.COASTING, Quality.GNSS, Quality.COASTING,
                           Quality.GNSS | Quality.REINIT, Quality.COASTING | Quality.CONSTRAINED]
+    # with an age of 12 samples: the update at 5 still counts at row 10 and 15 at row 20 is
+    # rejected-only, 25 covers rows 30; the constraint at 33 covers row 40
+    f = quality_flags(np.arange(0, 50, 5), meas_idx=[5, 15, 25], n_accepted=[3, 0, 2], constrained_idx=[33],
+                      max_age=12)
+    assert [bool(x & Quality.GNSS) for x in f] == [False, True, True, True, False, True, True, True, False,
+                                                   False]
+    assert [bool(x & Quality.CONSTRAINED) for x in f] == [False] * 7 + [True, True, True]
 
 
 def test_reinit_covariance_keeps_instruments():

@@ -29,10 +29,11 @@ covariances are kept: the calibration survives the reset.
 
 Quality flags (:class:`Quality`, a bit set per output row)
 ----------------------------------------------------------
-``GNSS`` at least one GNSS scalar accepted since the previous output row; ``COASTING``
-none (prediction only); ``CONSTRAINED`` a zero-velocity / zero-rate / non-holonomic
-pseudo-measurement applied since the previous row; ``REINIT`` a re-initialisation since
-the previous row.
+``GNSS`` a GNSS epoch with accepted scalars at most ``max_age`` samples before the row
+(the caller sets it from the GNSS interval, e.g. 1.5 intervals); ``COASTING`` none
+(prediction only); ``CONSTRAINED`` a zero-velocity / zero-rate / non-holonomic
+pseudo-measurement within the same age; ``REINIT`` a re-initialisation since the previous
+row.
 
 Never worse than SPP (:func:`spp_invariant`)
 --------------------------------------------
@@ -54,7 +55,8 @@ from functools import lru_cache
 import numpy as np
 from scipy.stats import chi2
 
-__all__ = ["Quality", "IntegrityConfig", "IntegrityEvent", "DivergenceMonitor", "monitor_epochs",
+__all__ = ["Quality", "IntegrityConfig", "IntegrityEvent", "DivergenceMonitor", "monitor_epochs", "epoch_stats",
+           "integrity_summary",
            "quality_flags", "reinit_covariance", "spp_invariant", "rms3d"]
 
 
@@ -175,27 +177,64 @@ def monitor_epochs(t, nis, n_acc, n_rej, config: IntegrityConfig = IntegrityConf
     return out
 
 
-def quality_flags(out_idx, meas_idx, n_accepted, constrained_idx=(), reinit_idx=()) -> np.ndarray:
-    """(J,) int flags (:class:`Quality`) of output rows at IMU sample indices ``out_idx`` (J,)
-    from the GNSS epochs ``meas_idx`` (K,) with ``n_accepted`` (K,) accepted scalars, the
-    sample indices of constraint updates and of re-initialisations. An event at sample i
-    belongs to the first row with ``out_idx >= i`` (so to the interval (row-1, row])."""
+def epoch_stats(innov, innov_var, accepted):
+    """Per epoch (K,) ``(nis, n_accepted, n_rejected)`` of the measurement rows that exist
+    (finite residual, positive variance) in the engine's (K, M, 2) arrays; pseudo-measurement
+    rows stored elsewhere (constraints) do not count."""
+    nu = np.asarray(innov, dtype=float)
+    S = np.asarray(innov_var, dtype=float)
+    acc = np.asarray(accepted, dtype=bool)
+    have = np.isfinite(nu) & np.isfinite(S) & (S > 0)
+    a = have & acc
+    nis = np.sum(np.where(a, nu * nu / np.where(have, S, 1.0), 0.0), axis=(1, 2))
+    return nis, a.sum(axis=(1, 2)), (have & ~acc).sum(axis=(1, 2))
+
+
+def integrity_summary(t, meas_idx, innov, innov_var, accepted, out_idx, constrained_idx=(), reinit_idx=(),
+                      config: IntegrityConfig = IntegrityConfig(), max_age: int = 0):
+    """What a run reports: ``(summary dict, flags (J,))`` with the divergence events of the
+    GNSS rows (:func:`monitor_epochs` over :func:`epoch_stats`), the number of output rows
+    per quality bit and the bits per output row (:func:`quality_flags`); ``t`` (K,) s."""
+    nis, na, nr = epoch_stats(innov, innov_var, accepted)
+    ev = monitor_epochs(t, nis, na, nr, config)
+    flags = quality_flags(out_idx, meas_idx, na, constrained_idx, reinit_idx, max_age)
+    counts = {q.name: int(np.sum((flags & int(q)) != 0)) for q in (Quality.GNSS, Quality.COASTING,
+                                                                    Quality.CONSTRAINED, Quality.REINIT)}
+    return {"events": [e.as_dict() for e in ev], "n_divergence": len(ev), "quality_rows": counts,
+            "rejected_rows": int(nr.sum()), "accepted_rows": int(na.sum())}, flags
+
+
+def quality_flags(out_idx, meas_idx, n_accepted, constrained_idx=(), reinit_idx=(), max_age: int = 0
+                  ) -> np.ndarray:
+    """(J,) int flags (:class:`Quality`) of output rows at IMU sample indices ``out_idx`` (J,).
+
+    ``GNSS``: a GNSS epoch with accepted scalars (``meas_idx`` (K,), ``n_accepted`` (K,)) at
+    most ``max_age`` samples before the row (0: since the previous row); otherwise
+    ``COASTING``; ``CONSTRAINED``: a constraint update (``constrained_idx``) within the same
+    age; ``REINIT``: a re-initialisation since the previous row."""
     out_idx = np.asarray(out_idx, dtype=np.int64)
     J = len(out_idx)
     flags = np.zeros(J, dtype=np.int64)
+    prev = np.concatenate([[np.iinfo(np.int64).min // 2], out_idx[:-1]])
+    lo = np.minimum(prev + 1, out_idx - int(max_age)) if max_age > 0 else prev + 1
 
-    def mark(idx, bit):
-        idx = np.asarray(idx, dtype=np.int64)
-        if idx.size:
-            j = np.searchsorted(out_idx, idx, side="left")
-            j = j[j < J]
-            flags[j] |= int(bit)
+    def recent(idx):
+        idx = np.sort(np.asarray(idx, dtype=np.int64))
+        if idx.size == 0:
+            return np.zeros(J, bool)
+        j = np.searchsorted(idx, out_idx, side="right") - 1          # last event <= row
+        ok = j >= 0
+        last = np.where(ok, idx[np.maximum(j, 0)], 0)
+        return ok & (last >= lo)
 
     acc = np.asarray(n_accepted) > 0
-    mark(np.asarray(meas_idx, dtype=np.int64)[acc], Quality.GNSS)
-    mark(constrained_idx, Quality.CONSTRAINED)
-    mark(reinit_idx, Quality.REINIT)
-    flags[(flags & int(Quality.GNSS)) == 0] |= int(Quality.COASTING)
+    g = recent(np.asarray(meas_idx, dtype=np.int64)[acc])
+    flags[g] |= int(Quality.GNSS)
+    flags[~g] |= int(Quality.COASTING)
+    flags[recent(constrained_idx)] |= int(Quality.CONSTRAINED)
+    r = np.asarray(reinit_idx, dtype=np.int64)
+    if r.size:
+        flags[np.unique(np.searchsorted(out_idx, r, side="left").clip(0, J - 1))] |= int(Quality.REINIT)
     return flags
 
 
