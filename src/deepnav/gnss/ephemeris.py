@@ -135,7 +135,8 @@ class NavigationData:
     Header: ``iono`` maps RINEX 3 labels ('GPSA', 'GPSB', 'GAL', 'BDSA', 'BDSB', ...)
     to coefficient arrays (RINEX 2 ION ALPHA/BETA become 'GPSA'/'GPSB');
     ``time_corr`` maps labels ('GPUT', 'GAGP', ...) to (a0 s, a1 s/s, t_ref s,
-    week); ``leap_seconds`` GPST-UTC in s or None.
+    week); ``leap_seconds`` GPST-UTC in s or None. ``rejected``: records the reader
+    dropped as implausible, ``(line, sat, field, reason)`` tuples.
     """
 
     system: np.ndarray
@@ -178,6 +179,7 @@ class NavigationData:
     leap_seconds: int | None = None
     version: float | None = None
     source: str = ""
+    rejected: tuple = ()
 
     def __post_init__(self):
         m = len(self.system)
