@@ -19,7 +19,9 @@ week rollover carry the transmission week).
 from __future__ import annotations
 
 import datetime as _dt
+import math
 import os
+import warnings
 
 import numpy as np
 
@@ -27,7 +29,8 @@ from ..constants import BDT_WEEK_OFFSET, GPS_BDT_OFFSET_S, SECONDS_PER_WEEK
 from ..io.compressed import open_text
 from ..time import GPS_EPOCH
 from .ephemeris import BDS_GEO_PRNS, DEFAULT_FIT_S, NavigationData, screen_neighbours
-from .errors import FormatError
+from .errors import EphemerisScreeningWarning, FormatError
+from .nav_plausibility import check_record
 
 _HEADER_LABELS = {
     "RINEX VERSION / TYPE", "PGM / RUN BY / DATE", "COMMENT", "ION ALPHA", "ION BETA",
@@ -67,7 +70,20 @@ _ORBIT_NAMES = {
 _REQUIRED = {"IODE", "IODnav", "AODE", "Crs", "delta_n", "M0", "Cuc", "e", "Cus", "sqrtA",
              "toe", "Cic", "OMEGA0", "Cis", "i0", "Crc", "omega", "OMEGA_DOT", "IDOT",
              "GPS week", "GAL week", "BDT week", "SV health", "SatH1"}
+# check_record field names -> the system's RINEX field name
+_FIELD_ALIAS = {"E": {"IODE": "IODnav", "TGD": "BGD E5b/E1", "week": "GAL week"},
+                "C": {"IODE": "AODE", "IODC": "AODC", "TGD": "TGD1 B1/B3", "SV health": "SatH1",
+                      "week": "BDT week"},
+                "G": {"week": "GPS week"}}
 _N_LINES = {"G": 8, "E": 8, "C": 8, "J": 8, "I": 8, "R": 4, "S": 4}
+
+
+class _Implausible(Exception):
+    """A parsed record with an impossible value (dropped, counted, warned)."""
+
+    def __init__(self, line: int, field: str, reason: str):
+        super().__init__(reason)
+        self.line, self.field, self.reason = line, field, reason
 
 
 def _num(text: str, path, lineno: int, field: str, required: bool = True) -> float:
@@ -103,6 +119,9 @@ def _epoch(fields: list[str], path, lineno: int, two_digit_year: bool) -> _dt.da
     for name, f in zip(names[:5], fields[:5]):
         vals.append(_int(f, path, lineno, f"epoch {name}"))
     sec = _num(fields[5], path, lineno, "epoch second")
+    if not 0.0 <= sec < 61.0:
+        raise FormatError(path, lineno, "epoch second", f"second {fields[5].strip()!r} outside "
+                          "[0, 61)")
     y = vals[0]
     if two_digit_year:
         y += 2000 if y < 80 else 1900
@@ -288,6 +307,12 @@ class _Reader:
             pending_type = None
             i = j
 
+    @staticmethod
+    def field_line(s: str, fld: str) -> int:
+        """Offset of field ``fld`` (a RINEX name) from the record's first line."""
+        names = _ORBIT_NAMES[s]
+        return names.index(fld) // 4 + 1 if fld in names else 0
+
     def parse_record(self, lineno: int, s: str, mtype, block: list[str], major: int) -> dict:
         p = self.path
         first = block[0]
@@ -315,60 +340,65 @@ class _Reader:
                 if nm == "spare":
                     continue
                 v[nm] = _num(txt, p, lineno + li, nm, required=nm in _REQUIRED)
-        sqrt_a = v["sqrtA"]
-        if not (1000.0 < sqrt_a < 10000.0):
-            raise FormatError(p, lineno + 2, "sqrtA", f"semi-major axis root {sqrt_a!r} m^0.5 "
-                              "is not that of a GNSS orbit")
-        if not (0.0 <= v["e"] < 0.5):
-            raise FormatError(p, lineno + 2, "e", f"eccentricity {v['e']!r} out of range")
-
-        rec = {"system": s, "prn": prn, "sqrt_a": sqrt_a, "e": v["e"], "i0": v["i0"],
+        rec = {"system": s, "prn": prn, "sqrt_a": v["sqrtA"], "e": v["e"], "i0": v["i0"],
                "omega0": v["OMEGA0"], "omega": v["omega"], "m0": v["M0"],
                "delta_n": v["delta_n"], "omega_dot": v["OMEGA_DOT"], "idot": v["IDOT"],
                "cuc": v["Cuc"], "cus": v["Cus"], "crc": v["Crc"], "crs": v["Crs"],
                "cic": v["Cic"], "cis": v["Cis"], "af0": af[0], "af1": af[1], "af2": af[2],
                "toe_sys": v["toe"], "ttx_sow": v["transmission time"]}
         if s == "G":
-            rec.update(nav_type="LNAV", tgd=v["TGD"], tgd2=np.nan, health=int(v["SV health"]),
-                       iode=int(v["IODE"]), iodc=int(v["IODC"]), accuracy_m=v["SV accuracy"])
+            rec.update(nav_type="LNAV", tgd=v["TGD"], tgd2=np.nan, health=v["SV health"],
+                       iode=v["IODE"], iodc=v["IODC"], accuracy_m=v["SV accuracy"])
             fit = v["fit interval"]
             # fit interval in hours; 0 = 4 h; a value of 1 is the ICD fit-interval flag (> 4 h)
             rec["fit_interval_s"] = (fit if fit >= 4.0 else (6.0 if fit == 1.0 else 4.0)) * 3600.0
-            week_field, week_name = int(v["GPS week"]), "GPS week"
+            week_field, week_name = v["GPS week"], "GPS week"
             toc_week, toc_sow = _gps_seconds(toc_dt)
             toe_sow = v["toe"]
         elif s == "E":
-            src = int(v["data sources"])
+            src = v["data sources"]
+            if not (math.isfinite(src) and src == int(src) and 0 <= src < 2 ** 16):
+                raise _Implausible(lineno + 5, "data sources",
+                                   f"data sources {src!r} is not a 16-bit integer")
+            src = int(src)
             if mtype is None:
                 mtype = "FNAV" if src & 2 else "INAV"
             # clock pair: bit 8 -> (E5a,E1), bit 9 -> (E5b,E1)
             e5b = bool(src & 512) or (not (src & 256) and mtype == "INAV")
             tgd = v["BGD E5b/E1"] if e5b else v["BGD E5a/E1"]
             rec.update(nav_type=mtype, tgd=tgd, tgd2=v["BGD E5a/E1"] if e5b else np.nan,
-                       health=int(v["SV health"]), iode=int(v["IODnav"]), iodc=-1,
+                       health=v["SV health"], iode=v["IODnav"], iodc=-1,
                        accuracy_m=v["SISA"], fit_interval_s=DEFAULT_FIT_S["E"])
-            week_field, week_name = int(v["GAL week"]), "GAL week"
+            week_field, week_name = v["GAL week"], "GAL week"
             toc_week, toc_sow = _gps_seconds(toc_dt)  # GST = GPST
             toe_sow = v["toe"]
         else:  # BeiDou: epoch and toe in BDT
             if mtype is None:
                 mtype = "D2" if prn in BDS_GEO_PRNS else "D1"
             rec.update(nav_type=mtype, tgd=v["TGD1 B1/B3"], tgd2=v["TGD2 B2/B3"],
-                       health=int(v["SatH1"]), iode=int(v["AODE"]), iodc=int(v["AODC"]),
+                       health=v["SatH1"], iode=v["AODE"], iodc=v["AODC"],
                        accuracy_m=v["SV accuracy"], fit_interval_s=DEFAULT_FIT_S["C"])
-            week_field, week_name = int(v["BDT week"]) + BDT_WEEK_OFFSET, "BDT week"
+            week_field, week_name = v["BDT week"] + BDT_WEEK_OFFSET, "BDT week"
             toc_week, toc_sow = _gps_seconds(toc_dt + _dt.timedelta(seconds=GPS_BDT_OFFSET_S))
             toe_sow = v["toe"] + GPS_BDT_OFFSET_S
-        if not (0.0 <= v["toe"] <= SECONDS_PER_WEEK):
-            raise FormatError(p, lineno + 4, "toe", f"toe {v['toe']!r} s is not a time of week")
-        if week_field < 0:
-            raise FormatError(p, lineno + 6, week_name, f"negative week {week_field}")
-        toe_week = week_field
+        rec["week"] = week_field
+        bad = check_record(rec, toc_week)
+        if bad is None and not (0.0 <= v["toe"] <= SECONDS_PER_WEEK):
+            bad = ("toe", f"toe {v['toe']!r} s is not a time of week")
+        if bad is not None:
+            fld, reason = bad
+            fld = _FIELD_ALIAS.get(s, {}).get(fld, fld)
+            raise _Implausible(lineno + self.field_line(s, fld), fld, reason)
+        del rec["week"]
+        for k in ("health", "iode", "iodc"):
+            rec[k] = int(rec[k])
+        toe_week = int(week_field)
         # align toe week to toc (within half a week)
         dtw = (toe_week - toc_week) * SECONDS_PER_WEEK + (toe_sow - toc_sow)
         toe_week -= int(round(dtw / SECONDS_PER_WEEK))
         w, s_ = divmod(toe_sow, SECONDS_PER_WEEK)
-        rec.update(toe_week=toe_week + int(w), toe_sow=s_, toc_week=toc_week, toc_sow=toc_sow)
+        rec.update(toe_week=toe_week + int(w), toe_sow=s_, toc_week=toc_week, toc_sow=toc_sow,
+                   _line=lineno)
         return rec
 
 
@@ -377,6 +407,12 @@ def read_rinex_nav(path, screen: bool = True) -> NavigationData:
 
     screen: run :func:`~deepnav.gnss.ephemeris.screen_neighbours` (exclude healthy-
     flagged records that disagree with their neighbours, with a warning).
+    Plausibility (:mod:`deepnav.gnss.nav_plausibility`): a record with an impossible
+    value, or whose epoch lies more than 7 days from the file's median epoch, is
+    dropped; one :class:`EphemerisScreeningWarning` gives the count and the first three
+    (line, satellite, field, reason), all of them are in ``nav.rejected``. A file
+    with no GPS/Galileo/BeiDou record, only implausible ones, or only unhealthy ones,
+    raises :class:`FormatError`.
     Raises :class:`FormatError` (file, line, field) on malformed input, OSError if
     the file cannot be read.
     """
@@ -386,10 +422,56 @@ def read_rinex_nav(path, screen: bool = True) -> NavigationData:
     version, system, iono, tcorr, leap, end = rd.header(lines)
     major = int(version)
     recs = []
+    dropped = []
+    n_other = 0
     for lineno, s, mtype, block in rd.records(lines, end, version, system):
-        recs.append(rd.parse_record(lineno, s, mtype, block, major))
+        try:
+            recs.append(rd.parse_record(lineno, s, mtype, block, major))
+        except _Implausible as bad:
+            sat = f"{s}{block[0][1:3].strip() if major >= 3 else block[0][0:2].strip()}"
+            dropped.append((bad.line, sat, bad.field, bad.reason))
+    recs, far = _drop_far_epochs(recs)
+    dropped += far
+    dropped.sort()
+    name = os.path.basename(str(path))
+    n_read = len(recs) + len(dropped)
+    if not recs:
+        if dropped:
+            ln, sat, fld, why = dropped[0]
+            raise FormatError(path, ln, fld, f"no usable ephemeris: all {n_read} GPS/Galileo/"
+                              f"BeiDou records are implausible (first, {sat}: {why})")
+        raise FormatError(path, None, None, "no GPS, Galileo or BeiDou ephemeris record in the "
+                          "file (header only, or only other systems)")
+    if dropped:
+        first = "; ".join(f"line {ln} {sat} field '{fld}': {why}"
+                          for ln, sat, fld, why in dropped[:3])
+        more = f"; ... ({len(dropped) - 3} more)" if len(dropped) > 3 else ""
+        warnings.warn(f"{name}: {len(dropped)} of {n_read} ephemeris records dropped as "
+                      f"implausible: {first}{more}", EphemerisScreeningWarning, stacklevel=2)
     nav = NavigationData.from_records(recs, iono=iono, time_corr=tcorr, leap_seconds=leap,
-                                      version=version, source=str(path))
+                                      version=version, source=str(path),
+                                      rejected=tuple(dropped))
+    if not nav.usable.any():
+        raise FormatError(path, None, "SV health", f"no usable ephemeris: all {len(nav)} "
+                          "records are flagged unhealthy")
     if screen:
         nav = screen_neighbours(nav)
     return nav
+
+
+def _drop_far_epochs(recs: list[dict], max_days: float = 7.0):
+    """Drop records whose toc is more than ``max_days`` from the median toc of the file
+    (a year or month typo in one epoch line). Returns (kept, dropped rows)."""
+    if len(recs) < 3:
+        return recs, []
+    t = np.array([r["toc_week"] * float(SECONDS_PER_WEEK) + r["toc_sow"] for r in recs])
+    med = float(np.median(t))
+    far = np.abs(t - med) > max_days * 86400.0
+    out = []
+    for r, f in zip(recs, far):
+        if f:
+            out.append((r["_line"], f"{r['system']}{r['prn']:02d}", "epoch",
+                        f"epoch (GPS week {r['toc_week']} {r['toc_sow']:.0f} s) is "
+                        f"{abs(r['toc_week'] * SECONDS_PER_WEEK + r['toc_sow'] - med) / 86400:.1f} "
+                        f"days from the file's median epoch"))
+    return [r for r, f in zip(recs, far) if not f], out
