@@ -15,11 +15,21 @@ Units as written: pseudorange m, phase cycles, Doppler Hz, signal strength dB-Hz
 their special records; flag 6 (cycle-slip records) is skipped; flags 0 and 1 are
 observation epochs (``flag`` keeps the value). Malformed input raises
 :class:`~deepnav.gnss.errors.FormatError` naming file, line and field.
+
+Plausibility after parsing (issue 14): the epoch second must be in [0, 61), the flag
+in 0-6 (7 and above are undefined), the version one of :data:`SUPPORTED_VERSIONS`;
+epochs must increase: an epoch earlier than the previous one is a FormatError, a
+repeated time tag is dropped (its records ignored) with one
+:class:`ObservationWarning` giving the count and the first line; epochs outside
+``TIME OF FIRST OBS`` / ``TIME OF LAST OBS`` (when the header gives them, 1 s
+tolerance) are a FormatError.
 """
 from __future__ import annotations
 
 import datetime as _dt
 import math
+import os
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -28,7 +38,14 @@ from ..io.compressed import open_text
 from ..time import GpsTime
 from .errors import FormatError
 
-__all__ = ["ObsData", "read_rinex_obs"]
+__all__ = ["ObsData", "ObservationWarning", "read_rinex_obs", "SUPPORTED_VERSIONS"]
+
+#: RINEX observation versions read (2.0x/2.1x and 3.00-3.05)
+SUPPORTED_VERSIONS = (2.0, 2.01, 2.1, 2.11, 3.0, 3.01, 3.02, 3.03, 3.04, 3.05)
+
+
+class ObservationWarning(UserWarning):
+    """Observation epochs dropped by the reader (a repeated epoch), counted."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -122,6 +139,8 @@ def _to_gpst(t: _dt.datetime, tsys: str) -> tuple[int, float]:
 
 
 def _epoch_dt(y, mo, d, h, mi, sec, path, lineno) -> _dt.datetime:
+    if not 0.0 <= sec < 61.0:
+        raise FormatError(path, lineno, "epoch second", f"second {sec!r} outside [0, 61)")
     try:
         whole = math.floor(sec)
         frac = sec - whole
@@ -210,6 +229,26 @@ class _Builder:
         self.clk = []
         self.sat_col = {}
         self.groups = {}     # codes tuple -> lists (texts, epochs, satcols, linenos)
+        self.dups = []       # lines of dropped repeated epochs
+        self.last, self.last_line = -math.inf, None
+
+    def add_epoch(self, t_gpst, flag, clk, path, lineno):
+        """Append an epoch; None (dropped) for a repeated time tag. Raises FormatError for
+        an epoch before the previous one."""
+        tsec = t_gpst[0] * 604800.0 + t_gpst[1]
+        if self.times:
+            dt = tsec - self.last
+            if abs(dt) < 1e-7:
+                self.dups.append(lineno)
+                return None
+            if dt < 0:
+                raise FormatError(path, lineno, "epoch", f"epoch goes backwards by {-dt:.3f} s "
+                                  f"(previous epoch at line {self.last_line})")
+        self.last, self.last_line = tsec, lineno
+        self.times.append(t_gpst)
+        self.flags.append(flag)
+        self.clk.append(clk)
+        return len(self.times) - 1
 
     def col(self, sat):
         c = self.sat_col.get(sat)
@@ -267,8 +306,9 @@ def _header(lines, path):
     ftype = first[20:21]
     if ftype != "O":
         raise FormatError(path, 1, "file type", f"not an observation file (type {ftype!r})")
-    if not (2.0 <= version < 4.0):
-        raise FormatError(path, 1, "version", f"unsupported RINEX version {version}")
+    if not any(abs(version - v) < 1e-6 for v in SUPPORTED_VERSIONS):
+        raise FormatError(path, 1, "version", f"unsupported RINEX version {first[0:9].strip()}; "
+                          "expected 2.00-2.11 or 3.00-3.05")
     file_sys = first[40:41].strip() or "G"
     hdr = {"marker": "", "approx": np.full(3, np.nan), "interval": None, "types": {},
            "tsys": {"G": "GPS", "R": "GLO", "E": "GAL", "C": "BDT", "J": "GPS"}.get(file_sys, "GPS")}
@@ -315,6 +355,9 @@ def _header(lines, path):
             ts = ln[48:51].strip()
             if ts:
                 hdr["tsys"] = ts
+            hdr["first_obs"] = (_span_time(ln, path, lineno, label), lineno)
+        elif label == "TIME OF LAST OBS":
+            hdr["last_obs"] = (_span_time(ln, path, lineno, label), lineno)
         i += 1
     else:
         raise FormatError(path, len(lines), "END OF HEADER", "header has no END OF HEADER line")
@@ -335,6 +378,18 @@ def _header(lines, path):
     return version, hdr, i + 1
 
 
+def _span_time(ln, path, lineno, label) -> _dt.datetime:
+    vals = [_inum(ln[6 * k:6 * k + 6], path, lineno, label) for k in range(5)]
+    sec = _fnum(ln[30:43], path, lineno, label)
+    return _epoch_dt(*vals, sec, path, lineno)
+
+
+def _check_flag(flag, path, lineno):
+    if not 0 <= flag <= 6:
+        raise FormatError(path, lineno, "epoch flag", f"epoch flag {flag} is undefined "
+                          "(RINEX defines 0-6)")
+
+
 def _body_v2(lines, start, path, hdr, b: _Builder):
     types = hdr["types"]["G"]
     tkey = tuple(types)
@@ -352,6 +407,7 @@ def _body_v2(lines, start, path, hdr, b: _Builder):
             raise FormatError(path, lineno, "epoch", f"epoch line too short: {ln!r}")
         flag = _inum(ln[26:29], path, lineno, "epoch flag", default=0)
         nsat = _inum(ln[29:32], path, lineno, "number of satellites", default=0)
+        _check_flag(flag, path, lineno)
         if flag > 1:
             if flag == 6:
                 # cycle-slip records: the same layout as an epoch, skipped
@@ -386,16 +442,15 @@ def _body_v2(lines, start, path, hdr, b: _Builder):
             sats.append(_norm_sat(s, path, k + 1))
             j += 1
         i = k + 1
-        e = len(b.times)
-        b.times.append(_to_gpst(t, hdr["tsys"]))
-        b.flags.append(flag)
-        b.clk.append(clk)
+        _check_span(t, hdr, path, lineno)
+        e = b.add_epoch(_to_gpst(t, hdr["tsys"]), flag, clk, path, lineno)
         for sat in sats:
             if i + nlines_per > N:
                 raise FormatError(path, N, "observations", f"file ends inside the records of {sat}")
-            text = lines[i] if nlines_per == 1 else \
-                "".join(lines[i + q][:80].ljust(80) for q in range(nlines_per))
-            b.add_text(e, sat, tkey, text, i + 1)
+            if e is not None:
+                text = lines[i] if nlines_per == 1 else \
+                    "".join(lines[i + q][:80].ljust(80) for q in range(nlines_per))
+                b.add_text(e, sat, tkey, text, i + 1)
             i += nlines_per
 
 
@@ -413,6 +468,7 @@ def _body_v3(lines, start, path, hdr, b: _Builder):
             raise FormatError(path, lineno, "epoch", f"expected an epoch line starting with '>', got {ln[:20]!r}")
         flag = _inum(ln[29:32], path, lineno, "epoch flag", default=0)
         nsat = _inum(ln[32:35], path, lineno, "number of satellites", default=0)
+        _check_flag(flag, path, lineno)
         if flag > 1:
             i += 1 + nsat
             continue
@@ -424,10 +480,8 @@ def _body_v3(lines, start, path, hdr, b: _Builder):
         sec = _fnum(ln[18:29], path, lineno, "epoch second")
         t = _epoch_dt(y, mo, d, h, mi, sec, path, lineno)
         clk = _fnum(ln[41:56], path, lineno, "receiver clock offset", default=math.nan) if len(ln) > 41 else math.nan
-        e = len(b.times)
-        b.times.append(_to_gpst(t, hdr["tsys"]))
-        b.flags.append(flag)
-        b.clk.append(clk)
+        _check_span(t, hdr, path, lineno)
+        e = b.add_epoch(_to_gpst(t, hdr["tsys"]), flag, clk, path, lineno)
         i += 1
         for _ in range(nsat):
             if i >= N:
@@ -437,8 +491,22 @@ def _body_v3(lines, start, path, hdr, b: _Builder):
             codes = tmap.get(sat[0])
             if codes is None:
                 raise FormatError(path, i + 1, "satellite", f"system {sat[0]} has no SYS / # / OBS TYPES")
-            b.add_text(e, sat, codes, sl[3:], i + 1)
+            if e is not None:
+                b.add_text(e, sat, codes, sl[3:], i + 1)
             i += 1
+
+
+def _check_span(t, hdr, path, lineno):
+    """Epoch ``t`` (datetime, file time system) inside TIME OF FIRST/LAST OBS (+-1 s)."""
+    tol = _dt.timedelta(seconds=1)
+    if "first_obs" in hdr and t < hdr["first_obs"][0] - tol:
+        raise FormatError(path, lineno, "epoch", f"epoch {t:%Y-%m-%d %H:%M:%S} is before TIME OF "
+                          f"FIRST OBS {hdr['first_obs'][0]:%Y-%m-%d %H:%M:%S} (line "
+                          f"{hdr['first_obs'][1]})")
+    if "last_obs" in hdr and t > hdr["last_obs"][0] + tol:
+        raise FormatError(path, lineno, "epoch", f"epoch {t:%Y-%m-%d %H:%M:%S} is after TIME OF "
+                          f"LAST OBS {hdr['last_obs'][0]:%Y-%m-%d %H:%M:%S} (line "
+                          f"{hdr['last_obs'][1]})")
 
 
 def read_rinex_obs(path) -> ObsData:
@@ -454,6 +522,10 @@ def read_rinex_obs(path) -> ObsData:
         _body_v2(lines, start, path, hdr, b)
     else:
         _body_v3(lines, start, path, hdr, b)
+    if b.dups:
+        warnings.warn(f"{os.path.basename(str(path))}: {len(b.dups)} repeated epoch(s) dropped "
+                      f"(first at line {b.dups[0]}; the first occurrence is kept)",
+                      ObservationWarning, stacklevel=2)
     wk, sw, fl, clk, sats, obs, lli, ssi = b.build(
         path, sorted({c for v in hdr["types"].values() for c in v}))
     types = {k: tuple(v) for k, v in hdr["types"].items()}
