@@ -15,6 +15,12 @@ each query epoch::
 
 and returns NaN outside the sample span and across gaps longer than ``max_gap_s``
 (default 2.5 nominal intervals).
+
+Plausibility after parsing (issue 14), each a :class:`FormatError` naming the line:
+a bias that is not finite or exceeds 1e-2 s (GPS af0 range), an epoch second
+outside [0, 61), a PRN outside its system's range. A record repeating a
+(satellite, epoch) is dropped when the bias is identical and refused when it
+conflicts (naming both lines).
 """
 from __future__ import annotations
 
@@ -27,6 +33,9 @@ from ..constants import GPS_BDT_OFFSET_S, SECONDS_PER_WEEK
 from ..io.compressed import open_text
 from ..time import GPS_EPOCH, leap_seconds
 from .errors import FormatError
+from .sp3 import check_prn
+
+_MAX_BIAS_S = 1e-2
 
 
 @dataclass(frozen=True, eq=False)
@@ -148,6 +157,8 @@ def read_clock_file(path) -> ClockFile:
             y, mo, d, hh, mi = (int(x) for x in tok[2:7])
             sec = float(tok[7])
             t = _dt.datetime(y, mo, d, hh, mi)
+            if not 0.0 <= sec < 61.0:
+                raise ValueError
         except ValueError:
             raise FormatError(path, ln, "epoch", f"bad epoch {' '.join(tok[2:8])!r}") from None
         try:
@@ -155,14 +166,30 @@ def read_clock_file(path) -> ClockFile:
         except ValueError:
             raise FormatError(path, ln, "clock bias", f"expected a number, got {tok[9]!r}") \
                 from None
+        if not (np.isfinite(bias) and abs(bias) <= _MAX_BIAS_S):
+            raise FormatError(path, ln, "clock bias", f"{sat} bias {tok[9]!r} s is not a finite "
+                              f"number within +-{_MAX_BIAS_S:g} s")
         if len(sat) >= 2 and sat[1:].isdigit():
             sat = sat[0] + f"{int(sat[1:]):02d}"
+            check_prn(sat, path, ln)
         wk, s = _gpst(t, sec, tsys, leap)
-        acc.setdefault(sat, []).append((wk, s, bias))
+        acc.setdefault(sat, []).append((wk, s, bias, ln))
     clk = {}
     for sat, rows in acc.items():
         a = np.array(rows, dtype=np.float64)
         w = a[:, 0].astype(np.int64)
         order = np.lexsort((a[:, 1], w))
-        clk[sat] = (w[order], a[order, 1], a[order, 2])
+        a, w = a[order], w[order]
+        same = np.flatnonzero((w[1:] == w[:-1]) & (np.abs(a[1:, 1] - a[:-1, 1]) < 1e-6))
+        if same.size:
+            conflict = same[a[same + 1, 2] != a[same, 2]]
+            if conflict.size:
+                j = int(conflict[0])
+                l1, l2 = sorted((int(a[j, 3]), int(a[j + 1, 3])))
+                raise FormatError(path, l2, "clock bias", f"{sat}: conflicting repeated epoch "
+                                  f"(line {l1} gives {a[j, 2]!r} s, line {l2} {a[j + 1, 2]!r} s)")
+            keep = np.ones(len(a), bool)
+            keep[same + 1] = False        # exact repeats: dropped
+            a, w = a[keep], w[keep]
+        clk[sat] = (w, a[:, 1], a[:, 2])
     return ClockFile(clk, version, tsys, leap, str(path))

@@ -18,6 +18,14 @@ Clocks are interpolated linearly between the neighbouring samples (clock noise
 makes high-degree polynomials overshoot). Queries outside the sample span, or whose
 window holds a missing sample, are NaN. Positions are in the ECEF frame at the
 query epoch (no Sagnac or light-time handling here).
+
+Plausibility after parsing (issue 14), each a :class:`FormatError` naming line and
+field: a coordinate or clock that is not a finite number, a satellite distance from
+the geocentre outside 6 000-60 000 km (non-missing values), a clock beyond
++-1e5 us, an epoch second outside [0, 61), epochs that go backwards, a satellite not
+in the header list or with a PRN outside its system's range, a file without the
+``EOF`` line (truncated). A repeated epoch block or position record is dropped when
+it repeats the values exactly and refused (naming both lines) when it conflicts.
 """
 from __future__ import annotations
 
@@ -32,6 +40,18 @@ from ..time import GPS_EPOCH, leap_seconds
 from .errors import FormatError
 
 _MISSING_CLK_US = 999999.0
+#: PRN range per system letter (inclusive); L (LEO) and others unchecked
+PRN_RANGE = {"G": (1, 37), "R": (1, 30), "E": (1, 36), "C": (1, 63), "J": (1, 10),
+             "S": (20, 158), "I": (1, 14)}
+_R_MIN_KM, _R_MAX_KM = 6000.0, 60000.0
+
+
+def check_prn(sid: str, path, lineno, field="satellite"):
+    """Raise FormatError if ``sid`` ('G05') has a PRN outside its system's range."""
+    rng = PRN_RANGE.get(sid[0])
+    if rng is not None and not rng[0] <= int(sid[1:]) <= rng[1]:
+        raise FormatError(path, lineno, field, f"satellite {sid}: PRN outside "
+                          f"{rng[0]}-{rng[1]} for system {sid[0]}")
 
 
 def _f(text, path, lineno, field):
@@ -166,6 +186,8 @@ def _epoch_gpst(fields, path, lineno, tsys: str, ) -> tuple[int, float]:
     hh = _i(fields[3], path, lineno, "epoch hour")
     mi = _i(fields[4], path, lineno, "epoch minute")
     sec = _f(fields[5], path, lineno, "epoch second")
+    if not 0.0 <= sec < 61.0:
+        raise FormatError(path, lineno, "epoch second", f"second {fields[5]!r} outside [0, 61)")
     try:
         t = _dt.datetime(y, mo, d, hh, mi)
     except ValueError as exc:
@@ -196,7 +218,11 @@ def read_sp3(path) -> Sp3Orbit:
     sats: list[str] = []
     n_sats = None
     epochs: list[tuple[int, float]] = []
+    epoch_lines: list[int] = []
     data: dict[str, dict[int, tuple]] = {}
+    rec_line: dict[tuple, int] = {}
+    dup_of = None        # index of the epoch a repeated epoch block repeats
+    seen_eof = False
     in_header = True
     seen_pc = False
     for ln, line in enumerate(lines[1:], start=2):
@@ -215,6 +241,7 @@ def read_sp3(path) -> Sp3Orbit:
                         except ValueError:
                             raise FormatError(path, ln, "satellite list",
                                               f"bad satellite id {sid!r}") from None
+                        check_prn(sats[-1], path, ln, "satellite list")
                 continue
             if line.startswith("%c") and not seen_pc:
                 seen_pc = True
@@ -229,23 +256,69 @@ def read_sp3(path) -> Sp3Orbit:
             parts = line[1:].split()
             if len(parts) < 6:
                 raise FormatError(path, ln, "epoch", f"epoch line needs 6 fields: {line!r}")
-            epochs.append(_epoch_gpst(parts, path, ln, tsys))
+            ep = _epoch_gpst(parts, path, ln, tsys)
+            dup_of = None
+            if epochs:
+                dt = (ep[0] - epochs[-1][0]) * float(SECONDS_PER_WEEK) + ep[1] - epochs[-1][1]
+                if abs(dt) < 1e-6:
+                    dup_of = len(epochs) - 1     # repeated block: compared record by record
+                    continue
+                if dt < 0:
+                    raise FormatError(path, ln, "epoch", f"epoch goes backwards by {-dt:.3f} s "
+                                      f"(previous epoch at line {epoch_lines[-1]})")
+            epochs.append(ep)
+            epoch_lines.append(ln)
         elif line.startswith("P"):
             if not epochs:
                 raise FormatError(path, ln, "record", "position record before the first epoch")
             sid = line[1:4]
+            if len(sid) < 3 or len(line) < 46:
+                raise FormatError(path, ln, "record", f"position record too short "
+                                  f"({len(line)} characters, at least 46 needed): truncated?")
             sid = ("G" + sid[1:]) if sid[0] == " " else sid
             try:
                 sid = sid[0] + f"{int(sid[1:]):02d}"
             except ValueError:
                 raise FormatError(path, ln, "satellite", f"bad satellite id {line[1:4]!r}") \
                     from None
-            x = _f(line[4:18], path, ln, "x")
-            y = _f(line[18:32], path, ln, "y")
-            z = _f(line[32:46], path, ln, "z")
+            check_prn(sid, path, ln)
+            if n_sats is not None and sid not in sats:
+                raise FormatError(path, ln, "satellite", f"satellite {sid} is not in the header "
+                                  f"satellite list ({len(sats)} satellites)")
+            vals = []
+            for fld, a, b in (("x", 4, 18), ("y", 18, 32), ("z", 32, 46)):
+                v = _f(line[a:b], path, ln, fld)
+                if not np.isfinite(v):
+                    raise FormatError(path, ln, fld, f"coordinate {line[a:b].strip()!r} is not "
+                                      "a finite number")
+                vals.append(v)
             c = _f(line[46:60], path, ln, "clock") if line[46:60].strip() else _MISSING_CLK_US + 1
-            data.setdefault(sid, {})[len(epochs) - 1] = (x, y, z, c)
+            if not np.isfinite(c):
+                raise FormatError(path, ln, "clock", f"clock {line[46:60].strip()!r} is not a "
+                                  "finite number")
+            x, y, z = vals
+            missing = (x == 0.0 and y == 0.0 and z == 0.0) or max(map(abs, vals)) >= 999999.0
+            r = (x * x + y * y + z * z) ** 0.5
+            if not missing and not _R_MIN_KM <= r <= _R_MAX_KM:
+                raise FormatError(path, ln, "x", f"satellite {sid} at {r:.1f} km from the geocentre "
+                                  f"(expected {_R_MIN_KM:.0f}-{_R_MAX_KM:.0f} km)")
+            if abs(c) < _MISSING_CLK_US and abs(c) > 1e5:
+                raise FormatError(path, ln, "clock", f"clock {c} us beyond +-1e5 us")
+            k = len(epochs) - 1
+            old = data.get(sid, {}).get(k)
+            if old is not None:
+                if old != (x, y, z, c):
+                    raise FormatError(path, ln, sid, f"conflicting repeated record: epoch of line "
+                                      f"{epoch_lines[k]} already has {sid} at line "
+                                      f"{rec_line[(sid, k)]} with other values")
+                continue                      # exact repeat: dropped
+            if dup_of is not None:
+                raise FormatError(path, ln, sid, f"repeated epoch block (epoch of line "
+                                  f"{epoch_lines[k]}) adds {sid}, absent from the first block")
+            data.setdefault(sid, {})[k] = (x, y, z, c)
+            rec_line[(sid, k)] = ln
         elif line.startswith("EOF"):
+            seen_eof = True
             break
         elif line.startswith(("V", "EP", "EV", "/*")):
             continue
@@ -253,6 +326,8 @@ def read_sp3(path) -> Sp3Orbit:
             raise FormatError(path, ln, "record", f"unexpected line {line[:20]!r}")
     if not epochs:
         raise FormatError(path, None, None, "no epochs in SP3 file")
+    if not seen_eof:
+        raise FormatError(path, len(lines), "EOF", "file ends without the EOF line (truncated?)")
     for s in data:
         if s not in sats:
             sats.append(s)
