@@ -290,32 +290,66 @@ def _merge(base: dict, over: dict) -> dict:
     return out
 
 
-def load_scenario(path_or_preset: str | Path | None = None) -> Scenario:
-    """Load a scenario file (or a preset name; None = the ``paper`` preset)."""
-    if path_or_preset is None:
-        path_or_preset = "paper"
-    p = Path(path_or_preset)
-    if p.suffix == ".toml" or p.exists():
+def _read_doc(ref, base_dir: Path | None, where_from: str | None):
+    """(doc, where, path or None) of a preset name or a scenario file (relative to ``base_dir``)."""
+    ref = str(ref)
+    p = Path(ref)
+    if base_dir is not None and not p.is_absolute():
+        p = base_dir / p
+    if ref.endswith(".toml") or p.exists() or "/" in ref or "\\" in ref:
         where = str(p)
         try:
-            text = p.read_text()
+            text = p.read_text(encoding="utf-8")
+        except UnicodeDecodeError:
+            raise ScenarioError(f"{where}: not a UTF-8 text file") from None
         except OSError as e:
-            raise ScenarioError(f"{where}: cannot read the scenario file ({e.strerror})") from None
+            pre = f"{where_from}: key 'extends': " if where_from else ""
+            raise ScenarioError(f"{pre}{where}: cannot read the scenario file ({e.strerror})") from None
+        path = p
     else:
-        where = f"preset '{path_or_preset}'"
-        text = _preset_text(str(path_or_preset))
+        where = f"preset '{ref}'"
+        try:
+            text = _preset_text(ref)
+        except ScenarioError as e:
+            raise ScenarioError(f"{where_from}: key 'extends': {e}" if where_from else
+                                f"scenario {ref!r}: no such file, and {e}") from None
+        path = None
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ScenarioError(f"{where}: not valid TOML ({e})") from None
+    return doc, where, path
+
+
+def _resolve_extends(doc: dict, where: str, base_dir: Path, chain: list) -> dict:
+    """Merge ``doc`` over the chain of files/presets it ``extends`` (each may extend
+    another; a preset name or a path relative to the extending file). A cycle or a
+    chain deeper than 16 raises :class:`ScenarioError`."""
     ext = doc.pop("extends", None)
-    if ext is not None:
-        if not isinstance(ext, str):
-            raise ScenarioError(f"{where}: key 'extends': expected a preset name")
-        base = tomllib.loads(_preset_text(ext))
-        base.pop("extends", None)
-        doc = _merge(base, doc)
-    return _build(doc, where, p.parent if p.exists() else Path.cwd())
+    if ext is None:
+        return doc
+    if not isinstance(ext, str):
+        raise ScenarioError(f"{where}: key 'extends': expected a preset name or a scenario file path")
+    base, bwhere, bpath = _read_doc(ext, base_dir, where)
+    ident = str(bpath.resolve()) if bpath is not None else f"preset:{ext}"
+    if ident in chain:
+        raise ScenarioError(f"{where}: key 'extends': cycle ({' -> '.join(chain + [ident])})")
+    if len(chain) > 16:
+        raise ScenarioError(f"{where}: key 'extends': chain deeper than 16 files")
+    base = _resolve_extends(base, bwhere, bpath.parent if bpath is not None else base_dir, chain + [ident])
+    return _merge(base, doc)
+
+
+def load_scenario(path_or_preset: str | Path | None = None) -> Scenario:
+    """Load a scenario file (or a preset name; None = the ``paper`` preset). ``extends``
+    may name a preset or another scenario file, which may itself extend another."""
+    if path_or_preset is None:
+        path_or_preset = "paper"
+    doc, where, path = _read_doc(path_or_preset, None, None)
+    ident = str(path.resolve()) if path is not None else f"preset:{path_or_preset}"
+    base_dir = path.parent if path is not None else Path.cwd()
+    doc = _resolve_extends(doc, where, base_dir, [ident])
+    return _build(doc, where, base_dir)
 
 
 def _build(doc: dict, where: str, base_dir: Path) -> Scenario:
@@ -457,5 +491,8 @@ def _build(doc: dict, where: str, base_dir: Path) -> Scenario:
     _only(mc, {"runs", "workers"}, f"{where} [montecarlo]")
     runs = _coerce(mc.get("runs", 20), 0, None, "runs", f"{where} [montecarlo]")
     workers = _coerce(mc.get("workers", 2), 0, None, "workers", f"{where} [montecarlo]")
-    return Scenario(name, desc, seed, duration, kind, rate, bal, tuple(segs), tfile, grade, spec, gsetup,
-                    mode, fcfg, tuple(outages), tuple(few), runs, workers, where)
+    out = Scenario(name, desc, seed, duration, kind, rate, bal, tuple(segs), tfile, grade, spec, gsetup,
+                   mode, fcfg, tuple(outages), tuple(few), runs, workers, where)
+    from .ranges import check_ranges
+    check_ranges(out, where)
+    return out
