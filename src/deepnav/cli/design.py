@@ -105,9 +105,9 @@ def design_cli(scenario: Optional[str] = typer.Argument(None, help="Scenario TOM
                jerk_max: float = typer.Option(150.0, help="Thrust jerk limit (m/s^3)."),
                t_powered_max: float = typer.Option(150.0, help="Powered flight ends by this time (s)."),
                dt: float = typer.Option(0.5, help="Covariance step of the search (s)."),
-               popsize: int = typer.Option(8, help="Differential-evolution population per dimension."),
-               maxiter: int = typer.Option(20, help="Differential-evolution generations."),
-               local_maxfev: int = typer.Option(300, help="Evaluations of the local (Powell) polish."),
+               popsize: int = typer.Option(10, help="Differential-evolution population per dimension."),
+               maxiter: int = typer.Option(40, help="Differential-evolution generations."),
+               local_maxfev: int = typer.Option(400, help="Evaluations of the local (Powell) polish."),
                seed: int = typer.Option(1, help="Seed of the search."),
                name: str = typer.Option("paper-excited", help="Scenario name written into best.toml."),
                sensitivity: bool = typer.Option(True, help="Also write the factor table.")):
