@@ -18,12 +18,23 @@ Quality checks (:class:`QualityReport`)
 ---------------------------------------
 In this order, on the rows as read:
 
-1. ``nan``: a row with a NaN (or empty field) in time or any of the six channels.
+1. ``nan`` / ``inf``: a row with a NaN (or empty field), or an infinite value, in
+   time or any of the six channels.
 2. ``saturated``: a channel with ``|raw| >= limit`` (limits in the declared units
    of the raw column, :attr:`ImuLayout.gyro_saturation`, ``accel_saturation``).
 3. ``duplicate`` (dt == 0) and ``non_increasing`` (dt < 0) time stamps, against
    the last kept time stamp.
-4. ``gap``: dt > 1.5 / rate_hz between kept samples.
+4. ``implausible``: a channel beyond the physical limit of any strapdown IMU
+   (:data:`PHYSICAL_LIMITS`: 100 rad/s, 5000 m/s^2 as a rate; for increments the
+   limit times the nominal dt).
+5. ``spike``: an isolated one-sample excursion, per axis, by a robust test on the
+   sample rate ``x_k`` (rate data as is, increments / nominal dt): with
+   ``r_k = x_k - (x_{k-1} + x_{k+1}) / 2`` and ``sigma = 1.4826 MAD(r)`` over the
+   file, sample k is a spike when ``|r_k| > max(SPIKE_N_SIGMA sigma, floor)`` (floor
+   :data:`SPIKE_FLOOR`: 10 rad/s gyro, 100 m/s^2 accelerometer: no real motion
+   jumps that much and back in one sample) and ``|r_k|`` exceeds both neighbours'
+   (a jump of A gives ``r_k = A``, ``r_{k+-1} = -A/2``).
+6. ``gap``: dt > 1.5 / rate_hz between kept samples.
 
 Policy ``on_bad``:
 
@@ -38,6 +49,16 @@ Policy ``on_bad``:
   is held over the whole gap (increment = rate * actual dt). Dropped NaN rows
   produce a gap that is reported and flagged like any other.
 
+Policy ``on_spike`` for saturated, implausible and spike samples (default: 'error'
+under ``on_bad='error'``, 'exclude' under 'bridge'):
+
+* ``'error'``: an :class:`InputError` naming file, line, column and time.
+* ``'exclude'``: the affected channel of the sample is **bridged** by linear
+  interpolation in time between the nearest unaffected samples of that channel
+  (rate data: the rate, increment data: the increment), flagged, reported with
+  action 'bridged', and one :class:`ImuQualityWarning` per kind gives the count and
+  the first line and time.
+
 Each issue is reported with its count and first location (0-based row among
 the data rows, 1-based file line, time).
 """
@@ -46,6 +67,7 @@ from __future__ import annotations
 import math
 import os
 import re
+import warnings
 from dataclasses import dataclass, field
 from typing import Sequence
 
@@ -57,8 +79,20 @@ from .errors import InputError
 __all__ = [
     "ImuLayout", "ImuLog", "QualityIssue", "QualityReport", "read_imu_csv",
     "axes_matrix", "GYRO_RATE_UNITS", "GYRO_INCREMENT_UNITS", "ACCEL_RATE_UNITS",
-    "ACCEL_INCREMENT_UNITS", "build_imu_log", "TIME_SCALES",
+    "ACCEL_INCREMENT_UNITS", "build_imu_log", "TIME_SCALES", "ImuQualityWarning",
+    "PHYSICAL_LIMITS", "SPIKE_FLOOR", "SPIKE_N_SIGMA",
 ]
+
+#: |rate| beyond which no strapdown IMU sample is physical: (gyro rad/s, accel m/s^2)
+PHYSICAL_LIMITS = (100.0, 5000.0)
+#: smallest one-sample excursion called a spike: (gyro rad/s, accel m/s^2)
+SPIKE_FLOOR = (10.0, 100.0)
+#: spike threshold in robust sigmas of the second difference
+SPIKE_N_SIGMA = 50.0
+
+
+class ImuQualityWarning(UserWarning):
+    """IMU samples bridged by interpolation (spike, saturated, implausible), counted."""
 
 # unit name -> multiplier to SI. Accelerometer 'g' units use ImuLayout.g_unit (default G0).
 GYRO_RATE_UNITS = {"rad/s": 1.0, "deg/s": DEG, "deg/h": DEG_PER_H}
@@ -216,11 +250,12 @@ class ImuLayout:
 
 @dataclass(frozen=True)
 class QualityIssue:
-    """One kind of defect: ``kind`` in {'nan','saturated','duplicate','non_increasing','gap'}.
+    """One kind of defect: ``kind`` in {'nan','inf','saturated','duplicate','non_increasing',
+    'implausible','spike','gap'}.
 
     ``first_row``: 0-based index among the data rows as read; ``first_line``:
     1-based file line (None when not from a text file); ``first_time`` in the
-    log's time scale (s); ``action``: 'dropped' or 'flagged' (under 'bridge').
+    log's time scale (s); ``action``: 'dropped', 'flagged' or 'bridged'.
     """
 
     kind: str
@@ -408,7 +443,8 @@ def read_table(path, columns: dict, *, delimiter=",", header_rows=1, comment="#"
 # ----------------------------------------------------------------------------- quality + build
 def build_imu_log(t, gyro, accel, *, kind, rate_hz=None, on_bad="error", lines=None,
                   gyro_raw=None, accel_raw=None, gyro_saturation=None, accel_saturation=None,
-                  time_scale="rel", body="frd", source="<array>", field_names=None) -> ImuLog:
+                  time_scale="rel", body="frd", source="<array>", field_names=None,
+                  on_spike=None) -> ImuLog:
     """Quality checks and rate -> increment conversion on arrays already in SI and body axes.
 
     ``t`` (N,) s; ``gyro``, ``accel`` (N,3): rates (rad/s, m/s^2) if ``kind ==
@@ -418,6 +454,10 @@ def build_imu_log(t, gyro, accel, *, kind, rate_hz=None, on_bad="error", lines=N
     """
     if on_bad not in ("error", "bridge"):
         raise ValueError(f"on_bad must be 'error' or 'bridge', got {on_bad!r}")
+    if on_spike is None:
+        on_spike = "error" if on_bad == "error" else "exclude"
+    if on_spike not in ("error", "exclude"):
+        raise ValueError(f"on_spike must be 'error' or 'exclude', got {on_spike!r}")
     fname = os.path.basename(str(source))
     names = field_names or {"time": "time", **{c: c for c in CHANNELS}}
     t = np.asarray(t, dtype=float)
@@ -430,9 +470,20 @@ def build_imu_log(t, gyro, accel, *, kind, rate_hz=None, on_bad="error", lines=N
     def line_of(r):
         return None if lines is None else int(lines[r])
 
-    def report(kind_, mask_rows, fld, action):
+    def report(kind_, mask_rows, fld, action, detail=""):
         r = int(mask_rows[0])
         iss = QualityIssue(kind_, int(len(mask_rows)), r, line_of(r), float(t[r]), fld, action)
+        if action == "bridged":
+            if on_spike == "error":
+                raise InputError(fname, iss.first_line, fld,
+                                 f"{iss.count} {kind_} sample(s), first at t={iss.first_time:.6f} s"
+                                 f" (row {r}{detail}); pass on_spike='exclude' to bridge them")
+            warnings.warn(f"{fname}: {iss.count} {kind_} IMU sample(s) bridged by interpolation, "
+                          f"first at {'line ' + str(iss.first_line) if iss.first_line else 'row ' + str(r)}"
+                          f", t={iss.first_time:.6f} s, column '{fld}'{detail}",
+                          ImuQualityWarning, stacklevel=3)
+            issues.append(iss)
+            return
         if on_bad == "error":
             raise InputError(fname, iss.first_line, fld,
                              f"{iss.count} {kind_.replace('_', '-')} sample(s), first at t={iss.first_time:.6f} s"
@@ -444,13 +495,15 @@ def build_imu_log(t, gyro, accel, *, kind, rate_hz=None, on_bad="error", lines=N
     allv = np.column_stack([t, gyro if gyro_raw is None else gyro_raw,
                             accel if accel_raw is None else accel_raw])
     nanm = ~np.isfinite(allv)
-    if nanm.any():
-        bad = np.flatnonzero(nanm.any(axis=1))
-        col = int(np.argmax(nanm[bad[0]]))
-        report("nan", bad, list(names.values())[col], "dropped")
+    for kind_, m in (("nan", np.isnan(allv)), ("inf", np.isinf(allv))):
+        if m.any():
+            bad = np.flatnonzero(m.any(axis=1))
+            col = int(np.argmax(m[bad[0]]))
+            report(kind_, bad, list(names.values())[col], "dropped")
     keep = ~nanm.any(axis=1)
     # 2. saturation (on the raw values)
     sat = np.zeros(n, bool)
+    bridge_raw = np.zeros((n, 6), bool)      # channels to bridge, sensor order
     for raw, lim, off in ((gyro if gyro_raw is None else gyro_raw, gyro_saturation, 1),
                           (accel if accel_raw is None else accel_raw, accel_saturation, 4)):
         if lim is None:
@@ -460,8 +513,9 @@ def build_imu_log(t, gyro, accel, *, kind, rate_hz=None, on_bad="error", lines=N
         if m.any():
             bad = np.flatnonzero(m.any(axis=1))
             col = int(np.argmax(m[bad[0]]))
-            report("saturated", bad, list(names.values())[off + col], "flagged")
+            report("saturated", bad, list(names.values())[off + col], "bridged")
             sat |= m.any(axis=1)
+            bridge_raw[:, off - 1:off + 2] |= m
     # 3. time order against the last kept stamp
     kept_idx = np.flatnonzero(keep)
     tk = t[kept_idx]
@@ -483,24 +537,79 @@ def build_imu_log(t, gyro, accel, *, kind, rate_hz=None, on_bad="error", lines=N
     if rate_hz is None:
         rate_hz = 1.0 / float(np.median(dt))
     dt_nom = 1.0 / rate_hz
-    # 4. gaps
+    g, a = gyro[kept_idx].copy(), accel[kept_idx].copy()
+    if kind not in ("rate", "increment"):
+        raise ValueError(f"kind must be 'rate' or 'increment', got {kind!r}")
+    # 4.-5. implausible values and spikes (body axes; saturation found on the raw axes)
+    br = np.zeros((len(kept_idx), 6), bool)
+    # a saturated raw channel may land on any body axis: bridge the whole sensor triad
+    br[:, 0:3] = bridge_raw[kept_idx, 0:3].any(axis=1)[:, None]
+    br[:, 3:6] = bridge_raw[kept_idx, 3:6].any(axis=1)[:, None]
+    x = np.column_stack([g, a])
+    if kind == "increment":
+        x = x / dt_nom
+    lim = np.repeat(PHYSICAL_LIMITS, 3)
+    body_names = ["gyro x", "gyro y", "gyro z", "accel x", "accel y", "accel z"]
+    imp = (np.abs(x) > lim) & ~br
+    if imp.any():
+        rows = np.flatnonzero(imp.any(axis=1))
+        c = int(np.argmax(imp[rows[0]]))
+        report("implausible", kept_idx[rows], body_names[c], "bridged",
+               f", |{x[rows[0], c]:.4g}| {'rad/s' if c < 3 else 'm/s^2'} beyond "
+               f"{lim[c]:g}")
+        br |= imp
+    spk = _spikes(x, np.repeat(SPIKE_FLOOR, 3)) & ~br
+    if spk.any():
+        rows = np.flatnonzero(spk.any(axis=1))
+        c = int(np.argmax(spk[rows[0]]))
+        report("spike", kept_idx[rows], body_names[c], "bridged",
+               f", {x[rows[0], c]:.4g} {'rad/s' if c < 3 else 'm/s^2'}")
+        br |= spk
+    if br.any():
+        y = np.column_stack([g, a])
+        for c in range(6):
+            m = br[:, c]
+            if m.any():
+                good = ~m
+                if not good.any():
+                    raise InputError(fname, line_of(kept_idx[0]), body_names[c],
+                                     "every sample of the channel is saturated, implausible or a spike")
+                y[m, c] = np.interp(tk[m], tk[good], y[good, c])
+        g, a = y[:, :3], y[:, 3:]
+    # 6. gaps
     gap = np.concatenate([[False], dt > 1.5 * dt_nom])
     if gap.any():
         report("gap", kept_idx[gap], names["time"], "flagged")
-    flagged = gap | sat[kept_idx]
-    g, a = gyro[kept_idx], accel[kept_idx]
+    flagged = gap | sat[kept_idx] | br.any(axis=1)
     if kind == "rate":
         dts = np.concatenate([[dt_nom], dt])
         g = g * dts[:, None]
         a = a * dts[:, None]
-    elif kind != "increment":
-        raise ValueError(f"kind must be 'rate' or 'increment', got {kind!r}")
     q = QualityReport(n, len(kept_idx), tuple(issues), flagged, float(dt.max()))
     return ImuLog(tk.copy(), np.ascontiguousarray(g), np.ascontiguousarray(a), float(rate_hz),
                   time_scale, q, body, str(source))
 
 
-def read_imu_csv(path, layout: ImuLayout, *, on_bad: str = "error", body: str = "b") -> ImuLog:
+def _spikes(x: np.ndarray, floor: np.ndarray) -> np.ndarray:
+    """(N,C) bool: isolated one-sample excursions of the rates ``x`` (N,C) (module doc)."""
+    out = np.zeros(x.shape, bool)
+    if len(x) < 3:
+        return out
+    r = x[1:-1] - 0.5 * (x[:-2] + x[2:])
+    sigma = 1.4826 * np.median(np.abs(r - np.median(r, axis=0)), axis=0)
+    thr = np.maximum(SPIKE_N_SIGMA * sigma, floor)
+    ar = np.abs(r)
+    left = np.concatenate([np.zeros((1, x.shape[1])), ar[:-1]])
+    right = np.concatenate([ar[1:], np.zeros((1, x.shape[1]))])
+    out[1:-1] = (ar > thr) & (ar > left) & (ar >= right)
+    # end samples: compare with the neighbour's value
+    for k, nb in ((0, 1), (len(x) - 1, len(x) - 2)):
+        out[k] = np.abs(x[k] - x[nb]) > 2.0 * thr
+    return out
+
+
+def read_imu_csv(path, layout: ImuLayout, *, on_bad: str = "error", body: str = "b",
+                 on_spike: str | None = None) -> ImuLog:
     """Read a CSV / text IMU log declared by ``layout`` -> :class:`ImuLog`.
 
     Converts units with the declared multipliers, applies the signed axis
@@ -545,4 +654,4 @@ def read_imu_csv(path, layout: ImuLayout, *, on_bad: str = "error", body: str = 
                          rate_hz=layout.rate_hz, on_bad=on_bad, lines=lines, gyro_raw=graw,
                          accel_raw=araw, gyro_saturation=layout.gyro_saturation,
                          accel_saturation=layout.accel_saturation, time_scale=layout.time_scale,
-                         body=body, source=path, field_names=names)
+                         body=body, source=path, field_names=names, on_spike=on_spike)
