@@ -20,7 +20,9 @@ app = typer.Typer(add_completion=False, no_args_is_help=True,
 out_console = Console(width=max(Console().width, 110))
 err_console = Console(stderr=True)
 
-OutOpt = typer.Option(..., "-o", "--out", help="Output directory (created or replaced atomically).")
+OutOpt = typer.Option(..., "-o", "--out", help="Output directory (created, or replaced if empty or written by "
+                      "deepnav; assembled in a temporary sibling and moved into place at the end).")
+ForceOpt = typer.Option(False, "--force", help="Replace OUT even if it holds files not written by deepnav.")
 ScenarioArg = typer.Argument(None, help="Scenario TOML file or preset name (default: the paper preset).")
 
 
@@ -28,22 +30,82 @@ def _user_errors():
     from ..gnss.errors import FormatError
     from ..io.errors import InputError
     from ..scenarios.config import ScenarioError
-    return (ScenarioError, InputError, FormatError, FileNotFoundError, ValueError)
+    return (ScenarioError, InputError, FormatError, ValueError)
+
+
+def print_error(msg: str) -> None:
+    """One ``error:`` line on stderr, printed literally (``[gnss]`` is text, not markup)."""
+    from rich.text import Text
+    line = " ".join(str(msg).split()) or "unknown error"
+    err_console.print(Text("error: ", style="bold red") + Text(line), highlight=False, soft_wrap=True,
+                      markup=False)
+
+
+def _input_name(a, k) -> str:
+    for key in ("scenario", "config", "obs", "recording"):
+        if k.get(key) is not None:
+            return str(k[key])
+    return str(a[0]) if a else "the input"
 
 
 def cli_errors(fn):
-    """Turn user-input errors into one line on stderr and exit code 2."""
+    """Turn user-input errors into one line on stderr and exit code 2; Ctrl-C into
+    ``error: interrupted`` and exit 130 (the output is never half written: it is
+    assembled in a temporary sibling that is removed); an exhausted memory or an
+    overflow (the up-front range checks should have caught it) into a line naming the
+    input; an OSError into a line naming its file."""
     @functools.wraps(fn)
     def wrapper(*a, **k):
         try:
             return fn(*a, **k)
         except typer.Exit:
             raise
+        except KeyboardInterrupt:
+            print_error("interrupted (nothing written)")
+            raise typer.Exit(130) from None
         except _user_errors() as e:
             msg = str(e).splitlines()[0] if str(e) else type(e).__name__
-            err_console.print(f"[bold red]error:[/] {msg}", highlight=False, soft_wrap=True)
-            raise typer.Exit(2)
+            print_error(msg)
+            raise typer.Exit(2) from None
+        except MemoryError:
+            print_error(f"{_input_name(a, k)}: out of memory: the run is too large for this machine "
+                        f"(shorten the duration or lower the rates)")
+            raise typer.Exit(2) from None
+        except OverflowError as e:
+            print_error(f"{_input_name(a, k)}: a value is too large to compute with ({e}); check the "
+                        f"magnitudes of the sigmas and durations")
+            raise typer.Exit(2) from None
+        except OSError as e:
+            where = e.filename if e.filename else _input_name(a, k)
+            print_error(f"{where}: {e.strerror or e}")
+            raise typer.Exit(2) from None
     return wrapper
+
+
+def _check_scheduler(address: str | None, timeout: float = 3.0) -> None:
+    """Fail fast (one error line) when a Dask scheduler address does not answer."""
+    if not address:
+        return
+    import socket
+    from urllib.parse import urlparse
+    u = urlparse(address if "://" in address else f"tcp://{address}")
+    try:
+        host, port = u.hostname, u.port or 8786
+    except ValueError:
+        host, port = None, None
+    if not host:
+        raise ValueError(f"--scheduler {address!r}: expected tcp://host:port")
+    try:
+        socket.create_connection((host, port), timeout=timeout).close()
+    except OSError as e:
+        raise ValueError(f"--scheduler {address}: cannot connect within {timeout:g} s "
+                         f"({e.strerror or type(e).__name__})") from None
+
+
+def _out_ok(out, force: bool):
+    """The output policy of :func:`deepnav.io.atomic.check_output_dir`, before any work."""
+    from ..io.atomic import check_output_dir
+    return check_output_dir(out, force)
 
 
 def _progress():
@@ -83,7 +145,8 @@ def scenarios(keys: bool = typer.Option(False, "--keys", help="List every scenar
 @app.command()
 @cli_errors
 def simulate(scenario: Optional[str] = ScenarioArg, out: Path = OutOpt,
-             seed: Optional[int] = typer.Option(None, help="Override the scenario seed.")):
+             seed: Optional[int] = typer.Option(None, help="Override the scenario seed."),
+             force: bool = ForceOpt):
     """Simulate truth, IMU and GNSS measurements; write truth.parquet, imu.parquet,
     gnss.parquet and plots (acceleration, jerk, altitude, ground track, sky plot)."""
     from .. import pipeline as P
@@ -94,12 +157,13 @@ def simulate(scenario: Optional[str] = ScenarioArg, out: Path = OutOpt,
     from ..scenarios.config import load_scenario
     from .tables import imu_table, truth_table
     sc = load_scenario(scenario)
+    _out_ok(out, force)
     t0 = time.perf_counter()
     with _progress() as prog:
         task = prog.add_task("simulate", total=3)
         sim = P.simulate(sc, seed)
         prog.advance(task)
-        with atomic_output_dir(out, overwrite=True) as d:
+        with atomic_output_dir(out, force=force) as d:
             write_parquet(truth_table(sim.truth), d / "truth.parquet")
             write_parquet(imu_table(sim.imu), d / "imu.parquet")
             write_observations_parquet(sim.obs, d / "gnss.parquet")
@@ -170,7 +234,7 @@ def run(scenario: Optional[str] = ScenarioArg, out: Path = OutOpt,
         seed: Optional[int] = typer.Option(None, help="Override the scenario seed."),
         mode: Optional[str] = typer.Option(None, help="tight, loose or none (default: the scenario's)."),
         filter_kind: str = typer.Option("ekf", "--filter", help="ekf, or ukf (the sigma-point variant, tight only)."),
-        figures: bool = typer.Option(True, help="Write the figures.")):
+        figures: bool = typer.Option(True, help="Write the figures."), force: bool = ForceOpt):
     """Simulate a scenario and run its filter; write solution.parquet, errors.parquet,
     innovations.parquet, figures and summary.json."""
     from .. import pipeline as P
@@ -179,6 +243,7 @@ def run(scenario: Optional[str] = ScenarioArg, out: Path = OutOpt,
     sc = load_scenario(scenario)
     if mode not in (None, "tight", "loose", "none"):
         raise ValueError(f"--mode: expected tight, loose or none, got {mode!r}")
+    _out_ok(out, force)
     t0 = time.perf_counter()
     with _progress() as prog:
         task = prog.add_task(f"run {sc.name}", total=3)
@@ -187,7 +252,7 @@ def run(scenario: Optional[str] = ScenarioArg, out: Path = OutOpt,
         res, meas = P.estimate(sim, seed, mode, kind=filter_kind)
         rr = P.RunResult(sim, res, P.compute_errors(sim, res), meas)
         prog.advance(task)
-        with atomic_output_dir(out, overwrite=True) as d:
+        with atomic_output_dir(out, force=force) as d:
             _run_outputs(d, rr, figures)
             s = _run_summary(rr)
             _write_json(d / "summary.json", s)
@@ -268,28 +333,33 @@ def montecarlo(scenario: Optional[str] = ScenarioArg, out: Path = OutOpt,
                workers: Optional[int] = typer.Option(None, help="Local worker processes."),
                scheduler: Optional[str] = typer.Option(None, help="Dask scheduler address, e.g. tcp://host:8786."),
                replay: Optional[int] = typer.Option(None, help="Replay only run I of the campaign (full outputs)."),
-               mode: Optional[str] = typer.Option(None, help="tight, loose or none.")):
+               mode: Optional[str] = typer.Option(None, help="tight, loose or none."),
+               force: bool = ForceOpt):
     """Seeded Monte Carlo: RMS error against mean filter sigma per state, NEES and NIS with
     their chi-square 95 % bounds, per-run summaries (runs.parquet)."""
     from ..analysis.montecarlo import replay_run
     from ..io.atomic import atomic_output_dir
     from ..scenarios.config import load_scenario
     sc = load_scenario(scenario)
-    n = runs or sc.mc_runs
+    n = sc.mc_runs if runs is None else runs
     if n < 1:
-        raise ValueError("--runs must be at least 1")
+        raise ValueError(f"--runs: must be at least 1, got {n}")
+    if workers is not None and workers < 1:
+        raise ValueError(f"--workers: must be at least 1, got {workers}")
+    _out_ok(out, force)
     if replay is not None:
         if not 0 <= replay < n:
             raise ValueError(f"--replay must be in [0, {n - 1}]")
         rr = replay_run(sc, n, replay, mode)
-        with atomic_output_dir(out, overwrite=True) as d:
+        with atomic_output_dir(out, force=force) as d:
             _run_outputs(d, rr)
             _write_json(d / "summary.json", {"replayed_run": replay, **_run_summary(rr)})
         out_console.print(f"replayed run {replay} of {n} -> {out}")
         return
+    _check_scheduler(scheduler)
     t0 = time.perf_counter()
     mc = _mc(sc, n, workers or sc.mc_workers, scheduler, mode)
-    with atomic_output_dir(out, overwrite=True) as d:
+    with atomic_output_dir(out, force=force) as d:
         s = _mc_outputs(d, mc)
         s["claims"] = _claims_json(mc, None)
         _write_json(d / "summary.json", s)
@@ -337,7 +407,8 @@ def _print_claims(rows, title):
 def paper(out: Path = OutOpt, runs: int = typer.Option(20, help="Monte Carlo runs (>= 1)."),
           workers: int = typer.Option(2, help="Local worker processes."),
           scheduler: Optional[str] = typer.Option(None, help="Dask scheduler address."),
-          scenario: Optional[str] = typer.Option(None, help="Scenario instead of the paper preset.")):
+          scenario: Optional[str] = typer.Option(None, help="Scenario instead of the paper preset."),
+          force: bool = ForceOpt):
     """Reproduce the paper: one run with every figure, a Monte Carlo of RUNS runs, the claims
     table (bound, single run, MC 95th percentile, filter 3-sigma, PASS/FAIL), results.json."""
     from .. import pipeline as P
@@ -347,8 +418,12 @@ def paper(out: Path = OutOpt, runs: int = typer.Option(20, help="Monte Carlo run
     from ..plots.trajectory import plot_acceleration, plot_jerk
     from ..scenarios.config import load_scenario
     if runs < 1:
-        raise ValueError("--runs must be at least 1")
+        raise ValueError(f"--runs: must be at least 1, got {runs}")
+    if workers < 1:
+        raise ValueError(f"--workers: must be at least 1, got {workers}")
     sc = load_scenario(scenario or "paper")
+    _out_ok(out, force)
+    _check_scheduler(scheduler)
     t0 = time.perf_counter()
     with _progress() as prog:
         task = prog.add_task("single run", total=2)
@@ -357,7 +432,7 @@ def paper(out: Path = OutOpt, runs: int = typer.Option(20, help="Monte Carlo run
     single = claim_metrics(rr.errors, rr.result)
     mc = _mc(sc, runs, workers, scheduler)
     rows = _claims_json(mc, single)
-    with atomic_output_dir(out, overwrite=True) as d:
+    with atomic_output_dir(out, force=force) as d:
         _run_outputs(d, rr)
         f = d / "figures"
         plot_acceleration(rr.sim.truth, f / "fig2_acceleration.png")
@@ -406,7 +481,7 @@ def _write_csv(path, rows):
 # ----------------------------------------------------------------------------- observability
 @app.command()
 @cli_errors
-def observability(scenario: Optional[str] = ScenarioArg, out: Path = OutOpt):
+def observability(scenario: Optional[str] = ScenarioArg, out: Path = OutOpt, force: bool = ForceOpt):
     """Covariance analysis: for each state, how much and when its sigma drops along the
     trajectory (table and plot), and which claims the trajectory can support."""
     from .. import pipeline as P
@@ -415,10 +490,11 @@ def observability(scenario: Optional[str] = ScenarioArg, out: Path = OutOpt):
     from ..plots.filter import plot_observability
     from ..scenarios.config import load_scenario
     sc = load_scenario(scenario)
+    _out_ok(out, force)
     rr = P.run(sc)
     obs = observability_table(rr.result)
     sup = claim_support(rr.result) if sc.trajectory_kind == "ballistic" else []
-    with atomic_output_dir(out, overwrite=True) as d:
+    with atomic_output_dir(out, force=force) as d:
         _write_csv(d / "observability.csv", obs)
         _write_csv(d / "claim_support.csv", sup)
         plot_observability(d / "observability.png", rr.result)
@@ -439,16 +515,18 @@ def observability(scenario: Optional[str] = ScenarioArg, out: Path = OutOpt):
 @app.command()
 @cli_errors
 def compare(scenario: str = typer.Argument(..., help="Scenario with [[events.*]] windows, e.g. paper-few-sats."),
-            out: Path = OutOpt, seed: Optional[int] = typer.Option(None, help="Override the scenario seed.")):
+            out: Path = OutOpt, seed: Optional[int] = typer.Option(None, help="Override the scenario seed."),
+            force: bool = ForceOpt):
     """Fewer than four satellites / outages: tight vs loose vs pure INS on the same data
     (error growth in each window, error against the filter's 3-sigma, re-convergence)."""
     from ..analysis.events import event_comparison
     from ..io.atomic import atomic_output_dir
     from ..scenarios.config import load_scenario
     sc = load_scenario(scenario)
+    _out_ok(out, force)
     res = event_comparison(sc, seed)
     rows = [{"variant": v, **r} for v, rs in res.items() for r in rs]
-    with atomic_output_dir(out, overwrite=True) as d:
+    with atomic_output_dir(out, force=force) as d:
         _write_json(d / "events.json", res)
         _write_csv(d / "events.csv", rows)
     t = Table(title=f"{sc.name}: position error in the event windows")
