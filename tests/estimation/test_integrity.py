@@ -141,3 +141,53 @@ def test_psins_vehicle_never_worse_than_spp():
     n_rows = np.sum(np.isfinite(fw.innov_var) & (fw.innov_var > 0), axis=(1, 2))
     ev = monitor_epochs(fw.meas_idx * res.T, fw.nis, fw.nmeas, np.maximum(n_rows - fw.nmeas, 0))
     assert not ev
+
+
+@pytest.mark.slow
+def test_recovery_after_unmodelled_fault():
+    """Walk preset (all satellites), GNSS out 40-60 s while an unmodelled 2 m/s^2
+    accelerometer step corrupts the INS: the plain filter comes back 360 m off and gates out
+    every measurement for the rest of the run (diverged); under the monitor the run is
+    declared divergent 5 s after the outage (rejection rate), re-started at the next SPP fix
+    with the instrument estimates kept, and ends far below SPP's error."""
+    import dataclasses
+
+    from deepnav import pipeline as P
+    from deepnav.estimation.engine import run_filter
+    from deepnav.estimation.integrity import run_with_recovery
+    from deepnav.scenarios.config import EventWindow, load_scenario
+
+    sc = load_scenario("walk")
+    sc = dataclasses.replace(sc, few_satellites=(), outages=(EventWindow(40.0, 20.0),))
+    seed = np.random.SeedSequence(sc.seed).spawn(1)[0]
+    sim = P.simulate(sc, seed)
+    dv = sim.imu.dv_b.copy()
+    t = sim.truth.t[1:]
+    dv[(t >= 40) & (t < 60), 0] += 2.0 * sim.truth.dt
+    sim = dataclasses.replace(sim, imu=dataclasses.replace(sim.imu, dv_b=dv))
+    ep = P.receiver_epochs(sim)
+    init = P.initial_state(sim, P.seed_streams(seed)["init"], ep)
+    r_e, _, _ = sim.truth.ecef()
+    dt = sim.truth.dt
+    plain = run_filter(None, sim.imu.dtheta_b, dv, dt, init, sc.filter, sc.imu, ep)
+    e_plain = np.linalg.norm(plain.r - r_e[plain.out_idx], axis=1)
+    late = plain.meas_idx * dt > 61.0
+    assert not plain.accepted[late].any()                     # everything gated out: diverged
+    assert e_plain[-1] > 1000.0
+    spp = P.receiver_spp(sim)
+    k = np.asarray(spp.meta["k"])
+    rr = run_with_recovery(None, sim.imu.dtheta_b, dv, dt, init, sc.filter, sc.imu, ep, (k, spp.r_e, spp.v_e))
+    kinds = [(e.kind, e.reason) for e in rr.events]
+    assert kinds[:2] == [("divergence", "reject_rate"), ("reinit", "divergence")], kinds
+    assert 64.9 <= rr.events[0].t <= 66.0 and len(rr.reinit_idx) == 1
+    st = rr.stitched()
+    e = np.linalg.norm(st["r"] - r_e[st["idx"]], axis=1)
+    tt = st["idx"] * dt
+    spp_rms = float(np.sqrt(np.nanmean(np.sum((spp.r_e - r_e[k]) ** 2, axis=1))))
+    assert np.sqrt(np.mean(e[tt > 75.0] ** 2)) < 0.25 * spp_rms
+    assert np.array_equal(np.flatnonzero(st["quality"] & Quality.REINIT), [np.searchsorted(st["idx"], rr.reinit_idx[0])])
+    # the instrument estimates survive the re-start
+    (k0a, ra), (k0b, rb) = rr.segments
+    j = np.searchsorted(k0a + ra.out_idx, k0b)
+    assert k0a + ra.out_idx[j] == k0b
+    assert np.allclose(rb.params[0], ra.params[j], rtol=0, atol=1e-12)

@@ -56,7 +56,7 @@ import numpy as np
 from scipy.stats import chi2
 
 __all__ = ["Quality", "IntegrityConfig", "IntegrityEvent", "DivergenceMonitor", "monitor_epochs", "epoch_stats",
-           "integrity_summary",
+           "integrity_summary", "RecoveryResult", "run_with_recovery",
            "quality_flags", "reinit_covariance", "spp_invariant", "rms3d"]
 
 
@@ -280,3 +280,112 @@ def spp_invariant(r_filter, r_spp, r_ref=None, cov_spp=None) -> dict:
     d = rms3d((rf - rs)[ok])
     return {"mode": "scatter", "filter_minus_spp_rms_m": d, "spp_scatter_m": es,
             "bound": math.sqrt(2.0) * es, "ok": bool(d <= math.sqrt(2.0) * es)}
+
+
+# ----------------------------------------------------------------------------- recovery
+@dataclass(frozen=True, eq=False)
+class RecoveryResult:
+    """``segments``: list of ``(k0, FilterResult)``, each run started at absolute IMU sample
+    index ``k0`` (its indices are relative to ``k0``); ``events``: divergence and re-init
+    events in time order; ``reinit_idx`` absolute sample indices of the re-starts."""
+
+    segments: list
+    events: list
+    reinit_idx: np.ndarray
+
+    def stitched(self) -> dict:
+        """Output rows of all segments on absolute sample indices (each segment up to the
+        next start): ``idx`` (J,), ``r``, ``v`` (J,3), ``C_nb`` (J,3,3), ``params`` (J,27),
+        ``sigma`` (J,n), ``quality`` (J,) with REINIT on the first row of each re-start."""
+        parts = {k: [] for k in ("idx", "r", "v", "C_nb", "params", "sigma")}
+        for s, (k0, res) in enumerate(self.segments):
+            end = self.segments[s + 1][0] if s + 1 < len(self.segments) else np.iinfo(np.int64).max
+            a = k0 + res.out_idx
+            m = a < end
+            parts["idx"].append(a[m])
+            for k in ("r", "v", "C_nb", "params", "sigma"):
+                parts[k].append(getattr(res, k)[m])
+        out = {k: np.concatenate(v) for k, v in parts.items()}
+        q = np.zeros(out["idx"].size, np.int64)
+        if len(self.reinit_idx):
+            q[np.searchsorted(out["idx"], self.reinit_idx).clip(0, q.size - 1)] |= int(Quality.REINIT)
+        out["quality"] = q
+        return out
+
+
+def _take_epochs(meas, sel, shift: int = 0):
+    """The measurement epochs ``sel`` (K,) bool of ``meas`` with ``idx - shift``."""
+    import dataclasses
+    K = meas.idx.size
+    ch = {}
+    for f in dataclasses.fields(meas):
+        v = getattr(meas, f.name)
+        if isinstance(v, np.ndarray) and v.ndim >= 1 and v.shape[0] == K:
+            ch[f.name] = v[sel]
+    ch["idx"] = meas.idx[sel] - int(shift)
+    return dataclasses.replace(meas, **ch)
+
+
+def run_with_recovery(frame, dtheta_m, dv_m, T: float, init, cfg, spec, meas, fixes, *,
+                      config: IntegrityConfig = IntegrityConfig(), chunk_s: float = 1.0, max_reinit: int = 5,
+                      P0=None) -> RecoveryResult:
+    """The engine (:class:`~deepnav.estimation.engine.FilterSession`) driven in ``chunk_s``
+    chunks under a :class:`DivergenceMonitor`; at a divergence the run re-starts at the next
+    GNSS fix: position and velocity from the fix, attitude, clock and the instrument
+    compensation from the diverged filter at that sample, covariance by
+    :func:`reinit_covariance` (position / velocity reset to ``config.pos_sigma`` /
+    ``vel_sigma``, the instrument blocks kept). ``meas``: tight ``GnssEpochs`` or loose
+    epochs (anything with ``idx`` and per-epoch arrays); ``fixes``: ``(idx (F,), r (F,3),
+    v (F,3))`` single-point fixes in the filter's navigation frame at IMU sample indices."""
+    from .engine import FilterSession, NavInit
+    fidx, fr, fv = (np.asarray(a) for a in fixes)
+    okf = np.all(np.isfinite(fr), axis=1) & np.all(np.isfinite(fv), axis=1)
+    fidx, fr, fv = fidx[okf], fr[okf], fv[okf]
+    dth = np.asarray(dtheta_m, float)
+    dvv = np.asarray(dv_m, float)
+    N = len(dth)
+    L = cfg.layout
+    step = max(1, int(round(chunk_s / T)))
+    segments, events, reinit = [], [], []
+    k0, init_k, P_k = 0, init, P0
+    t_restart = None
+    while True:
+        ses = FilterSession(frame, dth[k0:], dvv[k0:], T, init_k, cfg, spec, P_k)
+        mon = DivergenceMonitor(config)
+        if t_restart is not None:
+            events.append(mon.restarted(t_restart, k0))
+        m_loc = _take_epochs(meas, meas.idx > k0, k0)
+        n, k, seen, div = N - k0, 0, 0, None
+        while k < n and div is None:
+            k_end = min(k + step, n)
+            s = (m_loc.idx > k) & (m_loc.idx <= k_end)
+            ses.advance(k_end, _take_epochs(m_loc, s) if s.any() else None)
+            res = ses.result()
+            new = slice(seen, res.meas_idx.size)
+            seen = res.meas_idx.size
+            nis, na, nr = epoch_stats(res.innov[new], res.innov_var[new], res.accepted[new])
+            for j, mi in enumerate(res.meas_idx[new]):
+                ev = mon.update(float((mi + k0) * T), float(nis[j]), int(na[j]), int(nr[j]), int(mi + k0))
+                if ev is not None:
+                    div = ev
+                    break
+            k = k_end
+        if div is None or len(reinit) >= max_reinit:
+            segments.append((k0, ses.result()))
+            break
+        events.append(div)
+        nxt = np.flatnonzero(fidx >= k0 + k)
+        if nxt.size == 0:
+            segments.append((k0, ses.result()))
+            break
+        f = int(nxt[0])
+        kf = int(fidx[f])
+        if kf > k0 + k:
+            ses.advance(kf - k0, None)            # coast to the fix
+        segments.append((k0, ses.result()))
+        cdt, cddt = ses.clock
+        init_k = NavInit(ses.C_nb, fv[f].copy(), fr[f].copy(), float(cdt), float(cddt), ses.compensation)
+        P_k = reinit_covariance(ses.P, [(L.pos, config.pos_sigma), (L.vel, config.vel_sigma)])
+        k0, t_restart = kf, kf * T
+        reinit.append(kf)
+    return RecoveryResult(segments, events, np.asarray(reinit, dtype=np.int64))
