@@ -88,6 +88,9 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
     eu = np.flatnonzero(use)
     sow0 = float(log.t[i0] - T)
     fl = StateLayout.preset(cfg.filter.layout)
+    if getattr(gnss, "code", None) is not None:      # real receiver, several systems: isb_X blocks
+        from .gnss_input import isb_layout
+        fl = isb_layout(fl, gnss.sats)
     ic = cfg.init
     fcfg = FilterConfig(layout=fl, frame="e", closed_loop=True, use_pr=cfg.gnss.use_pr, use_prr=cfg.gnss.use_prr,
                         gate=cfg.filter.gate, cov_rate_hz=cfg.filter.cov_rate, pos_sigma=ic.pos_sigma,
@@ -118,7 +121,7 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
     else:
         meas, rows, cdt, cddt = _raw_measurements(cfg, gnss, spp, prep, k, use, eu, wh, T, sow0, log, r0, C_eb0, v0,
                                                   lever, info)
-    init = NavInit(C_eb0, v0, r0, cdt, cddt, p0)
+    init = NavInit(C_eb0, v0, r0, cdt, cddt, p0, isb=info.pop("_isb0", np.zeros(5)))
     dth = log.dtheta_b[i0:]
     dvb = log.dv_b[i0:]
     # each sample integrated over its own interval (the engine's dt keyword; T stays the nominal)
@@ -166,6 +169,9 @@ def _pos_measurements(fx, k, eu, wh):
 
 def _raw_spp(cfg, gnss, ge, dt_all):
     from ..gnss.spp import SppConfig, solve_spp
+    if getattr(gnss, "code", None) is not None:      # u-blox / RINEX 3: the signals' own SPP
+        from .gnss_input import signal_spp
+        return signal_spp(cfg, gnss, ge, dt_all)
     klob = getattr(gnss.nav, "klobuchar", None)
     spp_cfg = SppConfig(el_mask=cfg.gnss.el_mask, iono=cfg.gnss.iono and klob is not None, tropo=cfg.gnss.tropo,
                         prr_sigma_m_s=cfg.gnss.prr_sigma)
@@ -197,14 +203,21 @@ def _raw_measurements(cfg, gnss, spp, prep, k, use, eu, wh, T, sow0, log, r0, C_
     # a missing rate (no Doppler) must not drop the pseudorange: fill it, and give it a zero
     # sigma below (the kernel skips rows whose sigma is 0)
     no_rate = ~np.isfinite(prr_e[use])
-    ep = prepare_tight(gnss.week0, tag_e[use], k[use], gnss.sats, pr_e[use], np.where(no_rate, 0.0, prr_e[use]),
-                       gnss.nav, t0, None, "e",
-                       T, cfg.gnss.pr_sigma, cfg.gnss.prr_sigma, approx_r_e=r_apx,
-                       iono=cfg.gnss.iono and klob is not None, tropo=cfg.gnss.tropo)
-    el = spp.el[use]
-    okm = ep.ok & ~(np.isfinite(el) & (el < cfg.gnss.el_mask))
-    prs = _sigmas(cfg.gnss.pr_sigma, cfg.gnss.pr_sigma_el, el)
-    prrs = np.where(no_rate, 0.0, _sigmas(cfg.gnss.prr_sigma, cfg.gnss.prr_sigma_el, el))
+    if getattr(gnss, "code", None) is not None:      # signal-aware corrections and weights (gnss_input)
+        from .gnss_input import isb_from_spp, signal_epochs
+        ep, prs, prrs, el = signal_epochs(cfg, gnss, prep, use, k[use], t0, T, r_apx, info, tag_e[use] - sow0)
+        info["_isb0"] = isb_from_spp(spp, np.flatnonzero(use))
+        okm = ep.ok & ~(np.isfinite(el) & (el < cfg.gnss.el_mask))
+    else:
+        ep = prepare_tight(gnss.week0, tag_e[use], k[use], gnss.sats, pr_e[use], np.where(no_rate, 0.0, prr_e[use]),
+                           gnss.nav, t0, None, "e",
+                           T, cfg.gnss.pr_sigma, cfg.gnss.prr_sigma, approx_r_e=r_apx,
+                           iono=cfg.gnss.iono and klob is not None, tropo=cfg.gnss.tropo,
+                           t_epoch=tag_e[use] - sow0)   # actual sample time (irregular log), not k T
+        el = spp.el[use]
+        okm = ep.ok & ~(np.isfinite(el) & (el < cfg.gnss.el_mask))
+        prs = _sigmas(cfg.gnss.pr_sigma, cfg.gnss.pr_sigma_el, el)
+        prrs = np.where(no_rate, 0.0, _sigmas(cfg.gnss.prr_sigma, cfg.gnss.prr_sigma_el, el))
     info["rates_missing"] = int((no_rate & ep.ok).sum())
     reduced = ()
     if cfg.gnss.reduce_to > 0:
@@ -224,7 +237,7 @@ def _raw_measurements(cfg, gnss, spp, prep, k, use, eu, wh, T, sow0, log, r0, C_
     # --- clock from the first epoch with satellites
     cdt = cddt = 0.0
     for e in range(ep.idx.size):
-        o = ep.ok[e]
+        o = ep.ok[e] & (ep.system_index()[e] == np.min(ep.system_index()[e][ep.ok[e]], initial=9))  # reference clock
         if o.sum() >= 1:
             ra = r0 + C_eb0 @ lever
             rho = np.linalg.norm(ep.sat_pos[e, o] - ra, axis=1)
