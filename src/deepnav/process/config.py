@@ -85,7 +85,18 @@ class GnssSource:
     positions only; ``vel_lag`` (s): the file's velocities describe the instant
     ``vel_lag`` earlier than their tag (a filtered velocity that lags the positions): the
     velocity used at epoch ``t`` is the file's interpolated at ``t + vel_lag``. The ENU sigmas are carried into ECEF per axis (diagonal of
-    ``C diag(s^2) C^T``; the engine's loose update takes uncorrelated components)."""
+    ``C diag(s^2) C^T``; the engine's loose update takes uncorrelated components).
+
+    ``format = 'ubx'``: a u-blox log (``path``; broadcast ephemerides decoded from the log,
+    ``nav`` an optional extra RINEX navigation file merged with them). With it, and with
+    RINEX 3 observations, every system of ``systems`` (letters of 'GEC') is used, one
+    signal per system (``freq = 'single'``) or the ionosphere-free pair where observed
+    (``freq = 'auto'``), the signal choice and group delays of the SPP
+    (:mod:`deepnav.gnss.spp_signals`, :mod:`deepnav.process.gnss_input`); weights add
+    ``cn0_sigma^2 10^((cn0_ref - C/N0)/10)`` (m^2, C/N0 in dB-Hz) and, with
+    ``use_rcv_std``, the receiver-reported code / Doppler sigmas; ``iono_sigma`` (m,
+    zenith at L1) is the sigma carried by a system that has no broadcast ionosphere
+    model."""
 
     format: str = "psins_mat"
     path: str = ""
@@ -109,6 +120,12 @@ class GnssSource:
     max_pos_sigma: float = 10.0
     use_vel: bool = True
     vel_lag: float = 0.0
+    systems: str = "GEC"
+    freq: str = "single"
+    cn0_sigma: float = 0.3
+    cn0_ref: float = 45.0
+    use_rcv_std: bool = True
+    iono_sigma: float = 5.0
 
 
 @dataclass(frozen=True)
@@ -200,7 +217,9 @@ _SPEC = {
              "tropo": ("bool",), "use_pr": ("bool",), "use_prr": ("bool",), "exclude": ("strlist",),
              "reduce_to": ("int",), "reduce_from": ("time", "s"), "q_scale": ("float", None, 3),
              "pos_sigma_min": ("length", "m"), "vel_sigma_min": ("speed", "m/s"),
-             "max_pos_sigma": ("length", "m"), "use_vel": ("bool",), "vel_lag": ("time", "s")},
+             "max_pos_sigma": ("length", "m"), "use_vel": ("bool",), "vel_lag": ("time", "s"),
+             "systems": ("str",), "freq": ("str",), "cn0_sigma": ("length", "m"), "cn0_ref": ("float",),
+             "use_rcv_std": ("bool",), "iono_sigma": ("length", "m")},
     "init": {"mode": ("str",), "heading": ("str",), "static_speed": ("speed", "m/s"),
              "min_static": ("time", "s"), "min_speed": ("speed", "m/s"), "n_course": ("int",),
              "pos_sigma": ("length", "m"), "vel_sigma": ("speed", "m/s"), "att_sigma": ("angle", "deg", 3),
@@ -213,7 +232,8 @@ _SPEC = {
                "count": ("int",)},
 }
 _CHOICES = {("imu", "format"): ("psins_mat", "psins_imu", "csv"), ("imu", "on_bad"): ("error", "bridge"),
-            ("gnss", "format"): ("psins_mat", "rinex", "pos"), ("init", "mode"): ("auto", "static", "moving"),
+            ("gnss", "format"): ("psins_mat", "rinex", "pos", "ubx"),
+            ("gnss", "freq"): ("single", "auto"), ("init", "mode"): ("auto", "static", "moving"),
             ("init", "heading"): ("gnss", "gyrocompass", "search"), ("filter", "coupling"): ("tight", "loose"),
             ("filter", "layout"): ("bias17", "paper38", "nav9")}
 
@@ -348,6 +368,11 @@ def load_process_config(path) -> ProcessConfig:
     if gn.get("format", "psins_mat") == "rinex" and (not gn.get("obs") or not gn.get("nav")):
         raise InputError(fname, None, "gnss.obs" if not gn.get("obs") else "gnss.nav",
                          "required with format = 'rinex'")
+    if gn.get("format") == "ubx" and not gn.get("path"):
+        raise InputError(fname, None, "gnss.path", "required with format = 'ubx' (a u-blox .ubx log)")
+    if "systems" in gn and (not gn["systems"] or any(c not in "GEC" for c in gn["systems"])
+                            or len(set(gn["systems"])) != len(gn["systems"])):
+        raise InputError(fname, None, "gnss.systems", f"expected distinct letters of 'GEC', got {gn['systems']!r}")
     if gn.get("format") == "pos":
         if not gn.get("path"):
             raise InputError(fname, None, "gnss.path", "required with format = 'pos' (an RTKLIB .pos file)")

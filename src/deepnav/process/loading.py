@@ -19,7 +19,11 @@ __all__ = ["GnssData", "nav_from_psins_eph", "load_imu", "load_gnss", "align_epo
 @dataclass(frozen=True)
 class GnssData:
     """Dense GNSS measurements: ``week0``; ``sow (E,)`` receiver tags (s of week0);
-    ``sats (S,)``; ``pr (E,S)`` m, ``prr (E,S)`` m/s (NaN absent); ``nav`` broadcast source."""
+    ``sats (S,)``; ``pr (E,S)`` m, ``prr (E,S)`` m/s (NaN absent); ``nav`` broadcast source.
+    Real receivers (u-blox log, RINEX 3, :mod:`deepnav.process.gnss_input`): ``code`` the
+    :class:`~deepnav.gnss.spp_signals.CodeObs` of every cell (signals, C/N0, receiver
+    sigmas; ``pr``/``prr`` are its code and rate), ``pvt`` the receiver's NAV-PVT (or None),
+    ``input_info`` what was read; None for the legacy GPS L1 path."""
 
     week0: int
     sow: np.ndarray
@@ -28,6 +32,9 @@ class GnssData:
     prr: np.ndarray
     nav: object
     source: str = ""
+    code: object = None
+    pvt: dict | None = None
+    input_info: dict | None = None
 
 
 def nav_from_psins_eph(eph: dict, source: str = "psins"):
@@ -131,7 +138,17 @@ def load_imu(src: ImuSource, week0: int | None = None, leap_s: int | None = None
 
 def load_gnss(src: GnssSource) -> GnssData:
     from ..constants import F_L1
-    if src.format == "psins_mat":
+    sig = None
+    if src.format in ("ubx", "rinex"):
+        from .gnss_input import read_signal_obs
+        if src.format == "rinex":
+            _require_file(src.obs, "gnss.obs")
+            _require_file(src.nav, "gnss.nav")
+        sig = read_signal_obs(src)             # None: RINEX 2 (GPS L1 legacy path below)
+    if sig is not None:
+        week0, sow, sats, code, nav, pvt, rinfo = sig
+        g = GnssData(week0, sow, sats, code.pr, code.prr, nav, src.path or src.obs, code, pvt, rinfo)
+    elif src.format == "psins_mat":
         from ..io.psins import read_psins_tc_mat
         _require_file(src.path, "gnss.path")
         d = read_psins_tc_mat(src.path)
@@ -167,7 +184,11 @@ def load_gnss(src: GnssSource) -> GnssData:
                      prr[:, keep], nav, src.obs)
     if src.exclude:
         m = np.array([s not in src.exclude for s in g.sats], bool)
-        g = dataclasses.replace(g, sats=tuple(np.array(g.sats)[m]), pr=g.pr[:, m], prr=g.prr[:, m])
+        ch = {}
+        if g.code is not None:
+            from .gnss_input import take_code
+            ch["code"] = take_code(g.code, cols=np.flatnonzero(m))
+        g = dataclasses.replace(g, sats=tuple(np.array(g.sats)[m]), pr=g.pr[:, m], prr=g.prr[:, m], **ch)
     return g
 
 
