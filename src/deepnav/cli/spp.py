@@ -77,16 +77,19 @@ def load_inputs(obs_path: Path, nav_path: Path | None):
 
 def run_spp(obs_path: Path, nav_path: Path | None, out_dir: Path, el_mask_deg: float = 10.0,
             raim: bool = True, p_fa: float = 1e-3, systems: str = "GEC", freq: str = "auto",
-            plots: bool = True) -> dict:
+            plots: bool = True, force: bool = False) -> dict:
     """Library entry of the command: compute and write the outputs; returns a summary
     dict. Raises FormatError / InputError / OSError / ValueError on bad input (nothing
-    written)."""
+    written). OUTDIR follows :func:`deepnav.io.atomic.atomic_output_dir` (replaced only
+    if empty or written by deepnav, unless ``force``)."""
     from ..constants import DEG
     from ..earth import dcm_en_enu, ecef_to_geodetic
     from ..gnss.spp import SppConfig, solve_spp_obs
     from ..io.pos_writer import Q_SINGLE, write_pos
 
+    from ..io.atomic import atomic_output_dir, check_output_dir
     t_start = time.perf_counter()
+    check_output_dir(out_dir, force)
     if freq not in ("auto", "single"):
         raise ValueError(f"--freq must be 'auto' or 'single', got {freq!r}")
     bad = set(systems) - set("GEC")
@@ -95,9 +98,14 @@ def run_spp(obs_path: Path, nav_path: Path | None, out_dir: Path, el_mask_deg: f
     obs, nav, std, pvt = load_inputs(obs_path, nav_path)
     if obs.n_epochs == 0:
         raise ValueError(f"{os.path.basename(str(obs_path))}: no observation epochs")
+    from ..gnss.nav_plausibility import check_coverage
+    check_coverage(nav, obs.week, obs.sow, nav_path or obs_path, obs_path)
     cfg = SppConfig(el_mask=el_mask_deg * DEG, raim=raim, p_fa=p_fa, systems=systems,
                     iono_free=(freq == "auto"))
     sol = solve_spp_obs(obs, nav, cfg, std=std)
+    if not sol.valid.any():
+        raise ValueError(f"{os.path.basename(str(obs_path))}: no epoch solved (0 of {obs.n_epochs}: "
+                         f"no measurement accepted)")
 
     import pyarrow as pa
     import pyarrow.parquet as pq
@@ -137,10 +145,7 @@ def run_spp(obs_path: Path, nav_path: Path | None, out_dir: Path, el_mask_deg: f
             cols.update(pvt_de_m=enu[:, 0], pvt_dn_m=enu[:, 1], pvt_du_m=enu[:, 2])
 
     out_dir = Path(out_dir)
-    parent = out_dir.resolve().parent
-    parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp", dir=parent))
-    try:
+    with atomic_output_dir(out_dir, force=force) as tmp:
         pq.write_table(pa.table(cols), tmp / "spp.parquet")
         has_v = bool(np.isfinite(sol.v_e).any())
         write_pos(tmp / "spp.pos", sol.week, sol.sow, sol.r_e, q=Q_SINGLE, ns=sol.n_used,
@@ -174,22 +179,6 @@ def run_spp(obs_path: Path, nav_path: Path | None, out_dir: Path, el_mask_deg: f
                                               "HDOP": sol.hdop, "VDOP": sol.vdop,
                                               "TDOP": sol.tdop}, n_sats=sol.n_used,
                      t_label=f"time since first epoch [s] (GPS week {sol.week[0]})")
-        m = os.umask(0o022)
-        os.umask(m)
-        os.chmod(tmp, 0o777 & ~m)
-        for p in tmp.iterdir():
-            os.chmod(p, 0o666 & ~m)
-        if out_dir.exists():
-            if not out_dir.is_dir():
-                raise ValueError(f"output path {out_dir} exists and is not a directory")
-            for p in tmp.iterdir():
-                os.replace(p, out_dir / p.name)
-            tmp.rmdir()
-        else:
-            os.rename(tmp, out_dir)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     summary["seconds"] = time.perf_counter() - t_start
     return summary
 
@@ -239,12 +228,13 @@ def spp_command(
     freq: str = typer.Option("auto", "--freq", help="auto: ionosphere-free where two "
                                                     "frequencies exist; single: one frequency"),
     plots: bool = typer.Option(True, "--plots/--no-plots", help="write skyplot.png and dop.png"),
+    force: bool = typer.Option(False, "--force", help="replace OUT even if it holds files not written by deepnav"),
 ) -> None:
     """Single-point positioning: spp.parquet, spp.pos, residuals.csv, skyplot.png, dop.png in OUT."""
     from ..gnss.errors import FormatError
     from ..io.errors import InputError
     try:
-        s = run_spp(obs, nav, out, el_mask_deg, raim, p_fa, systems.upper(), freq, plots)
+        s = run_spp(obs, nav, out, el_mask_deg, raim, p_fa, systems.upper(), freq, plots, force)
     except (FormatError, InputError, OSError, ValueError) as exc:
         msg = str(exc)
         if isinstance(exc, OSError) and exc.filename:

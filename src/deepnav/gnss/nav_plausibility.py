@@ -107,3 +107,45 @@ def check_record(rec: dict, toc_week: int | None = None) -> tuple[str, str] | No
         return "week", (f"week {rec['week']:.0f} (GPS scale) disagrees with the record epoch "
                         f"(GPS week {toc_week})")
     return None
+
+
+def _gpst_text(t_abs: float) -> str:
+    import datetime as _dt
+    from ..time import GPS_EPOCH
+    return (GPS_EPOCH + _dt.timedelta(seconds=float(t_abs))).strftime("%Y-%m-%d %H:%M:%S")
+
+
+def check_coverage(nav, week, sow, nav_path, obs_path) -> int:
+    """Number of epochs (GPST ``week`` (E,), ``sow`` (E,)) inside the fit interval of a
+    usable record of ``nav`` (a :class:`~deepnav.gnss.ephemeris.NavigationData`).
+
+    Raises :class:`~deepnav.gnss.errors.FormatError` naming the navigation file when
+    none is: ``"no ephemeris covers the observation epochs (nav span ..., obs span
+    ...)"`` with both spans in GPST -- a navigation file of another day."""
+    import os
+
+    import numpy as np
+
+    from .errors import FormatError
+    t = np.asarray(week, dtype=float) * 604800.0 + np.asarray(sow, dtype=float)
+    u = np.asarray(nav.usable, dtype=bool)
+    if t.size == 0:
+        return 0
+    toe = nav.toe_week[u] * 604800.0 + nav.toe_sow[u]
+    half = 0.5 * nav.fit_interval_s[u]
+    lo, hi = np.sort(toe - half), np.sort(toe + half)
+    if lo.size:
+        # epoch covered if some window [lo_j, hi_j] contains it: windows started before
+        # minus windows ended before
+        started = np.searchsorted(lo, t, side="right")
+        ended = np.searchsorted(hi, t, side="left")
+        n = int(np.count_nonzero(started > ended))
+    else:
+        n = 0
+    if n == 0:
+        span = (f"{_gpst_text(lo.min())} - {_gpst_text(hi.max())}" if lo.size else "empty")
+        raise FormatError(nav_path, None, None,
+                          f"no ephemeris covers the observation epochs of "
+                          f"{os.path.basename(str(obs_path))} (nav span {span}, obs span "
+                          f"{_gpst_text(t.min())} - {_gpst_text(t.max())} GPST)")
+    return n
