@@ -22,7 +22,8 @@ epochs must increase: an epoch earlier than the previous one is a FormatError, a
 repeated time tag is dropped (its records ignored) with one
 :class:`ObservationWarning` giving the count and the first line; epochs outside
 ``TIME OF FIRST OBS`` / ``TIME OF LAST OBS`` (when the header gives them, 1 s
-tolerance) are a FormatError.
+tolerance) are a FormatError, and so is an observation value written as ``nan`` or
+``inf``.
 """
 from __future__ import annotations
 
@@ -213,6 +214,11 @@ def _bulk_parse(texts, nt: int, path, linenos, codes):
         for t, ln in zip(texts, linenos):
             _parse_obs_fields(t, nt, path, ln, codes)
         raise FormatError(path, None, "observations", "unparseable observation value") from None
+    nonfinite = ~np.isfinite(vals) & ~blank
+    if nonfinite.any():
+        r, c = (int(v[0]) for v in np.nonzero(nonfinite))
+        raise FormatError(path, int(linenos[r]), codes[c], f"observation {sv[r, c].decode().strip()!r} "
+                          "is not a finite number")
 
     def digit(col):
         c = u[:, :, col].astype(np.int16) - 48
