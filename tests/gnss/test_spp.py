@@ -209,7 +209,7 @@ def test_cli_spp_writes_outputs(tmp_path):
                                  "-o", str(out)])
     assert r.exit_code == 0, r.output
     assert "3-D rms" in r.output
-    assert sorted(p.name for p in out.iterdir()) == ["dop.png", "residuals.csv", "skyplot.png",
+    assert sorted(p.name for p in out.iterdir() if p.name != ".deepnav-output") == ["dop.png", "residuals.csv", "skyplot.png",
                                                      "spp.parquet", "spp.pos"]
     t = pq.read_table(out / "spp.parquet")
     assert t.num_rows == 120 and "pdop" in t.column_names

@@ -388,4 +388,4 @@ def test_cli_spp_on_ubx(tmp_path, ubx_log):
     from deepnav.io.reference import read_rtklib_pos
     pos = read_rtklib_pos(out / "spp.pos")
     assert len(pos.t) == 536 and np.isfinite(pos.v_n).all()
-    assert sorted(p.name for p in out.iterdir()) == ["residuals.csv", "spp.parquet", "spp.pos"]
+    assert sorted(p.name for p in out.iterdir() if p.name != ".deepnav-output") == ["residuals.csv", "spp.parquet", "spp.pos"]

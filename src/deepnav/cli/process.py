@@ -17,6 +17,7 @@ wrong unit, data that cannot be processed...); 1 an internal failure.
 """
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import typer
@@ -30,19 +31,33 @@ def _one_line(exc) -> str:
     return " ".join(str(exc).split())
 
 
-def process_command(config: Path, out: Path, overwrite: bool = False) -> int:
+def process_command(config: Path, out: Path, overwrite: bool = False, force: bool = False) -> int:
     """Run a processing config and write OUTDIR; returns the exit code (messages on
-    stderr / stdout through typer.echo)."""
+    stderr / stdout through typer.echo). OUTDIR follows
+    :func:`deepnav.io.atomic.atomic_output_dir`: replaced only if empty or written by
+    deepnav, unless ``force`` (``overwrite`` is the old name of ``force``)."""
     from ..gnss.errors import FormatError
+    from ..io.atomic import MARKER, atomic_output_dir, check_output_dir
     from ..io.errors import InputError
     from ..process import load_process_config, process, summary_text, write_outputs
     out = Path(out)
+    force = bool(force or overwrite)
     try:
-        if out.exists() and not overwrite:
-            raise FileExistsError(f"{out}: output directory exists (use --overwrite)")
+        check_output_dir(out, force)
         cfg = load_process_config(config)
         res = process(cfg)
-        files = write_outputs(res, out, overwrite=overwrite)
+        with atomic_output_dir(out, force=force) as tmp:     # the policy (and --force) applies here
+            files = [f for f in write_outputs(res, tmp / "out") if f != MARKER]
+            for f in os.listdir(tmp / "out"):
+                os.replace(tmp / "out" / f, tmp / f)
+            os.rmdir(tmp / "out")
+    except KeyboardInterrupt:
+        typer.echo("error: interrupted (nothing written)", err=True)
+        return 130
+    except MemoryError:
+        typer.echo(f"error: {Path(str(config)).name}: out of memory: the data are too large for this machine",
+                   err=True)
+        return 2
     except (InputError, FormatError, FileExistsError) as exc:
         typer.echo(f"error: {_one_line(exc)}", err=True)
         return 2
@@ -63,9 +78,11 @@ def process_command(config: Path, out: Path, overwrite: bool = False) -> int:
 
 @app.command("process")
 def process_cli(config: Path = typer.Argument(..., help="processing config (TOML)"),
-                out: Path = typer.Option(..., "-o", "--out", help="output directory (must not exist)"),
-                overwrite: bool = typer.Option(False, "--overwrite", help="replace an existing OUTDIR")):
+                out: Path = typer.Option(..., "-o", "--out", help="output directory (created, or replaced if "
+                                         "empty or written by deepnav)"),
+                force: bool = typer.Option(False, "--force", "--overwrite",
+                                           help="replace OUTDIR even if it holds files not written by deepnav")):
     """Process a recorded IMU log with raw GNSS (tight/loose) or an RTKLIB .pos (loose), RTS smoother."""
-    code = process_command(config, out, overwrite)
+    code = process_command(config, out, force=force)
     if code:
         raise typer.Exit(code=code)

@@ -26,15 +26,14 @@ Writes into OUTDIR (created if needed):
 * ``skyplot.png``, ``dop.png`` (unless ``--no-plots``).
 
 Everything is written into a temporary directory beside OUTDIR and moved into place
-at the end, so a failure leaves nothing behind. Bad input prints one line naming
+at the end, so a failure leaves nothing behind; an existing OUTDIR is replaced only if
+it is empty or was written by deepnav (``--force`` overrides). Bad input prints one line naming
 file, line and field and exits with code 2.
 """
 from __future__ import annotations
 
 import csv
 import os
-import shutil
-import tempfile
 import time
 from pathlib import Path
 
