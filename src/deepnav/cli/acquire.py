@@ -63,9 +63,12 @@ def run_acquire(recording: Path, fmt: str, fs: float, fif: float, out_dir: Path,
                 signal: str = "gps_ca", coherent_ms: int = 1, noncoherent: int = 10,
                 doppler_max_hz: float = 7000.0, p_fa: float = 1e-3, long_ms: int = 100,
                 aided_window_hz: float = 1000.0, inverted: bool = False, grid_radius_m: float = 0.0,
-                el_mask_deg: float = 0.0) -> dict:
-    """Library entry of the command; returns a summary dict (see the module docstring)."""
-    from ..io.atomic import atomic_output_dir
+                el_mask_deg: float = 0.0, force: bool = False) -> dict:
+    """Library entry of the command; returns a summary dict (see the module docstring).
+    OUT follows :func:`deepnav.io.atomic.atomic_output_dir` (``force``: replace a
+    directory not written by deepnav)."""
+    from ..io.atomic import atomic_output_dir, check_output_dir
+    check_output_dir(out_dir, force)
     from ..signals.acquisition import BDS_B1I, GPS_CA, AcqConfig, acquire
     from ..signals.frontend import read_samples
 
@@ -128,7 +131,7 @@ def run_acquire(recording: Path, fmt: str, fs: float, fif: float, out_dir: Path,
         ids = [sig.sat_id(r["prn"]) for r in detected]
         fix = coarse_time_fix(nav, ids, [r["code_phase_chips"] for r in detected], week, sow, r_a,
                               sig.chip_rate, sig.code_len, grid_radius_m=grid_radius_m)
-    with atomic_output_dir(out_dir, overwrite=True) as tmp:
+    with atomic_output_dir(out_dir, force=force) as tmp:
         cols = ["prn", "doppler_hz", "code_phase_chips", "cn0_dbhz", "metric", "detected", "threshold", "stage"]
         if pred is not None:
             cols += ["predicted_doppler_hz", "elevation_deg"]
@@ -177,6 +180,7 @@ def acquire_command(
     inverted: bool = typer.Option(False, "--inverted", help="spectrally inverted front end"),
     grid_radius: float = typer.Option(0.0, "--grid-radius", help="snapshot: also start from a grid out to"
                                       " this radius around --approx [m] (far approximate positions)"),
+    force: bool = typer.Option(False, "--force", help="replace OUT even if it holds files not written by deepnav"),
 ) -> None:
     """Acquire satellites in a recording; with --nav/--approx/--time also a snapshot fix."""
     from ..gnss.errors import FormatError
@@ -184,7 +188,7 @@ def acquire_command(
     try:
         s = run_acquire(recording, fmt, fs, fif, out, nav, approx, time_tag, vel, signal, coherent_ms,
                         noncoherent, doppler_max, p_fa, long_ms, inverted=inverted,
-                        grid_radius_m=grid_radius)
+                        grid_radius_m=grid_radius, force=force)
     except (FormatError, InputError, OSError, ValueError) as exc:
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         if isinstance(exc, OSError) and exc.filename:
