@@ -428,7 +428,8 @@ def read_rinex_nav(path, screen: bool = True) -> NavigationData:
         try:
             recs.append(rd.parse_record(lineno, s, mtype, block, major))
         except _Implausible as bad:
-            sat = f"{s}{block[0][1:3].strip() if major >= 3 else block[0][0:2].strip()}"
+            txt = block[0][1:3].strip() if major >= 3 else block[0][0:2].strip()
+            sat = f"{s}{int(txt):02d}" if txt.isdigit() else f"{s}{txt}"
             dropped.append((bad.line, sat, bad.field, bad.reason))
     recs, far = _drop_far_epochs(recs)
     dropped += far
