@@ -45,7 +45,8 @@ def deep_command(scenario: str | None, out: Path, seeds: int = 3, boost_s: float
     from ..io.atomic import atomic_output_dir
     from ..plots import deep as pdp
     from ..scenarios.config import ScenarioError, load_scenario
-    from .main import _progress, _write_json
+    from .common import progress as _progress
+    from .common import write_json as _write_json
     err = Console(stderr=True)
     con = Console(width=120)
     try:
