@@ -108,15 +108,8 @@ def _out_ok(out, force: bool):
     return check_output_dir(out, force)
 
 
-def _progress():
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
-    return Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
-                    TimeElapsedColumn(), TimeRemainingColumn(), console=err_console, transient=False)
-
-
-def _write_json(path, obj):
-    from ..io.atomic import atomic_write_text
-    atomic_write_text(path, json.dumps(obj, indent=2, default=float) + "\n")
+from .common import progress as _progress  # noqa: E402  (shared with the sub-apps)
+from .common import write_json as _write_json  # noqa: E402
 
 
 # ----------------------------------------------------------------------------- scenarios
