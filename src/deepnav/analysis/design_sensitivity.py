@@ -6,7 +6,8 @@ Factors (each alone, against the baseline scenario):
 
 * GNSS rate 10 Hz instead of the scenario's (each update carries 10x less information);
 * pseudorange-rate noise x0.3 and x3; pseudorange-rate only / pseudorange only;
-* constellation geometry: every second satellite removed; GPS + BeiDou (``systems = GC``);
+* constellation geometry: every second satellite removed; GPS + BeiDou (``systems = GC``,
+  one common receiver clock: no inter-system bias state, so slightly optimistic);
 * gyro errors known (gyro drift, scale-factor and misalignment blocks removed);
 * accelerometer cross-axis terms known (``accel_mis`` removed);
 * filter layout: the 20 states pos, vel, att, accel_bias, accel_sf, accel_k2, clock;
