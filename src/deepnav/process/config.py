@@ -143,6 +143,7 @@ class InitConfig:
     att_sigma: tuple = (1.0 * DEG, 1.0 * DEG, 5.0 * DEG)
     clk_sigma: tuple = (10.0, 1.0)
     static_bias_prior: bool = True  # static start: gyro-bias prior sigma from the static mean
+    static_spans: bool = False      # gyro bias from the still detector's static spans only (ins.static_detect)
 
 
 @dataclass(frozen=True)
@@ -223,7 +224,7 @@ _SPEC = {
     "init": {"mode": ("str",), "heading": ("str",), "static_speed": ("speed", "m/s"),
              "min_static": ("time", "s"), "min_speed": ("speed", "m/s"), "n_course": ("int",),
              "pos_sigma": ("length", "m"), "vel_sigma": ("speed", "m/s"), "att_sigma": ("angle", "deg", 3),
-             "clk_sigma": ("float", None, 2), "static_bias_prior": ("bool",)},
+             "clk_sigma": ("float", None, 2), "static_bias_prior": ("bool",), "static_spans": ("bool",)},
     "filter": {"coupling": ("str",), "layout": ("str",), "gate": ("float",), "cov_rate": ("frequency", "Hz"),
                "clk_h0": ("float",), "clk_hm2": ("float",), "instrument_rw": ("float",), "smoother": ("bool",),
                "lever_arm": ("length", "m", 3), "nhc": ("bool",), "nhc_sigma": ("speed", "m/s"),
