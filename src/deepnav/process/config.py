@@ -390,11 +390,8 @@ def load_process_config(path) -> ProcessConfig:
         raise InputError(fname, None, "outage.length", "a window pattern needs length > 0 and period >= length")
     if (lay is not None and lay.time_scale == "tag") and not imu.get("tag"):
         imu["tag"] = imu["path"] + ".tag"
-    for sec, d, keys in (("gnss", gn, ("pr_sigma", "prr_sigma")), ("filter", filt, ("cov_rate",)),
-                         ("init", init, ("min_speed",))):
-        for k in keys:
-            if k in d and not d[k] > 0:
-                raise InputError(fname, None, f"{sec}.{k}", "must be positive")
+    from .ranges import check_ranges        # value ranges (sigmas > 0, counts >= 1, ...)
+    check_ranges(fname, {"imu": imu, "gnss": gn, "init": init, "filter": filt, "outage": out})
     return ProcessConfig(
         imu=ImuSource(layout=lay, **imu), gnss=GnssSource(**gn), init=InitConfig(**init),
         filter=FilterSettings(**filt), outage=OutageConfig(**out), reference=run.get("reference", ""), plots=run.get("plots", True),
