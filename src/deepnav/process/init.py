@@ -13,6 +13,28 @@ from .geometry import _course
 __all__ = ["_initialize"]
 
 
+def _static_rate(cfg: ProcessConfig, log, i_end, lat, h, ca):
+    """Mean rate (3,) rad/s over the *static* spans of samples ``0:i_end``
+    (:func:`deepnav.ins.static_detect.detect_static`, 1-s windows, per-sample sigmas the
+    larger of the declared densities and the window's vibration floor), their total time
+    (s) and the spans (K,2); the whole window when none (then the spans are ``[[0, i_end]]``)."""
+    from ..earth import normal_gravity
+    from ..ins.static_detect import StaticDetectorConfig, detect_static, noise_floor, span_means
+    im = cfg.imu
+    r = math.sqrt(float(log.rate_hz))
+    # per-sample sigmas: the declared densities, or the platform's vibration floor (lower
+    # quartile of the 1-s window deviations of the static window) when that is larger
+    fa, fg = noise_floor(log.dtheta_b[:i_end], log.dv_b[:i_end], log.dt[:i_end], quantile=0.25)
+    dcfg = StaticDetectorConfig(accel_sigma=np.maximum(im.vrw * r, fa), gyro_sigma=np.maximum(im.arw * r, fg),
+                                g=float(normal_gravity(lat, h)), g_tol=3 * im.accel_bias + 0.05,
+                                rate_tol=3 * im.gyro_bias + OMEGA_E)
+    det = detect_static(log.dtheta_b[:i_end], log.dv_b[:i_end], log.dt[:i_end], dcfg)
+    if len(det.static_spans):
+        w_s, _, t_s = span_means(log.dtheta_b, log.dv_b, log.dt, det.static_spans)
+        return w_s, t_s, det.static_spans
+    return ca.w_b, float(np.sum(log.dt[:i_end])), np.array([[0, i_end]])
+
+
 def _search_heading(cfg: ProcessConfig, log, T, spp, spp_i, usable, i_end, lat, lon, h, roll, pitch, ca):
     """``init.heading = 'search'`` on a static start: the heading is unknown (any value).
 
@@ -27,16 +49,8 @@ def _search_heading(cfg: ProcessConfig, log, T, spp, spp_i, usable, i_end, lat, 
     from ..attitude import dcm_nb_from_euler
     from ..earth import dcm_en_ned, normal_gravity
     from ..ins.heading_align import HeadingSearchConfig, search_heading
-    from ..ins.static_detect import StaticDetectorConfig, detect_static, span_means
     im = cfg.imu
-    dcfg = StaticDetectorConfig.from_densities(
-        im.vrw, im.arw, log.rate_hz, g=float(normal_gravity(lat, h)), g_tol=3 * im.accel_bias + 0.05,
-        rate_tol=3 * im.gyro_bias + OMEGA_E)
-    det = detect_static(log.dtheta_b[:i_end], log.dv_b[:i_end], log.dt[:i_end], dcfg)
-    if len(det.static_spans):
-        w_s, _, t_s = span_means(log.dtheta_b, log.dv_b, log.dt, det.static_spans)
-    else:
-        w_s, t_s = ca.w_b, float(np.sum(log.dt[:i_end]))
+    w_s, t_s, spans = _static_rate(cfg, log, i_end, lat, h, ca)
     w_ie_n = OMEGA_E * np.array([math.cos(lat), 0.0, -math.sin(lat)])
     eps = np.flatnonzero(usable & (spp_i >= i_end - 1))
     if eps.size < 3:
@@ -63,7 +77,7 @@ def _search_heading(cfg: ProcessConfig, log, T, spp, spp_i, usable, i_end, lat, 
     info = {"heading_source": f"search (Gaussian sum, {hcfg.n_hyp} hypotheses, GNSS velocity)",
             "heading_deg": float(yaw / DEG), "sigma_heading_deg": float(res.sigma_yaw / DEG),
             "search_handover_s": float(res.i_handover * T), "search_epochs": int(res.k_handover + 1),
-            "static_spans_s": (det.static_spans * T).tolist(), "static_span_total_s": float(t_s),
+            "static_spans_s": (spans * T).tolist(), "static_span_total_s": float(t_s),
             "_att_sigma_ned": (cfg.init.att_sigma[0], cfg.init.att_sigma[1], float(res.sigma_yaw))}
     return yaw, bg, info
 
@@ -139,11 +153,15 @@ def _initialize(cfg: ProcessConfig, log, T, spp, spp_i, spp_ok, lever):
             roll, pitch, _ = euler_from_dcm_nb(C_nb)
             yaw = 0.0
             first = fast[: ic.n_course]
+            w_b = ca.w_b
+            if ic.static_spans:             # gyro bias only from genuinely static spans
+                w_b, t_span, spans = _static_rate(cfg, log, i_end, lat, h, ca)
+                info.update(static_spans_s=(spans * T).tolist(), static_span_total_s=float(t_span))
             for _it in range(2):
                 C0 = dcm_nb_from_euler(roll, pitch, yaw)
                 # gyro bias = static mean rate - Earth rate in body axes (heading-dependent part
                 # iterated with the heading)
-                bg = ca.w_b - C0.T @ w_ie_n
+                bg = w_b - C0.T @ w_ie_n
                 offs = []
                 C = C0
                 prev = None
@@ -165,7 +183,7 @@ def _initialize(cfg: ProcessConfig, log, T, spp, spp_i, spp_ok, lever):
         info["gyro_bias_init_rad_s"] = p[15:18].tolist()
         # sigma of the static-mean gyro bias: white noise over the window, plus the Earth
         # rate projected through the heading uncertainty (horizontal axes)
-        t_s = max(i_end * T, T)
+        t_s = max(float(info.get("static_span_total_s", i_end * T)), T)
         s_h = OMEGA_E * math.cos(lat) * ic.att_sigma[2]
         sg = np.sqrt(cfg.imu.arw ** 2 / t_s + np.array([s_h, s_h, 0.0]) ** 2)
         info["gyro_bias_static_sigma_rad_s"] = sg.tolist()
