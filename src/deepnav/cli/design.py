@@ -110,7 +110,8 @@ def design_cli(scenario: Optional[str] = typer.Argument(None, help="Scenario TOM
                local_maxfev: int = typer.Option(400, help="Evaluations of the local (Powell) polish."),
                seed: int = typer.Option(1, help="Seed of the search."),
                name: str = typer.Option("paper-excited", help="Scenario name written into best.toml."),
-               sensitivity: bool = typer.Option(True, help="Also write the factor table.")):
+               sensitivity: bool = typer.Option(True, help="Also write the factor table."),
+               force: bool = typer.Option(False, "--force", help="Replace OUT even if it holds files not written by deepnav.")):
     """Design the calibration manoeuvre: search the trajectory class for the flight that
     minimises the chosen 3-sigmas at the chosen times (covariance-only, no Monte Carlo)."""
     import dataclasses
@@ -118,11 +119,12 @@ def design_cli(scenario: Optional[str] = typer.Argument(None, help="Scenario TOM
 
     from ..analysis.design import PAPER_TARGETS, DesignProblem, pareto_front, run_design, scenario_toml
     from ..analysis.design_sensitivity import sensitivity_table
-    from ..io.atomic import atomic_output_dir, atomic_write_text
+    from ..io.atomic import atomic_output_dir, atomic_write_text, check_output_dir
     from ..scenarios.config import load_scenario
     from ..trajectory.ballistic_class import ExcitationClass
     from .main import _progress, _write_json, out_console
     sc = load_scenario(scenario)
+    check_output_dir(out, force)
     if sc.trajectory_kind != "ballistic":
         raise ValueError(f"{sc.source}: design needs a ballistic scenario (trajectory kind {sc.trajectory_kind!r})")
     if sc.filter_mode != "tight" or sc.filter.frame != "l":
@@ -167,7 +169,7 @@ def design_cli(scenario: Optional[str] = typer.Argument(None, help="Scenario TOM
         row.update({k: v for k, v in h.items() if k != "z"})
         row.update({f"x{j}": float(v) for j, v in enumerate(cls.physical(h["z"]))})
         hist_rows.append(row)
-    with atomic_output_dir(out, overwrite=True) as d:
+    with atomic_output_dir(out, force=force) as d:
         desc = (f"Excitation designed by deepnav design: {pulses} pulses, <= {g_max:g} g, jerk <= {jerk_max:g} m/s^3; "
                 + ", ".join(f"{t.label} 3-sigma at {t.t:g} s {res.metrics[f'{t.label}_3sigma_{t.t:g}s']:.3g}"
                             for t in targets))
