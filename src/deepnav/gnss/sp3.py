@@ -297,12 +297,14 @@ def read_sp3(path) -> Sp3Orbit:
                 raise FormatError(path, ln, "clock", f"clock {line[46:60].strip()!r} is not a "
                                   "finite number")
             x, y, z = vals
-            missing = (x == 0.0 and y == 0.0 and z == 0.0) or max(map(abs, vals)) >= 999999.0
+            # missing: all three 0.0, or the 999999.999999 marker in a coordinate
+            missing = (x == 0.0 and y == 0.0 and z == 0.0) or \
+                any(999999.0 <= abs(v) < 1e6 for v in vals)
             r = (x * x + y * y + z * z) ** 0.5
             if not missing and not _R_MIN_KM <= r <= _R_MAX_KM:
                 raise FormatError(path, ln, "x", f"satellite {sid} at {r:.1f} km from the geocentre "
                                   f"(expected {_R_MIN_KM:.0f}-{_R_MAX_KM:.0f} km)")
-            if abs(c) < _MISSING_CLK_US and abs(c) > 1e5:
+            if not _MISSING_CLK_US <= abs(c) < 1e6 + 1 and abs(c) > 1e5:
                 raise FormatError(path, ln, "clock", f"clock {c} us beyond +-1e5 us")
             k = len(epochs) - 1
             old = data.get(sid, {}).get(k)
@@ -336,7 +338,7 @@ def read_sp3(path) -> Sp3Orbit:
     clk = np.full((len(sats), K), np.nan)
     for si, s in enumerate(sats):
         for k, (x, y, z, c) in data.get(s, {}).items():
-            if not (x == 0.0 and y == 0.0 and z == 0.0) and abs(x) < 999999.0:
+            if not (x == 0.0 and y == 0.0 and z == 0.0) and max(abs(x), abs(y), abs(z)) < 999999.0:
                 pos[si, k] = (x * 1e3, y * 1e3, z * 1e3)
             if abs(c) < _MISSING_CLK_US:
                 clk[si, k] = c * 1e-6
