@@ -18,6 +18,7 @@ from deepnav.earth import dcm_en_ned, geodetic_to_ecef
 from deepnav.estimation.engine import FilterConfig, FilterSession, LooseEpochs, NavInit, run_filter
 from deepnav.estimation.layout import StateLayout
 from deepnav.estimation.smoother import rts_smooth, run_recording_filter
+from deepnav.frames import W_IE_E
 from deepnav.ins.strapdown import earth_fixed_increments, strapdown_e
 
 LAT, LON, H = np.radians(45.0), np.radians(10.0), 100.0
@@ -156,3 +157,35 @@ def test_bad_intervals_refused():
     for bad in (np.full(9, 0.01), np.r_[np.full(9, 0.01), 0.0], np.r_[np.full(9, 0.01), np.nan]):
         with pytest.raises(ValueError, match="dt"):
             run_filter(None, dth, dv, 0.01, init, _cfg(), None, None, dt=bad)
+
+
+def test_bridged_gap_covariance_matches_regular_sampling():
+    """A bridged 5 s gap is one sample; its covariance is propagated in steps of the
+    schedule (same F: static IMU), so P after it matches the same 5 s sampled regularly.
+    A single first-order step ``P + Tc (F P + P F^T) + Tc^2 F P F^T + Q Tc`` would miss
+    the accelerometer-bias -> position growth (third order in Tc) entirely."""
+    from deepnav.estimation.engine import initial_covariance, process_noise
+    from deepnav.estimation.error_model import build_F
+    from deepnav.imu.grades import ImuSpec
+    T = 0.01
+    spec = ImuSpec(accel_bias=3e-2, accel_sf=0.0, accel_misalign=0.0, accel_k2=0.0, gyro_drift=1e-4,
+                   gyro_sf=0.0, gyro_misalign=0.0, arw=1e-4, vrw=1e-3, rate_hz=100.0)
+    cfg = FilterConfig(layout=StateLayout(("pos", "vel", "att", "accel_bias", "gyro_drift", "clock")),
+                       frame="e", cov_rate_hz=100.0, gate=0.0, pos_sigma=0.01, vel_sigma=0.01)
+    out = []
+    for dt in (np.full(500, T), np.array([5.0])):
+        r, C_eb, dth, dv = earth_fixed(dt)
+        res = run_filter(None, dth, dv, T, NavInit(C_eb, np.zeros(3), r), cfg, spec, None, dt=dt)
+        assert res.t[-1] == pytest.approx(5.0, abs=1e-9)
+        out.append(np.diag(res.P_final))
+    np.testing.assert_allclose(out[1], out[0], rtol=2e-3)
+    r, C_eb, dth, dv = earth_fixed(np.ones(1))
+    F = build_F(cfg.layout, "e", C_eb, dv[0], dth[0], r, W_IE_E)
+    P0 = initial_covariance(cfg, spec)
+    q, _ = process_noise(cfg, spec)
+    Tc = 5.0
+    P1 = P0 + Tc * (F @ P0 + P0 @ F.T) + Tc ** 2 * F @ P0 @ F.T + np.diag(q) * Tc
+    ip = cfg.layout.start("pos")
+    print("\n5 s gap, position variance: regular", out[0][ip:ip + 3], "bridged", out[1][ip:ip + 3],
+          "one first-order step", np.diag(P1)[ip:ip + 3])
+    assert np.all(np.diag(P1)[ip:ip + 3] < 0.3 * out[0][ip:ip + 3])

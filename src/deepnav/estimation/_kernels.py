@@ -158,24 +158,31 @@ def run_filter(frame_id, dth_m, dv_m, T, dts, cov_steps,
             for i in range(3):
                 r_c[i] = r0_n[i] + r[i]
             build_F_nb(frame_id, C, f_acc, w_acc, r_c, w_ie_n, pidx, ipos, ivel, iatt, iclk, F)
+            # an interval longer than the schedule (a bridged gap) is propagated in nsub
+            # equal steps of at most cov_steps T with the same F (I + F Tc is first order)
+            nsub = 1
+            if not uniform and Tc > 1.5 * cov_steps * T:
+                nsub = int(np.ceil(Tc / (cov_steps * T)))
+            Ts = Tc / nsub
             for i in range(n):
-                qd[i] = qpsd[i] * Tc
-            propagate_cov(P, F, ptr, cols, Tc, qd, FP, tmp)
-            if record:
-                phi_step(Phi, F, ptr, cols, Tc, tmp)
-            if iclk >= 0:
-                P[iclk, iclk] += clk_q2 * Tc ** 3 / 3.0
-                P[iclk, iclk + 1] += clk_q2 * Tc ** 2 / 2.0
-                P[iclk + 1, iclk] += clk_q2 * Tc ** 2 / 2.0
-            if not closed_loop:
-                # propagate the (non-reset) error state: x <- (I + F Tc) x
-                xn = x.copy()
-                for i in range(n):
-                    s = 0.0
-                    for kk in range(ptr[i], ptr[i + 1]):
-                        s += F[i, cols[kk]] * x[cols[kk]]
-                    xn[i] += s * Tc
-                x[:] = xn
+                qd[i] = qpsd[i] * Ts
+            for _sub in range(nsub):
+                propagate_cov(P, F, ptr, cols, Ts, qd, FP, tmp)
+                if record:
+                    phi_step(Phi, F, ptr, cols, Ts, tmp)
+                if iclk >= 0:
+                    P[iclk, iclk] += clk_q2 * Ts ** 3 / 3.0
+                    P[iclk, iclk + 1] += clk_q2 * Ts ** 2 / 2.0
+                    P[iclk + 1, iclk] += clk_q2 * Ts ** 2 / 2.0
+                if not closed_loop:
+                    # propagate the (non-reset) error state: x <- (I + F Ts) x
+                    xn = x.copy()
+                    for i in range(n):
+                        s = 0.0
+                        for kk in range(ptr[i], ptr[i + 1]):
+                            s += F[i, cols[kk]] * x[cols[kk]]
+                        xn[i] += s * Ts
+                    x[:] = xn
             f_acc[:] = 0.0
             w_acc[:] = 0.0
             s_acc = 0
