@@ -1,0 +1,136 @@
+"""Write a synthetic hand-held MEMS IMU log consistent with the REAL u-blox walk log.
+
+    python examples/make_synthetic_walk_imu.py [UBX] [OUT.csv] [--seed N]
+
+(defaults: ../shared/data/ubx-2025-08-28/gnss_1730.ubx and examples/walk_imu.csv, the
+path ``examples/process_ubx_walk.toml`` reads). The u-blox log has no IMU; this makes one
+so that ``deepnav process`` can run its real GNSS measurements tightly coupled.
+
+Truth motion (ECEF, body axes forward-right-down):
+
+* position: the receiver's NAV-PVT (4 Hz, RTK float/fixed) in local east-north-up about
+  the first fix, fitted with quintic smoothing splines (``s = n (2 cm)^2`` per axis), plus a
+  hand-held step bounce ``u(t) = A w(t) cos(2 pi f_step t)`` (A = 2 cm, f_step = 2 Hz:
+  a vertical acceleration of +-3.2 m/s^2 at the step rate) while walking;
+* heading: the direction of the smoothed horizontal velocity while faster than 0.4 m/s,
+  held when slower, smoothed with a 0.5 s Gaussian; roll/pitch wobble
+  ``2 deg w sin(2 pi f_step/2 t)`` / ``1.5 deg w sin(2 pi f_step t + 0.3)`` (sway at the
+  stride rate, nod at the step rate); ``w(t)`` in [0, 1] ramps with the speed (0 at rest);
+* that table at 100 Hz is interpolated by :func:`deepnav.trajectory.from_file` 's quintic
+  spline model, and the IMU increments (angular rate and specific force integrated by
+  Gauss-Legendre quadrature) are taken over an irregular grid: steps of 6 ms (80 %) or
+  7, 8, 9 ms (~160 Hz), like a real logger.
+
+Sensor errors (MEMS, seeded): accelerometer biases (+2.0, -3.0, +1.5) mg, gyro biases
+(+15, -10, +8) deg/h, white noise ARW 0.228 deg/sqrt(h), VRW 0.041 m/s/sqrt(h) (the
+ICM-45686 figures of the drive-0708 author). Output CSV, one header line::
+
+    t,gx,gy,gz,ax,ay,az          t GPS seconds of week (end of the sample's interval),
+                                 gyro deg/s, accel g (mean rate over the interval)
+
+i.e. ``[imu.layout] kind = "rate"``, ``gyro_unit = "deg/s"``, ``accel_unit = "g"``,
+``time_scale = "gps_sow"``. Also returns the truth (sample times, ECEF antenna position)
+for tests (:func:`make_walk_imu`).
+"""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+ACCEL_BIAS_MG = (2.0, -3.0, 1.5)
+GYRO_BIAS_DEG_H = (15.0, -10.0, 8.0)
+ARW_DEG_SQRTH = 0.228
+VRW_M_S_SQRTH = 0.041
+
+
+def walk_truth(pvt, rate_hz: float = 100.0, f_step: float = 2.0, bounce_m: float = 0.02):
+    """The truth spline model (``trajectory.from_file._SplineModel``) on the NAV-PVT span:
+    returns (model, t0 GPS s of week, t1)."""
+    from scipy.interpolate import UnivariateSpline
+    from scipy.ndimage import gaussian_filter1d
+
+    from deepnav.constants import DEG
+    from deepnav.earth import dcm_en_enu, ecef_to_geodetic
+    from deepnav.trajectory.from_file import _SplineModel
+    t = np.asarray(pvt["sow"], float)
+    r = np.asarray(pvt["r_e"], float)
+    lat0, lon0, _ = ecef_to_geodetic(r[0])
+    C = dcm_en_enu(lat0, lon0)                      # ENU -> ECEF
+    enu = (r - r[0]) @ C
+    sp = [UnivariateSpline(t, enu[:, j], k=5, s=t.size * 0.02 ** 2) for j in range(3)]
+    tg = np.arange(t[0], t[-1] + 1e-9, 1.0 / rate_hz)
+    p = np.stack([s(tg) for s in sp], 1)
+    v = np.stack([s(tg, 1) for s in sp], 1)
+    speed = np.hypot(v[:, 0], v[:, 1])
+    w = np.clip((speed - 0.2) / 0.6, 0.0, 1.0)
+    w = gaussian_filter1d(w, 0.3 * rate_hz)
+    yaw = np.arctan2(v[:, 0], v[:, 1])              # heading from north, east positive
+    fast = speed > 0.4
+    i_f = np.flatnonzero(fast)
+    if i_f.size:
+        hold = np.maximum.accumulate(np.where(fast, np.arange(tg.size), 0))
+        hold[: i_f[0]] = i_f[0]
+        yaw = np.unwrap(yaw[hold])
+    else:
+        yaw = np.zeros(tg.size)
+    yaw = gaussian_filter1d(yaw, 0.5 * rate_hz)
+    ph = 2 * np.pi * f_step * (tg - t[0])
+    roll = 2.0 * DEG * w * np.sin(ph / 2)
+    pitch = 1.5 * DEG * w * np.sin(ph + 0.3)
+    p[:, 2] += bounce_m * w * np.cos(ph)
+    r_g = r[0] + p @ C.T
+    return _SplineModel(tg, r_g, roll, pitch, yaw, 0.0, 0.0), float(tg[0]), float(tg[-1])
+
+
+def make_walk_imu(ubx, out_csv, seed: int = 1, pvt=None):
+    """Write the CSV (module doc). Returns the truth at the sample end times: dict(t (N,)
+    GPS s of week, r_e (N,3) ECEF m, C_eb (N,3,3) body FRD -> ECEF, n, rate_hz)."""
+    from deepnav.constants import DEG, DEG_PER_H, G0, MG
+    from deepnav.trajectory._quadrature import integrate_intervals
+    if pvt is None:
+        from deepnav.gnss.ubx import read_ubx
+        pvt = read_ubx(ubx).pvt
+    model, t0, t1 = walk_truth(pvt)
+    rng = np.random.default_rng(seed)
+    n_est = int((t1 - t0) / 0.006) + 10
+    steps = np.where(rng.random(n_est) < 0.8, 0.006, rng.choice([0.007, 0.008, 0.009], n_est))
+    tg = t0 + np.concatenate([[0.0], np.cumsum(steps)])
+    tg = tg[tg <= t1]
+    inc = integrate_intervals(lambda s: np.concatenate(model.full(s)[4:], axis=1), tg, 4, model.breakpoints)
+    dt = np.diff(tg)[:, None]
+    N = dt.shape[0]
+    bg = np.asarray(GYRO_BIAS_DEG_H) * DEG_PER_H
+    ba = np.asarray(ACCEL_BIAS_MG) * MG
+    arw = ARW_DEG_SQRTH * DEG / 60.0
+    vrw = VRW_M_S_SQRTH / 60.0
+    dth = inc[:, :3] + bg * dt + arw * np.sqrt(dt) * rng.standard_normal((N, 3))
+    dv = inc[:, 3:] + ba * dt + vrw * np.sqrt(dt) * rng.standard_normal((N, 3))
+    gyro = dth / dt / DEG
+    acc = dv / dt / G0
+    out_csv = Path(out_csv)
+    out_csv.parent.mkdir(parents=True, exist_ok=True)
+    data = np.column_stack([tg[1:], gyro, acc])
+    tmp = out_csv.with_suffix(out_csv.suffix + ".tmp")
+    np.savetxt(tmp, data, fmt=["%.6f"] + ["%.8e"] * 6, delimiter=",", header="t,gx,gy,gz,ax,ay,az",
+               comments="")
+    tmp.replace(out_csv)
+    full = model.full(tg[1:])
+    return {"t": tg[1:], "r_e": full[0], "C_eb": full[3], "n": N, "rate_hz": N / (tg[-1] - tg[0])}
+
+
+def main(argv=None):
+    here = Path(__file__).resolve().parent
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("ubx", nargs="?", default=str(here.parent / ".." / "shared" / "data" / "ubx-2025-08-28"
+                                                  / "gnss_1730.ubx"))
+    ap.add_argument("out", nargs="?", default=str(here / "walk_imu.csv"))
+    ap.add_argument("--seed", type=int, default=1)
+    a = ap.parse_args(argv)
+    r = make_walk_imu(a.ubx, a.out, a.seed)
+    print(f"wrote {a.out}: {r['n']} samples, {r['rate_hz']:.1f} Hz mean, GPS sow {r['t'][0]:.3f} .. {r['t'][-1]:.3f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,207 @@
+"""Real u-blox receiver through ``deepnav process`` (tight coupling), with a synthetic hand-held
+MEMS IMU consistent with the log's own NAV-PVT trajectory (the log has no IMU):
+``examples/make_synthetic_walk_imu.py`` writes the CSV (~156 Hz, irregular 6-9 ms steps,
+biases of a few mg and deg/h) and the test runs the example config
+``examples/process_ubx_walk.toml`` on the REAL GNSS measurements of
+``ubx-2025-08-28/gnss_1730.ubx``.
+
+The reference is NAV-PVT (the receiver's RTK fix). Every broadcast-only solution sits at a
+common constant offset from it (about E +6.6, N +4.3, U -4.7 m, docs/spp.md: the RTK base
+datum, presumably); it is estimated ONCE, as the SPP's mean difference from NAV-PVT, and
+removed from both the SPP and the filter before their errors are compared (the filter,
+which uses the same broadcast measurements, shares it).
+"""
+from __future__ import annotations
+
+import importlib.util
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from deepnav.constants import DEG, DEG_PER_H, MG
+from deepnav.estimation.integrity import rms3d, spp_invariant
+from deepnav.process import load_process_config, process
+from deepnav.process.geometry import _enu_of
+
+from .conftest import DATA
+
+ROOT = Path(__file__).resolve().parents[2]
+UBX = (DATA / "ubx-2025-08-28" / "gnss_1730.ubx").resolve()
+EXAMPLE = ROOT / "examples" / "process_ubx_walk.toml"
+
+
+def _generator():
+    spec = importlib.util.spec_from_file_location("make_synthetic_walk_imu", ROOT / "examples"
+                                                  / "make_synthetic_walk_imu.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.fixture(scope="module")
+def walk(tmp_path_factory):
+    if not UBX.is_file():
+        pytest.skip(f"real data not found: {UBX} (../shared/data absent)")
+    from deepnav.gnss.ubx import read_ubx
+    pvt = read_ubx(UBX).pvt
+    d = tmp_path_factory.mktemp("ubx_walk")
+    gen = _generator()
+    truth = gen.make_walk_imu(UBX, d / "walk_imu.csv", seed=1, pvt=pvt)
+    return d, pvt, truth, gen
+
+
+def _run(walk, systems):
+    d, pvt, truth, gen = walk
+    txt = EXAMPLE.read_text()
+    assert 'path = "../../shared/data/ubx-2025-08-28/gnss_1730.ubx"' in txt
+    txt = txt.replace('path = "../../shared/data/ubx-2025-08-28/gnss_1730.ubx"', f'path = "{UBX}"')
+    txt = txt.replace('systems = "GEC"', f'systems = "{systems}"').replace("plots = true", "plots = false")
+    p = d / f"p_{systems}.toml"
+    p.write_text(txt)
+    return process(load_process_config(p))
+
+
+def _errors(res, pvt):
+    """ENU differences from NAV-PVT (at the IMU sample time of each epoch) of the SPP and of
+    the forward filter (antenna), the common offset (SPP mean) and the invariant."""
+    rec, spp = res.forward, res.spp
+    rows = np.asarray(res.ep_rows)
+    t = spp.sow[rows]
+    ref = np.stack([np.interp(t, pvt["sow"], pvt["r_e"][:, i]) for i in range(3)], 1)
+    C = _enu_of(ref)
+    lever = np.asarray(res.config.filter.lever_arm, float)
+    r_f = rec.ep_r + np.einsum("kij,j->ki", rec.ep_C, lever)
+    r_s = spp.r_e[rows]
+    ok = np.all(np.isfinite(r_s), 1)
+    d_s = np.einsum("kji,kj->ki", C, r_s - ref)[ok]
+    d_f = np.einsum("kji,kj->ki", C, r_f - ref)[ok]
+    off = d_s.mean(0)
+    ref_shift = ref[ok] + np.einsum("kij,j->ki", C[ok], off)
+    inv = spp_invariant(r_f[ok], r_s[ok], r_ref=ref_shift)
+    return d_s - off, d_f - off, off, inv
+
+
+def _check_common(res, pvt, walk, max_rms):
+    st = res.stats
+    d_s, d_f, off, inv = _errors(res, pvt)
+    e_s, e_f = rms3d(d_s), rms3d(d_f)
+    # the datum offset docs/spp.md reports for every broadcast solution of this log
+    assert np.all(np.abs(off - np.array([6.6, 4.3, -4.7])) < [0.6, 1.0, 0.6]), off
+    # never worse than SPP (the integrity module's reference form), no divergence
+    assert inv["mode"] == "reference" and inv["ok"], inv
+    assert e_f <= e_s and e_f < max_rms, (e_f, e_s)
+    assert np.max(np.hypot(d_f[:, 0], d_f[:, 1])) < 3.0
+    assert st["init"]["integrity"]["n_divergence"] == 0
+    ipr, iprr = st["innov_pr"], st["innov_prr"]
+    assert ipr["rejected"] <= 0.01 * ipr["n"] and iprr["rejected"] <= 0.01 * iprr["n"]
+    assert st["epochs_with_update"] >= 530
+    # normalized innovations: below 1 for the pseudoranges (their errors -- multipath, the
+    # ionosphere model's residual -- are slowly varying, a white R sized for them over-covers
+    # the epoch-to-epoch change; docs/processing.md), not far above 1 anywhere
+    assert 0.15 < ipr["std"] < 1.2 and abs(ipr["mean"]) < 0.2
+    assert 0.3 < iprr["std"] < 1.3 and abs(iprr["mean"]) < 0.3
+    # the synthetic IMU's own truth: accelerometer biases recovered within 3 sigma, heading
+    d, _, truth, gen = walk
+    inst = st["instrument"]
+    for ax, b in zip("xyz", gen.ACCEL_BIAS_MG):
+        e = inst[f"b_{ax}"]
+        assert abs(e["final"] - b) < 3 * e["sigma_final"] + 0.1, (ax, e, b)
+    for ax, b in zip("xyz", gen.GYRO_BIAS_DEG_H):
+        e = inst[f"d_{ax}"]
+        assert abs(e["final"] - b) < 3 * e["sigma_final"] + 1.0, (ax, e, b)
+    rec = res.forward
+    t_ep = res.spp.sow[np.asarray(res.ep_rows)]          # the epochs' IMU sample times (GPS s)
+    j = np.clip(np.searchsorted(truth["t"], t_ep - 1e-6), 0, truth["t"].size - 1)
+    assert np.max(np.abs(truth["t"][j] - t_ep)) < 1e-6
+    from deepnav.attitude import euler_from_dcm_nb
+    from deepnav.earth import dcm_en_ned, ecef_to_geodetic
+    lat, lon, _ = ecef_to_geodetic(rec.ep_r)
+    Cne = np.swapaxes(dcm_en_ned(lat, lon), -1, -2)
+    yaw_f = euler_from_dcm_nb(Cne @ rec.ep_C)[2]
+    yaw_t = euler_from_dcm_nb(Cne @ truth["C_eb"][j])[2]
+    dyaw = np.angle(np.exp(1j * (yaw_f - yaw_t)))
+    late = t_ep - t_ep[0] > 30.0
+    return e_s, e_f, float(np.sqrt(np.mean(dyaw[late] ** 2)) / DEG)
+
+
+def test_ubx_multi_gnss_tight_never_worse_than_spp(walk):
+    res = _run(walk, "GEC")
+    gi = res.stats["init"]["gnss_input"]
+    assert gi["format"] == "u-blox UBX" and gi["systems_observed"] == "GEC"
+    assert all(gi["signals"][s]["single"] > 3000 for s in "GEC")
+    # no GPS Klobuchar in a 134-s log (subframe 4 page 18 every 12.5 min): the BeiDou model
+    # for every system, and the summary says so
+    assert all("BeiDou Klobuchar" in gi["iono"][s] for s in "GEC")
+    L = res.forward.layout
+    assert "isb_E" in L and "isb_C" in L
+    # the filter's inter-system biases agree with the SPP's per-system clocks
+    cs = res.spp.clk_sys_m
+    for k, s in ((1, "E"), (2, "C")):
+        dsp = np.nanmedian(cs[s] - cs["G"])
+        assert abs(res.forward.ep_isb[-1, k] - dsp) < 1.5, (s, res.forward.ep_isb[-1], dsp)
+    e_s, e_f, yaw_rms = _check_common(res, walk[1], walk, max_rms=2.0)
+    assert yaw_rms < 5.0, yaw_rms
+    print(f"GEC: SPP {e_s:.2f} m, filter {e_f:.2f} m (3-D rms about the common offset), heading rms {yaw_rms:.2f} deg")
+
+
+def test_ubx_gps_only_four_satellites(walk):
+    """The RTKLIB-conversion situation: GPS only, the 4 satellites with ephemerides."""
+    res = _run(walk, "G")
+    used = {s for j, s in enumerate(res.sats) if res.forward.accepted[:, j, 0].any()}
+    assert used == {"G10", "G23", "G27", "G32"}
+    assert not any(b.startswith("isb") for b in res.forward.layout.blocks)
+    e_s, e_f, yaw_rms = _check_common(res, walk[1], walk, max_rms=2.5)
+    assert yaw_rms < 8.0, yaw_rms
+    print(f"G: SPP {e_s:.2f} m, filter {e_f:.2f} m, heading rms {yaw_rms:.2f} deg")
+
+
+def test_not_a_ubx_log_one_error_line(tmp_path, capsys):
+    from deepnav.cli.process import process_command
+    bad = tmp_path / "bad.ubx"
+    bad.write_bytes(b"this is not a u-blox log\n" * 40)
+    imu = tmp_path / "imu.csv"
+    imu.write_text("t,gx,gy,gz,ax,ay,az\n" + "".join(f"{408700 + 0.01 * i:.2f},0,0,0,0,0,-1\n"
+                                                       for i in range(50)))
+    cfg = tmp_path / "p.toml"
+    cfg.write_text(f"""
+[run]
+plots = false
+[imu]
+format = "csv"
+path = "imu.csv"
+[imu.layout]
+kind = "rate"
+gyro_unit = "deg/s"
+accel_unit = "g"
+time = "t"
+time_scale = "gps_sow"
+[gnss]
+format = "ubx"
+path = "bad.ubx"
+""")
+    out = tmp_path / "out"
+    code = process_command(cfg, out)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and err[0].startswith("error: ") and "bad.ubx" in err[0], err
+    assert "not a UBX log" in err[0]
+    assert not out.exists()
+
+
+def test_ubx_config_keys(tmp_path):
+    from deepnav.io.errors import InputError
+    p = tmp_path / "p.toml"
+    base = '[imu]\nformat = "csv"\npath = "i.csv"\n[imu.layout]\ntime = "t"\n[gnss]\nformat = "ubx"\n'
+    p.write_text(base + 'path = "x.ubx"\nsystems = "GR"\n')
+    with pytest.raises(InputError, match="gnss.systems"):
+        load_process_config(p)
+    p.write_text(base)
+    with pytest.raises(InputError, match="gnss.path"):
+        load_process_config(p)
+    p.write_text(base + 'path = "x.ubx"\nfreq = "dual"\n')
+    with pytest.raises(InputError, match="gnss.freq"):
+        load_process_config(p)
+    p.write_text(base + 'path = "x.ubx"\nsystems = "GC"\nfreq = "auto"\ncn0_sigma = "0.2 m"\n')
+    g = load_process_config(p).gnss
+    assert (g.systems, g.freq, g.cn0_sigma, g.use_rcv_std) == ("GC", "auto", 0.2, True)
