@@ -162,3 +162,42 @@ def test_drive_0708_unknown_heading():
     assert abs(wrap(info["heading_deg"] * DEG - y0[0])) < 2 * DEG
     late = t0 >= t_move + 30.0
     assert np.max(np.abs(wrap(ys[late] - y0[late]))) < 2 * DEG
+
+
+def test_drive_0708_unknown_heading_moving_start():
+    """Same drive, started moving (first fix above 2 m/s, no static part used, gyro bias
+    unknown), heading prior sigma 180 deg, GNSS everywhere: the search hands over within
+    30 s of its start and 30 s after the start the filter heading is within 2 deg of the
+    converged solution of the static-start run, to the end."""
+    import dataclasses
+    from pathlib import Path
+
+    from deepnav.attitude import euler_from_dcm_nb
+    from deepnav.earth import ecef_to_geodetic
+    from deepnav.process import load_process_config, process
+
+    from ..conftest import data_path
+    data_path("drive-0708", "imu_1934.csv")
+    cfg = load_process_config(Path(__file__).resolve().parents[2] / "examples" / "process_drive_0708.toml")
+    cfg = dataclasses.replace(cfg, filter=dataclasses.replace(cfg.filter, smoother=False),
+                              outage=dataclasses.replace(cfg.outage, count=0))
+    cfg_s = dataclasses.replace(cfg, init=dataclasses.replace(cfg.init, mode="moving", heading="search", min_speed=2.0,
+                                                              att_sigma=(2 * DEG, 2 * DEG, 180 * DEG)),
+                                gnss=dataclasses.replace(cfg.gnss, vel_lag=0.1))
+    r0, rs = process(cfg), process(cfg_s)
+
+    def heading(res):
+        fw = res.forward
+        lat, lon, _ = ecef_to_geodetic(fw.r[0])
+        C_nb = np.einsum("ij,njk->nik", dcm_en_ned(lat, lon).T, fw.C_nb)
+        return res.sow0 + fw.t, np.array([euler_from_dcm_nb(C)[2] for C in C_nb])
+
+    t0, y0 = heading(r0)
+    ts, ys = heading(rs)
+    info = rs.init_info
+    assert info["mode"] == "moving" and info["heading_source"].startswith("search")
+    assert info["search_handover_s"] - info["search_start_s"] <= 30.0
+    y0i = np.interp(ts, t0, np.unwrap(y0))
+    late = ts - r0.sow0 >= info["search_start_s"] + 30.0
+    assert late.sum() > 1000
+    assert np.max(np.abs(wrap(ys[late] - y0i[late]))) < 2 * DEG

@@ -35,6 +35,51 @@ def _static_rate(cfg: ProcessConfig, log, i_end, lat, h, ca):
     return ca.w_b, float(np.sum(log.dt[:i_end])), np.array([[0, i_end]])
 
 
+def _search_moving(cfg: ProcessConfig, log, T, spp, spp_i, usable, e0, lever):
+    """``init.mode = 'moving'`` with ``heading = 'search'``: the search starts at the first
+    epoch faster than ``min_speed`` (level attitude from the accelerometers over the next
+    second, which errs by the acceleration / g: covered by the level-frame error state)
+    with the gyro bias unknown (its vertical part a search state, sigma ``imu.gyro_bias``);
+    the filter starts right after the hand-over epoch with the hand-over attitude and the
+    fix there (position, velocity). Returns (i0, C_eb, v_e, r_imu, p (27,), info)."""
+    from ..earth import dcm_en_ned, ecef_to_geodetic
+    from ..ins.heading_align import HeadingSearchConfig, search_heading
+    im = cfg.imu
+    i_s = int(spp_i[e0])
+    eps = np.flatnonzero(usable & (spp_i >= i_s))
+    if eps.size < 3:
+        raise ValueError("init.heading = 'search': fewer than 3 GNSS velocities after the moving start")
+    n1 = max(2, int(round(log.rate_hz)))
+    f = log.dv_b[i_s:i_s + n1].sum(0) / log.dt[i_s:i_s + n1].sum()
+    roll, pitch = math.atan2(-f[1], -f[2]), math.atan2(f[0], math.hypot(f[1], f[2]))
+    lat, lon, _ = ecef_to_geodetic(spp.r_e[e0])
+    C_en = dcm_en_ned(lat, lon)
+    v_ne = (spp.v_e[eps] @ C_en)[:, :2]
+    sv = np.asarray(spp.sigma)[eps, 3:5] if getattr(spp, "sigma", None) is not None else np.zeros((eps.size, 2))
+    v_sig = np.where(np.all(sv > 0, axis=1), np.sqrt(np.mean(sv ** 2, axis=1)), 0.1)
+    hcfg = HeadingSearchConfig(gyro_bias_sigma=im.gyro_bias, accel_sigma=im.accel_bias,
+                               level_sigma=max(im.accel_bias, 0.5), arw=im.arw, vrw=im.vrw,
+                               gyro_sf_sigma=im.gyro_sf, gyro_mis_sigma=im.gyro_mis)
+    stop = int(spp_i[eps[-1]]) + 1
+    res = search_heading(log.dtheta_b[i_s:stop], log.dv_b[i_s:stop], log.dt[i_s:stop], spp_i[eps] - i_s, v_ne,
+                         roll0=roll, pitch0=pitch, v_sigma=v_sig, config=hcfg)
+    if not res.converged:
+        raise ValueError("init.heading = 'search': the heading search did not converge "
+                         f"(mixture sigma {res.sigma_yaw / DEG:.1f} deg at the last epoch)")
+    eh = int(eps[res.k_handover])
+    i0 = int(spp_i[eh]) + 1                  # the hand-over state is at the end of sample spp_i[eh]
+    C_en_h = dcm_en_ned(*ecef_to_geodetic(spp.r_e[eh])[:2])
+    C_eb = C_en_h @ res.C_nb
+    p = np.zeros(27)
+    p[15:18] = res.C_nb.T @ np.array([0.0, 0.0, res.x[3]])   # vertical gyro bias of the search
+    info = {"mode": "moving", "heading_source": f"search (Gaussian sum, {hcfg.n_hyp} hypotheses, GNSS velocity)",
+            "heading_deg": float(res.yaw / DEG), "sigma_heading_deg": float(res.sigma_yaw / DEG),
+            "search_start_s": float(i_s * T), "search_handover_s": float(res.i_handover * T + i_s * T),
+            "search_epochs": int(res.k_handover + 1), "start_sow": float(log.t[i0]),
+            "_att_sigma_ned": (cfg.init.att_sigma[0], cfg.init.att_sigma[1], float(res.sigma_yaw))}
+    return i0, C_eb, spp.v_e[eh].copy(), spp.r_e[eh] - C_eb @ lever, p, info
+
+
 def _search_heading(cfg: ProcessConfig, log, T, spp, spp_i, usable, i_end, lat, lon, h, roll, pitch, ca):
     """``init.heading = 'search'`` on a static start: the heading is unknown (any value).
 
@@ -193,6 +238,10 @@ def _initialize(cfg: ProcessConfig, log, T, spp, spp_i, spp_ok, lever):
         C_eb = C_en @ C_nb
         r_imu = r_ant - C_eb @ lever
         v_e = np.zeros(3)
+    elif ic.heading == "search":
+        need_course()
+        i0, C_eb, v_e, r_imu, p, sinfo = _search_moving(cfg, log, T, spp, spp_i, valid & has_v, fast[0], lever)
+        info.update(sinfo)
     else:
         need_course()
         e0 = fast[0]
