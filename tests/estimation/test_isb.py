@@ -113,3 +113,18 @@ def test_isb_in_recording_pass_and_smoother(run):
     assert abs(sm.isb[0, 2] - ISB) < 3 * sm.sigma[0, i]
     assert sm.sigma[0, i] < 0.5 * rec.ep_sigma[0, i]
     assert np.all(sm.isb[:, [0, 1, 3, 4]] == 0.0)
+
+
+def test_system_index():
+    from deepnav.estimation.engine import GnssEpochs
+    from deepnav.estimation.layout import system_of
+    assert [system_of(s) for s in ("G01", "E11", "C19", "R07", "J02")] == [0, 1, 2, 3, 4]
+    assert system_of("S28", 0) == 0
+    with pytest.raises(ValueError):
+        system_of("S28")
+    z = np.zeros((2, 3))
+    ep = GnssEpochs(np.array([1, 2]), np.zeros((2, 3, 3)), np.zeros((2, 3, 3)), z, z, z, z, z > 1,
+                    ("G01", "C05", "S28"))
+    np.testing.assert_array_equal(ep.system_index(), [[0, 2, 0], [0, 2, 0]])
+    with pytest.raises(ValueError):
+        dataclasses.replace(ep, sys_idx=np.array([0, 7, 0])).system_index()

@@ -109,7 +109,8 @@ class GnssEpochs:
     satellite clock, group delay and modelled atmosphere; sigmas (K, M), ``ok (K, M)``;
     ``sats (M,)`` names ('G05', 'C12', ...); ``sys_idx`` (M,) or (K, M) int, the system
     index of each measurement in ``layout.SYSTEMS`` = 'GECRJ' (G 0, E 1, C 2, R 3, J 4);
-    None: from the first letter of ``sats`` (all GPS if ``sats`` is empty).
+    None: from the first letter of ``sats`` (all GPS if ``sats`` is empty; SBAS and
+    other letters count as GPS, index 0).
     """
 
     idx: np.ndarray
@@ -130,7 +131,7 @@ class GnssEpochs:
             s = np.asarray(self.sys_idx, dtype=np.int64)
             s = np.broadcast_to(s, (K, M)) if s.ndim == 1 else s
         elif self.sats:
-            s = np.broadcast_to(np.array([system_of(n) for n in self.sats], dtype=np.int64), (K, M))
+            s = np.broadcast_to(np.array([system_of(n, 0) for n in self.sats], dtype=np.int64), (K, M))
         else:
             s = np.zeros((K, M), np.int64)
         if s.shape != (K, M) or (s.size and (s.min() < 0 or s.max() >= len(SYSTEMS))):

@@ -72,10 +72,14 @@ LAYOUT_PRESETS = {
 }
 
 
-def system_of(sat: str) -> int:
-    """System index (in ``SYSTEMS``) of a satellite name such as 'G05', 'C12', 'E11'."""
+def system_of(sat: str, default: int | None = None) -> int:
+    """System index (in ``SYSTEMS``) of a satellite name such as 'G05', 'C12', 'E11'.
+    Other letters (SBAS 'S', NavIC 'I') give ``default`` (the measurement tables use 0:
+    such satellites are taken on the GPS clock), or raise when ``default`` is None."""
     i = SYSTEMS.find(str(sat)[:1].upper())
     if i < 0:
+        if default is not None:
+            return int(default)
         raise ValueError(f"satellite {sat!r}: unknown system letter (known: {', '.join(SYSTEMS)})")
     return i
 

@@ -115,4 +115,4 @@ def prepare_tight(week0: int, sow_tag, k, sats, pr, prr, nav, t0: GpsTime, frame
     from ..estimation.layout import system_of
     return GnssEpochs(np.asarray(k, dtype=np.int64), np.ascontiguousarray(pos_n), np.ascontiguousarray(vel_n),
                       pr_c, prr_c, np.full((E, S), float(pr_sigma)), np.full((E, S), float(prr_sigma)),
-                      ok, tuple(sats), np.array([system_of(s) for s in sats], dtype=np.int64))
+                      ok, tuple(sats), np.array([system_of(s, 0) for s in sats], dtype=np.int64))
