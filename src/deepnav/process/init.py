@@ -229,7 +229,8 @@ def _initialize(cfg: ProcessConfig, log, T, spp, spp_i, spp_ok, lever):
         # sigma of the static-mean gyro bias: white noise over the window, plus the Earth
         # rate projected through the heading uncertainty (horizontal axes)
         t_s = max(float(info.get("static_span_total_s", i_end * T)), T)
-        s_h = OMEGA_E * math.cos(lat) * ic.att_sigma[2]
+        s_psi = info["sigma_heading_deg"] * DEG if ic.heading == "search" else ic.att_sigma[2]
+        s_h = OMEGA_E * math.cos(lat) * s_psi
         sg = np.sqrt(cfg.imu.arw ** 2 / t_s + np.array([s_h, s_h, 0.0]) ** 2)
         info["gyro_bias_static_sigma_rad_s"] = sg.tolist()
         info["_gyro_sigma"] = sg
