@@ -221,6 +221,8 @@ def test_error_text_printed_literally(tmp_path):
     (["paper", "--runs", "0"], ("--runs", "at least 1")),
     (["montecarlo", "TINY", "--runs", "1", "--scheduler", "tcp://127.0.0.1:9"], ("--scheduler", "cannot connect")),
     (["run", "nope"], ("'nope'", "no such file", "preset")),
+    (["run", "TINY", "--seed", "-1"], ("--seed", "non-negative")),
+    (["simulate", "TINY", "--seed", "-5"], ("--seed", "non-negative")),
 ])
 def test_cli_options_refused(argv, words, inputs, tmp_path):
     import time

@@ -51,7 +51,7 @@ SCENARIO_CASES = [
     ("[filter]", "clk_sigma", "[0, 1]"), ("[filter]", "gate", "-1"), ("[filter]", "instrument_rw", "-1"),
     ("[filter]", "clk_h0", "-2e-19"), ("[filter]", "clk_h0", "0"), ("[filter]", "clk_hm2", "-1e-20"),
     ("[filter]", "cov_rate_hz", "0"),
-    ("[scenario]", "duration", "-5"), ("[scenario]", "duration", "nan"),
+    ("[scenario]", "seed", "-1"), ("[scenario]", "duration", "-5"), ("[scenario]", "duration", "nan"),
     ("[montecarlo]", "runs", "0"), ("[montecarlo]", "runs", "-3"), ("[montecarlo]", "workers", "0"),
 ]
 

@@ -102,9 +102,12 @@ def _check_scheduler(address: str | None, timeout: float = 3.0) -> None:
                          f"({e.strerror or type(e).__name__})") from None
 
 
-def _out_ok(out, force: bool):
-    """The output policy of :func:`deepnav.io.atomic.check_output_dir`, before any work."""
+def _out_ok(out, force: bool, seed=None):
+    """The output policy of :func:`deepnav.io.atomic.check_output_dir` (and a --seed
+    check), before any work."""
     from ..io.atomic import check_output_dir
+    if seed is not None and seed < 0:
+        raise ValueError(f"--seed: must be a non-negative integer, got {seed}")
     return check_output_dir(out, force)
 
 
@@ -150,7 +153,7 @@ def simulate(scenario: Optional[str] = ScenarioArg, out: Path = OutOpt,
     from ..scenarios.config import load_scenario
     from .tables import imu_table, truth_table
     sc = load_scenario(scenario)
-    _out_ok(out, force)
+    _out_ok(out, force, seed)
     t0 = time.perf_counter()
     with _progress() as prog:
         task = prog.add_task("simulate", total=3)
@@ -236,7 +239,7 @@ def run(scenario: Optional[str] = ScenarioArg, out: Path = OutOpt,
     sc = load_scenario(scenario)
     if mode not in (None, "tight", "loose", "none"):
         raise ValueError(f"--mode: expected tight, loose or none, got {mode!r}")
-    _out_ok(out, force)
+    _out_ok(out, force, seed)
     t0 = time.perf_counter()
     with _progress() as prog:
         task = prog.add_task(f"run {sc.name}", total=3)
@@ -516,7 +519,7 @@ def compare(scenario: str = typer.Argument(..., help="Scenario with [[events.*]]
     from ..io.atomic import atomic_output_dir
     from ..scenarios.config import load_scenario
     sc = load_scenario(scenario)
-    _out_ok(out, force)
+    _out_ok(out, force, seed)
     res = event_comparison(sc, seed)
     rows = [{"variant": v, **r} for v, rs in res.items() for r in rs]
     with atomic_output_dir(out, force=force) as d:

@@ -81,6 +81,7 @@ def check_ranges(sc, where: str) -> None:
             need(ok, table, key, v, f"finite and in {'(' if lo_open else '['}{lo:g}, {hi:g}]{unit}")
 
     # ------------------------------------------------------------------ size and time
+    need(sc.seed >= 0, "scenario", "seed", sc.seed, "a non-negative integer")
     need(finite(sc.duration) and sc.duration > 0, "scenario", "duration", sc.duration, "finite and > 0")
     need(finite(sc.imu_rate) and sc.imu_rate > 0, "trajectory", "rate", sc.imu_rate, "finite and > 0")
     dur = max(sc.duration, getattr(sc.ballistic, "duration", 0.0) or 0.0)
