@@ -59,8 +59,8 @@ def prepare_tight(week0: int, sow_tag, k, sats, pr, prr, nav, t0: GpsTime, frame
     index of each satellite column (``GnssEpochs.sys_idx``, (S,), 'GECRJ' order) for the
     filter's inter-system bias states.
 
-    System times: the broadcast ephemerides of each system are evaluated in their own
-    time (``satellite_states_at_transmit``: BDT = GPST - 14 s, GST = GPST); what remains
+    System times: the navigation reader converts each system's broadcast ephemerides to
+    GPST (BDT = GPST - 14 s, GST aligned to GPST weeks); what remains
     of the system-time offset (the fractional GPST-BDT / GGTO, tens of ns) and the
     receiver's inter-system hardware delays are common to all satellites of a system:
     the filter's ``isb_X`` states absorb them.
