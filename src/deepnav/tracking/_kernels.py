@@ -34,7 +34,7 @@ P_PLD_ALPHA = 15  # first-order smoothing gain of the PLD, per 20-ms block
 P_NLOST = 16      # consecutive blocks below threshold that declare loss of lock
 P_REACQ = 17      # 1: on loss of lock re-initialise the NCOs from the aiding prediction
 P_AMP_ALPHA = 18  # smoothing gain (per interval) of the signal-power estimate A^2
-P_CN0_EST = 19    # 0 narrow-to-wide power ratio, 1 moments (M2M4)
+P_CN0_EST = 19    # 0 narrow-to-wide power ratio, 1 moments (M2M4), 2 power over known noise
 P_L11 = 20        # lower Cholesky factor of the E/P/L noise correlation (6 entries)
 P_L21 = 21
 P_L22 = 22
@@ -297,6 +297,11 @@ def run_kernel(T, noise_scale, n_out, m_blk,
                         dnm = m_blk - mu
                         if num > 0.0 and dnm > 0.0:
                             S[c, S_CN0] = 10.0 * math.log10(num / dnm / T)
+                    elif P[c, P_CN0_EST] > 1.5:
+                        # known noise floor: E|P|^2 = 2 C/N0 T + 2 noise_scale^2
+                        m2 = S[c, S_M2] / S[c, S_NINT]
+                        ps = 0.5 * (m2 - 2.0 * noise_scale * noise_scale)
+                        S[c, S_CN0] = 10.0 * math.log10(ps / T) if ps > 1e-12 else -99.0
                     else:
                         m2 = S[c, S_M2] / S[c, S_NINT]
                         m4 = S[c, S_M4] / S[c, S_NINT]

@@ -42,7 +42,10 @@ threshold for ``lost_blocks`` blocks, or when the C/N0 estimate (code-lock detec
 falls below ``cn0_lock_threshold_dbhz``, the channel declares loss of lock, and if it is
 carrier-aided and ``reacquire`` is set, the loop states are zeroed (NCO frequency =
 aiding) and the code NCO is set to the predicted delay. The C/N0 estimate (narrow-to-
-wide power ratio over the blocks, or moments) is refreshed every ``cn0_window_s``.
+wide power ratio over the blocks, moments M2M4, or ``power``: the prompt power over the
+known noise floor, ``C/N0 = (mean |P|^2 - 2 sigma^2) / (2 T)`` with sigma^2 = 1 the noise variance
+per component, the detector statistic of :mod:`deepnav.tracking.detectors`) is refreshed
+every ``cn0_window_s``.
 
 Measurements (every 1/output_rate_hz, at the window end t):
 
@@ -82,7 +85,7 @@ from deepnav.tracking.loopfilters import (CarrierLoopFilter, CodeLoopFilter, dll
 _DLL_KINDS = {"emlp_norm": 0, "emlp_power": 1, "dot": 2}
 _PLL_KINDS = {"costas": 0, "pilot": 1}
 _CODE_AID = {"none": 0, "carrier": 1, "external": 2}
-_CN0_EST = {"nwpr": 0, "moments": 1}
+_CN0_EST = {"nwpr": 0, "moments": 1, "power": 2}
 
 
 @dataclass(frozen=True)
@@ -107,7 +110,7 @@ class LoopConfig:
     lost_blocks: int = 5                 # 20-ms blocks below threshold -> loss of lock
     reacquire: bool = True
     amp_tau_s: float = 1.0               # smoothing of the signal-power estimate
-    cn0_estimator: str = "nwpr"          # 'nwpr' or 'moments'
+    cn0_estimator: str = "nwpr"          # 'nwpr', 'moments' or 'power' (known noise floor)
     cn0_window_s: float = 1.0
     cn0_lock_threshold_dbhz: float = 20.0  # code-lock detector: C/N0 estimate below -> lost
     output_rate_hz: float = 100.0
@@ -690,6 +693,9 @@ class ReferenceChannel:
                     mu = float(np.mean(self.np_list))
                     if mu > 1.0 and c.m_blk - mu > 0.0:
                         self.cn0 = 10.0 * math.log10((mu - 1.0) / (c.m_blk - mu) / T)
+                elif c.cn0_estimator == "power":
+                    ps = 0.5 * (float(np.mean(self.win_p)) - 2.0 * noise_scale ** 2)
+                    self.cn0 = 10.0 * math.log10(ps / T) if ps > 1e-12 else -99.0
                 else:
                     p = np.array(self.win_p)
                     m2, m4 = p.mean(), (p * p).mean()
