@@ -187,3 +187,45 @@ def test_day_file_reads_fast():
         dt = time.perf_counter() - t
     assert len(nav) == 421
     assert dt < 1.0, f"reading {p.name} took {dt:.2f} s"
+
+
+# ---------------------------------------------------------------- plausibility (issue 14)
+REAL_NAV = [EX / n for n, _, _ in VALID] + [BRDC, DATA / "station-0759-2005-04-02" / "07590920.05n",
+                                             DATA / "if-flight-2012-01-26" / "sxnsr_flight.12n"]
+
+
+@pytest.mark.parametrize("path", REAL_NAV, ids=[p.name for p in REAL_NAV])
+def test_real_files_pass_the_plausibility_checks(path):
+    """No false alarm: every record of every real navigation file is plausible."""
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        nav = read_rinex_nav(need(path))
+    assert nav.rejected == ()
+    assert not any("implausible" in str(x.message) for x in w)
+
+
+def test_plausibility_bounds_cover_the_real_values():
+    """The bounds sit well outside the values real records carry (here brdc1820.10n:
+    421 GPS records) and inside the ICD word ranges."""
+    from deepnav.gnss import nav_plausibility as npl
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        nav = read_rinex_nav(need(BRDC))
+    for key, _, bound, _ in npl._ABS:
+        assert np.abs(getattr(nav, key)).max() < 0.7 * bound, key
+    assert np.abs(nav.cus).max() < 2 ** 15 * 2.0 ** -29 < 1e-4      # ICD: 16 bits x 2^-29 rad
+    assert nav.e.max() < 0.03 and 5150 < nav.sqrt_a.min() and nav.sqrt_a.max() < 5160
+
+
+def test_coverage_check_counts_and_refuses():
+    from deepnav.gnss.nav_plausibility import check_coverage
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        nav = read_rinex_nav(need(BRDC))
+    t0 = float(nav.toe_sow[nav.usable].min())
+    wk = int(nav.toe_week[nav.usable].min())
+    sow = t0 + np.array([-3 * 86400.0, 0.0, 3600.0, 10 * 86400.0])
+    assert check_coverage(nav, np.full(4, wk), sow, BRDC, "x.o") == 2
+    with pytest.raises(FormatError, match="brdc1820.10n: no ephemeris covers the observation "
+                                          "epochs of x.o"):
+        check_coverage(nav, np.full(2, wk), sow[[0, 3]], BRDC, "x.o")
