@@ -130,7 +130,8 @@ def test_ubx_multi_gnss_tight_never_worse_than_spp(walk):
     res = _run(walk, "GEC")
     gi = res.stats["init"]["gnss_input"]
     assert gi["format"] == "u-blox UBX" and gi["systems_observed"] == "GEC"
-    assert all(gi["signals"][s]["single"] > 3000 for s in "GEC")
+    assert all(gi["signals"][s]["single"] > 2000 for s in "GEC")          # >= 4 satellites x 535 epochs
+    assert set(gi["observed_without_ephemeris"]) >= {"G02", "G08", "G15", "G18", "G24"}
     # no GPS Klobuchar in a 134-s log (subframe 4 page 18 every 12.5 min): the BeiDou model
     # for every system, and the summary says so
     assert all("BeiDou Klobuchar" in gi["iono"][s] for s in "GEC")

@@ -1,8 +1,8 @@
 """Real receivers: u-blox UBX logs and multi-GNSS RINEX 3 observations for ``deepnav process``.
 
 Reading (:func:`read_signal_obs`): a ``.ubx`` log (:func:`deepnav.gnss.ubx.read_ubx`:
-observations, the log's own decoded ephemerides, NAV-PVT, receiver sigmas) or a RINEX 3
-observation file + navigation file. An optional extra navigation file is merged with the
+observations, the log's own decoded ephemerides, NAV-PVT, receiver sigmas) or a RINEX
+(2 or 3) observation file + navigation file. An optional extra navigation file is merged with the
 log's ephemerides (records appended, header ionosphere / time corrections of the log kept
 and the file's added where the log has none). The code measurement of every cell
 (epoch, satellite) is chosen by :func:`deepnav.gnss.spp_signals.select_code_obs`, the
@@ -86,9 +86,10 @@ def take_code(code, rows=None, cols=None):
 
 
 def read_signal_obs(src: GnssSource):
-    """Read the observations of ``src`` (``format = 'ubx'``, or ``'rinex'`` with RINEX 3
-    observations). Returns ``(week0, sow (E,), sats, code (CodeObs), nav, pvt or None, info)``;
-    ``None`` for RINEX 2 observations (the legacy GPS L1 path)."""
+    """Read the observations of ``src`` (``format = 'ubx'``, or ``'rinex'``: RINEX 2 or 3
+    observations + navigation file). Satellites without a broadcast ephemeris are dropped
+    (listed in ``info['observed_without_ephemeris']``). Returns ``(week0, sow (E,), sats,
+    code (CodeObs), nav, pvt or None, info)``."""
     from ..gnss.errors import FormatError
     from ..gnss.rinex_nav import read_rinex_nav
     from ..gnss.spp_signals import select_code_obs
@@ -109,8 +110,6 @@ def read_signal_obs(src: GnssSource):
     else:
         from ..gnss.rinex_obs import read_rinex_obs
         obs = read_rinex_obs(src.obs)
-        if obs.version < 3.0:
-            return None
         nav = read_rinex_nav(src.nav)
         std, pvt, what = None, None, f"RINEX {obs.version:.2f}"
     if not obs.n_epochs:
@@ -122,6 +121,12 @@ def read_signal_obs(src: GnssSource):
     if not have.any():
         raise InputError(src.path or src.obs, None, "gnss.systems",
                          f"no code measurement of the systems {src.systems!r} in the file")
+    with_eph = set(nav.satellites())
+    no_eph = [s for j, s in enumerate(sats) if have[j] and s not in with_eph]
+    have &= np.array([s in with_eph for s in sats], bool)
+    if not have.any():
+        raise InputError(src.nav or src.path, None, None,
+                         f"no broadcast ephemeris for any observed satellite of {src.systems!r}")
     cols = np.flatnonzero(have)
     sats = tuple(sats[j] for j in cols)
     code = take_code(code, cols=cols)
@@ -130,7 +135,7 @@ def read_signal_obs(src: GnssSource):
     info = {"format": what, "systems_requested": src.systems, "freq": src.freq,
             "systems_observed": "".join(s for s in "GEC" if any(x[0] == s for x in sats)),
             "ephemerides": {s: int(np.sum(nav.system == s)) for s in "GEC"},
-            "signals": code.counts(sats)}
+            "signals": code.counts(sats), "observed_without_ephemeris": no_eph}
     return week0, np.asarray(sow, float), sats, code, nav, pvt, info
 
 

@@ -8,7 +8,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..constants import C_LIGHT
 from ..io.errors import InputError
 from .config import GnssSource, ImuSource
 
@@ -137,14 +136,16 @@ def load_imu(src: ImuSource, week0: int | None = None, leap_s: int | None = None
 
 
 def load_gnss(src: GnssSource) -> GnssData:
-    from ..constants import F_L1
+    """GNSS measurements of ``src``: PSINS ``obss``/``ephs`` (GPS), or -- RINEX 2/3 and u-blox
+    logs -- the signal-aware reader :func:`deepnav.process.gnss_input.read_signal_obs`
+    (systems of ``[gnss] systems``, one signal or an ionosphere-free pair per cell)."""
     sig = None
     if src.format in ("ubx", "rinex"):
         from .gnss_input import read_signal_obs
         if src.format == "rinex":
             _require_file(src.obs, "gnss.obs")
             _require_file(src.nav, "gnss.nav")
-        sig = read_signal_obs(src)             # None: RINEX 2 (GPS L1 legacy path below)
+        sig = read_signal_obs(src)
     if sig is not None:
         week0, sow, sats, code, nav, pvt, rinfo = sig
         g = GnssData(week0, sow, sats, code.pr, code.prr, nav, src.path or src.obs, code, pvt, rinfo)
@@ -165,23 +166,7 @@ def load_gnss(src: GnssSource) -> GnssData:
         prr[inv, j] = o.pseudorange_rate_m_s
         g = GnssData(week0, sow_u, sats, pr, prr, nav, src.path)
     else:
-        from ..gnss.rinex_nav import read_rinex_nav
-        from ..gnss.rinex_obs import read_rinex_obs
-        from ..constants import SECONDS_PER_WEEK
-        _require_file(src.obs, "gnss.obs")
-        _require_file(src.nav, "gnss.nav")
-        obs = read_rinex_obs(src.obs)
-        nav = read_rinex_nav(src.nav)
-        if not obs.n_epochs:
-            raise InputError(src.obs, None, None, "no observation epoch")
-        week0 = int(obs.week[0])
-        sow = (obs.week - week0) * float(SECONDS_PER_WEEK) + obs.sow
-        pr = obs.pseudorange_l1()
-        dop = obs.doppler_l1()
-        prr = -C_LIGHT / F_L1 * dop
-        keep = np.array([s.startswith("G") for s in obs.sats])
-        g = GnssData(week0, np.asarray(sow, float), tuple(np.array(obs.sats)[keep]), pr[:, keep],
-                     prr[:, keep], nav, src.obs)
+        raise InputError("<config>", None, "gnss.format", f"unknown GNSS format {src.format!r}")
     if src.exclude:
         m = np.array([s not in src.exclude for s in g.sats], bool)
         ch = {}
