@@ -49,11 +49,12 @@ def _argv(cmd: str, d, out) -> list[str]:
         "process": ["process", str(d / "p.toml"), "-o", out],
         "acquire": ["acquire", str(d / "rec.bin"), "--format", "int8", "--fs", "4e6", "--fif", "0", "-o", out],
         "design": ["design", sc, "-o", out],
+        "deep": ["deep", sc, "-o", out],
     }[cmd]
 
 
 COMMANDS = ["simulate", "run", "montecarlo", "paper", "observability", "compare", "spp", "process", "acquire",
-            "design"]
+            "design", "deep"]
 
 
 def _invoke(argv):

@@ -34,20 +34,22 @@ def _fmt(x, f="{:.3g}"):
 def deep_command(scenario: str | None, out: Path, seeds: int = 3, boost_s: float = 150.0,
                  nav_s: float | None = None, nav_modes: str = "aided,vector,aided-federated",
                  skip: str = "", overwrite: bool = True, fed_s: float = 200.0,
-                 fed_periods: str = "0.01,0.1,1,10") -> int:
-    """Run the three studies and write OUTDIR; returns the exit code."""
+                 fed_periods: str = "0.01,0.1,1,10", force: bool = False) -> int:
+    """Run the three studies and write OUTDIR; returns the exit code. OUTDIR follows
+    :func:`deepnav.io.atomic.atomic_output_dir` (``force``: replace a directory not
+    written by deepnav; ``overwrite`` is ignored)."""
     import numpy as np
     from rich.console import Console
     from rich.table import Table
 
     from .. import deep as dp
     from ..analysis.claims import CLAIMS
-    from ..io.atomic import atomic_output_dir
+    from ..io.atomic import atomic_output_dir, check_output_dir
     from ..plots import deep as pdp
     from ..scenarios.config import ScenarioError, load_scenario
     from .common import progress as _progress
     from .common import write_json as _write_json
-    err = Console(stderr=True)
+    err = Console(stderr=True, soft_wrap=True)   # one error line, never wrapped
     con = Console(width=120)
     try:
         if seeds < 1:
@@ -76,10 +78,9 @@ def deep_command(scenario: str | None, out: Path, seeds: int = 3, boost_s: float
         if bad:
             raise ValueError(f"--skip: unknown study {sorted(bad)[0]!r}")
         sc = load_scenario(scenario or "paper")
-        if Path(out).exists() and not overwrite:
-            raise FileExistsError(f"{out}: output directory exists")
+        check_output_dir(out, force)
     except (ScenarioError, ValueError, FileNotFoundError, FileExistsError) as e:
-        err.print(f"error: {' '.join(str(e).split())}", highlight=False)
+        err.print(f"error: {' '.join(str(e).split())}", highlight=False, markup=False)
         return 2
     try:
         results = {"scenario": sc.name, "seeds": seeds}
@@ -113,7 +114,7 @@ def deep_command(scenario: str | None, out: Path, seeds: int = 3, boost_s: float
                 results["gsens"], gs_hist = dp.gsensitivity_study(
                     sc, n_seeds=seeds, gammas=gams, t_end=boost_s,
                     progress=task(f"[5/5] oscillator g-sensitivity, boost 0-{boost_s:g} s", len(gams)))
-        with atomic_output_dir(out, overwrite=True) as d:
+        with atomic_output_dir(out, force=force) as d:
             _write_json(d / "results.json", results)
             if hist:
                 pdp.phase_error_figure(hist, d / "dynamics.png")
@@ -126,10 +127,14 @@ def deep_command(scenario: str | None, out: Path, seeds: int = 3, boost_s: float
             if gs_hist:
                 pdp.gsensitivity_figure(gs_hist, d / "gsensitivity.png")
     except (ScenarioError, ValueError) as e:
-        err.print(f"error: {' '.join(str(e).split())}", highlight=False)
+        err.print(f"error: {' '.join(str(e).split())}", highlight=False, markup=False)
         return 2
+    except KeyboardInterrupt:
+        err.print("error: interrupted (nothing written)", highlight=False, markup=False)
+        return 130
     except Exception as e:  # noqa: BLE001 - our failure, reported as such
-        err.print(f"error: internal failure: {type(e).__name__}: {' '.join(str(e).split())}", highlight=False)
+        err.print(f"error: internal failure: {type(e).__name__}: {' '.join(str(e).split())}", highlight=False,
+                  markup=False)
         return 1
     t = Table(title=f"deepnav deep: {sc.name}, {seeds} seed(s)")
     for c in ("study", "quantity", "unaided", "aided", "vector"):
@@ -217,8 +222,9 @@ def deep(scenario: str | None = typer.Argument(None, help="Scenario TOML or pres
                                         help="Variants of the navigation study: MODE or MODE-federated."),
          skip: str = typer.Option("", help="Comma list of studies to skip: dynamics,threshold,navigation,federated,gsens."),
          fed_s: float = typer.Option(200.0, "--fed-s", help="Span [0, s] of the federated-vs-centralized study."),
-         fed_periods: str = typer.Option("0.01,0.1,1,10", "--fed-periods", help="Fusion periods (s) compared.")):
+         fed_periods: str = typer.Option("0.01,0.1,1,10", "--fed-periods", help="Fusion periods (s) compared."),
+         force: bool = typer.Option(False, "--force", help="Replace OUT even if it holds files not written by deepnav.")):
     """Deep coupling: aided vs unaided tracking under the boost, tracking threshold, navigation
     (results.json, dynamics.png, threshold.png, navigation.png in OUTDIR)."""
     raise typer.Exit(deep_command(scenario, out, seeds, boost_s, nav_s, nav_modes, skip, fed_s=fed_s,
-                                  fed_periods=fed_periods))
+                                  fed_periods=fed_periods, force=force))
