@@ -75,6 +75,8 @@ import numpy as np
 
 from ..constants import ARCSEC, DEG, DEG_PER_H, G0, MG
 from .errors import InputError
+from .imu_screening import (PHYSICAL_LIMITS, SPIKE_FLOOR, SPIKE_N_SIGMA, ImuQualityWarning,
+                            bridge_channels, spikes)
 
 __all__ = [
     "ImuLayout", "ImuLog", "QualityIssue", "QualityReport", "read_imu_csv",
@@ -82,17 +84,6 @@ __all__ = [
     "ACCEL_INCREMENT_UNITS", "build_imu_log", "TIME_SCALES", "ImuQualityWarning",
     "PHYSICAL_LIMITS", "SPIKE_FLOOR", "SPIKE_N_SIGMA",
 ]
-
-#: |rate| beyond which no strapdown IMU sample is physical: (gyro rad/s, accel m/s^2)
-PHYSICAL_LIMITS = (100.0, 5000.0)
-#: smallest one-sample excursion called a spike: (gyro rad/s, accel m/s^2)
-SPIKE_FLOOR = (10.0, 100.0)
-#: spike threshold in robust sigmas of the second difference
-SPIKE_N_SIGMA = 50.0
-
-
-class ImuQualityWarning(UserWarning):
-    """IMU samples bridged by interpolation (spike, saturated, implausible), counted."""
 
 # unit name -> multiplier to SI. Accelerometer 'g' units use ImuLayout.g_unit (default G0).
 GYRO_RATE_UNITS = {"rad/s": 1.0, "deg/s": DEG, "deg/h": DEG_PER_H}
@@ -558,7 +549,7 @@ def build_imu_log(t, gyro, accel, *, kind, rate_hz=None, on_bad="error", lines=N
                f", |{x[rows[0], c]:.4g}| {'rad/s' if c < 3 else 'm/s^2'} beyond "
                f"{lim[c]:g}")
         br |= imp
-    spk = _spikes(x, np.repeat(SPIKE_FLOOR, 3)) & ~br
+    spk = spikes(x, np.repeat(SPIKE_FLOOR, 3)) & ~br
     if spk.any():
         rows = np.flatnonzero(spk.any(axis=1))
         c = int(np.argmax(spk[rows[0]]))
@@ -566,16 +557,7 @@ def build_imu_log(t, gyro, accel, *, kind, rate_hz=None, on_bad="error", lines=N
                f", {x[rows[0], c]:.4g} {'rad/s' if c < 3 else 'm/s^2'}")
         br |= spk
     if br.any():
-        y = np.column_stack([g, a])
-        for c in range(6):
-            m = br[:, c]
-            if m.any():
-                good = ~m
-                if not good.any():
-                    raise InputError(fname, line_of(kept_idx[0]), body_names[c],
-                                     "every sample of the channel is saturated, implausible or a spike")
-                y[m, c] = np.interp(tk[m], tk[good], y[good, c])
-        g, a = y[:, :3], y[:, 3:]
+        g, a = bridge_channels(tk, np.column_stack([g, a]), br, fname, line_of(kept_idx[0]), body_names)
     # 6. gaps
     gap = np.concatenate([[False], dt > 1.5 * dt_nom])
     if gap.any():
@@ -588,24 +570,6 @@ def build_imu_log(t, gyro, accel, *, kind, rate_hz=None, on_bad="error", lines=N
     q = QualityReport(n, len(kept_idx), tuple(issues), flagged, float(dt.max()))
     return ImuLog(tk.copy(), np.ascontiguousarray(g), np.ascontiguousarray(a), float(rate_hz),
                   time_scale, q, body, str(source))
-
-
-def _spikes(x: np.ndarray, floor: np.ndarray) -> np.ndarray:
-    """(N,C) bool: isolated one-sample excursions of the rates ``x`` (N,C) (module doc)."""
-    out = np.zeros(x.shape, bool)
-    if len(x) < 3:
-        return out
-    r = x[1:-1] - 0.5 * (x[:-2] + x[2:])
-    sigma = 1.4826 * np.median(np.abs(r - np.median(r, axis=0)), axis=0)
-    thr = np.maximum(SPIKE_N_SIGMA * sigma, floor)
-    ar = np.abs(r)
-    left = np.concatenate([np.zeros((1, x.shape[1])), ar[:-1]])
-    right = np.concatenate([ar[1:], np.zeros((1, x.shape[1]))])
-    out[1:-1] = (ar > thr) & (ar > left) & (ar >= right)
-    # end samples: compare with the neighbour's value
-    for k, nb in ((0, 1), (len(x) - 1, len(x) - 2)):
-        out[k] = np.abs(x[k] - x[nb]) > 2.0 * thr
-    return out
 
 
 def read_imu_csv(path, layout: ImuLayout, *, on_bad: str = "error", body: str = "b",
