@@ -213,7 +213,7 @@ def test_plausibility_bounds_cover_the_real_values():
         nav = read_rinex_nav(need(BRDC))
     for key, _, bound, _ in npl._ABS:
         assert np.abs(getattr(nav, key)).max() < 0.7 * bound, key
-    assert np.abs(nav.cus).max() < 2 ** 15 * 2.0 ** -29 < 1e-4      # ICD: 16 bits x 2^-29 rad
+    assert np.abs(nav.cus).max() < 2 ** 15 * 2.0 ** -29 < npl._C_MAX  # ICD: 16 bits x 2^-29 rad
     assert nav.e.max() < 0.03 and 5150 < nav.sqrt_a.min() and nav.sqrt_a.max() < 5160
 
 

@@ -10,8 +10,9 @@ left with no usable record is a :class:`~deepnav.gnss.errors.FormatError`.
 Bounds (SI: m^0.5, rad, rad/s, s, s/s, s/s^2, m). The harmonic-correction, rate and
 clock bounds come from the broadcast word sizes (IS-GPS-200 Table 20-III, Galileo OS
 SIS ICD Table 60, BDS-SIS-ICD-B1I 3.0 Table 5-8: e.g. Cus is 16 bits x 2^-29 rad, so
-|Cus| <= 2^15 2^-29 = 6.1e-5 rad; BeiDou 18 bits x 2^-31 gives the same), rounded up
-by a factor of ~1.6 or more; the orbit bands come from the constellations:
+|Cus| <= 2^15 2^-29 = 6.1e-5 rad; BeiDou 18 bits x 2^-31 gives the same). Cuc, Cus,
+Cic, Cis use that exact maximum (+0.1 %); the other bounds are rounded up by a factor
+of ~1.6 or more; the orbit bands come from the constellations:
 
 ======== ================================= ============ =================
 system   sqrt(A) band (m^0.5)              e            i0 (deg)
@@ -22,7 +23,9 @@ BeiDou   5200-5350 MEO, 6400-6600 IGSO/GEO [0, 0.1)     [0, 65]
 ======== ================================= ============ =================
 
 Real eccentricities are < 0.03 except Galileo E14/E18 (0.16, hence 0.2). A record
-with e and Cus swapped (e ~ 1e-6, Cus ~ 0.01 rad) fails the Cus bound of 1e-4 rad.
+with e and Cus swapped (e ~ 1e-6, Cus ~ 0.01 rad) fails the Cus bound when the true
+e > 6.1e-5 (the smallest e in the shared files is 9.8e-5), or the e >= 0 test when
+the true Cus < 0.
 """
 from __future__ import annotations
 
@@ -37,10 +40,13 @@ _SQRT_A = {"G": ((5000.0, 5300.0),), "E": ((5250.0, 5500.0),),
 _E_MAX = {"G": 0.1, "E": 0.2, "C": 0.1}
 _I0_DEG = {"G": (45.0, 65.0), "E": (45.0, 65.0), "C": (0.0, 65.0)}
 _IOD_MAX = {"G": 255, "E": 1023, "C": 255}
+#: largest broadcastable angular harmonic correction (rad): GPS/Galileo 16 bits x 2^-29,
+#: BeiDou 18 bits x 2^-31 -- both 2^-14 = 6.1035e-5 rad -- plus 0.1 %
+_C_MAX = 2.0 ** -14 * 1.001
 # |value| bounds: (record key, RINEX field name, bound, unit)
 _ABS = (
-    ("cuc", "Cuc", 1e-4, "rad"), ("cus", "Cus", 1e-4, "rad"),
-    ("cic", "Cic", 1e-4, "rad"), ("cis", "Cis", 1e-4, "rad"),
+    ("cuc", "Cuc", _C_MAX, "rad"), ("cus", "Cus", _C_MAX, "rad"),
+    ("cic", "Cic", _C_MAX, "rad"), ("cis", "Cis", _C_MAX, "rad"),
     ("crc", "Crc", 2100.0, "m"), ("crs", "Crs", 2100.0, "m"),
     ("delta_n", "delta_n", 5e-8, "rad/s"), ("idot", "IDOT", 1e-8, "rad/s"),
     ("omega_dot", "OMEGA_DOT", 1e-6, "rad/s"),
