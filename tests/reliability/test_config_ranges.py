@@ -154,3 +154,14 @@ def test_process_value_out_of_range(sec, key, value, tmp_path):
     text = PROC_BASE + f"{key} = {value}\n" if sec == "imu" else PROC_BASE + f"[{sec}]\n{key} = {value}\n"
     p.write_text(text)
     _refused(["process", p], tmp_path, "proc.toml", f"{sec}.{key}")
+
+
+def test_extends_paths_stay_relative_to_their_file(tmp_path):
+    """[gnss] source inherited from a file in another directory is resolved against
+    that file's directory, not the extending file's."""
+    (tmp_path / "lib").mkdir()
+    (tmp_path / "lib" / "brdc.nav").write_text("not read at load time\n")
+    (tmp_path / "lib" / "base.toml").write_text('extends = "paper"\n[gnss]\nsource = "brdc.nav"\n')
+    (tmp_path / "top.toml").write_text('extends = "lib/base.toml"\n')
+    s = load_scenario(tmp_path / "top.toml")
+    assert s.gnss.source == str((tmp_path / "lib" / "brdc.nav").resolve())

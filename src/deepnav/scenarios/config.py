@@ -336,6 +336,11 @@ def _resolve_extends(doc: dict, where: str, base_dir: Path, chain: list) -> dict
         raise ScenarioError(f"{where}: key 'extends': cycle ({' -> '.join(chain + [ident])})")
     if len(chain) > 16:
         raise ScenarioError(f"{where}: key 'extends': chain deeper than 16 files")
+    if bpath is not None:               # paths inherited from another file stay relative to that file
+        for tab, key in (("trajectory", "file"), ("gnss", "source")):
+            v = base.get(tab, {}).get(key) if isinstance(base.get(tab), dict) else None
+            if isinstance(v, str) and v != "embedded" and not Path(v).is_absolute():
+                base[tab][key] = str((bpath.parent / v).resolve())
     base = _resolve_extends(base, bwhere, bpath.parent if bpath is not None else base_dir, chain + [ident])
     return _merge(base, doc)
 
