@@ -83,12 +83,14 @@ def _errors(res, pvt):
     return d_s - off, d_f - off, off, inv
 
 
-def _check_common(res, pvt, walk, max_rms):
+def _check_common(res, pvt, walk, max_rms, iono_model=True):
     st = res.stats
     d_s, d_f, off, inv = _errors(res, pvt)
     e_s, e_f = rms3d(d_s), rms3d(d_f)
     # the datum offset docs/spp.md reports for every broadcast solution of this log
-    assert np.all(np.abs(off - np.array([6.6, 4.3, -4.7])) < [0.6, 1.0, 0.6]), off
+    # (without an ionosphere model the uncorrected delay lifts the SPP's height by ~11 m)
+    assert np.all(np.abs(off - np.array([6.6, 4.3, -4.7]))[: 3 if iono_model else 2] < [0.6, 1.0, 0.6][
+        : 3 if iono_model else 2]), off
     # never worse than SPP (the integrity module's reference form), no divergence
     assert inv["mode"] == "reference" and inv["ok"], inv
     assert e_f <= e_s and e_f < max_rms, (e_f, e_s)
@@ -100,7 +102,9 @@ def _check_common(res, pvt, walk, max_rms):
     # normalized innovations: below 1 for the pseudoranges (their errors -- multipath, the
     # ionosphere model's residual -- are slowly varying, a white R sized for them over-covers
     # the epoch-to-epoch change; docs/processing.md), not far above 1 anywhere
-    assert 0.15 < ipr["std"] < 1.2 and abs(ipr["mean"]) < 0.2
+    # (no ionosphere model: the carried sigma, ~6 m at these elevations, covers a delay that
+    # changes by millimetres between epochs: the std falls to ~0.09)
+    assert (0.15 if iono_model else 0.05) < ipr["std"] < 1.2 and abs(ipr["mean"]) < 0.2
     assert 0.3 < iprr["std"] < 1.3 and abs(iprr["mean"]) < 0.3
     # the synthetic IMU's own truth: accelerometer biases recovered within 3 sigma, heading
     d, _, truth, gen = walk
@@ -206,3 +210,48 @@ def test_ubx_config_keys(tmp_path):
     p.write_text(base + 'path = "x.ubx"\nsystems = "GC"\nfreq = "auto"\ncn0_sigma = "0.2 m"\n')
     g = load_process_config(p).gnss
     assert (g.systems, g.freq, g.cn0_sigma, g.use_rcv_std) == ("GC", "auto", 0.2, True)
+
+
+def _rtklib_rinex(ubx, d, ver):
+    """RTKLIB's own conversion of the log (convrnx through pyrtklib): the held-back-data
+    situation, 4 GPS and 8 BeiDou ephemerides, no Galileo one, no BeiDou observation."""
+    p = pytest.importorskip("pyrtklib")
+    import shutil
+    src = d / "gnss_1730.ubx"
+    shutil.copy(ubx, src)
+    opt = p.rnxopt_t()
+    for i in range(7):
+        for j in range(64):
+            opt.mask[(i, j)] = "1"
+    opt.rnxver = ver
+    opt.navsys = p.SYS_GPS | p.SYS_GAL | p.SYS_CMP | p.SYS_SBS
+    opt.obstype = p.OBSTYPE_ALL
+    opt.freqtype = p.FREQTYPE_ALL
+    opt.ttol = 0.005
+    obs, nav = d / f"rtk{ver}.obs", d / f"rtk{ver}.nav"
+    assert p.convrnx(p.STRFMT_UBX, opt, str(src), [str(obs), str(nav)] + [""] * 7) == 1
+    return obs, nav
+
+
+@pytest.mark.parametrize("ver", [304, 211])
+def test_rtklib_rinex_conversion_gps_only(walk, ver):
+    """``format = 'rinex'`` on RTKLIB's conversion of the same log (RINEX 3.04 and 2.11):
+    only the 4 GPS satellites have an ephemeris, the navigation file has no ionosphere
+    coefficients (stated as NO MODEL, sigma inflated); never worse than SPP."""
+    d = walk[0]
+    obs, nav = _rtklib_rinex(UBX, d, ver)
+    txt = EXAMPLE.read_text().replace("plots = true", "plots = false").replace(
+        'format = "ubx"', 'format = "rinex"').replace(
+        'path = "../../shared/data/ubx-2025-08-28/gnss_1730.ubx"', f'obs = "{obs}"\nnav = "{nav}"')
+    p = d / f"p_rinex{ver}.toml"
+    p.write_text(txt)
+    res = process(load_process_config(p))
+    gi = res.stats["init"]["gnss_input"]
+    assert gi["format"].startswith("RINEX 3.04" if ver == 304 else "RINEX 2.11")
+    assert gi["systems_observed"] == "G" and gi["ephemerides"]["E"] == 0
+    assert gi["iono"]["G"].startswith("NO MODEL")
+    used = {s for j, s in enumerate(res.sats) if res.forward.accepted[:, j, 0].any()}
+    assert used == {"G10", "G23", "G27", "G32"}
+    e_s, e_f, yaw_rms = _check_common(res, walk[1], walk, max_rms=2.5, iono_model=False)
+    assert yaw_rms < 8.0
+    print(f"RTKLIB RINEX {ver}: SPP {e_s:.2f} m, filter {e_f:.2f} m, heading rms {yaw_rms:.2f} deg")
