@@ -165,3 +165,23 @@ def test_extends_paths_stay_relative_to_their_file(tmp_path):
     (tmp_path / "top.toml").write_text('extends = "lib/base.toml"\n')
     s = load_scenario(tmp_path / "top.toml")
     assert s.gnss.source == str((tmp_path / "lib" / "brdc.nav").resolve())
+
+
+@pytest.mark.parametrize("cmd", ["montecarlo", "paper"])
+def test_parallel_runs_must_fit_memory(cmd, tmp_path):
+    """One run fits (30 % of the memory available), four at once do not: refused before
+    the campaign starts, naming --workers and the estimate."""
+    import math
+
+    from deepnav.scenarios import ranges as R
+    avail = R.available_memory_bytes()
+    if not math.isfinite(avail):
+        pytest.skip("available memory unknown")
+    per_s = 200 * R.BYTES_PER_IMU_SAMPLE + 100 * R.BYTES_PER_GNSS_EPOCH   # paper rates
+    dur = 0.3 * avail / per_s
+    p = tmp_path / "long.toml"
+    p.write_text(f'extends = "paper"\n[scenario]\nduration = "{dur:.0f} s"\n')
+    load_scenario(p)                                   # a single run is accepted
+    argv = (["montecarlo", p, "--runs", "4", "--workers", "4"] if cmd == "montecarlo"
+            else ["paper", "--scenario", p, "--runs", "4", "--workers", "4"])
+    _refused(argv, tmp_path, "long.toml", "--workers 4", "memory")

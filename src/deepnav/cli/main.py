@@ -353,6 +353,8 @@ def montecarlo(scenario: Optional[str] = ScenarioArg, out: Path = OutOpt,
         out_console.print(f"replayed run {replay} of {n} -> {out}")
         return
     _check_scheduler(scheduler)
+    from ..scenarios.ranges import check_parallel_memory
+    check_parallel_memory(sc, min(workers or sc.mc_workers, n))
     t0 = time.perf_counter()
     mc = _mc(sc, n, workers or sc.mc_workers, scheduler, mode)
     with atomic_output_dir(out, force=force) as d:
@@ -420,6 +422,8 @@ def paper(out: Path = OutOpt, runs: int = typer.Option(20, help="Monte Carlo run
     sc = load_scenario(scenario or "paper")
     _out_ok(out, force)
     _check_scheduler(scheduler)
+    from ..scenarios.ranges import check_parallel_memory
+    check_parallel_memory(sc, min(workers, runs))
     t0 = time.perf_counter()
     with _progress() as prog:
         task = prog.add_task("single run", total=2)

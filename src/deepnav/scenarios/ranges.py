@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 import os
 
-__all__ = ["check_ranges", "available_memory_bytes", "BYTES_PER_IMU_SAMPLE", "BYTES_PER_GNSS_EPOCH",
+__all__ = ["check_ranges", "check_parallel_memory", "run_memory_bytes", "available_memory_bytes", "BYTES_PER_IMU_SAMPLE", "BYTES_PER_GNSS_EPOCH",
            "SECONDS_PER_SAMPLE", "MAX_RUN_SECONDS"]
 
 # measured on the paper preset (60 s vs 240 s at 200 Hz, GNSS 10 Hz, peak RSS of simulate +
@@ -149,3 +149,19 @@ def check_ranges(sc, where: str) -> None:
                 need(w.count >= 1, t, "count", w.count, ">= 1 (use [[events.outage]] for no satellite)")
     need(sc.mc_runs >= 1, "montecarlo", "runs", sc.mc_runs, ">= 1")
     need(sc.mc_workers >= 1, "montecarlo", "workers", sc.mc_workers, ">= 1")
+
+
+def run_memory_bytes(sc) -> float:
+    """Estimated peak memory of one simulate + filter run of ``sc`` (bytes)."""
+    dur = max(sc.duration, getattr(sc.ballistic, "duration", 0.0) or 0.0)
+    return dur * sc.imu_rate * BYTES_PER_IMU_SAMPLE + dur * sc.gnss.rate * BYTES_PER_GNSS_EPOCH
+
+
+def check_parallel_memory(sc, workers: int, label: str = "--workers") -> None:
+    """``workers`` runs at once must fit the available memory (Monte Carlo)."""
+    from .config import ScenarioError
+    need_b = max(int(workers), 1) * run_memory_bytes(sc)
+    avail = available_memory_bytes()
+    if need_b > 0.8 * avail:
+        raise ScenarioError(f"{sc.source}: {label} {workers}: {workers} runs at once need about "
+                            f"{_fmt_bytes(need_b)} of memory; {_fmt_bytes(avail)} available (use fewer workers)")
