@@ -174,3 +174,72 @@ def test_wrong_day_nav_refused(tmp_path, rel):
                                tmp_path / "out")
     rel.assert_refused(code, err, tmp_path / "out", "brdc1820.10n", "no ephemeris covers",
                        "nav span 2010-06-30", "obs span 2005-04-02 00:00:00 - 2005-04-02 00:59:30")
+
+
+# ---------------------------------------------------------------- other entry points
+BRDC = "brdc1820.10n"
+
+
+def _brdc_bad_second(tmp_path, rel):
+    lines = rel.lines_of(rel.ORBITS / BRDC)
+    r0 = rel.nav2_records(lines)[REC]
+    lines[r0] = lines[r0][:17] + "1e300" + lines[r0][22:]
+    return rel.write(tmp_path, BRDC, lines), r0 + 1
+
+
+def test_scenario_source_bad_nav_refused(tmp_path, rel):
+    """``deepnav simulate`` of a scenario whose ``[gnss] source`` is the damaged file
+    (used to be an OverflowError traceback)."""
+    from typer.testing import CliRunner
+
+    from deepnav.cli.main import app
+    nav, line = _brdc_bad_second(tmp_path, rel)
+    (tmp_path / "s.toml").write_text(f"""
+[scenario]
+name = "rel"
+duration = "5 s"
+[trajectory]
+kind = "ballistic"
+rate = "100 Hz"
+[gnss]
+start = "2010-07-01T02:00:00"
+rate = "1 Hz"
+source = "{nav.name}"
+systems = "G"
+""")
+    out = tmp_path / "out"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = CliRunner().invoke(app, ["simulate", str(tmp_path / "s.toml"), "-o", str(out)])
+    err = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    rel.assert_refused(r.exit_code, err, out, BRDC, f"line {line}", "epoch second")
+
+
+def test_process_bad_nav_refused(tmp_path, rel, capsys):
+    """``deepnav process`` reading the damaged station nav file."""
+    from deepnav.cli.process import process_command
+    lines = rel.lines_of(rel.STATION / NAV)
+    r0 = rel.nav2_records(lines)[REC]
+    lines[r0] = lines[r0][:17] + "  inf" + lines[r0][22:]
+    nav = rel.write(tmp_path, NAV, lines)
+    rows = [f"{518400.0 + 0.02 * i:.2f},0,0,0,0,0,-9.8" for i in range(1, 2001)]
+    (tmp_path / "imu.csv").write_text("t,gx,gy,gz,ax,ay,az\n" + "\n".join(rows) + "\n")
+    (tmp_path / "p.toml").write_text(f"""
+[run]
+plots = false
+[imu]
+format = "csv"
+path = "imu.csv"
+[imu.layout]
+kind = "rate"
+time = "t"
+time_scale = "gps_sow"
+rate_hz = "50 Hz"
+[gnss]
+format = "rinex"
+obs = "{rel.need(rel.STATION / OBS)}"
+nav = "{nav}"
+""")
+    code = process_command(tmp_path / "p.toml", tmp_path / "out")
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    rel.assert_refused(code, err, tmp_path / "out", NAV, f"line {r0 + 1}", "epoch second")
