@@ -243,3 +243,40 @@ nav = "{nav}"
     code = process_command(tmp_path / "p.toml", tmp_path / "out")
     err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
     rel.assert_refused(code, err, tmp_path / "out", NAV, f"line {r0 + 1}", "epoch second")
+
+
+# ---------------------------------------------------------------- RINEX 3, Galileo / BeiDou
+MGX = "BRDC00WRD_S_20230730000_01D_MN.rnx"
+R3_CASES = [
+    # (case, system, line offset, field index, text, field name reported)
+    ("gal-iodnav-2000", "E", 1, 0, "2.000000000000E+03", "IODnav"),
+    ("gal-sqrta-gps", "E", 2, 3, "5.153600000000E+03", "sqrtA"),
+    ("gal-e-0.3", "E", 2, 1, "3.000000000000E-01", "e"),
+    ("gal-week-9999", "E", 5, 2, "9.999000000000E+03", "GAL week"),
+    ("gal-data-sources-inf", "E", 5, 1, "inf", "data sources"),
+    ("bds-aode-inf", "C", 1, 0, "inf", "AODE"),
+    ("bds-sqrta-between", "C", 2, 3, "5.800000000000E+03", "sqrtA"),
+    ("bds-week-9999", "C", 5, 2, "9.999000000000E+03", "BDT week"),
+    ("bds-sath1-nan", "C", 6, 1, "nan", "SatH1"),
+    ("bds-tgd1-big", "C", 6, 2, "1.000000000000E-03", "TGD1 B1/B3"),
+]
+
+
+@pytest.mark.parametrize("case,sys_,off,k,text,field", R3_CASES, ids=[c[0] for c in R3_CASES])
+def test_rinex3_record_dropped(tmp_path, rel, case, sys_, off, k, text, field):
+    src = rel.DATA.resolve() / "rinex-nav-examples" / "multi-gnss-2023-03-14" / MGX
+    lines = rel.lines_of(src)
+    end = next(i for i, ln in enumerate(lines) if "END OF HEADER" in ln)
+    r0 = next(i for i in range(end + 1, len(lines)) if lines[i].startswith(sys_))
+    i = r0 + off
+    c0 = 4 + 19 * k
+    ln = lines[i].ljust(80)
+    lines[i] = ln[:c0] + text.rjust(19) + ln[c0 + 19:]
+    p = rel.write(tmp_path, MGX, lines)
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        nav = read_rinex_nav(p)
+    assert len(nav) == 45 and len(nav.rejected) == 1
+    ln_, sat, fld, _ = nav.rejected[0]
+    assert (ln_, sat[0], fld) == (i + 1, sys_, field), nav.rejected[0]
+    assert any(f"1 of 46 ephemeris records dropped" in str(x.message) for x in w)
