@@ -19,16 +19,16 @@ from __future__ import annotations
 import math
 import os
 
-__all__ = ["check_ranges", "check_parallel_memory", "run_memory_bytes", "available_memory_bytes", "BYTES_PER_IMU_SAMPLE", "BYTES_PER_GNSS_EPOCH",
-           "SECONDS_PER_SAMPLE", "MAX_RUN_SECONDS"]
+__all__ = ["check_ranges", "check_parallel_memory", "run_memory_bytes", "available_memory_bytes",
+           "BYTES_PER_IMU_SAMPLE", "BYTES_PER_GNSS_EPOCH", "SECONDS_PER_SAMPLE", "MAX_RUN_SECONDS"]
 
-# measured on the paper preset (60 s vs 240 s at 200 Hz, GNSS 10 Hz, peak RSS of simulate +
-# estimate): ~0.9 kB per IMU sample for the simulation and ~0.8 kB per sample for the
-# filter's records; the constants below carry a x1.2 margin. Speed: ~17 us per IMU sample
-# (simulate) + ~20 us (filter) on this machine; x2 margin for slower ones.
-BYTES_PER_IMU_SAMPLE = 2000
-BYTES_PER_GNSS_EPOCH = 4000
-SECONDS_PER_SAMPLE = 80e-6
+# measured on the paper preset (peak RSS of simulate + estimate, 60 s vs 240 s at 200 Hz,
+# GNSS at 10 Hz and at 100 Hz): ~1.3 kB per IMU sample and ~7 kB per GNSS epoch (about
+# 8 satellites); the constants carry a x1.2 margin. Speed: ~110 us per IMU sample
+# (simulate + filter, GNSS 100 Hz) on this machine; x1.4 margin.
+BYTES_PER_IMU_SAMPLE = 1600
+BYTES_PER_GNSS_EPOCH = 8500
+SECONDS_PER_SAMPLE = 150e-6
 MAX_RUN_SECONDS = 24 * 3600.0
 
 
@@ -86,8 +86,7 @@ def check_ranges(sc, where: str) -> None:
     need(finite(sc.imu_rate) and sc.imu_rate > 0, "trajectory", "rate", sc.imu_rate, "finite and > 0")
     dur = max(sc.duration, getattr(sc.ballistic, "duration", 0.0) or 0.0)
     n_imu = dur * sc.imu_rate
-    n_gnss = dur * sc.gnss.rate
-    need_b = n_imu * BYTES_PER_IMU_SAMPLE + n_gnss * BYTES_PER_GNSS_EPOCH
+    need_b = run_memory_bytes(sc)
     avail = available_memory_bytes()
     if need_b > 0.8 * avail:
         raise ScenarioError(
