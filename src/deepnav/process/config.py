@@ -160,6 +160,7 @@ class FilterSettings:
     nhc: bool = False               # non-holonomic constraint (land vehicle), engine constraints
     nhc_sigma: float = 0.1          # m/s, body lateral and vertical velocity
     nhc_rate: float = 10.0          # Hz, constraint epochs (every sample after the first)
+    recover: bool = True            # re-initialise from SPP at a declared divergence (estimation.integrity)
 
 
 @dataclass(frozen=True)
@@ -228,7 +229,7 @@ _SPEC = {
     "filter": {"coupling": ("str",), "layout": ("str",), "gate": ("float",), "cov_rate": ("frequency", "Hz"),
                "clk_h0": ("float",), "clk_hm2": ("float",), "instrument_rw": ("float",), "smoother": ("bool",),
                "lever_arm": ("length", "m", 3), "nhc": ("bool",), "nhc_sigma": ("speed", "m/s"),
-               "nhc_rate": ("frequency", "Hz")},
+               "nhc_rate": ("frequency", "Hz"), "recover": ("bool",)},
     "outage": {"windows": ("pairs",), "start": ("time", "s"), "length": ("time", "s"), "period": ("time", "s"),
                "count": ("int",)},
 }
