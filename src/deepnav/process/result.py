@@ -27,4 +27,6 @@ class ProcessResult:
     reference: object | None = None
     ep_rows: np.ndarray | None = None   # (K,) row of spp for each forward epoch
     withheld: np.ndarray | None = None  # (K,) bool: epoch inside an outage window (no update)
+    quality: np.ndarray | None = None   # (J,) int quality bits of the forward output rows (integrity.Quality)
+    quality_smoothed: np.ndarray | None = None   # (K,) the same at the smoothed epochs
 
