@@ -22,13 +22,13 @@ import os
 __all__ = ["check_ranges", "check_parallel_memory", "run_memory_bytes", "available_memory_bytes",
            "BYTES_PER_IMU_SAMPLE", "BYTES_PER_GNSS_EPOCH", "SECONDS_PER_SAMPLE", "MAX_RUN_SECONDS"]
 
-# measured on the paper preset (peak RSS of simulate + estimate, 60 s vs 240 s at 200 Hz,
-# GNSS at 10 Hz and at 100 Hz): ~1.3 kB per IMU sample and ~7 kB per GNSS epoch (about
-# 8 satellites); the constants carry a x1.2 margin. Speed: ~110 us per IMU sample
-# (simulate + filter, GNSS 100 Hz) on this machine; x1.4 margin.
-BYTES_PER_IMU_SAMPLE = 1600
-BYTES_PER_GNSS_EPOCH = 8500
-SECONDS_PER_SAMPLE = 150e-6
+# measured on the paper preset (peak RSS of simulate + estimate): 60 s vs 240 s at 200 Hz with
+# GNSS at 10 Hz and at 100 Hz give ~1.3 kB per IMU sample and ~7 kB per GNSS epoch; the
+# full 800 s flight peaks 970 MB above the interpreter (these constants: 1.12 GB).
+# Speed: 184 us per IMU sample for the full flight (simulate 19.8 s + filter 9.4 s).
+BYTES_PER_IMU_SAMPLE = 2000
+BYTES_PER_GNSS_EPOCH = 10000
+SECONDS_PER_SAMPLE = 250e-6
 MAX_RUN_SECONDS = 24 * 3600.0
 
 
