@@ -56,7 +56,7 @@ import numpy as np
 from scipy.stats import chi2
 
 __all__ = ["Quality", "IntegrityConfig", "IntegrityEvent", "DivergenceMonitor", "monitor_epochs", "epoch_stats",
-           "integrity_summary", "RecoveryResult", "run_with_recovery",
+           "integrity_summary", "RecoveryResult", "run_with_recovery", "record_with_recovery", "smooth_segments",
            "quality_flags", "reinit_covariance", "spp_invariant", "rms3d"]
 
 
@@ -389,3 +389,197 @@ def run_with_recovery(frame, dtheta_m, dv_m, T: float, init, cfg, spec, meas, fi
         k0, t_restart = kf, kf * T
         reinit.append(kf)
     return RecoveryResult(segments, events, np.asarray(reinit, dtype=np.int64))
+
+
+# ----------------------------------------------------- recovery on the recording filter
+def _shift_rec(rec, k0: int, t0: float, keep_ep, keep_out):
+    """A :class:`~deepnav.estimation.smoother.RecordedPass` of a segment started at absolute
+    sample ``k0`` (time ``t0`` s) on absolute indices, restricted to the epochs ``keep_ep``
+    and output rows ``keep_out`` (bool masks)."""
+    import dataclasses
+    K, J = rec.meas_idx.size, rec.out_idx.size
+    ch = {}
+    for f in dataclasses.fields(rec):
+        v = getattr(rec, f.name)
+        if not isinstance(v, np.ndarray) or v.ndim == 0 or f.name in ("lever_b", "P_final", "t_samples"):
+            continue
+        if v.shape[0] == K and f.name not in ("out_idx", "t", "C_nb", "v", "r", "clk", "params", "sigma", "isb"):
+            ch[f.name] = v[keep_ep]
+        elif v.shape[0] == J:
+            ch[f.name] = v[keep_out]
+    ch["meas_idx"] = rec.meas_idx[keep_ep] + k0
+    ch["out_idx"] = rec.out_idx[keep_out] + k0
+    ch["t"] = rec.t[keep_out] + t0
+    return dataclasses.replace(rec, **ch)
+
+
+def _concat_recs(parts, t_samples):
+    """Concatenate segment records (already on absolute indices) into one record."""
+    import dataclasses
+    first = parts[0]
+    ch = {}
+    for f in dataclasses.fields(first):
+        v = getattr(first, f.name)
+        if isinstance(v, np.ndarray) and v.ndim >= 1 and f.name not in ("lever_b", "P_final", "t_samples"):
+            ch[f.name] = np.concatenate([getattr(p, f.name) for p in parts])
+    ch["P_final"] = parts[-1].P_final
+    ch["t_samples"] = t_samples
+    return dataclasses.replace(first, **ch)
+
+
+def smooth_segments(rec, starts, smooth):
+    """RTS smoother run per segment (never across a re-initialisation: the transition
+    ``Phi`` of a segment's first epoch starts from the re-initialised state, not from the
+    previous segment's last epoch) and the results concatenated. ``starts``: absolute
+    sample indices of the segment starts after the first; ``smooth``: the smoother
+    (:func:`~deepnav.estimation.smoother.rts_smooth`)."""
+    import dataclasses
+    b = [0, *[int(s) for s in starts], np.iinfo(np.int64).max]
+    out = []
+    for a, z in zip(b[:-1], b[1:]):
+        m = (rec.meas_idx > a) & (rec.meas_idx <= z) if a else rec.meas_idx <= z
+        if m.sum() < 1:
+            continue
+        K = rec.meas_idx.size
+        ch = {f.name: getattr(rec, f.name)[m] for f in dataclasses.fields(rec)
+              if isinstance(getattr(rec, f.name), np.ndarray) and getattr(rec, f.name).ndim >= 1
+              and getattr(rec, f.name).shape[0] == K and f.name not in
+              ("out_idx", "t", "C_nb", "v", "r", "clk", "params", "sigma", "isb", "t_samples", "lever_b")}
+        out.append(smooth(dataclasses.replace(rec, **ch)))
+    if len(out) == 1:
+        return out[0]
+    ch = {f.name: np.concatenate([getattr(o, f.name) for o in out]) for f in dataclasses.fields(out[0])
+          if isinstance(getattr(out[0], f.name), np.ndarray)}
+    return dataclasses.replace(out[0], **ch)
+
+
+def _restart_clock(meas, e: int, r_a, v_a, cddt_old: float):
+    """Receiver clock at tight epoch ``e`` from the pseudoranges of the reference system
+    (the lowest system index present, as the processing start does) and the new antenna
+    position: ``cdt = median(pr - |r_sat - r_a|)``; the drift from the rates, ``cddt =
+    median(prr - (v_sat - v_a) . u)`` when they exist, else ``cddt_old``. None when the
+    epoch has no usable pseudorange (loose epochs: no clock)."""
+    if not hasattr(meas, "pr"):
+        return None
+    ok = np.asarray(meas.ok[e], bool)
+    if not ok.any():
+        return None
+    si = meas.system_index()[e]
+    o = ok & (si == np.min(si[ok]))
+    rho = np.linalg.norm(meas.sat_pos[e, o] - r_a, axis=1)
+    u = (meas.sat_pos[e, o] - r_a) / rho[:, None]
+    cdt = float(np.median(meas.pr[e, o] - rho))
+    orr = np.asarray(meas.prr_sigma[e, o]) > 0
+    cddt = cddt_old
+    if orr.any() and np.all(np.isfinite(v_a)):
+        cddt = float(np.median((meas.prr[e, o] - np.einsum("ij,ij->i", meas.sat_vel[e, o] - v_a, u))[orr]))
+    return cdt, cddt
+
+
+def record_with_recovery(dtheta_m, dv_m, T: float, init, cfg, spec, meas, P0, fixes, *, lever_b=(0.0, 0.0, 0.0),
+                         dt=None, constraints=None, config: IntegrityConfig = IntegrityConfig(),
+                         clk_sigma=(30.0, 1.0), max_reinit: int = 5):
+    """The recording forward pass (:func:`~deepnav.estimation.smoother.run_recording_filter`,
+    frame ``e``) under a :class:`DivergenceMonitor`, re-started at a divergence.
+
+    The monitor reads the pass's GNSS epochs in time order (it is causal, so running it on
+    a finished segment declares what it would have declared live). At a divergence at
+    sample ``kd`` the segment is cut at the first single-point fix ``kf > kd`` (``fixes``:
+    ``(k (F,), r_ant (F,3), v_ant (F,3))`` engine sample indices, ECEF antenna position
+    and velocity, NaN velocity = none; only fixes the run may use) and a new pass starts
+    at ``kf`` with
+
+    * position ``r = r_ant - C_eb l_b`` (``C_eb`` the diverged filter's attitude at
+      ``kf``), velocity ``v = v_ant`` (the rotation term ``C (w x l)`` neglected), or,
+      without a fix velocity, the difference of the previous fix and this one over their
+      interval (sigma ``max(vel_sigma, sqrt 2 pos_sigma / dt)``), or the filter's if none;
+    * attitude, the instrument compensation and the inter-system biases of the diverged
+      filter at ``kf`` (its corrected nominal of that epoch);
+    * clock from the epoch's pseudoranges at the new antenna position
+      (:func:`_restart_clock`), sigmas ``clk_sigma`` (m, m/s);
+    * covariance :func:`reinit_covariance` of that epoch's posterior (position ``pos_sigma``,
+      velocity, clock reset; attitude and the instrument blocks kept);
+
+    the measurements after ``kf`` (the fix epoch itself gave the position). The monitor of
+    the new pass is quiet ``cooldown_s`` after ``kf``. At most ``max_reinit`` re-starts.
+
+    Returns ``(rec, events, reinit_idx)``: the stitched record on absolute indices (epochs
+    of each segment up to and including the next start, output rows before it), the
+    divergence / re-init events (dicts, time order, ``t = k T`` s of the engine) and the
+    re-start samples. Without a divergence ``rec`` is the plain pass itself."""
+    import dataclasses
+    from .engine import NavInit
+    from .smoother import run_recording_filter
+    fk, fr, fv = (np.asarray(a) for a in fixes)
+    okf = np.all(np.isfinite(fr), axis=1)
+    fk, fr, fv = fk[okf].astype(np.int64), fr[okf], fv[okf]
+    dth = np.asarray(dtheta_m, float)
+    dvv = np.asarray(dv_m, float)
+    dts = None if dt is None else np.asarray(dt, float)
+    lever = np.asarray(lever_b, float)
+    L = cfg.layout
+    N = dth.shape[0]
+    k0, init_k, P_k, t0 = 0, init, P0, 0.0
+    parts, events, reinit = [], [], []
+    t_full = None
+    while True:
+        m_loc = _take_epochs(meas, meas.idx > k0, k0)
+        c_loc = None if constraints is None else _take_epochs(constraints, constraints.idx > k0, k0)
+        rec = run_recording_filter(None, dth[k0:], dvv[k0:], T, init_k, cfg, spec, m_loc, P0=P_k, lever_b=lever,
+                                   dt=None if dts is None else dts[k0:], constraints=c_loc)
+        if t_full is None:
+            t_full = rec.t_samples
+        mon = DivergenceMonitor(config)
+        if k0:
+            events.append(mon.restarted(k0 * T, k0).as_dict())
+        nis, na, nr = epoch_stats(rec.innov, rec.innov_var, rec.accepted)
+        div = None
+        for j, mi in enumerate(rec.meas_idx):
+            if na[j] + nr[j] == 0:             # constraint-only or withheld epoch: no GNSS scalar
+                continue
+            ev = mon.update(float((mi + k0) * T), float(nis[j]), int(na[j]), int(nr[j]), int(mi + k0))
+            if ev is not None:
+                div = ev
+                break
+        nxt = np.flatnonzero(fk > div.k) if div is not None else np.zeros(0, np.int64)
+        if div is not None:
+            events.append(div.as_dict())
+        if div is None or len(reinit) >= max_reinit or nxt.size == 0:
+            if div is not None:
+                events[-1]["note"] = "not re-started (" + ("re-start limit" if nxt.size else "no fix after it") + ")"
+            parts.append(_shift_rec(rec, k0, t0, np.ones(rec.meas_idx.size, bool), np.ones(rec.out_idx.size, bool)))
+            break
+        f = int(nxt[0])
+        kf = int(fk[f])
+        e = np.flatnonzero(rec.meas_idx == kf - k0)
+        if e.size == 0:                        # the fix is not an epoch of the pass (should not happen)
+            raise ValueError(f"record_with_recovery: fix at sample {kf} is not a measurement epoch")
+        e = int(e[0])
+        parts.append(_shift_rec(rec, k0, t0, rec.meas_idx <= kf - k0, rec.out_idx < kf - k0))
+        C = rec.ep_C[e]
+        r_new = fr[f] - C @ lever
+        vel_sig = config.vel_sigma
+        if np.all(np.isfinite(fv[f])):
+            v_new = fv[f].copy()
+        elif f > 0 and fk[f - 1] >= k0 and np.all(np.isfinite(fr[f - 1])):
+            dtf = (kf - fk[f - 1]) * T
+            v_new = (fr[f] - fr[f - 1]) / dtf
+            vel_sig = max(vel_sig, math.sqrt(2.0) * config.pos_sigma / dtf)
+        else:
+            v_new = rec.ep_v[e].copy()
+        clk = _restart_clock(meas, int(np.flatnonzero(meas.idx == kf)[0]), fr[f], v_new, float(rec.ep_clk[e, 1])) \
+            if np.any(meas.idx == kf) else None
+        cdt, cddt = clk if clk is not None else (float(rec.ep_clk[e, 0]), float(rec.ep_clk[e, 1]))
+        isb = rec.ep_isb[e].copy() if rec.ep_isb is not None else np.zeros(5)
+        init_k = NavInit(C.copy(), v_new, r_new, cdt, cddt, rec.ep_params[e].copy(), isb=isb)
+        reset = [(L.pos, config.pos_sigma), (L.vel, vel_sig)]
+        if "clock" in L and clk is not None:
+            reset.append((L.clock, np.asarray(clk_sigma, float)))
+        P_k = reinit_covariance(rec.Pp[e], reset)
+        t0 = float(t_full[kf]) if t_full is not None else kf * T
+        k0 = kf
+        reinit.append(kf)
+    out = parts[0] if len(parts) == 1 else _concat_recs(parts, t_full)
+    if len(parts) == 1:
+        out = dataclasses.replace(out, t_samples=t_full)
+    return out, events, np.asarray(reinit, dtype=np.int64)

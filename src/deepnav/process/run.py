@@ -129,8 +129,19 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
     kw = {}
     if cfg.filter.nhc:
         kw["constraints"] = _nhc_epochs(cfg, dth.shape[0], T)
-    rec = run_recording_filter(None, dth, dvb, T, init, fcfg, spec, meas, P0=P0, lever_b=lever, dt=dts, **kw)
-    sm = rts_smooth(rec) if cfg.filter.smoother and rec.meas_idx.size > 1 else None
+    from ..estimation.integrity import IntegrityConfig, integrity_summary, quality_flags, record_with_recovery, \
+        smooth_segments
+    if cfg.filter.recover:
+        # divergence monitor on the forward pass; re-start from the next usable fix (instrument
+        # estimates kept); the smoother runs per segment (never across a re-start)
+        rec, ev, reinit = record_with_recovery(dth, dvb, T, init, fcfg, spec, meas, P0,
+                                               _restart_fixes(spp, k, eu, wh, rows), lever_b=lever, dt=dts,
+                                               constraints=kw.get("constraints"), config=IntegrityConfig(),
+                                               clk_sigma=tuple(ic.clk_sigma))
+    else:
+        rec = run_recording_filter(None, dth, dvb, T, init, fcfg, spec, meas, P0=P0, lever_b=lever, dt=dts, **kw)
+        ev, reinit = [], np.zeros(0, np.int64)
+    sm = smooth_segments(rec, reinit, rts_smooth) if cfg.filter.smoother and rec.meas_idx.size > 1 else None
     if kw:
         # constraint-only epochs joined the record: smoothed over all, reported at the GNSS epochs
         sel = np.isin(rec.meas_idx, meas.idx)
@@ -140,10 +151,23 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
             info["nhc_residual_rms_m_s"] = np.sqrt(np.nanmean(cr ** 2, axis=0)).tolist()
         rec = _keep_epochs(rec, sel)
         sm = _keep_epochs(sm, sel) if sm is not None else None
-    from ..estimation.integrity import integrity_summary     # divergence events, quality bits (no re-init)
     age = int(1.5 * np.median(np.diff(rec.meas_idx))) if rec.meas_idx.size > 1 else 0   # GNSS: 1.5 intervals
-    info["integrity"], _ = integrity_summary(rec.meas_idx * T, rec.meas_idx, rec.innov, rec.innov_var, rec.accepted,
-                                             rec.out_idx, kw["constraints"].idx if kw else (), max_age=age)
+    cons_idx = kw["constraints"].idx if kw else ()
+    info["integrity"], qual = integrity_summary(rec.meas_idx * T, rec.meas_idx, rec.innov, rec.innov_var,
+                                                rec.accepted, rec.out_idx, cons_idx, reinit, max_age=age)
+    # the monitor on the stitched record re-declares a divergence before each re-start; the
+    # live events (what the run did) replace it
+    info["integrity"]["recover"] = bool(cfg.filter.recover)
+    if cfg.filter.recover:
+        info["integrity"]["events"] = ev
+        info["integrity"]["n_divergence"] = sum(e["kind"] == "divergence" for e in ev)
+    info["integrity"]["n_reinit"] = int(len(reinit))
+    info["integrity"]["reinit_t_s"] = (reinit * T).tolist()
+    qual_sm = None
+    if sm is not None:
+        from ..estimation.integrity import epoch_stats
+        qual_sm = quality_flags(sm.idx, rec.meas_idx, epoch_stats(rec.innov, rec.innov_var, rec.accepted)[1],
+                                cons_idx, reinit, max_age=age)
     ref = None
     if cfg.reference:
         from ..io.reference import read_rtklib_pos
@@ -151,9 +175,20 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
         ref = read_rtklib_pos(cfg.reference)
     withheld = in_windows(tags[rows], windows)
     res = ProcessResult(cfg, T, sow0, gnss.week0, i0, rec, sm, spp, k, () if pos_in else gnss.sats, info, {}, ref,
-                        rows, withheld)
+                        rows, withheld, qual, qual_sm)
     stats = compute_stats(res, use)
     return dataclasses.replace(res, stats=stats)
+
+
+def _restart_fixes(spp, k, eu, wh, rows):
+    """Fixes a re-initialisation may start from: ``(engine index, antenna r (F,3), v (F,3))``
+    of the valid single-point (or external) fixes at the measurement epochs, outage
+    windows excluded (the fix is withheld there too)."""
+    ok_w = ~np.asarray(wh, bool)
+    sel = eu[ok_w]
+    sel = sel[np.isin(sel, rows)]
+    sel = sel[spp.valid[sel] & np.all(np.isfinite(spp.r_e[sel]), 1)]
+    return k[sel], spp.r_e[sel], spp.v_e[sel]
 
 
 def _pos_measurements(fx, k, eu, wh):
