@@ -45,7 +45,7 @@ ARW_DEG_SQRTH = 0.228
 VRW_M_S_SQRTH = 0.041
 
 
-def walk_truth(pvt, rate_hz: float = 100.0, f_step: float = 2.0, bounce_m: float = 0.02):
+def walk_truth(pvt, rate_hz: float = 100.0, f_step: float = 2.0, bounce_m: float = 0.02, yaw_offset: float = 0.0):
     """The truth spline model (``trajectory.from_file._SplineModel``) on the NAV-PVT span:
     returns (model, t0 GPS s of week, t1)."""
     from scipy.interpolate import UnivariateSpline
@@ -75,7 +75,7 @@ def walk_truth(pvt, rate_hz: float = 100.0, f_step: float = 2.0, bounce_m: float
         yaw = np.unwrap(yaw[hold])
     else:
         yaw = np.zeros(tg.size)
-    yaw = gaussian_filter1d(yaw, 0.5 * rate_hz)
+    yaw = gaussian_filter1d(yaw, 0.5 * rate_hz) + yaw_offset
     ph = 2 * np.pi * f_step * (tg - t[0])
     roll = 2.0 * DEG * w * np.sin(ph / 2)
     pitch = 1.5 * DEG * w * np.sin(ph + 0.3)
@@ -84,15 +84,19 @@ def walk_truth(pvt, rate_hz: float = 100.0, f_step: float = 2.0, bounce_m: float
     return _SplineModel(tg, r_g, roll, pitch, yaw, 0.0, 0.0), float(tg[0]), float(tg[-1])
 
 
-def make_walk_imu(ubx, out_csv, seed: int = 1, pvt=None):
+def make_walk_imu(ubx, out_csv, seed: int = 1, pvt=None, accel_bias_mg=ACCEL_BIAS_MG,
+                  gyro_bias_deg_h=GYRO_BIAS_DEG_H, stamp_offset_s: float = 0.0, yaw_offset_deg: float = 0.0):
     """Write the CSV (module doc). Returns the truth at the sample end times: dict(t (N,)
-    GPS s of week, r_e (N,3) ECEF m, C_eb (N,3,3) body FRD -> ECEF, n, rate_hz)."""
+    GPS s of week, r_e (N,3) ECEF m, C_eb (N,3,3) body FRD -> ECEF, n, rate_hz).
+    Variations for robustness checks: the biases; ``stamp_offset_s`` added to the written
+    stamps (a logger whose clock is off); ``yaw_offset_deg`` the device turned about its
+    vertical from the walking direction (held sideways)."""
     from deepnav.constants import DEG, DEG_PER_H, G0, MG
     from deepnav.trajectory._quadrature import integrate_intervals
     if pvt is None:
         from deepnav.gnss.ubx import read_ubx
         pvt = read_ubx(ubx).pvt
-    model, t0, t1 = walk_truth(pvt)
+    model, t0, t1 = walk_truth(pvt, yaw_offset=yaw_offset_deg * np.pi / 180.0)
     rng = np.random.default_rng(seed)
     n_est = int((t1 - t0) / 0.006) + 10
     steps = np.where(rng.random(n_est) < 0.8, 0.006, rng.choice([0.007, 0.008, 0.009], n_est))
@@ -101,8 +105,8 @@ def make_walk_imu(ubx, out_csv, seed: int = 1, pvt=None):
     inc = integrate_intervals(lambda s: np.concatenate(model.full(s)[4:], axis=1), tg, 4, model.breakpoints)
     dt = np.diff(tg)[:, None]
     N = dt.shape[0]
-    bg = np.asarray(GYRO_BIAS_DEG_H) * DEG_PER_H
-    ba = np.asarray(ACCEL_BIAS_MG) * MG
+    bg = np.asarray(gyro_bias_deg_h, float) * DEG_PER_H
+    ba = np.asarray(accel_bias_mg, float) * MG
     arw = ARW_DEG_SQRTH * DEG / 60.0
     vrw = VRW_M_S_SQRTH / 60.0
     dth = inc[:, :3] + bg * dt + arw * np.sqrt(dt) * rng.standard_normal((N, 3))
@@ -111,7 +115,7 @@ def make_walk_imu(ubx, out_csv, seed: int = 1, pvt=None):
     acc = dv / dt / G0
     out_csv = Path(out_csv)
     out_csv.parent.mkdir(parents=True, exist_ok=True)
-    data = np.column_stack([tg[1:], gyro, acc])
+    data = np.column_stack([tg[1:] + stamp_offset_s, gyro, acc])
     tmp = out_csv.with_suffix(out_csv.suffix + ".tmp")
     np.savetxt(tmp, data, fmt=["%.6f"] + ["%.8e"] * 6, delimiter=",", header="t,gx,gy,gz,ax,ay,az",
                comments="")

@@ -255,3 +255,28 @@ def test_rtklib_rinex_conversion_gps_only(walk, ver):
     e_s, e_f, yaw_rms = _check_common(res, walk[1], walk, max_rms=2.5, iono_model=False)
     assert yaw_rms < 8.0
     print(f"RTKLIB RINEX {ver}: SPP {e_s:.2f} m, filter {e_f:.2f} m, heading rms {yaw_rms:.2f} deg")
+
+
+def test_device_held_sideways(walk, tmp_path):
+    """A hand-held device need not face the walking direction: turned 90 deg about its
+    vertical, the example's unknown-heading search still gives a solution never worse than
+    SPP; a course heading (``heading = 'gnss'``, forward axis assumed along the velocity)
+    starts 90 deg off and the integrity monitor reports the divergence it causes."""
+    d, pvt, _, gen = walk
+    truth = gen.make_walk_imu(UBX, tmp_path / "walk_imu.csv", seed=2, pvt=pvt, yaw_offset_deg=90.0)
+    txt = EXAMPLE.read_text().replace("plots = true", "plots = false").replace(
+        'path = "../../shared/data/ubx-2025-08-28/gnss_1730.ubx"', f'path = "{UBX}"')
+    out = {}
+    for h in ("search", "gnss"):
+        p = tmp_path / f"p_{h}.toml"
+        p.write_text(txt.replace('heading = "search"', f'heading = "{h}"'))
+        out[h] = process(load_process_config(p))
+    res = out["search"]
+    e_s, e_f, yaw_rms = _check_common(res, pvt, (tmp_path, pvt, truth, gen), max_rms=2.0)
+    assert yaw_rms < 5.0
+    bad = out["gnss"]
+    _, d_f, _, inv = _errors(bad, pvt)
+    assert abs(bad.stats["init"]["heading_deg"] - res.stats["init"]["heading_deg"]) > 60
+    assert bad.stats["init"]["integrity"]["n_divergence"] >= 1
+    print(f"sideways: search {e_f:.2f} m (SPP {e_s:.2f}); course heading {rms3d(d_f):.2f} m, "
+          f"{bad.stats['init']['integrity']['n_divergence']} divergence events")
