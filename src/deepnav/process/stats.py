@@ -186,6 +186,10 @@ def summary_text(res: ProcessResult) -> str:
     L.append(f"deepnav process '{s['name']}': {s['epochs']} GNSS epochs over {s['duration_s']:.1f} s, "
              f"init {s['init'].get('mode')} (heading {s['init'].get('heading_deg', float('nan')):.2f} deg from "
              f"{s['init'].get('heading_source')})")
+    gi = s["init"].get("gnss_input")
+    if gi:                              # real receiver: systems, signals, ionosphere per system
+        L.append(f"  GNSS {gi.get('format')}: systems {gi.get('systems_observed')} ({gi.get('freq')} frequency); "
+                 + "; ".join(f"{k}: {v}" for k, v in gi.get("iono", {}).items()))
     for k, lab in zip(("pr", "prr"), s.get("innovation_kinds", ("pr", "prr"))):
         d = s[f"innov_{k}"]
         L.append(f"  innovations {lab:3s}: n={d['n']} rejected={d['rejected']} normalized mean={d['mean']:+.3f} "
