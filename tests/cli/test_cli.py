@@ -88,3 +88,25 @@ def test_paper_command_end_to_end(tmp_path):
               "fig2_acceleration.png", "fig3_jerk.png", "observability.png"):
         assert (out / "figures" / f).stat().st_size > 1000, f
     assert (out / "montecarlo" / "runs.parquet").exists()
+
+
+@pytest.mark.parametrize("cmd", ["simulate", "run", "montecarlo", "paper", "observability", "compare", "deep",
+                                 "spp", "process", "acquire", "design"])
+def test_every_command_offers_force(cmd):
+    """One output policy: every command that writes OUT has --force (tests/reliability
+    checks what it does)."""
+    r = runner.invoke(app, [cmd, "--help"])
+    assert r.exit_code == 0 and "--force" in r.stdout, r.stdout
+
+
+def test_second_run_replaces_own_output_but_not_user_files(short_scenario, tmp_path):
+    out = tmp_path / "sim"
+    assert runner.invoke(app, ["simulate", str(short_scenario), "-o", str(out)]).exit_code == 0
+    assert (out / ".deepnav-output").is_file()
+    assert runner.invoke(app, ["simulate", str(short_scenario), "-o", str(out)]).exit_code == 0
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("keep")
+    r = runner.invoke(app, ["simulate", str(short_scenario), "-o", str(mine)])
+    assert r.exit_code == 2 and "not written by deepnav" in r.stderr
+    assert (mine / "notes.txt").read_text() == "keep" and sorted(p.name for p in tmp_path.iterdir()) == ["mine", "sim"]
