@@ -67,10 +67,16 @@ def test_scenario_value_out_of_range(table, key, value, tmp_path):
 EVENT_CASES = [
     ("outage", "start = \"100 s\"\nduration = \"-60 s\"", "duration"),
     ("outage", "start = \"-1 s\"\nduration = \"60 s\"", "start"),
-    ("outage", "start = \"1e5 s\"\nduration = \"60 s\"", "start"),
+    ("outage", "start = nan\nduration = \"60 s\"", "start"),
     ("few_satellites", "start = \"100 s\"\nduration = \"60 s\"\ncount = -1", "count"),
     ("few_satellites", "start = \"100 s\"\nduration = \"60 s\"\ncount = 0", "count"),
 ]
+
+
+def test_shortened_preset_keeps_its_events(tmp_path):
+    p = tmp_path / "short.toml"
+    p.write_text('extends = "walk"\n[scenario]\nduration = "20 s"\n')
+    assert load_scenario(p).few_satellites              # events after the end: accepted
 
 
 @pytest.mark.parametrize("kind, body, key", EVENT_CASES)

@@ -104,7 +104,7 @@ def outage_stats(res, skip_s: float = 0.0) -> dict:
     # outside the windows: forward posterior at the used epochs
     rec = res.forward
     lever = np.asarray(res.config.filter.lever_arm, float)
-    sow_ep = res.sow0 + rec.meas_idx * res.T
+    sow_ep = res.sow0 + rec.t_meas        # actual sample times (irregular logs: not k T)
     wh = res.withheld if res.withheld is not None else np.zeros(sow_ep.size, bool)
     gnss_upd = np.any(rec.accepted & np.isfinite(rec.innov), axis=(1, 2))   # a GNSS row accepted (not NHC)
     m = (~wh) & gnss_upd & (sow_ep >= sow_ep[0] + skip_s)

@@ -66,7 +66,7 @@ def _write_pos_files(res, tmp):
     rec = res.forward
     L = rec.layout
     lever = np.asarray(res.config.filter.lever_arm, float)
-    sow = res.sow0 + rec.meas_idx * res.T
+    sow = res.sow0 + rec.t_meas           # actual sample times (irregular logs: not k T)
     q = np.where(np.any(rec.accepted & np.isfinite(rec.innov), axis=(1, 2)), 1, 5)   # GNSS rows, not NHC
     hdr = [f" deepnav process '{res.config.name}': antenna position (IMU + C_eb lever arm), "
            "Q=1 GNSS update, Q=5 coasting"]

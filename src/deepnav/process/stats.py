@@ -112,7 +112,7 @@ def compute_stats(res: ProcessResult, use) -> dict:
             pi = list(L.param_index).index(ii)
             est = rec.ep_params[:, pi]
             sig = rec.ep_sigma[:, ii]
-            tt = rec.meas_idx * T
+            tt = rec.t_meas
             last = tt >= tt[-1] - 30.0
             e = {"unit": unit, "final": float(est[-1] * scale), "sigma_final": float(sig[-1] * scale),
                  "sigma_initial": float(np.sqrt(P0[ii, ii]) * scale) if P0 is not None else float("nan"),
@@ -241,7 +241,7 @@ def spp_comparison_table(res: ProcessResult):
     okr = np.all(np.isfinite(rs), 1)
     C = _enu_of(np.where(okr[:, None], rs, r_post))
     d = np.einsum("kji,kj->ki", C, rs - r_post)
-    return pa.table({"t_s": rec.meas_idx * res.T, "gps_sow": res.sow0 + rec.meas_idx * res.T,
+    return pa.table({"t_s": rec.t_meas, "gps_sow": res.sow0 + rec.t_meas,
                      "n_used": spp.n_used[sel], "pdop": spp.pdop[sel], "hdop": spp.hdop[sel], "vdop": spp.vdop[sel],
                      "d_e_m": d[:, 0], "d_n_m": d[:, 1], "d_u_m": d[:, 2],
                      "sig_h_m": _expected_sigmas(res, sel)[0], "sig_u_m": _expected_sigmas(res, sel)[1],

@@ -8,7 +8,8 @@
 * correlation times, rates: finite and ``> 0``; Allan ``h0 > 0`` (it is the white
   frequency noise of the clock model: ``h0 <= 0`` makes the clock covariance singular);
 * counts (Monte Carlo runs and workers, satellites kept) ``>= 1``;
-* events: ``0 <= start < duration`` of the flight, event ``duration > 0``;
+* events: ``start >= 0``, ``duration > 0`` (an event after the end of the flight is allowed:
+  a preset shortened by a user file keeps its events);
 * size: the samples ``duration x rate`` must fit the memory available and a run must
   end in a bounded time: refused *before anything is allocated*, with the estimate.
 
@@ -141,8 +142,8 @@ def check_ranges(sc, where: str) -> None:
     for name, lst in (("outage", sc.outages), ("few_satellites", sc.few_satellites)):
         for i, w in enumerate(lst):
             t = f"events.{name}][{i}"
-            need(finite(w.start) and 0 <= w.start < sc.duration, t, "start", w.start,
-                 f"finite and in [0, {sc.duration:g}) s (the scenario duration)")
+            # an event after the end of a shortened flight is harmless (nothing happens)
+            need(finite(w.start) and w.start >= 0, t, "start", w.start, "finite and >= 0 s")
             need(finite(w.duration) and w.duration > 0, t, "duration", w.duration, "finite and > 0 s")
             if name == "few_satellites":
                 need(w.count >= 1, t, "count", w.count, ">= 1 (use [[events.outage]] for no satellite)")
