@@ -77,6 +77,14 @@ def _os_reason(e: OSError) -> str:
 
 
 def _umask() -> int:
+    """The process umask: read from /proc (no change of state), else set-and-restore."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
     m = os.umask(0o022)
     os.umask(m)
     return m
