@@ -142,10 +142,13 @@ def read_signal_obs(src: GnssSource):
 @dataclass(frozen=True)
 class SignalPrep:
     """What the tight-measurement builder needs from the SPP step: the epochs' code
-    selection (rows of the used epochs) and the SPP configuration."""
+    selection (rows of the used epochs), the SPP configuration and the receiver clock
+    offset of each epoch's tag ``rx_clock_s`` (s, the SPP's reference clock / c, held over
+    epochs without a fix)."""
 
     code: object
     spp_cfg: object
+    rx_clock_s: np.ndarray | None = None
 
 
 def _spp_config(g: GnssSource, sys_present: str):
@@ -171,7 +174,10 @@ def signal_spp(cfg, gnss, ge, dt_all):
     tag_e = sow_e - dt_all[ge]
     spp = solve_spp(gnss.week0, tag_e, gnss.sats, pr_e, gnss.nav, scfg,
                     prr=prr_e if np.isfinite(prr_e).any() else None, code=dataclasses.replace(code, pr=pr_e))
-    return spp, (pr_e, prr_e, tag_e, SignalPrep(dataclasses.replace(code, pr=pr_e), scfg))
+    clk = np.asarray(spp.clk_m, float) / C_LIGHT
+    okc = np.isfinite(clk)
+    rx = np.interp(np.arange(clk.size), np.flatnonzero(okc), clk[okc]) if okc.any() else np.zeros(clk.size)
+    return spp, (pr_e, prr_e, tag_e, SignalPrep(dataclasses.replace(code, pr=pr_e), scfg, rx))
 
 
 def signal_epochs(cfg, gnss, prep, use, k, t0, T, r_apx, info, t_epoch=None):
@@ -191,6 +197,12 @@ def signal_epochs(cfg, gnss, prep, use, k, t0, T, r_apx, info, t_epoch=None):
     code = take_code(sp.code, rows=use)
     pr, prr, tag = pr_e[use], prr_e[use], tag_e[use]
     no_rate = ~np.isfinite(prr)
+    if t_epoch is not None and sp.rx_clock_s is not None:
+        # the tag is receiver time: the reception instant is t_tag - dt_r. prepare_tight's
+        # Earth-rotation angle w (t_k - t_tx) must use the flight time PR/c - dt_r + dt_s, not
+        # PR/c + dt_s: a u-blox clock 1.5 ms off turns the satellites by 1e-7 rad (~2.7 m,
+        # 0.1-0.5 m along the line of sight, a bias of the solution against the SPP)
+        t_epoch = np.asarray(t_epoch, float) - sp.rx_clock_s[use]
     ep = prepare_tight(gnss.week0, tag, k, gnss.sats, pr, np.where(no_rate, 0.0, prr), gnss.nav, t0, None, "e",
                        T, g.pr_sigma, g.prr_sigma, iono=False, tropo=False, t_epoch=t_epoch)
     E, S = pr.shape
