@@ -320,6 +320,8 @@ def _take_epochs(meas, sel, shift: int = 0):
     ch = {}
     for f in dataclasses.fields(meas):
         v = getattr(meas, f.name)
+        if f.name == "sys_idx" and isinstance(v, np.ndarray) and v.ndim == 1:
+            continue                        # per satellite (M,), not per epoch (even when M == K)
         if isinstance(v, np.ndarray) and v.ndim >= 1 and v.shape[0] == K:
             ch[f.name] = v[sel]
     ch["idx"] = meas.idx[sel] - int(shift)
@@ -476,15 +478,29 @@ def _restart_clock(meas, e: int, r_a, v_a, cddt_old: float):
     return cdt, cddt
 
 
+def _last_good_epoch(meas_idx, nis, na, nr, k_fire, config: IntegrityConfig):
+    """Index of the last epoch before sample ``k_fire`` (segment-relative) with GNSS
+    scalars whose own rejection rate is at most ``max_reject_rate`` and whose NIS is
+    inside ``chi2.isf(p_nis, accepted)``; None if there is none (use the segment start)."""
+    for j in range(int(np.searchsorted(meas_idx, k_fire, side="left")) - 1, -1, -1):
+        a, r = int(na[j]), int(nr[j])
+        if a + r == 0:
+            continue
+        if r / (a + r) <= config.max_reject_rate and a > 0 and nis[j] <= _nis_bound(config.p_nis, a):
+            return j
+    return None
+
+
 def record_with_recovery(dtheta_m, dv_m, T: float, init, cfg, spec, meas, P0, fixes, *, lever_b=(0.0, 0.0, 0.0),
                          dt=None, constraints=None, config: IntegrityConfig = IntegrityConfig(),
-                         clk_sigma=(30.0, 1.0), max_reinit: int = 5):
+                         clk_sigma=(30.0, 1.0), max_reinit: int = 5, max_vel_dt: float = 60.0):
     """The recording forward pass (:func:`~deepnav.estimation.smoother.run_recording_filter`,
     frame ``e``) under a :class:`DivergenceMonitor`, re-started at a divergence.
 
     The monitor reads the pass's GNSS epochs in time order (it is causal, so running it on
     a finished segment declares what it would have declared live). At a divergence at
-    sample ``kd`` the segment is cut at the first single-point fix ``kf > kd`` (``fixes``:
+    sample ``kd`` (declared after that epoch's update) the segment is cut at the first
+    single-point fix ``kf >= kd`` (the divergent epoch's own fix when it has one; ``fixes``:
     ``(k (F,), r_ant (F,3), v_ant (F,3))`` engine sample indices, ECEF antenna position
     and velocity, NaN velocity = none; only fixes the run may use) and a new pass starts
     at ``kf`` with
@@ -492,11 +508,22 @@ def record_with_recovery(dtheta_m, dv_m, T: float, init, cfg, spec, meas, P0, fi
     * position ``r = r_ant - C_eb l_b`` (``C_eb`` the diverged filter's attitude at
       ``kf``), velocity ``v = v_ant`` (the rotation term ``C (w x l)`` neglected), or,
       without a fix velocity, the difference of the previous fix and this one over their
-      interval (sigma ``max(vel_sigma, sqrt 2 pos_sigma / dt)``), or the filter's if none;
-    * attitude, the instrument compensation and the inter-system biases of the diverged
-      filter at ``kf`` (its corrected nominal of that epoch);
+      interval if at most ``max_vel_dt`` s (sigma ``max(vel_sigma, sqrt 2 pos_sigma / dt)``),
+      else the diverged filter's (sigma ``vel_sigma``);
+    * the instrument compensation, the inter-system biases and the covariance of the
+      attitude and instrument blocks from the *last good epoch* (:func:`_last_good_epoch`:
+      the last epoch before the episode started firing whose own scalars were consistent;
+      the segment start if none): the diverged updates accepted a few scalars with
+      residuals of hundreds of metres and pulled the bias estimates (station test: the
+      vertical accelerometer bias 0.064 -> 2.43 mg) -- those are not kept;
+    * attitude: the diverged filter's at ``kf`` with the attitude corrections of the epochs
+      after the good one undone, ``C = exp(-[sum dx_phi x]) C_eb(kf)`` (small-angle sum; the
+      attitude drift from the corrupted gyro-bias compensation over the span is not
+      undone); its prior variance that of the good epoch plus ``(max sigma_bg dt)^2``;
     * clock from the epoch's pseudoranges at the new antenna position
-      (:func:`_restart_clock`), sigmas ``clk_sigma`` (m, m/s);
+      (:func:`_restart_clock`); without rates the drift from the previous fix's clock
+      over their interval (same ``max_vel_dt`` rule), else the filter's; sigmas
+      ``clk_sigma`` (m, m/s);
     * covariance :func:`reinit_covariance` of that epoch's posterior (position ``pos_sigma``,
       velocity, clock reset; attitude and the instrument blocks kept);
 
@@ -541,7 +568,7 @@ def record_with_recovery(dtheta_m, dv_m, T: float, init, cfg, spec, meas, P0, fi
             if ev is not None:
                 div = ev
                 break
-        nxt = np.flatnonzero(fk > div.k) if div is not None else np.zeros(0, np.int64)
+        nxt = np.flatnonzero(fk >= div.k) if div is not None else np.zeros(0, np.int64)
         if div is not None:
             events.append(div.as_dict())
         if div is None or len(reinit) >= max_reinit or nxt.size == 0:
@@ -556,26 +583,51 @@ def record_with_recovery(dtheta_m, dv_m, T: float, init, cfg, spec, meas, P0, fi
             raise ValueError(f"record_with_recovery: fix at sample {kf} is not a measurement epoch")
         e = int(e[0])
         parts.append(_shift_rec(rec, k0, t0, rec.meas_idx <= kf - k0, rec.out_idx < kf - k0))
-        C = rec.ep_C[e]
+        # the last epoch before the divergence episode whose own scalars were consistent:
+        # the instrument estimates (and their covariance) are taken there, before the
+        # diverged updates corrupted them; its attitude corrections after it are undone
+        g = _last_good_epoch(rec.meas_idx, nis, na, nr, (div.stats["firing_since"] / T) - k0, config)
+        if g is None:
+            p_keep, P_keep = np.asarray(init_k.p, float).copy(), np.array(P_k if P_k is not None else rec.Pm[0])
+            isb_keep, kg, g0 = np.asarray(init_k.isb, float).copy(), 0, 0
+        else:
+            p_keep, P_keep = rec.ep_params[g].copy(), rec.Pp[g].copy()
+            isb_keep = rec.ep_isb[g].copy() if rec.ep_isb is not None else np.zeros(5)
+            kg, g0 = int(rec.meas_idx[g]), g + 1
+        from ..attitude import rotvec_to_dcm
+        C = rotvec_to_dcm(-np.sum(rec.dx[g0:e + 1, L.att], axis=0)) @ rec.ep_C[e]
+        # attitude prior: that of the good epoch, grown by its gyro-bias sigma over the span
+        if "gyro_drift" in L:
+            sb = np.sqrt(np.maximum(np.diagonal(P_keep)[L.slices["gyro_drift"]], 0.0))
+            ia = np.arange(L.n)[L.att]
+            P_keep[ia, ia] += (float(np.max(sb)) * (kf - k0 - kg) * T) ** 2
         r_new = fr[f] - C @ lever
         vel_sig = config.vel_sigma
         if np.all(np.isfinite(fv[f])):
             v_new = fv[f].copy()
-        elif f > 0 and fk[f - 1] >= k0 and np.all(np.isfinite(fr[f - 1])):
+        elif f > 0 and (kf - fk[f - 1]) * T <= max_vel_dt:
             dtf = (kf - fk[f - 1]) * T
             v_new = (fr[f] - fr[f - 1]) / dtf
             vel_sig = max(vel_sig, math.sqrt(2.0) * config.pos_sigma / dtf)
         else:
             v_new = rec.ep_v[e].copy()
-        clk = _restart_clock(meas, int(np.flatnonzero(meas.idx == kf)[0]), fr[f], v_new, float(rec.ep_clk[e, 1])) \
+        clk = _restart_clock(meas, int(np.flatnonzero(meas.idx == kf)[0]), fr[f], v_new, math.nan) \
             if np.any(meas.idx == kf) else None
+        if clk is not None and not math.isfinite(clk[1]):
+            # no rates: the drift from the previous fix's clock (same rule as the velocity)
+            prev = None
+            if f > 0 and (kf - fk[f - 1]) * T <= max_vel_dt and np.any(meas.idx == fk[f - 1]):
+                prev = _restart_clock(meas, int(np.flatnonzero(meas.idx == fk[f - 1])[0]), fr[f - 1], v_new,
+                                      math.nan)
+            cd = (clk[0] - prev[0]) / ((kf - fk[f - 1]) * T) if prev is not None else float(rec.ep_clk[e, 1])
+            clk = (clk[0], cd)
         cdt, cddt = clk if clk is not None else (float(rec.ep_clk[e, 0]), float(rec.ep_clk[e, 1]))
-        isb = rec.ep_isb[e].copy() if rec.ep_isb is not None else np.zeros(5)
-        init_k = NavInit(C.copy(), v_new, r_new, cdt, cddt, rec.ep_params[e].copy(), isb=isb)
+        init_k = NavInit(C.copy(), v_new, r_new, cdt, cddt, p_keep, isb=isb_keep)
         reset = [(L.pos, config.pos_sigma), (L.vel, vel_sig)]
         if "clock" in L and clk is not None:
             reset.append((L.clock, np.asarray(clk_sigma, float)))
-        P_k = reinit_covariance(rec.Pp[e], reset)
+        P_k = reinit_covariance(P_keep, reset)
+        events[-1]["good_epoch_t"] = float((kg + k0) * T)
         t0 = float(t_full[kf]) if t_full is not None else kf * T
         k0 = kf
         reinit.append(kf)

@@ -16,7 +16,7 @@ __all__ = ["write_outputs"]
 def write_outputs(res: ProcessResult, out, overwrite: bool = False) -> list[str]:
     """Write everything into ``out`` atomically (nothing there on failure). Files:
     ``solution.parquet`` (forward, :func:`deepnav.io.results.solution_table` columns plus
-    ``gps_sow``), ``smoothed.parquet`` (same columns, at the GNSS epochs),
+    ``gps_sow`` and ``quality``), ``smoothed.parquet`` (same columns, at the GNSS epochs),
     ``innovations.parquet``, ``spp_comparison.parquet`` (per epoch: ``gps_sow``, SPP
     ``n_used``, DOPs, ``d_{e,n,u}_m`` = SPP minus filter antenna position (posterior, ENU),
     expected sigmas ``sig_h_m = HDOP pr_sigma / sqrt 2``, ``sig_u_m = VDOP pr_sigma``),
@@ -24,7 +24,15 @@ def write_outputs(res: ProcessResult, out, overwrite: bool = False) -> list[str]
     ``smoothed.pos`` (RTKLIB format, :func:`deepnav.io.pos_writer.write_pos`) at the GNSS
     epochs (withheld ones included): the *antenna* position ``r + C_eb l_b`` (comparable
     with a receiver's .pos) and velocity, the filter's position sigmas (diagonal),
-    ``Q = 1`` at an epoch with a GNSS update, ``Q = 5`` when coasting (no update)."""
+    ``Q = 1`` at an epoch with a GNSS update, ``Q = 5`` when coasting (no update).
+
+    ``quality`` (int64 bit set, :class:`deepnav.estimation.integrity.Quality`): 1 ``GNSS``
+    (an accepted GNSS epoch at most 1.5 GNSS intervals before the row, since the previous
+    row if that is longer), 2 ``COASTING`` (none: prediction only), 4 ``CONSTRAINED`` (a
+    non-holonomic update within the same age), 8 ``REINIT`` (the navigation states were
+    re-initialised from a single-point fix since the previous row; ``summary.json``
+    ``init.integrity.events`` says when and why). Smoothed rows: the same bits at the
+    epochs; the smoother never runs across a re-initialisation."""
     import pyarrow as pa
     from ..io.atomic import atomic_output_dir, atomic_write_text
     from ..io.results import innovations_table, solution_table, write_parquet
@@ -32,10 +40,14 @@ def write_outputs(res: ProcessResult, out, overwrite: bool = False) -> list[str]
     with atomic_output_dir(out, overwrite=overwrite) as tmp:
         tab = solution_table(rec)
         tab = tab.append_column("gps_sow", pa.array(res.sow0 + rec.t))
+        if res.quality is not None:
+            tab = tab.append_column("quality", pa.array(np.asarray(res.quality, np.int64)))
         write_parquet(tab, tmp / "solution.parquet")
         if res.smoothed is not None:
             ts = solution_table(res.smoothed)
             ts = ts.append_column("gps_sow", pa.array(res.sow0 + res.smoothed.t))
+            if res.quality_smoothed is not None:
+                ts = ts.append_column("quality", pa.array(np.asarray(res.quality_smoothed, np.int64)))
             write_parquet(ts, tmp / "smoothed.parquet")
         it = innovations_table(rec, res.T, () if res.config.filter.coupling == "loose" else res.sats)
         if res.config.filter.coupling == "loose":      # rows are ECEF x/y/z of position, velocity

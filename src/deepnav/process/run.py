@@ -129,14 +129,13 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
     kw = {}
     if cfg.filter.nhc:
         kw["constraints"] = _nhc_epochs(cfg, dth.shape[0], T)
-    from ..estimation.integrity import IntegrityConfig, integrity_summary, quality_flags, record_with_recovery, \
-        smooth_segments
+    from ..estimation.integrity import integrity_summary, quality_flags, record_with_recovery, smooth_segments
     if cfg.filter.recover:
         # divergence monitor on the forward pass; re-start from the next usable fix (instrument
         # estimates kept); the smoother runs per segment (never across a re-start)
         rec, ev, reinit = record_with_recovery(dth, dvb, T, init, fcfg, spec, meas, P0,
                                                _restart_fixes(spp, k, eu, wh, rows), lever_b=lever, dt=dts,
-                                               constraints=kw.get("constraints"), config=IntegrityConfig(),
+                                               constraints=kw.get("constraints"), config=_integrity_config(meas, T),
                                                clk_sigma=tuple(ic.clk_sigma))
     else:
         rec = run_recording_filter(None, dth, dvb, T, init, fcfg, spec, meas, P0=P0, lever_b=lever, dt=dts, **kw)
@@ -154,7 +153,8 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
     age = int(1.5 * np.median(np.diff(rec.meas_idx))) if rec.meas_idx.size > 1 else 0   # GNSS: 1.5 intervals
     cons_idx = kw["constraints"].idx if kw else ()
     info["integrity"], qual = integrity_summary(rec.meas_idx * T, rec.meas_idx, rec.innov, rec.innov_var,
-                                                rec.accepted, rec.out_idx, cons_idx, reinit, max_age=age)
+                                                rec.accepted, rec.out_idx, cons_idx, reinit,
+                                                config=_integrity_config(meas, T), max_age=age)
     # the monitor on the stitched record re-declares a divergence before each re-start; the
     # live events (what the run did) replace it
     info["integrity"]["recover"] = bool(cfg.filter.recover)
@@ -178,6 +178,17 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
                         rows, withheld, qual, qual_sm)
     stats = compute_stats(res, use)
     return dataclasses.replace(res, stats=stats)
+
+
+def _integrity_config(meas, T):
+    """The monitor's defaults (10-s window, 10-s cool-down), widened to three / two GNSS
+    intervals for sparse data (a 30-s RINEX holds no epoch in a 10-s window worth testing)."""
+    from ..estimation.integrity import IntegrityConfig
+    c = IntegrityConfig()
+    if meas.idx.size < 2:
+        return c
+    dt = float(np.median(np.diff(meas.idx))) * T
+    return dataclasses.replace(c, window_s=max(c.window_s, 3.0 * dt), cooldown_s=max(c.cooldown_s, 2.0 * dt))
 
 
 def _restart_fixes(spp, k, eu, wh, rows):

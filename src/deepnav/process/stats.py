@@ -130,12 +130,74 @@ def compute_stats(res: ProcessResult, use) -> dict:
                           "mean_pos_sigma_forward_m": float(np.mean(np.linalg.norm(rec.ep_sigma[:, L.pos], axis=1))),
                           "mean_pos_sigma_smoothed_m": float(np.mean(np.linalg.norm(sm.sigma[:, L.pos], axis=1)))}
     st["mounting_check"] = _mounting_check(res)
+    st["spp_invariant"] = _spp_invariant(res, use)
     if res.reference is not None:
         st["reference"] = _reference_stats(res)
         if res.config.outage.all_windows():
             from .outage import outage_stats
             st["outage"] = outage_stats(res)
     return st
+
+
+def _spp_invariant(res, use) -> dict:
+    """:func:`_spp_invariant_on` over the whole run; after a re-initialisation also over the
+    epochs after the last one (``after_last_reinit``: the diverged span is in the first)."""
+    out = _spp_invariant_on(res, use, 0.0)
+    tr = res.init_info.get("integrity", {}).get("reinit_t_s", [])
+    if tr:
+        out["after_last_reinit"] = _spp_invariant_on(res, use, float(tr[-1]))
+    return out
+
+
+def _spp_invariant_on(res, use, t_from: float) -> dict:
+    """Never worse than single-point positioning of the same GNSS data
+    (:func:`deepnav.estimation.integrity.spp_invariant`), at the forward epochs with a valid
+    fix that the filter was allowed to use (outage windows excluded). With a reference
+    (taken, as in ``reference``, to describe the IMU point): 3-D rms of the forward
+    posterior IMU position and of the fix moved to the IMU point (``r_spp - C_eb l_b``,
+    filter attitude) against it, linearly interpolated. Without one: rms of filter antenna
+    minus fix against ``sqrt 2`` x the fixes' predicted 3-D scatter
+    ``sqrt(mean(2 sig_h^2 + sig_u^2))`` (the expected sigmas of ``spp_minus_filter``).
+    The smoothed solution is reported too (``smoothed_*``) but the verdict is the forward's."""
+    from ..estimation.integrity import spp_invariant
+    rec = res.forward
+    spp = res.spp
+    eu = _rows(res, use)
+    ok = spp.valid[eu] & np.all(np.isfinite(spp.r_e[eu]), 1)
+    if res.withheld is not None:
+        ok &= ~res.withheld
+    ok &= rec.meas_idx * res.T > t_from
+    j = np.flatnonzero(ok)
+    if j.size == 0:
+        return {"mode": "none", "n": 0, "ok": True, "note": "no usable fix"}
+    lever = np.asarray(res.config.filter.lever_arm, float)
+    rs_ant = spp.r_e[eu][ok]
+    sm = res.smoothed
+    if res.reference is not None:
+        ref = res.reference
+        sow = res.sow0 + rec.meas_idx[j] * res.T
+        if ref.week0 != res.week0:
+            sow = sow + (res.week0 - ref.week0) * 604800.0
+        m = (sow >= ref.t[0]) & (sow <= ref.t[-1])
+        if m.sum() >= 1:
+            rr = np.stack([np.interp(sow[m], ref.t, ref.r_e[:, i]) for i in range(3)], 1)
+            jm = j[m]
+            rs_imu = rs_ant[m] - np.einsum("kij,j->ki", rec.ep_C[jm], lever)
+            out = spp_invariant(rec.ep_r[jm], rs_imu, rr)
+            if sm is not None:
+                out["smoothed_rms_m"] = float(np.sqrt(np.mean(np.sum((sm.r[jm] - rr) ** 2, 1))))
+            out["n"] = int(m.sum())
+            return out
+    exp_h, exp_u = _expected_sigmas(res, eu[ok])
+    cov = np.zeros((j.size, 3, 3))
+    cov[:, 0, 0] = cov[:, 1, 1] = exp_h ** 2
+    cov[:, 2, 2] = exp_u ** 2
+    out = spp_invariant(_ant(res, rec.ep_C[j], rec.ep_r[j]), rs_ant, None, cov)
+    if sm is not None:
+        out["smoothed_minus_spp_rms_m"] = float(np.sqrt(np.mean(np.sum((_ant(res, sm.C_nb[j], sm.r[j]) - rs_ant) ** 2,
+                                                                       1))))
+    out["n"] = int(j.size)
+    return out
 
 
 def _mounting_check(res, min_speed: float = 3.0) -> dict:
@@ -209,6 +271,34 @@ def summary_text(res: ProcessResult) -> str:
                  f"(prior sigma {e['sigma_initial']:.3f}; change over last 30 s {e['change_last_30s']:+.3f})")
     if "reference" in s:
         L.append(f"  reference: {s['reference']}")
+    ig = s["init"].get("integrity")
+    if ig:
+        q = ig.get("quality_rows", {})
+        L.append(f"  integrity: {ig.get('n_divergence', 0)} divergence(s), {ig.get('n_reinit', 0)} re-initialisation(s)"
+                 f" (recover {'on' if ig.get('recover', False) else 'off'}); output rows " +
+                 ", ".join(f"{k} {v}" for k, v in q.items()))
+        for e in ig.get("events", []):
+            if e["kind"] == "reinit":
+                L.append(f"    re-initialised at t={e['t']:.3f} s from the single-point fix (instrument estimates kept)")
+            else:
+                L.append(f"    divergence declared at t={e['t']:.3f} s, reason {e['reason']} (window: accepted "
+                         f"{e.get('accepted')}, rejected {e.get('rejected')}, NIS {e.get('nis', float('nan')):.1f} vs "
+                         f"{e.get('nis_bound', float('nan')):.1f}, firing since {e.get('firing_since', float('nan')):.3f} s)"
+                         + (f" {e['note']}" if "note" in e else ""))
+    inv = s.get("spp_invariant")
+    if inv and inv.get("mode") in ("reference", "scatter"):
+        if inv["mode"] == "reference":
+            txt = (f"filter {inv['filter_rms_m']:.2f} m vs SPP {inv['spp_rms_m']:.2f} m 3-D rms against the reference "
+                   f"({inv['n']} epochs)")
+        else:
+            txt = (f"filter - SPP {inv['filter_minus_spp_rms_m']:.2f} m 3-D rms vs bound {inv['bound']:.2f} m "
+                   f"(sqrt 2 x SPP predicted scatter {inv['spp_scatter_m']:.2f} m; {inv['n']} epochs)")
+        L.append(("  never worse than SPP: ok, " if inv["ok"] else "WARNING: never-worse-than-SPP VIOLATED: ") + txt)
+        a = inv.get("after_last_reinit")
+        if a and a.get("mode") in ("reference", "scatter"):
+            v = a["filter_rms_m"] if a["mode"] == "reference" else a["filter_minus_spp_rms_m"]
+            L.append(f"    after the last re-initialisation ({a['n']} epochs): {'ok' if a['ok'] else 'VIOLATED'}, "
+                     f"{v:.2f} m vs bound {a['bound']:.2f} m")
     mc = s.get("mounting_check", {})
     if "sideslip_median_deg" in mc:
         L.append(f"  mounting check ({mc['source']}, {mc['n']} epochs > 3 m/s): sideslip {mc['sideslip_median_deg']:+.2f} "
