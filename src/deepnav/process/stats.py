@@ -173,7 +173,10 @@ def _spp_invariant_on(res, use, t_from: float) -> dict:
     lever = np.asarray(res.config.filter.lever_arm, float)
     rs_ant = spp.r_e[eu][ok]
     sm = res.smoothed
-    if res.reference is not None:
+    note = None
+    if res.reference is not None and _reference_is_input(res):
+        note = "the reference is the GNSS input file itself: scatter form instead"
+    elif res.reference is not None:
         ref = res.reference
         sow = res.sow0 + rec.meas_idx[j] * res.T
         if ref.week0 != res.week0:
@@ -197,7 +200,22 @@ def _spp_invariant_on(res, use, t_from: float) -> dict:
         out["smoothed_minus_spp_rms_m"] = float(np.sqrt(np.mean(np.sum((_ant(res, sm.C_nb[j], sm.r[j]) - rs_ant) ** 2,
                                                                        1))))
     out["n"] = int(j.size)
+    if note:
+        out["note"] = note
     return out
+
+
+def _reference_is_input(res) -> bool:
+    """``[run] reference`` names the very ``.pos`` the loose filter takes its fixes from
+    (drive-0708 example): comparing the fixes with themselves says nothing."""
+    import os
+    g = res.config.gnss
+    if g.format != "pos" or not res.config.reference or not getattr(g, "path", None):
+        return False
+    try:
+        return os.path.samefile(res.config.reference, g.path)
+    except OSError:
+        return False
 
 
 def _mounting_check(res, min_speed: float = 3.0) -> dict:
@@ -293,6 +311,8 @@ def summary_text(res: ProcessResult) -> str:
         else:
             txt = (f"filter - SPP {inv['filter_minus_spp_rms_m']:.2f} m 3-D rms vs bound {inv['bound']:.2f} m "
                    f"(sqrt 2 x SPP predicted scatter {inv['spp_scatter_m']:.2f} m; {inv['n']} epochs)")
+        if inv.get("note"):
+            txt += f" [{inv['note']}]"
         L.append(("  never worse than SPP: ok, " if inv["ok"] else "WARNING: never-worse-than-SPP VIOLATED: ") + txt)
         a = inv.get("after_last_reinit")
         if a and a.get("mode") in ("reference", "scatter"):
