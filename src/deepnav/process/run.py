@@ -129,7 +129,8 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
     kw = {}
     if cfg.filter.nhc:
         kw["constraints"] = _nhc_epochs(cfg, dth.shape[0], T)
-    from ..estimation.integrity import integrity_summary, quality_flags, record_with_recovery, smooth_segments
+    from ..estimation.integrity import integrity_summary, quality_flags
+    from .recovery import record_with_recovery, smooth_segments
     if cfg.filter.recover:
         # divergence monitor on the forward pass; re-start from the next usable fix (instrument
         # estimates kept); the smoother runs per segment (never across a re-start)
