@@ -191,3 +191,27 @@ def test_recover_off_is_the_plain_pass(cases):
     a, b = cases[0][False], cases[0][True]
     e = np.flatnonzero(a.forward.meas_idx * a.T < 170.0)      # before any divergence both runs agree
     np.testing.assert_array_equal(a.forward.ep_r[e], b.forward.ep_r[e])
+
+
+def test_psins_vehicle_no_event_and_unchanged(psins_mat):
+    """The real PSINS vehicle run: no divergence, no re-start, never worse than SPP, and the
+    recovering pass is bit-for-bit the plain one (recover = false)."""
+    from deepnav.process import load_gnss, load_imu
+
+    from .conftest import EXAMPLE
+    cfg = load_process_config(EXAMPLE)
+    cfg = dataclasses.replace(cfg, plots=False, imu=dataclasses.replace(cfg.imu, path=str(psins_mat)),
+                              gnss=dataclasses.replace(cfg.gnss, path=str(psins_mat)))
+    log, g = load_imu(cfg.imu), load_gnss(cfg.gnss)
+    on = process(cfg, log, g)
+    off = process(dataclasses.replace(cfg, filter=dataclasses.replace(cfg.filter, recover=False)), log, g)
+    ig = on.stats["init"]["integrity"]
+    assert ig["recover"] and ig["events"] == [] and ig["n_reinit"] == 0
+    assert off.stats["init"]["integrity"]["n_divergence"] == 0
+    assert not np.any(on.quality & int(Quality.REINIT))
+    inv = on.stats["spp_invariant"]
+    assert inv["mode"] == "scatter" and inv["ok"] and inv["filter_minus_spp_rms_m"] < 0.5 * inv["bound"]
+    for f in ("r", "v", "C_nb", "params", "sigma"):
+        np.testing.assert_array_equal(getattr(on.forward, f), getattr(off.forward, f))
+    np.testing.assert_array_equal(on.smoothed.r, off.smoothed.r)
+    np.testing.assert_array_equal(on.quality, off.quality)
