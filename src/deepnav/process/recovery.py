@@ -250,7 +250,7 @@ def record_with_recovery(dtheta_m, dv_m, T: float, init, cfg, spec, meas, P0, fi
         if "clock" in L and clk is not None:
             reset.append((L.clock, np.asarray(clk_sigma, float)))
         P_k = reinit_covariance(P_keep, reset)
-        events[-1]["good_epoch_t"] = float((kg + k0) * T)
+        events[-1]["good_epoch_t"] = None if g is None else float((kg + k0) * T)   # None: segment start
         t0 = float(t_full[kf]) if t_full is not None else kf * T
         k0 = kf
         reinit.append(kf)

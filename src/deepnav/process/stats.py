@@ -295,10 +295,14 @@ def summary_text(res: ProcessResult) -> str:
         L.append(f"  integrity: {ig.get('n_divergence', 0)} divergence(s), {ig.get('n_reinit', 0)} re-initialisation(s)"
                  f" (recover {'on' if ig.get('recover', False) else 'off'}); output rows " +
                  ", ".join(f"{k} {v}" for k, v in q.items()))
+        good = None
         for e in ig.get("events", []):
             if e["kind"] == "reinit":
-                L.append(f"    re-initialised at t={e['t']:.3f} s from the single-point fix (instrument estimates kept)")
+                kept = f"of the last good epoch t={good:.3f} s" if good is not None else "of the segment start"
+                L.append(f"    re-initialised at t={e['t']:.3f} s from the single-point fix (instrument estimates "
+                         f"{kept} kept)")
             else:
+                good = e.get("good_epoch_t")
                 L.append(f"    divergence declared at t={e['t']:.3f} s, reason {e['reason']} (window: accepted "
                          f"{e.get('accepted')}, rejected {e.get('rejected')}, NIS {e.get('nis', float('nan')):.1f} vs "
                          f"{e.get('nis_bound', float('nan')):.1f}, firing since {e.get('firing_since', float('nan')):.3f} s)"
