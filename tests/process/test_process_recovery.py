@@ -12,6 +12,7 @@ the next single-point fix with the instrument estimates kept, and ends at the SP
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -215,3 +216,42 @@ def test_psins_vehicle_no_event_and_unchanged(psins_mat):
         np.testing.assert_array_equal(getattr(on.forward, f), getattr(off.forward, f))
     np.testing.assert_array_equal(on.smoothed.r, off.smoothed.r)
     np.testing.assert_array_equal(on.quality, off.quality)
+
+
+def test_drive_0708_moving_fault_recovered():
+    """A moving real recording: drive-0708 (loose coupling on the receiver's .pos fixes, NHC,
+    the author's 11 outage windows) with an unmodelled +2 m/s^2 step on the IMU x
+    accelerometer for 6 s inside the third outage window (15 s). The plain filter comes
+    back ~100 m off and keeps gating fixes for minutes (many declared divergences); with
+    recovery one re-start, and after it the filter is within the fixes' scatter again."""
+    from deepnav.process.loading import load_imu, load_pos_fixes
+    ex = Path(__file__).resolve().parents[2] / "examples" / "process_drive_0708.toml"
+    if not (DATA / "drive-0708" / "imu_1934.csv").is_file():
+        pytest.skip("real data absent: drive-0708")
+    cfg = dataclasses.replace(load_process_config(ex), plots=False)
+    g = load_pos_fixes(cfg.gnss)
+    log = load_imu(cfg.imu, g.week0, None, {})
+    a, b = cfg.outage.all_windows()[2]
+    m = (log.t > a + 2.0) & (log.t <= a + 8.0)
+    dv = log.dv_b.copy()
+    dv[m, 0] += 2.0 * log.dt[m]
+    flog = dataclasses.replace(log, dv_b=dv)
+    res = {r: process(dataclasses.replace(cfg, filter=dataclasses.replace(cfg.filter, recover=r)), flog, g)
+           for r in (False, True)}
+    plain, rec = res[False].stats, res[True].stats
+    assert plain["init"]["integrity"]["n_divergence"] >= 3
+    assert not plain["spp_invariant"]["ok"] and plain["spp_invariant"]["filter_minus_spp_rms_m"] > 10.0
+    ig = rec["init"]["integrity"]
+    assert [e["kind"] for e in ig["events"]] == ["divergence", "reinit"], ig["events"]
+    div = ig["events"][0]
+    assert res[True].sow0 + div["t"] > b                      # declared after the window, from its data
+    assert div["good_epoch_t"] is not None and res[True].sow0 + div["good_epoch_t"] < a
+    after = rec["spp_invariant"]["after_last_reinit"]
+    assert after["ok"] and after["n"] > 1000
+    fr = res[True].forward
+    kf = int(round(ig["reinit_t_s"][0] / res[True].T))
+    j = int(np.flatnonzero(fr.out_idx == kf)[0])
+    gi = int(np.flatnonzero(fr.meas_idx == int(round(div["good_epoch_t"] / res[True].T)))[0])
+    np.testing.assert_array_equal(fr.params[j], fr.ep_params[gi])       # calibration of the good epoch
+    # the rest of the outage evaluation: the recovered run is far better than the plain one
+    assert rec["outage"]["forward_mean_h_m"] < 0.5 * plain["outage"]["forward_mean_h_m"]
