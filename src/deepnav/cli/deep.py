@@ -3,7 +3,9 @@
 (1) dynamics on the boost: unaided 3rd-order PLL at a typical bandwidth vs aided narrow
 loops -- phase-error histories, lock, the narrowest bandwidth keeping lock;
 (2) tracking threshold: C/N0 offset sweep, lowest C/N0 keeping lock on all satellites for
-unaided scalar, aided scalar and vector (VDLL + vector FLL) tracking; (3) navigation: the
+unaided scalar, aided scalar, vector (VDLL + vector FLL) and ultra-tight (20 ms, data bits
+estimated / known) tracking, with loss of lock from truth and, separately, from the
+detectors (code-lock power detector designed for ``--p-fa``); (3) navigation: the
 filter fed by the tracking loops, against the paper's claims, centralized and federated;
 (4) federated (Carlson, fusion-reset) against centralized over fusion periods 0.01-10 s;
 (5) the receiver oscillator's g-sensitivity on the boost (aided vs vector).
@@ -34,7 +36,7 @@ def _fmt(x, f="{:.3g}"):
 def deep_command(scenario: str | None, out: Path, seeds: int = 3, boost_s: float = 150.0,
                  nav_s: float | None = None, nav_modes: str = "aided,vector,aided-federated",
                  skip: str = "", overwrite: bool = True, fed_s: float = 200.0,
-                 fed_periods: str = "0.01,0.1,1,10", force: bool = False) -> int:
+                 fed_periods: str = "0.01,0.1,1,10", force: bool = False, p_fa: float = 1e-3) -> int:
     """Run the three studies and write OUTDIR; returns the exit code. OUTDIR follows
     :func:`deepnav.io.atomic.atomic_output_dir` (``force``: replace a directory not
     written by deepnav; ``overwrite`` is ignored)."""
@@ -54,6 +56,8 @@ def deep_command(scenario: str | None, out: Path, seeds: int = 3, boost_s: float
     try:
         if seeds < 1:
             raise ValueError("--seeds must be >= 1")
+        if not 0.0 < p_fa < 0.5:
+            raise ValueError(f"--p-fa must be in (0, 0.5), got {p_fa}")
         if boost_s <= 2.0:
             raise ValueError("--boost-s must be > 2 s")
         if fed_s <= 110.0:
@@ -98,8 +102,8 @@ def deep_command(scenario: str | None, out: Path, seeds: int = 3, boost_s: float
                 if "dynamics" in results and np.isfinite(results["dynamics"]["lowest_bn_hz"]["unaided"]):
                     ubn = max(15.0, results["dynamics"]["lowest_bn_hz"]["unaided"])
                 results["threshold"] = dp.threshold_study(
-                    sc, n_seeds=seeds, t_end=boost_s, unaided_bn=ubn,
-                    progress=task("[2/5] tracking threshold (modes)", len(dp.MODES) + 1))
+                    sc, n_seeds=seeds, t_end=boost_s, unaided_bn=ubn, p_fa=p_fa,
+                    progress=task("[2/5] tracking threshold (variants x verdicts)", 2 * len(dp.THRESHOLD_VARIANTS)))
             if "navigation" not in sk:
                 nav, runs = dp.navigation_study(sc, n_seeds=seeds, modes=modes, t_end=nav_s,
                                                 progress=task("[3/5] navigation (runs)", seeds * len(modes)))
@@ -150,22 +154,10 @@ def deep_command(scenario: str | None, out: Path, seeds: int = 3, boost_s: float
                                                           for m in ("unaided", "aided")], "-")
         t.add_row("", "lowest Bn keeping lock (Hz)", _fmt(dy["lowest_bn_hz"]["unaided"]),
                   _fmt(dy["lowest_bn_hz"]["aided"]), "-")
-    if "threshold" in results:
-        th = results["threshold"]
-        t.add_row("threshold", "lowest C/N0 offset (dB)", *[_fmt(th["lowest_offset_db"].get(m), "{:.1f}")
-                                                           for m in dp.MODES])
-        t.add_row("", "weakest satellite at threshold (dB-Hz)",
-                  *[_fmt(th["threshold_cn0_dbhz"].get(m), "{:.1f}") for m in dp.MODES])
-        t.add_row("", "PLL Bn (Hz) / T (ms)", *[f"{th['pll_bn_hz'][m] or 'FLL open'} / {th['T_s'][m] * 1e3:g}"
-                                                for m in dp.MODES])
-        t.add_row("", "gain over unaided (dB)", "0", _fmt(th.get("aided_gain_db"), "{:.1f}"),
-                  _fmt(th.get("vector_gain_db"), "{:.1f}"))
-        if "vector_errors_only_cn0_dbhz" in th:
-            lo = th["vector_errors_only_offset_db"] <= -24.0 + 1e-9
-            t.add_row("", "vector, C/N0 detector ignored (dB-Hz)", "-", "-",
-                      ("<= " if lo else "") + _fmt(th["vector_errors_only_cn0_dbhz"], "{:.1f}"))
-    if "dynamics" in results or "threshold" in results:
+    if "dynamics" in results:
         con.print(t)
+    if "threshold" in results:
+        con.print(_threshold_table(results["threshold"]))
     if "navigation" in results:
         n = Table(title="navigation with tracking-loop measurements: paper claims (p95 over seeds; filter 3-sigma max)")
         n.add_column("claim")
@@ -212,6 +204,28 @@ def deep_command(scenario: str | None, out: Path, seeds: int = 3, boost_s: float
     return 0
 
 
+def _threshold_table(th):
+    """The threshold study's table: per variant, both verdicts (truth, detector)."""
+    from rich.table import Table
+    vs = list(th["T_s"])
+    t = Table(title=f"tracking threshold, boost 0-{th['t_end_s']:g} s, {th['n_seeds']} seed(s): weakest tracked "
+                    f"satellite's C/N0 (dB-Hz) at the lowest offset keeping lock on all satellites")
+    t.add_column("quantity")
+    for v in vs:
+        t.add_column(v)
+    t.add_row("T (ms) / PLL Bn (Hz)", *[f"{th['T_s'][v] * 1e3:g} / {th['pll_bn_hz'][v] or 'FLL open'}" for v in vs])
+    t.add_row(f"power detector threshold (dB-Hz), p_fa {th['p_fa_per_decision']:g} per 1 s",
+              *[f"{th['detector_threshold_dbhz'][v]:.1f}" for v in vs])
+    for name, r in th["verdicts"].items():
+        t.add_row(f"{name}: threshold (dB-Hz)", *[("<= " if r["at_search_bound"][v] else "")
+                                                 + _fmt(r["threshold_cn0_dbhz"][v], "{:.1f}") for v in vs])
+        if "gain_over_unaided_db" in r:
+            t.add_row(f"{name}: gain over unaided (dB)",
+                      *[(">= " if r["at_search_bound"][v] else "") + _fmt(r["gain_over_unaided_db"][v], "{:.1f}")
+                        for v in vs])
+    return t
+
+
 @app.callback(invoke_without_command=True, context_settings={"allow_interspersed_args": True})
 def deep(scenario: str | None = typer.Argument(None, help="Scenario TOML or preset (default: paper)."),
          out: Path = typer.Option(..., "-o", "--out", help="Output directory (replaced atomically)."),
@@ -223,8 +237,10 @@ def deep(scenario: str | None = typer.Argument(None, help="Scenario TOML or pres
          skip: str = typer.Option("", help="Comma list of studies to skip: dynamics,threshold,navigation,federated,gsens."),
          fed_s: float = typer.Option(200.0, "--fed-s", help="Span [0, s] of the federated-vs-centralized study."),
          fed_periods: str = typer.Option("0.01,0.1,1,10", "--fed-periods", help="Fusion periods (s) compared."),
-         force: bool = typer.Option(False, "--force", help="Replace OUT even if it holds files not written by deepnav.")):
+         force: bool = typer.Option(False, "--force", help="Replace OUT even if it holds files not written by deepnav."),
+         p_fa: float = typer.Option(1e-3, "--p-fa", help="False-alarm probability per 1-s decision of the "
+                                                          "code-lock detector (threshold study).")):
     """Deep coupling: aided vs unaided tracking under the boost, tracking threshold, navigation
     (results.json, dynamics.png, threshold.png, navigation.png in OUTDIR)."""
     raise typer.Exit(deep_command(scenario, out, seeds, boost_s, nav_s, nav_modes, skip, fed_s=fed_s,
-                                  fed_periods=fed_periods, force=force))
+                                  fed_periods=fed_periods, force=force, p_fa=p_fa))

@@ -52,7 +52,7 @@ Closed loop (one aiding interval W = 1/aid_rate_hz, at t_j = j W)
 
 Modes
 -----
-``unaided``: scalar 3rd-order PLL (typical 15 Hz, T = 1 ms) + carrier-aided DLL, no
+``ultra``: see below. ``unaided``: scalar 3rd-order PLL (typical 15 Hz, T = 1 ms) + carrier-aided DLL, no
 external aiding; the filter still consumes its measurements (tight coupling). ``aided``:
 the paper's deep coupling, aided 3rd-order PLL (narrow, 3 Hz, T = 10 ms: aiding removes
 the dynamics, which is what allows the longer coherent integration) + carrier-aided DLL
@@ -106,27 +106,68 @@ Measurements are withheld for ``settle_s`` after any (re)initialisation and when
 lock detector is off. At t = 0 the filter clock comes from acquisition-grade pseudoranges
 (truth + 10 m / 0.3 m/s noise, :func:`deepnav.pipeline.initial_state`).
 
-"Lock kept" (threshold and bandwidth studies): over every epoch at which the
-satellite is visible and has been for ``settle_s`` (and stays so for 0.5 s), and the
-channel has been assigned to it for ``settle_s`` + 0.5 s (acquisition transients of a
-rising satellite excluded; later re-initialisations are not excluded), the channel
-never declares loss (``n_reacq``: a re-initialisation by the lock detector for the
-scalar modes; a drop of the C/N0 detector for ``vector``) and never leaves its
-discriminator's range (``n_slips``): scalar modes, the true carrier-phase error never
-moves by more than 1/4 cycle from its value at the end of settling (no Costas half-cycle
-slip); vector, the true window-mean frequency error stays within +/- 1/(4T) (the cross/dot
-FLL's range) and the true code error within +/- 0.5 chip.
+Loss of lock (one definition for every mode; ``DeepConfig.verdict`` picks which counts)
+----------------------------------------------------------------------------------------
+Counted over every epoch at which the satellite is visible and has been for ``settle_s``
+(and stays so for 0.5 s), and the channel has been assigned to it for ``settle_s`` +
+0.5 s (acquisition transients of a rising satellite excluded; later re-initialisations
+are not), after the first ``initial_wide_s + settle_s``:
 
-Data bits: integration is aligned with the 20-ms bit edges, which a deep receiver knows
-from the prediction (receiver time minus predicted transit time gives the transmit time
-to microseconds); bit synchronisation is therefore assumed, not simulated.
+* from truth (``n_slips``; ``verdict='truth'``): the true code error at the end of a
+  window beyond +/- 0.5 chip (the E-L discriminator's range at d = 1), or the carrier
+  beyond its discriminator's range: phase-tracking modes (unaided, aided, ultra), the true
+  carrier-phase error moves by more than the discriminator's half-range from its
+  reference -- 1/4 cycle for the Costas atan (data bits present or estimated), 1/2 cycle
+  for the four-quadrant atan2 (ultra with known bits); a cycle slip (1/2 or 1 cycle) is
+  such an excursion. The reference is the phase error once the channel has been settled
+  ``settle_s`` at its final (narrow) bandwidth, so a pull-in transient is not taken as
+  the lock point; after an excursion the reference restarts (each slip counted once).
+  Vector (no phase tracked): the true window-mean frequency error beyond +/- 1/(4T), the
+  cross/dot FLL's range. With ``verdict='truth'`` the detectors neither re-initialise a
+  channel nor count (their flag still gates the measurements);
+* from the detectors (``n_reacq``; ``verdict='detector'``): a re-initialisation they
+  cause (scalar: phase-lock indicator, filtered cos(2 dphi) < 0.5 for 5 blocks of 20 ms,
+  or the code-lock detector) or, where they do not re-initialise (vector), a drop of the
+  code-lock flag. With ``p_fa`` the code-lock detector is the power detector of
+  :mod:`deepnav.tracking.detectors` over 1-s windows (non-coherent sum of 1000, 100 or
+  50 prompts at T = 1, 10, 20 ms), its threshold set for false-alarm probability
+  ``p_fa`` per decision on a channel without signal (per mode, since it depends on T);
+  without ``p_fa`` the loops' NWPR/moments estimator and a fixed 20 dB-Hz;
+* ``verdict='both'`` (default): either.
+
+Ultra-tight mode (``ultra``)
+----------------------------
+Aided 3rd-order PLL (3 Hz) with T = 20 ms coherent integration, one interval per data
+bit, at a 50-Hz aiding / filter rate (the signal table subsampled,
+:func:`resample_table`), carrier-aided DLL, C/N0 and code lock from a non-coherent
+accumulation of 50 prompts per second; pull-in bandwidth capped at 0.1/T = 5 Hz (a
+discrete 3rd-order loop needs B_n T << 1). Bit synchronisation is assumed from the
+filter's time (receiver time minus the predicted transit time gives the transmit time
+to microseconds, so the 20-ms edges are known). Data wipe-off: ``wipeoff='known'``
+removes the bits before the loop (as from a navigation-message prediction; the channel
+then uses the four-quadrant atan2 discriminator of a pilot, range +/- 1/2 cycle, no
+squaring loss); ``wipeoff='estimated'`` estimates each bit as the sign of the 20-ms
+prompt I, which is the Costas atan(Q/I) (range +/- 1/4 cycle) with its squaring loss
+``1 + 1/(2 C/N0 T)`` in the phase variance (1.8 dB at 15 dB-Hz, T = 20 ms).
+
+Data bits: integration is aligned with the 20-ms bit edges in every mode (bit
+synchronisation assumed, not simulated, as above).
 """
 from __future__ import annotations
 
-from .config import FILTERS, MODES, NO_SIGNAL_DBHZ, DeepConfig, loop_config
+from .config import FILTERS, MODES, NO_SIGNAL_DBHZ, VERDICTS, DeepConfig, loop_config
 from .loop import DeepResult, _counted, run_deep
-from .simulation import OCXO_LOW_NOISE, DeepSim, InertialSatCache, SignalTable, signal_table, simulate_deep
+from .simulation import (
+    OCXO_LOW_NOISE,
+    DeepSim,
+    InertialSatCache,
+    SignalTable,
+    resample_table,
+    signal_table,
+    simulate_deep,
+)
 from .studies import (
+    THRESHOLD_VARIANTS,
     _fresh,
     _kept,
     _seeds,
@@ -140,12 +181,15 @@ from .studies import (
     navigation_study,
     threshold_study,
     variant_config,
+    variant_kw,
 )
 
 __all__ = [
     "FILTERS",
     "MODES",
     "NO_SIGNAL_DBHZ",
+    "THRESHOLD_VARIANTS",
+    "VERDICTS",
     "OCXO_LOW_NOISE",
     "DeepConfig",
     "DeepResult",
@@ -165,4 +209,6 @@ __all__ = [
     "simulate_deep",
     "threshold_study",
     "variant_config",
+    "variant_kw",
+    "resample_table",
 ]

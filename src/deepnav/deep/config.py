@@ -5,9 +5,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..tracking.channel import LoopConfig
+from ..tracking.detectors import power_detector_threshold_dbhz
 
-MODES = ("unaided", "aided", "vector")
+MODES = ("unaided", "aided", "vector", "ultra")
 FILTERS = ("centralized", "federated")
+VERDICTS = ("both", "truth", "detector")
 NO_SIGNAL_DBHZ = -30.0
 
 
@@ -15,10 +17,10 @@ NO_SIGNAL_DBHZ = -30.0
 class DeepConfig:
     """Deep-coupling run parameters (SI; bandwidths one-sided noise bandwidths, Hz)."""
 
-    mode: str = "aided"                 # 'unaided' | 'aided' | 'vector'
-    T: float | None = None              # coherent interval, s (None: 1 ms unaided, 10 ms aided/vector)
-    aid_rate_hz: float = 100.0          # aiding = tracking output = filter epoch rate
-    pll_bn_hz: float | None = None      # None: 15 Hz unaided, 3 Hz aided / vector
+    mode: str = "aided"                 # 'unaided' | 'aided' | 'vector' | 'ultra'
+    T: float | None = None              # coherent interval, s (None: 1 ms unaided, 10 ms aided/vector, 20 ms ultra)
+    aid_rate_hz: float | None = None    # aiding = tracking output = filter epoch rate (None: 100 Hz, ultra 50 Hz)
+    pll_bn_hz: float | None = None      # None: 15 Hz unaided, 3 Hz aided / vector / ultra
     pll_order: int = 3
     dll_bn_hz: float = 0.5
     spacing_chips: float = 1.0
@@ -28,7 +30,7 @@ class DeepConfig:
     js_db: float | None = None          # jammer-to-signal ratio, dB (None: no jammer)
     jammer_q: float = 1.5               # spectral separation factor (1.5 spread spectrum)
     settle_s: float = 1.0               # measurements withheld after (re)initialisation
-    pullin_bn_hz: float | None = 10.0   # PLL bandwidth for the first pullin_s after (re)init
+    pullin_bn_hz: float | None = 10.0   # PLL bandwidth for the first pullin_s after (re)init (ultra: <= 0.1/T)
     pullin_s: float = 0.5
     initial_wide_s: float = 3.0         # all channels at pullin_bn_hz until the filter has converged
     assign_period_s: float = 1.0
@@ -42,6 +44,10 @@ class DeepConfig:
     fed_reset: bool = True              # federated: fusion-reset mode (False: no-reset)
     stop_on_loss: bool = False          # end the run at the first counted loss of lock (studies)
     detector_losses: bool = True        # vector: a C/N0-detector drop counts as a loss of lock
+    verdict: str = "both"               # loss of lock: 'truth' | 'detector' | 'both' (module doc)
+    p_fa: float | None = None           # power detector designed for this false-alarm prob. per 1-s decision
+                                        # (None: the loops' default C/N0 estimator and 20 dB-Hz threshold)
+    wipeoff: str = "estimated"          # ultra: data bits 'known' (pure PLL, atan2) or 'estimated' (Costas)
 
     def __post_init__(self):
         if self.mode not in MODES:
@@ -50,16 +56,29 @@ class DeepConfig:
             raise ValueError("DeepConfig.n_channels must be >= 1")
         if self.filter not in FILTERS:
             raise ValueError(f"DeepConfig.filter={self.filter!r}: one of {FILTERS}")
+        if self.verdict not in VERDICTS:
+            raise ValueError(f"DeepConfig.verdict={self.verdict!r}: one of {VERDICTS}")
+        if self.wipeoff not in ("known", "estimated"):
+            raise ValueError(f"DeepConfig.wipeoff={self.wipeoff!r}: one of ['known', 'estimated']")
+        if self.p_fa is not None and not 0.0 < self.p_fa < 1.0:
+            raise ValueError(f"DeepConfig.p_fa={self.p_fa}: must be in (0, 1)")
         if self.fed_groups < 1:
             raise ValueError("DeepConfig.fed_groups must be >= 1")
-        if not self.fusion_period_s * self.aid_rate_hz >= 1.0 - 1e-9:
+        if not self.fusion_period_s * self.rate_hz >= 1.0 - 1e-9:
             raise ValueError("DeepConfig.fusion_period_s must be >= one aiding interval 1/aid_rate_hz")
 
     @property
     def T_s(self) -> float:
         if self.T is not None:
             return float(self.T)
-        return 1e-3 if self.mode == "unaided" else 1e-2
+        return {"unaided": 1e-3, "ultra": 2e-2}.get(self.mode, 1e-2)
+
+    @property
+    def rate_hz(self) -> float:
+        """Aiding = tracking output = filter epoch rate, Hz."""
+        if self.aid_rate_hz is not None:
+            return float(self.aid_rate_hz)
+        return 50.0 if self.mode == "ultra" else 100.0
 
     @property
     def bn_hz(self) -> float:
@@ -67,15 +86,39 @@ class DeepConfig:
             return float(self.pll_bn_hz)
         return 15.0 if self.mode == "unaided" else 3.0
 
+    @property
+    def pullin_hz(self) -> float | None:
+        """Pull-in PLL bandwidth (ultra: capped at 0.1/T, stable discrete 3rd-order loop)."""
+        if self.pullin_bn_hz is None or self.mode != "ultra":
+            return self.pullin_bn_hz
+        return min(self.pullin_bn_hz, 0.1 / self.T_s)
+
+    @property
+    def detector_threshold_dbhz(self) -> float:
+        """C/N0 threshold of the code-lock detector (designed for p_fa, module doc)."""
+        if self.p_fa is None:
+            return 20.0
+        return power_detector_threshold_dbhz(self.T_s, 1.0, self.p_fa)
+
+    @property
+    def pullin_cyc(self) -> float:
+        """Half-range of the carrier-phase discriminator (cycles): Costas atan 1/4, atan2 1/2."""
+        return 0.5 if (self.mode == "ultra" and self.wipeoff == "known") else 0.25
+
 
 def loop_config(cfg: DeepConfig) -> LoopConfig:
     """The channel LoopConfig of a mode (see module doc)."""
-    base = dict(T=cfg.T_s, cn0_estimator="nwpr" if cfg.T_s <= 5e-3 else "moments", pll_order=cfg.pll_order, pll_bn_hz=cfg.bn_hz, dll_order=1,
-                dll_bn_hz=cfg.dll_bn_hz, spacing_chips=cfg.spacing_chips,
-                output_rate_hz=cfg.aid_rate_hz, reacquire=True)
+    est = "power" if cfg.p_fa is not None else ("nwpr" if cfg.T_s <= 5e-3 else "moments")
+    base = dict(T=cfg.T_s, cn0_estimator=est, pll_order=cfg.pll_order, pll_bn_hz=cfg.bn_hz, dll_order=1,
+                dll_bn_hz=cfg.dll_bn_hz, spacing_chips=cfg.spacing_chips, cn0_window_s=1.0,
+                cn0_lock_threshold_dbhz=cfg.detector_threshold_dbhz,
+                output_rate_hz=cfg.rate_hz, reacquire=cfg.verdict != "truth")
     if cfg.mode == "unaided":
         return LoopConfig(carrier_aiding=False, code_aiding="carrier", **base)
     if cfg.mode == "aided":
         return LoopConfig(carrier_aiding=True, code_aiding="carrier", **base)
+    if cfg.mode == "ultra":
+        return LoopConfig(carrier_aiding=True, code_aiding="carrier",
+                          pll_disc="pilot" if cfg.wipeoff == "known" else "costas", **base)
     base["dll_bn_hz"] = 1e-6            # VDLL: no scalar code loop (filter closes it)
     return LoopConfig(carrier_aiding=True, carrier_loop="open", code_aiding="external", **base)

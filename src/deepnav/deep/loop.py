@@ -17,7 +17,7 @@ from ..tracking.channel import init_state, pack_params
 from ..tracking.correlator import jammed_cn0_dbhz
 from ..tracking.vector import FastBank
 from .config import NO_SIGNAL_DBHZ, DeepConfig, loop_config
-from .simulation import DeepSim, InertialSatCache, _lagrange_weights
+from .simulation import DeepSim, InertialSatCache, _lagrange_weights, resample_table
 
 __all__ = ["DeepResult", "run_deep"]
 
@@ -130,9 +130,8 @@ class _ClosedLoop:
         ss = np.random.SeedSequence(0 if seed is None else seed) if not isinstance(seed, np.random.SeedSequence) else seed
         g_track, g_init = [np.random.default_rng(s) for s in ss.spawn(2)]
         lc = self.lc = loop_config(cfg)
-        T, W = self.T, self.W = cfg.T_s, 1.0 / cfg.aid_rate_hz
-        if abs(tb.rate_hz - cfg.aid_rate_hz) > 1e-9:
-            raise ValueError(f"signal table rate {tb.rate_hz} Hz != aid_rate_hz {cfg.aid_rate_hz}")
+        T, W = self.T, self.W = cfg.T_s, 1.0 / cfg.rate_hz
+        tb = self.tb = resample_table(tb, cfg.rate_hz)
         n_out = self.n_out = lc.n_out
         dt = self.dt = sim.truth.dt
         self.step_imu = int(round(W / dt))
@@ -153,8 +152,8 @@ class _ClosedLoop:
         self.code_pad, self.phase_pad = pad(tb.pr_code), pad(tb.pr_phase)
         self.cn0_tab = _cn0_table(tb, cfg, lc)
         self.vector = cfg.mode == "vector"
-        self.infl_pr = np.sqrt(max(1.0, cfg.aid_rate_hz / (2.0 * cfg.dll_bn_hz))) if cfg.r_inflation else 1.0
-        self.infl_prr = np.sqrt(max(1.0, cfg.aid_rate_hz / (2.0 * cfg.bn_hz))) if cfg.r_inflation else 1.0
+        self.infl_pr = np.sqrt(max(1.0, cfg.rate_hz / (2.0 * cfg.dll_bn_hz))) if cfg.r_inflation else 1.0
+        self.infl_prr = np.sqrt(max(1.0, cfg.rate_hz / (2.0 * cfg.bn_hz))) if cfg.r_inflation else 1.0
         if self.vector:                         # open loops: no loop-filter time correlation
             self.infl_pr = self.infl_prr = 1.0
         self.f_range_hz = 0.25 / T              # atan cross/dot FLL: exact for |df| < 1/(4T)
@@ -165,13 +164,14 @@ class _ClosedLoop:
         self.ch_sat = np.full(nch, -1, np.int64)
         self.ch_sat[:min(nch, len(order))] = order[:nch]
         self.bank = FastBank([lc] * nch, None, g_track)
-        self.use_pullin = (cfg.pullin_bn_hz is not None and cfg.pullin_bn_hz > lc.pll_bn_hz
+        self.use_pullin = (cfg.pullin_hz is not None and cfg.pullin_hz > lc.pll_bn_hz
                            and lc.carrier_loop == "closed")
         if self.use_pullin:
             self.row_narrow = self.bank.P[0].copy()
-            self.row_wide = pack_params([dataclasses.replace(lc, pll_bn_hz=cfg.pullin_bn_hz)])[0][0]
+            self.row_wide = pack_params([dataclasses.replace(lc, pll_bn_hz=cfg.pullin_hz)])[0][0]
         self.wide = np.zeros(nch, bool)
         self.since = np.zeros(nch)              # time since (re)initialisation, s
+        self.narrow_for = np.zeros(nch)         # time at the final (narrow) bandwidth, s
         self.ref_phase = np.full(nch, np.nan)   # phase error at end of settling, cycles
         self.nreacq_prev = np.zeros(nch)
         self.n_reacq = self.n_slips = 0
@@ -187,7 +187,10 @@ class _ClosedLoop:
         self.geo_3 = np.empty((self.G, S_all, 3, 3))
         self.ep_arrays = [np.empty((n_out, nch)) for _ in range(9)]
         self.edges = np.empty((3, nch))
-        self.bits_c = np.ascontiguousarray(tb.bits)
+        # ultra with known data bits: wiped off before the correlator output reaches the loop
+        known = cfg.mode == "ultra" and cfg.wipeoff == "known"
+        self.bits_c = np.ones_like(tb.bits) if known else np.ascontiguousarray(tb.bits)
+        self.reinit = cfg.verdict != "truth" and lc.carrier_loop == "closed"   # detectors re-initialise
         self.hist = _History(self.E if cfg.record else 1, nch)
 
     def _make_filter(self, fcfg, init):
@@ -199,7 +202,7 @@ class _ClosedLoop:
             self.grp = np.arange(nch) % G
             self.ses = FederatedSession(frame, imu.dtheta_b, imu.dv_b, dt, init, fcfg, sim.scenario.imu,
                                         [np.nonzero(self.grp == g)[0] for g in range(G)],
-                                        fusion_every=int(round(cfg.fusion_period_s * cfg.aid_rate_hz)),
+                                        fusion_every=int(round(cfg.fusion_period_s * cfg.rate_hz)),
                                         reset=cfg.fed_reset)
             self.navs = [self.ses.local_nav(g) for g in range(G)]
         else:
@@ -223,6 +226,7 @@ class _ClosedLoop:
                          fdot_hz_s=0.0 if lc.carrier_aiding else -self.acc_pg[g, s] / self.lam, t0_s=j * self.W)
         self.bank.reset_channel(i, row[0])
         self.since[i] = 0.0
+        self.narrow_for[i] = 0.0
         self.ref_phase[i] = np.nan
         self.nreacq_prev[i] = 0.0
 
@@ -259,7 +263,10 @@ class _ClosedLoop:
                     self.init_channel(i, s, j)
                     self.assigned_j[i] = j
         self.cs = np.where(ch_sat >= 0, ch_sat, 0)
-        if not self.lc.carrier_aiding and j > 0:  # unaided: assisted re-initialisation after loss
+        # re-initialisation from the prediction after a declared loss (unaided; aided channels
+        # whose loss is declared in the last interval of a window, always the case when the
+        # window holds one interval, T = W, which the kernel cannot re-initialise itself)
+        if j > 0 and self.reinit:
             for i in np.nonzero(~self.bank.locked)[0]:
                 self.init_channel(i, self.cs[i], j)
                 self.n_reacq += int(self.counted(j, i))
@@ -272,6 +279,7 @@ class _ClosedLoop:
             for i in np.nonzero(want != self.wide)[0]:
                 self.bank.P[i] = self.row_wide if want[i] else self.row_narrow
             self.wide = want
+            self.narrow_for[want] = 0.0
 
     def track(self, j):
         """Steps 2-3: aiding and signal truth over the interval, the channels over it;
@@ -284,44 +292,55 @@ class _ClosedLoop:
         self.th_start = self.bank.phase_cyc.copy()
         o = self.bank.step_arrays(tau_t, ph_t, fd_t, cn0_t, bit_t, a_f, a_fd, a_cd, a_tau)
         self.since += self.W
+        self.narrow_for += self.W
         nre = self.bank.reinitialisations
         for i in np.nonzero(nre > self.nreacq_prev)[0]:
             self.n_reacq += int(self.counted(j, i))
             self.since[i] = 0.0
+            self.narrow_for[i] = 0.0
             self.ref_phase[i] = np.nan
         self.nreacq_prev[:] = nre
         return o
 
     def check_lock(self, j, o):
-        """True errors at t_{j+1} against the discriminator ranges (module doc, "Lock
-        kept"); returns (settled, phase error rel. to settling, window-mean freq. error)."""
+        """Loss of lock at t_{j+1} (module doc, "Loss of lock"): from truth (``n_slips``),
+        the true errors against the discriminator ranges; from the detectors (``n_reacq``),
+        a re-initialisation they caused or, when they do not re-initialise (vector,
+        ``verdict='truth'``), a drop of their flag. Returns (settled, phase error rel. to
+        settling, window-mean frequency error)."""
         code_last, ph_first, ph_last = self.edges
         lam, bank, W = self.lam, self.bank, self.W
         dphi = -ph_last / lam - bank.phase_cyc
         df_true = -(ph_last - ph_first) / (lam * W) - (bank.phase_cyc - self.th_start) / W
+        eps_end = code_last / self.chip_m - bank.delay_chips
         settled = self.since >= self.cfg.settle_s
         if self.vector:                         # open carrier loop: phase is not tracked
-            eps_end = code_last / self.chip_m - bank.delay_chips
-            now_bad = settled & ((np.abs(df_true) > self.f_range_hz) | (np.abs(eps_end) > 0.5))
-            lost = settled & self.lock_prev & ~o.lock   # C/N0 detector declares the signal absent
-            for i in np.nonzero((now_bad & ~self.bad) | lost)[0]:
-                if self.counted(j, i):
-                    if now_bad[i] and not self.bad[i]:
-                        self.n_slips += 1
-                    if lost[i] and self.cfg.detector_losses:
-                        self.n_reacq += 1
-            self.bad = now_bad
-            self.lock_prev = o.lock.copy()
+            car_bad = np.abs(df_true) > self.f_range_hz
             rel = np.full(self.nch, np.nan)
         else:
-            setref = settled & np.isnan(self.ref_phase)
+            # reference: settled and settle_s at the final bandwidth (after the pull-in transient)
+            setref = settled & (self.narrow_for >= self.cfg.settle_s) & np.isnan(self.ref_phase)
             self.ref_phase[setref] = dphi[setref]
             rel = dphi - self.ref_phase
-            for i in np.nonzero(settled & (np.abs(rel) > 0.25))[0]:
-                if self.counted(j, i):
-                    self.n_slips += 1
-                self.ref_phase[i] = dphi[i]         # count each slip once
+            car_bad = np.abs(rel) > self.cfg.pullin_cyc
+        now_bad = settled & (car_bad | (np.abs(eps_end) > 0.5))
+        dropped = settled & self.lock_prev & ~o.lock
+        for i in np.nonzero(now_bad & ~self.bad)[0]:
+            self.n_slips += int(self.counted(j, i))
+        if not self.reinit and self.cfg.detector_losses:
+            for i in np.nonzero(dropped)[0]:
+                self.n_reacq += int(self.counted(j, i))
+        if not self.vector:                     # count each slip once: new reference
+            self.ref_phase[now_bad] = dphi[now_bad]
+            now_bad = now_bad & ~car_bad
+        self.bad = now_bad
+        self.lock_prev = o.lock.copy()
         return settled, rel, df_true
+
+    def lost(self) -> bool:
+        """A counted loss of lock under the configured verdict."""
+        v = self.cfg.verdict
+        return bool((self.n_slips and v != "detector") or (self.n_reacq and v != "truth"))
 
     def measure(self, j, o, settled):
         """Step 4: the channels' measurements as one GnssEpochs epoch into the filter.
@@ -357,7 +376,7 @@ class _ClosedLoop:
         o = self.track(j)
         settled, rel, df_true = self.check_lock(j, o)
         pr_meas, prr_meas, used = self.measure(j, o, settled)
-        if self.cfg.stop_on_loss and (self.n_reacq or self.n_slips):
+        if self.cfg.stop_on_loss and self.lost():
             self.E = j + 1
             return False
         if self.cfg.record:
@@ -413,7 +432,7 @@ def run_deep(sim: DeepSim, cfg: DeepConfig = DeepConfig(), seed=None, filter_cfg
         if not lp.epoch(j):
             break
     E = lp.E
-    kept = (lp.n_reacq == 0) and (lp.n_slips == 0)
+    kept = not lp.lost()
     res = lp.ses.result()
     errors = pl.compute_errors(sim, res)
     wall = time.perf_counter() - wall0

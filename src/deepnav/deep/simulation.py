@@ -74,6 +74,21 @@ def signal_table(sim, rng: np.random.Generator, rate_hz: float = 100.0, t_end: f
                        np.ascontiguousarray(visible[:, keep]), bits, obs)
 
 
+def resample_table(table: SignalTable, rate_hz: float) -> SignalTable:
+    """The table on a coarser aiding grid: every m-th epoch of ``table`` for ``rate_hz =
+    table.rate_hz / m`` (m integer; the same truth, e.g. 50 Hz for 20-ms intervals);
+    ``table`` itself when the rates agree."""
+    m = table.rate_hz / float(rate_hz)
+    if abs(m - 1.0) < 1e-9:
+        return table
+    if abs(m - round(m)) > 1e-9 or round(m) < 1:
+        raise ValueError(f"signal table rate {table.rate_hz} Hz is not a multiple of the aiding rate {rate_hz} Hz")
+    m = int(round(m))
+    c = lambda a: np.ascontiguousarray(a[::m])
+    return dataclasses.replace(table, rate_hz=float(rate_hz), pr_code=c(table.pr_code), pr_phase=c(table.pr_phase),
+                               cn0_dbhz=c(table.cn0_dbhz), visible=c(table.visible))
+
+
 def _lagrange_weights(x):
     """4-point Lagrange weights on nodes -1, 0, 1, 2 at x (n,) in [0, 1] -> (n, 4)."""
     x = np.asarray(x, float)

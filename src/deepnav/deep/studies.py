@@ -44,10 +44,22 @@ def lowest_bandwidth(sims, mode: str, grid, **kw) -> float:
     return float("nan")
 
 
+def variant_kw(label: str) -> dict:
+    """DeepConfig keywords of a tracking variant label: a mode, or ``ultra-known`` (ultra
+    with the data bits known, pure PLL) -- ``ultra`` alone estimates them (Costas)."""
+    if label == "ultra-known":
+        return {"mode": "ultra", "wipeoff": "known"}
+    if label not in MODES:
+        raise ValueError(f"tracking variant {label!r}: one of {', '.join(MODES)}, ultra-known")
+    return {"mode": label}
+
+
 def lowest_cn0_offset(sims, mode: str, lo: float = -24.0, hi: float = 0.0, tol: float = 0.5, **kw) -> float:
     """Most negative C/N0 offset (dB, applied to every satellite's link budget) at which
-    ``mode`` keeps lock for every simulation (bisection; NaN if it fails at ``hi``)."""
-    f = lambda d: _kept(sims, DeepConfig(mode=mode, cn0_offset_db=float(d), **kw))
+    ``mode`` (a variant label, :func:`variant_kw`) keeps lock for every simulation
+    (bisection; NaN if it fails at ``hi``, ``lo`` if it never fails)."""
+    kw = {**variant_kw(mode), **kw}
+    f = lambda d: _kept(sims, DeepConfig(cn0_offset_db=float(d), **kw))
     if not f(hi):
         return float("nan")
     if f(lo):
@@ -100,40 +112,45 @@ def dynamics_study(sc, n_seeds: int = 3, base_seed: int = 7, t_end: float = 150.
     return out, hist
 
 
+THRESHOLD_VARIANTS = ("unaided", "aided", "vector", "ultra", "ultra-known")
+
+
 def threshold_study(sc, n_seeds: int = 3, base_seed: int = 11, t_end: float = 150.0,
-                    modes=MODES, tol: float = 0.5, unaided_bn: float = 20.0, progress=None) -> dict:
-    """Analysis (2): lowest C/N0 (offset sweep) at which each mode keeps lock on all
-    satellites over [0, t_end] for every seed; aided-over-unaided improvement in dB.
+                    modes=THRESHOLD_VARIANTS, verdicts=("truth", "detector"), p_fa: float = 1e-3,
+                    lo: float = -30.0, tol: float = 1.0, unaided_bn: float = 20.0, progress=None) -> dict:
+    """Analysis (2): lowest C/N0 (offset bisection) at which each tracking variant keeps
+    lock on all satellites over [0, t_end] for every seed, under each loss-of-lock verdict
+    (package doc): ``truth`` (true errors beyond the discriminator ranges) and ``detector``
+    (the receiver's own detectors, the code-lock power detector designed for ``p_fa`` per
+    1-s decision in every mode). Gains over unaided in dB per verdict.
 
     ``unaided_bn``: PLL bandwidth of the unaided loop, which must keep lock through the
     boost at the nominal C/N0 for the threshold to exist (the CLI passes the narrowest
-    bandwidth found by :func:`dynamics_study`); aided and vector use their defaults."""
+    bandwidth found by :func:`dynamics_study`); the other variants use their defaults.
+    ``lo``: the most negative offset searched (a variant still in lock there is reported
+    as ``<=`` it, flag ``at_search_bound``)."""
     sims = _sims(sc, _seeds(base_seed, n_seeds), t_end)
     ref = min(min_tracked_cn0(s) for s in sims)
-    off = {}
-    for m in modes:
-        kw = {"pll_bn_hz": unaided_bn} if m == "unaided" else {}
-        off[m] = lowest_cn0_offset(sims, m, tol=tol, **kw)
-        if progress:
-            progress()
-    thr = {m: ref + d for m, d in off.items()}
-    out = {"t_end_s": t_end, "n_seeds": n_seeds, "weakest_nominal_cn0_dbhz": ref,
-           "pll_bn_hz": {m: (unaided_bn if m == "unaided" else None if m == "vector" else DeepConfig(mode=m).bn_hz)
-                         for m in modes},
-           "T_s": {m: DeepConfig(mode=m).T_s for m in modes},
-           "lowest_offset_db": off, "threshold_cn0_dbhz": thr}
-    if "aided" in off and "unaided" in off:
-        out["aided_gain_db"] = off["unaided"] - off["aided"]
-    if "vector" in off and "unaided" in off:
-        out["vector_gain_db"] = off["unaided"] - off["vector"]
-    if "vector" in modes:
-        # the same sweep with the C/N0 detector's verdict ignored: how far the vector loops'
-        # true frequency and code errors stay inside the discriminator ranges
-        d = lowest_cn0_offset(sims, "vector", tol=tol, detector_losses=False)
-        out["vector_errors_only_offset_db"] = d
-        out["vector_errors_only_cn0_dbhz"] = ref + d
-        if progress:
-            progress()
+    cfg = {m: DeepConfig(**variant_kw(m), p_fa=p_fa, **({"pll_bn_hz": unaided_bn} if m == "unaided" else {}))
+           for m in modes}
+    out = {"t_end_s": t_end, "n_seeds": n_seeds, "weakest_nominal_cn0_dbhz": ref, "p_fa_per_decision": p_fa,
+           "detector_window_s": 1.0, "search_bound_offset_db": lo,
+           "pll_bn_hz": {m: (None if m == "vector" else c.bn_hz) for m, c in cfg.items()},
+           "T_s": {m: c.T_s for m, c in cfg.items()},
+           "detector_threshold_dbhz": {m: c.detector_threshold_dbhz for m, c in cfg.items()},
+           "verdicts": {}}
+    for v in verdicts:
+        off = {}
+        for m in modes:
+            kw = {"pll_bn_hz": unaided_bn} if m == "unaided" else {}
+            off[m] = lowest_cn0_offset(sims, m, lo=lo, tol=tol, verdict=v, p_fa=p_fa, **kw)
+            if progress:
+                progress()
+        res = {"lowest_offset_db": off, "threshold_cn0_dbhz": {m: ref + d for m, d in off.items()},
+               "at_search_bound": {m: bool(d <= lo + 1e-9) for m, d in off.items()}}
+        if "unaided" in off:
+            res["gain_over_unaided_db"] = {m: off["unaided"] - d for m, d in off.items()}
+        out["verdicts"][v] = res
     return out
 
 

@@ -41,16 +41,28 @@ def phase_error_figure(hist: dict, path: Path) -> Path:
 
 
 def threshold_figure(thr: dict, path: Path) -> Path:
-    """Bar chart of the lowest C/N0 keeping lock per mode."""
+    """Grouped bars: weakest tracked C/N0 at threshold per variant, one bar per loss-of-lock
+    verdict (truth, detector); the power detector's design threshold as a tick."""
     plt = _plt()
-    modes = list(thr["threshold_cn0_dbhz"])
-    vals = [thr["threshold_cn0_dbhz"][m] for m in modes]
-    fig, ax = plt.subplots(figsize=(5, 3.5))
-    ax.bar(modes, vals, color=["tab:red", "tab:blue", "tab:green"][:len(modes)])
-    for i, v in enumerate(vals):
-        ax.text(i, v + 0.3, f"{v:.1f}", ha="center")
+    vs = list(thr["T_s"])
+    verdicts = list(thr["verdicts"])
+    x = np.arange(len(vs))
+    w = 0.8 / max(1, len(verdicts))
+    fig, ax = plt.subplots(figsize=(7, 3.8))
+    for k, v in enumerate(verdicts):
+        vals = [thr["verdicts"][v]["threshold_cn0_dbhz"][m] for m in vs]
+        ax.bar(x + (k - 0.5 * (len(verdicts) - 1)) * w, vals, w, label=f"loss of lock from {v}")
+        for i, val in enumerate(vals):
+            if np.isfinite(val):
+                lo = thr["verdicts"][v]["at_search_bound"][vs[i]]
+                ax.text(x[i] + (k - 0.5 * (len(verdicts) - 1)) * w, val + 0.3, ("<=" if lo else "") + f"{val:.1f}",
+                        ha="center", fontsize=7)
+    ax.plot(x, [thr["detector_threshold_dbhz"][m] for m in vs], "k_", ms=18,
+            label=f"power-detector threshold (p_fa {thr['p_fa_per_decision']:g}/s)")
+    ax.set_xticks(x, vs)
     ax.set_ylabel("weakest tracked C/N0 at threshold (dB-Hz)")
     ax.set_title(f"tracking threshold, 0-{thr['t_end_s']:.0f} s, {thr['n_seeds']} seeds")
+    ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -1,0 +1,67 @@
+"""Loss of lock from truth vs from the detectors; ultra-tight mode; table resampling."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from deepnav import deep
+from deepnav.scenarios.config import load_scenario
+from deepnav.tracking.detectors import power_detector_threshold_dbhz
+
+
+@pytest.fixture(scope="module")
+def sim10():
+    return deep.simulate_deep(load_scenario("paper"), 1, t_end=10.0)
+
+
+def test_mode_parameters():
+    u = deep.DeepConfig(mode="ultra")
+    assert u.T_s == 0.02 and u.rate_hz == 50.0 and u.pullin_hz == pytest.approx(5.0)
+    assert deep.loop_config(u).pll_disc == "costas" and u.pullin_cyc == 0.25
+    k = deep.DeepConfig(mode="ultra", wipeoff="known", p_fa=1e-3)
+    assert deep.loop_config(k).pll_disc == "pilot" and k.pullin_cyc == 0.5
+    assert deep.loop_config(k).cn0_estimator == "power"
+    assert k.detector_threshold_dbhz == pytest.approx(power_detector_threshold_dbhz(0.02, 1.0, 1e-3))
+    assert deep.DeepConfig(mode="aided").rate_hz == 100.0 and deep.DeepConfig().detector_threshold_dbhz == 20.0
+    assert not deep.loop_config(deep.DeepConfig(verdict="truth")).reacquire
+    with pytest.raises(ValueError):
+        deep.DeepConfig(verdict="bogus")
+    with pytest.raises(ValueError):
+        deep.DeepConfig(mode="ultra", wipeoff="maybe")
+    assert deep.variant_kw("ultra-known") == {"mode": "ultra", "wipeoff": "known"}
+
+
+def test_resample_table_is_every_other_epoch(sim10):
+    tb = sim10.table
+    t50 = deep.resample_table(tb, 50.0)
+    assert t50.rate_hz == 50.0 and t50.n_epochs == (tb.n_epochs + 1) // 2
+    np.testing.assert_array_equal(t50.pr_phase, tb.pr_phase[::2])
+    np.testing.assert_array_equal(t50.visible, tb.visible[::2])
+    assert deep.resample_table(tb, 100.0) is tb
+    with pytest.raises(ValueError):
+        deep.resample_table(tb, 30.0)
+
+
+@pytest.mark.parametrize("wipeoff", ["known", "estimated"])
+def test_ultra_tracks_at_nominal(sim10, wipeoff):
+    r = deep.run_deep(sim10, deep.DeepConfig(mode="ultra", wipeoff=wipeoff, verdict="truth", p_fa=1e-3), seed=3)
+    assert r.lock_kept and r.n_slips == 0 and r.n_reacq == 0
+    assert r.t[1] - r.t[0] == pytest.approx(0.02)                # 50-Hz epochs
+    d = r.dphi_cyc[r.t > 6.0].astype(float)                      # after the reference is taken
+    assert np.isfinite(d).any()
+    assert np.sqrt(np.nanmean(d ** 2)) * 360 < 10.0              # 3-4 deg (oscillator + aiding), not a slip
+    assert np.abs(r.errors["vel"][-1]).max() < 0.05
+
+
+def test_truth_and_detector_verdicts_separate(sim10):
+    """Far below threshold the true phase errors leave the discriminator range (truth) and the
+    designed power detector (13.9-15.3 dB-Hz) sees no signal at ~8 dB-Hz (detector); each
+    verdict counts only its own events."""
+    kw = dict(mode="aided", cn0_offset_db=-30.0, p_fa=1e-3)
+    rt = deep.run_deep(sim10, deep.DeepConfig(verdict="truth", stop_on_loss=True, **kw), seed=1)
+    assert not rt.lock_kept and rt.n_slips >= 1
+    rd = deep.run_deep(sim10, deep.DeepConfig(verdict="detector", stop_on_loss=True, **kw), seed=1)
+    assert not rd.lock_kept and rd.n_reacq >= 1
+    # at nominal C/N0 neither verdict reports a loss
+    for v in ("truth", "detector"):
+        assert deep.run_deep(sim10, deep.DeepConfig(mode="aided", verdict=v, p_fa=1e-3, record=False), seed=1).lock_kept
