@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 import os
 
-__all__ = ["check_ranges", "check_parallel_memory", "run_memory_bytes", "available_memory_bytes",
+__all__ = ["RANGES", "DYNAMIC_HI", "rule_text", "check_ranges", "check_parallel_memory", "run_memory_bytes", "available_memory_bytes",
            "BYTES_PER_IMU_SAMPLE", "BYTES_PER_GNSS_EPOCH", "SECONDS_PER_SAMPLE", "MAX_RUN_SECONDS"]
 
 # measured on the paper preset (peak RSS of simulate + estimate): 60 s vs 240 s at 200 Hz with
@@ -65,26 +65,84 @@ def _fmt_bytes(b: float) -> str:
     return f"{b / 1e3:.3g} kB"
 
 
+_INF = math.inf
+# (table, key) -> (lo, hi, lo_open, unit of the bounds, SI): the value ranges of the scenario
+# language, read by check_ranges and by deepnav.scenarios.schema (docs/config.md, --keys).
+# Tables named "x[]" are arrays of tables. hi of ("gnss", "rate") is DYNAMIC_HI's key.
+RANGES: dict[tuple[str, str], tuple[float, float, bool, str]] = {
+    ("scenario", "seed"): (0, _INF, False, ""),
+    ("scenario", "duration"): (0.0, _INF, True, "s"),
+    ("trajectory", "rate"): (0.0, _INF, True, "Hz"),
+    **{("imu", k): (0.0, 1e6, False, "") for k in (
+        "accel_bias", "accel_sf", "accel_misalign", "accel_k2", "gyro_drift", "gyro_sf", "gyro_misalign",
+        "arw", "vrw", "gyro_bi_sigma", "accel_bi_sigma", "gyro_quantum", "accel_quantum")},
+    ("imu", "gyro_bi_tau"): (0.0, 1e12, True, "s"),
+    ("imu", "accel_bi_tau"): (0.0, 1e12, True, "s"),
+    ("gnss", "rate"): (0.0, _INF, True, "Hz"),
+    ("gnss", "pr_sigma_m"): (1e-3, 1e5, False, "m"),
+    ("gnss", "prr_sigma_m_s"): (1e-5, 1e3, False, "m/s"),
+    ("gnss", "el_mask"): (-math.pi / 2, math.pi / 2, False, "rad"),
+    ("gnss", "fov_half_angle"): (0.0, math.pi, True, "rad"),
+    ("gnss", "atmosphere_margin_m"): (0.0, 1e8, False, "m"),
+    **{("gnss", k): (0.0, 1e5, False, "m") for k in (
+        "sat_clock_sigma_m", "orbit_sigma_rac_m", "multipath_sigma0_m", "multipath_sigma90_m")},
+    ("gnss", "multipath_tau_s"): (0.0, 1e9, True, "s"),
+    ("filter", "pos_sigma"): (1e-4, 1e8, False, "m"),
+    ("filter", "vel_sigma"): (1e-6, 1e5, False, "m/s"),
+    ("filter", "att_sigma"): (1e-9, math.pi, False, "rad"),
+    ("filter", "clk_sigma"): (1e-6, 1e9, False, ""),
+    ("filter", "gate"): (0.0, 1e12, False, ""),
+    ("filter", "cov_rate_hz"): (0.0, 1e5, True, "Hz"),
+    ("filter", "instrument_rw"): (0.0, 1e6, False, ""),
+    ("filter", "clk_h0"): (0.0, 1e-12, True, ""),
+    ("filter", "clk_hm2"): (0.0, 1e-12, False, ""),
+    ("filter", "isb_sigma"): (1e-6, 1e9, False, ""),
+    ("filter", "zupt_sigma"): (1e-9, 1e3, False, ""),
+    ("filter", "zaru_sigma"): (1e-12, 1.0, False, ""),
+    ("filter", "nhc_sigma"): (1e-9, 1e3, False, ""),
+    ("filter", "isb_rw"): (0.0, 1e9, False, ""),
+    ("events.outage[]", "start"): (0.0, _INF, False, "s"),
+    ("events.outage[]", "duration"): (0.0, _INF, True, "s"),
+    ("events.few_satellites[]", "start"): (0.0, _INF, False, "s"),
+    ("events.few_satellites[]", "duration"): (0.0, _INF, True, "s"),
+    ("events.few_satellites[]", "count"): (1, _INF, False, ""),
+    ("montecarlo", "runs"): (1, _INF, False, ""),
+    ("montecarlo", "workers"): (1, _INF, False, ""),
+}
+# an upper bound that is another key's value: (table, key) -> (table, key)
+DYNAMIC_HI = {("gnss", "rate"): ("trajectory", "rate")}
+
+
+def rule_text(lo, hi, lo_open: bool, unit: str = "", hi_text: str | None = None) -> str:
+    """Human form of a range: ``finite and in [lo, hi] unit`` or ``finite and >= lo unit``."""
+    u = f" {unit}" if unit else ""
+    if hi_text is not None:
+        return f"finite and in {'(' if lo_open else '['}{lo:g}, {hi_text}]{u}"
+    if hi == _INF:
+        return f"finite and {'>' if lo_open else '>='} {lo:g}{u}"
+    return f"finite and in {'(' if lo_open else '['}{lo:g}, {hi:g}]{u}"
+
+
 def check_ranges(sc, where: str) -> None:
     from .config import ScenarioError
 
-    def need(ok: bool, table: str, key: str, value, rule: str):
-        if not ok:
-            raise ScenarioError(f"{where} [{table}]: key '{key}' must be {rule}, got {value!r}")
-
     def finite(v):
-        return isinstance(v, (int, float)) and math.isfinite(v)
+        return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
-    def in_range(table, key, v, lo, hi, lo_open=False, unit=""):
-        vals = v if isinstance(v, tuple) else (v,)
-        for x in vals:
-            ok = finite(x) and (x > lo if lo_open else x >= lo) and x <= hi
-            need(ok, table, key, v, f"finite and in {'(' if lo_open else '['}{lo:g}, {hi:g}]{unit}")
+    def check(table, key, v, label=None, hi_override=None):
+        lo, hi, lo_open, unit = RANGES[(table, key)]
+        if hi_override is not None:
+            hi = hi_override
+        for x in (v if isinstance(v, tuple) else (v,)):
+            if not (finite(x) and (x > lo if lo_open else x >= lo) and x <= hi):
+                extra = " (use [[events.outage]] for no satellite)" if key == "count" else ""
+                raise ScenarioError(f"{where} [{label or table}]: key '{key}' must be "
+                                    f"{rule_text(lo, hi, lo_open, unit)}{extra}, got {v!r}")
 
     # ------------------------------------------------------------------ size and time
-    need(sc.seed >= 0, "scenario", "seed", sc.seed, "a non-negative integer")
-    need(finite(sc.duration) and sc.duration > 0, "scenario", "duration", sc.duration, "finite and > 0")
-    need(finite(sc.imu_rate) and sc.imu_rate > 0, "trajectory", "rate", sc.imu_rate, "finite and > 0")
+    check("scenario", "seed", sc.seed)
+    check("scenario", "duration", sc.duration)
+    check("trajectory", "rate", sc.imu_rate)
     dur = max(sc.duration, getattr(sc.ballistic, "duration", 0.0) or 0.0)
     n_imu = dur * sc.imu_rate
     need_b = run_memory_bytes(sc)
@@ -100,55 +158,28 @@ def check_ranges(sc, where: str) -> None:
             f"{where} [scenario]: key 'duration' x [trajectory] 'rate': {n_imu:.3g} IMU samples would take "
             f"about {t_est / 3600:.3g} h to simulate and filter (limit {MAX_RUN_SECONDS / 3600:g} h)")
 
-    # ------------------------------------------------------------------ [imu]
-    im = sc.imu
-    for k in ("accel_bias", "accel_sf", "accel_misalign", "accel_k2", "gyro_drift", "gyro_sf", "gyro_misalign",
-              "arw", "vrw", "gyro_bi_sigma", "accel_bi_sigma", "gyro_quantum", "accel_quantum"):
-        in_range("imu", k, getattr(im, k), 0.0, 1e6)
-    for k in ("gyro_bi_tau", "accel_bi_tau"):
-        in_range("imu", k, getattr(im, k), 0.0, 1e12, lo_open=True, unit=" s")
-
-    # ------------------------------------------------------------------ [gnss]
+    # ------------------------------------------------------------------ [imu] [gnss] [filter]
     g, e = sc.gnss, sc.gnss.errors
-    in_range("gnss", "rate", g.rate, 0.0, sc.imu_rate, lo_open=True, unit=" Hz")
-    in_range("gnss", "pr_sigma_m", e.pr_sigma_m, 1e-3, 1e5, unit=" m")
-    in_range("gnss", "prr_sigma_m_s", e.prr_sigma_m_s, 1e-5, 1e3, unit=" m/s")
-    in_range("gnss", "el_mask", g.el_mask, -math.pi / 2, math.pi / 2, unit=" rad")
-    in_range("gnss", "fov_half_angle", g.fov_half_angle, 0.0, math.pi, lo_open=True, unit=" rad")
-    in_range("gnss", "atmosphere_margin_m", g.atmosphere_margin_m, 0.0, 1e8, unit=" m")
-    for k in ("sat_clock_sigma_m", "orbit_sigma_rac_m", "multipath_sigma0_m", "multipath_sigma90_m"):
-        in_range("gnss", k, getattr(e, k), 0.0, 1e5, unit=" m")
-    in_range("gnss", "multipath_tau_s", e.multipath_tau_s, 0.0, 1e9, lo_open=True, unit=" s")
-
-    # ------------------------------------------------------------------ [filter]
-    f = sc.filter
-    in_range("filter", "pos_sigma", f.pos_sigma, 1e-4, 1e8, unit=" m")
-    in_range("filter", "vel_sigma", f.vel_sigma, 1e-6, 1e5, unit=" m/s")
-    in_range("filter", "att_sigma", f.att_sigma, 1e-9, math.pi, unit=" rad")
-    in_range("filter", "clk_sigma", f.clk_sigma, 1e-6, 1e9)
-    in_range("filter", "gate", f.gate, 0.0, 1e12)
-    in_range("filter", "cov_rate_hz", f.cov_rate_hz, 0.0, 1e5, lo_open=True, unit=" Hz")
-    in_range("filter", "instrument_rw", f.instrument_rw, 0.0, 1e6)
-    in_range("filter", "clk_h0", f.clk_h0, 0.0, 1e-12, lo_open=True)
-    in_range("filter", "clk_hm2", f.clk_hm2, 0.0, 1e-12)
-    for k, lo, hi in (("isb_sigma", 1e-6, 1e9), ("zupt_sigma", 1e-9, 1e3), ("zaru_sigma", 1e-12, 1.0),
-                      ("nhc_sigma", 1e-9, 1e3)):
-        if hasattr(f, k):
-            in_range("filter", k, getattr(f, k), lo, hi)
-    if hasattr(f, "isb_rw"):
-        in_range("filter", "isb_rw", f.isb_rw, 0.0, 1e9)
+    objs = {"imu": (sc.imu,), "gnss": (g, e), "filter": (sc.filter,)}
+    for (table, key) in RANGES:
+        if table not in objs:
+            continue
+        obj = next((o for o in objs[table] if hasattr(o, key)), None)
+        if obj is None:                 # a key of an optional engine feature absent here
+            continue
+        check(table, key, getattr(obj, key), hi_override=sc.imu_rate if (table, key) in DYNAMIC_HI else None)
 
     # ------------------------------------------------------------------ events, Monte Carlo
     for name, lst in (("outage", sc.outages), ("few_satellites", sc.few_satellites)):
         for i, w in enumerate(lst):
             t = f"events.{name}][{i}"
             # an event after the end of a shortened flight is harmless (nothing happens)
-            need(finite(w.start) and w.start >= 0, t, "start", w.start, "finite and >= 0 s")
-            need(finite(w.duration) and w.duration > 0, t, "duration", w.duration, "finite and > 0 s")
+            check(f"events.{name}[]", "start", w.start, t)
+            check(f"events.{name}[]", "duration", w.duration, t)
             if name == "few_satellites":
-                need(w.count >= 1, t, "count", w.count, ">= 1 (use [[events.outage]] for no satellite)")
-    need(sc.mc_runs >= 1, "montecarlo", "runs", sc.mc_runs, ">= 1")
-    need(sc.mc_workers >= 1, "montecarlo", "workers", sc.mc_workers, ">= 1")
+                check(f"events.{name}[]", "count", w.count, t)
+    check("montecarlo", "runs", sc.mc_runs)
+    check("montecarlo", "workers", sc.mc_workers)
 
 
 def run_memory_bytes(sc) -> float:
