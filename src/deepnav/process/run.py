@@ -163,7 +163,8 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
         info["integrity"]["events"] = ev
         info["integrity"]["n_divergence"] = sum(e["kind"] == "divergence" for e in ev)
     info["integrity"]["n_reinit"] = int(len(reinit))
-    info["integrity"]["reinit_t_s"] = (reinit * T).tolist()
+    info["integrity"]["reinit_t_s"] = (reinit * T).tolist()      # engine time k T (as the events' t)
+    info["integrity"]["reinit_k"] = reinit.tolist()                # engine sample indices
     qual_sm = None
     if sm is not None:
         from ..estimation.integrity import epoch_stats
