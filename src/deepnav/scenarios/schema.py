@@ -1,0 +1,293 @@
+"""One schema of both configuration languages: scenario files and processing configs.
+
+Every key a loader accepts is one :class:`Key` row: language, section, name, type, unit
+(dimension and default unit: a bare number is read in it; ``"<number> <unit>"`` strings
+take any unit of the dimension, :mod:`deepnav.scenarios.units`), default, range (SI, as
+checked after loading), choices, aliases and a one-line meaning.
+
+Nothing the loaders already know is written twice: the keys, types and defaults are
+read from the loaders' own tables and dataclasses (:data:`deepnav.scenarios.config.KEY_UNITS`,
+the scenario domain dataclasses, ``deepnav.process.config._SPEC`` / ``_CHOICES`` and its
+dataclasses), the ranges from :data:`deepnav.scenarios.ranges.RANGES` and
+:data:`deepnav.process.ranges.RANGES`. Only the meanings (:mod:`deepnav.scenarios.schema_text`)
+and the few keys the scenario loader handles by hand (``[scenario]``, ``[trajectory]``,
+``grade``, ``mode``, ``layout``, ``blocks``, events, ``[montecarlo]``, segments) are listed
+here. ``tests/scenarios/test_schema.py`` probes both loaders for every key they accept
+and fails on any difference, on a key without a meaning, and when ``docs/config.md`` is
+not what :func:`markdown` writes.
+
+``python -m deepnav.scenarios.schema --write docs/config.md`` regenerates the page;
+``deepnav scenarios --keys`` prints the same rows.
+"""
+from __future__ import annotations
+
+import dataclasses
+import datetime as _dt
+import sys
+from dataclasses import dataclass
+
+__all__ = ["Key", "scenario_keys", "process_keys", "all_keys", "markdown"]
+
+SCENARIO, PROCESS = "scenario", "process"
+
+
+@dataclass(frozen=True)
+class Key:
+    language: str           # "scenario" | "process"
+    section: str            # TOML table; "x[]" an array of tables; "" the top level
+    name: str
+    type: str
+    dimension: str = ""     # "" = no unit
+    unit: str = ""          # default unit of a bare number
+    default: str = ""
+    range: str = ""
+    choices: tuple = ()
+    aliases: tuple = ()
+    meaning: str = ""
+
+    @property
+    def path(self) -> str:
+        return f"{self.section}.{self.name}" if self.section else self.name
+
+
+# ----------------------------------------------------------------------------- rendering
+def _num(x) -> str:
+    if isinstance(x, bool):
+        return "true" if x else "false"
+    if isinstance(x, int):
+        return str(x)
+    return f"{x:.6g}"
+
+
+def _default(v, units) -> str:
+    """Default shown in the key's default unit (the loaders hold SI)."""
+    from .units import UNITS
+    if v is dataclasses.MISSING:
+        return "required"
+    if v is None:
+        return "none"
+    if isinstance(v, _dt.datetime):
+        return v.isoformat()
+    if isinstance(v, str):
+        return f'"{v}"'
+    if isinstance(v, bool):
+        return _num(v)
+    scale = UNITS[units[0]][units[1]] if units else 1.0
+    if isinstance(v, (tuple, list)) and v and dataclasses.is_dataclass(v[0]):
+        return f"{len(v)} tables"
+    if isinstance(v, (tuple, list)):
+        return "[" + ", ".join(_default(x, units) if not isinstance(x, (int, float)) or isinstance(x, bool)
+                               else _num(x / scale if units else x) for x in v) + "]"
+    if isinstance(v, (int, float)):
+        return _num(v / scale) if units else _num(v)
+    return type(v).__name__
+
+
+def _type(v, units, n=None) -> str:
+    if units:
+        if isinstance(v, tuple) or n:
+            return f"list of {n or len(v)} quantities"
+        return "quantity"
+    if isinstance(v, bool):
+        return "boolean"
+    if isinstance(v, int):
+        return "integer"
+    if isinstance(v, float):
+        return "number"
+    if isinstance(v, str):
+        return "string"
+    if isinstance(v, tuple):
+        return f"list of {len(v)}" if v else "list"
+    if v is None:
+        return "list or omitted"
+    return "table"
+
+
+def _range(table: dict, sec: str, key: str, dynamic: dict | None = None) -> str:
+    from .ranges import rule_text
+    r = table.get((sec, key))
+    if r is None:
+        return ""
+    lo, hi, lo_open, unit = r
+    dyn = (dynamic or {}).get((sec, key))
+    return rule_text(lo, hi, lo_open, unit, f"[{dyn[0]}] {dyn[1]}" if dyn else None)
+
+
+# ----------------------------------------------------------------------------- scenario language
+def _fields(obj_or_cls):
+    return [(f.name, getattr(obj_or_cls, f.name) if not isinstance(obj_or_cls, type) else
+             (f.default if f.default is not dataclasses.MISSING else
+              (f.default_factory() if f.default_factory is not dataclasses.MISSING else dataclasses.MISSING)))
+            for f in dataclasses.fields(obj_or_cls)]
+
+
+def scenario_keys() -> list[Key]:
+    from ..estimation.engine import FilterConfig
+    from ..estimation.layout import LAYOUT_PRESETS
+    from ..gnss.observables import GnssErrorConfig
+    from ..imu.grades import IMU_GRADES
+    from ..trajectory import segments as S
+    from ..trajectory.ballistic import AngleStep, BallisticParams, Stage
+    from . import ranges as R
+    from .config import KEY_UNITS, GnssSetup
+    from .schema_text import ALIASES, MEANINGS
+
+    rows: list[Key] = []
+
+    def add(sec, name, v, unit_table=None, choices=(), type_=None, rsec=None):
+        units = KEY_UNITS.get(unit_table, {}).get(name) if unit_table else None
+        if units and units[0] == "number" and not units[1]:
+            units = None        # dimensionless without units: a plain number
+        t = type_ or _type(v if v is not dataclasses.MISSING else (0.0 if units else None), units)
+        rows.append(Key(SCENARIO, sec, name, t, units[0] if units else "", units[1] if units else "",
+                        _default(v, units), _range(R.RANGES, rsec or sec, name, R.DYNAMIC_HI), tuple(choices),
+                        ALIASES.get((SCENARIO, sec, name), ()), MEANINGS.get((SCENARIO, sec, name), "")))
+
+    add("", "extends", None, type_="string (preset name or file path)", choices=())
+    for k, v in (("name", "custom"), ("description", ""), ("seed", 1), ("duration", 800.0)):
+        add("scenario", k, v, "scenario")
+    add("trajectory", "kind", "ballistic", choices=("ballistic", "segments", "file"))
+    add("trajectory", "rate", 200.0, "trajectory")
+    add("trajectory", "ballistic", None, type_="table")
+    add("trajectory", "segments", None, type_="table")
+    add("trajectory", "file", None, type_="path")
+    nested = {"stages": ("trajectory.ballistic.stages[]", Stage, "stage")}
+    for ax in ("pitch", "yaw", "roll"):
+        nested[f"{ax}_steps"] = (f"trajectory.ballistic.{ax}_steps[]", AngleStep, "angle_step")
+    for k, v in _fields(BallisticParams()):
+        add("trajectory.ballistic", k, v, "ballistic", type_="array of tables" if k in nested else None)
+    for sec, cls, ut in nested.values():
+        for k, v in _fields(cls):
+            add(sec, k, v, ut)
+    seg = "trajectory.segments"
+    for k, v in (("lat0", dataclasses.MISSING), ("lon0", dataclasses.MISSING), ("h0", 0.0), ("heading0", 0.0),
+                 ("speed0", 0.0)):
+        add(seg, k, v, "segments", type_="quantity")
+    add(seg, "bank", "coordinated", choices=("coordinated", "none"))
+    add(seg, "legs", dataclasses.MISSING, type_="array of tables")
+    kinds = {"straight": S.Straight, "accelerate": S.Accelerate, "turn": S.Turn, "climb": S.Climb,
+             "maneuver": S.Maneuver, "walk": S.Walk}
+    add(f"{seg}.legs[]", "type", dataclasses.MISSING, type_="string", choices=tuple(kinds))
+    for typ, cls in kinds.items():
+        for k, v in _fields(cls):
+            u = KEY_UNITS["leg"].get(k)
+            add(f"{seg}.legs[type={typ}]", k, v, "leg", type_=("quantity" if u else "number")
+                + (" or omitted" if v is None else ""))
+    add("imu", "grade", "paper", choices=tuple(IMU_GRADES))
+    for k, v in _fields(IMU_GRADES["paper"]):
+        if k != "rate_hz":
+            add("imu", k, v, "imu")
+    for k, v in _fields(GnssSetup()):
+        if k == "errors":
+            continue
+        ch = {"clock": ("tcxo", "ocxo", "rubidium", "off")}.get(k, ())
+        add("gnss", k, v, "gnss", choices=ch, type_="date-time (GPST)" if k == "start" else
+            ("string (\"embedded\" or a RINEX nav path)" if k == "source" else None))
+    for k, v in _fields(GnssErrorConfig()):
+        if k != "clock":
+            add("gnss", k, v, "gnss")
+    add("filter", "mode", "tight", choices=("tight", "loose", "none"))
+    add("filter", "layout", "paper38", choices=tuple(LAYOUT_PRESETS))
+    add("filter", "blocks", None, type_="list of block names (instead of layout)")
+    for k, v in _fields(FilterConfig()):
+        if k != "layout":
+            add("filter", k, v, "filter")
+    for ev in ("outage", "few_satellites"):
+        for k in ("start", "duration"):
+            add(f"events.{ev}[]", k, dataclasses.MISSING, "event", type_="quantity")
+    add("events.few_satellites[]", "count", dataclasses.MISSING, type_="integer")
+    add("montecarlo", "runs", 20)
+    add("montecarlo", "workers", 2)
+    return rows
+
+
+# ----------------------------------------------------------------------------- process language
+_PTYPE = {"str": "string", "path": "path", "col": "column name or index", "bool": "boolean", "int": "integer",
+          "float": "number", "pairs": "list of [start, end] pairs", "strlist": "list of strings"}
+
+
+def process_keys() -> list[Key]:
+    from ..io.imu_readers import ImuLayout
+    from ..process import config as C
+    from ..process import ranges as R
+    from .schema_text import ALIASES, MEANINGS
+    defaults = {"run": dict(_fields(C.ProcessConfig)), "imu": dict(_fields(C.ImuSource)),
+                "imu.layout": dict(_fields(ImuLayout)), "gnss": dict(_fields(C.GnssSource)),
+                "init": dict(_fields(C.InitConfig)), "filter": dict(_fields(C.FilterSettings)),
+                "outage": dict(_fields(C.OutageConfig))}
+    defaults["run"]["name"] = "<config file stem>"
+    rows = []
+    for sec, spec in C._SPEC.items():
+        for k, sp in spec.items():
+            kind = sp[0]
+            units = (kind, sp[1]) if kind not in _PTYPE else None
+            n = sp[2] if len(sp) == 3 else None
+            if units:
+                t = f"list of {n} quantities" if n else "quantity"
+            else:
+                t = _PTYPE[kind] if not n else f"list of {n} {_PTYPE[kind]}s"
+            v = defaults[sec].get(k, dataclasses.MISSING)
+            d = v if isinstance(v, str) and v.startswith("<") else _default(v, units)
+            rows.append(Key(PROCESS, sec, k, t, units[0] if units else "", units[1] if units else "", d,
+                            _range(R.RANGES, sec, k), tuple(C._CHOICES.get((sec, k), ())),
+                            ALIASES.get((PROCESS, sec, k), ()), MEANINGS.get((PROCESS, sec, k), "")))
+    return rows
+
+
+def all_keys() -> list[Key]:
+    return scenario_keys() + process_keys()
+
+
+# ----------------------------------------------------------------------------- docs
+def _cell(s: str) -> str:
+    return s.replace("|", "\\|") if s else "-"
+
+
+def markdown() -> str:
+    out = ["# Configuration keys", "",
+           "<!-- generated by `python -m deepnav.scenarios.schema --write docs/config.md`: do not edit -->", "",
+           "Two languages, one unit system: **scenario files** (`deepnav simulate`, `estimate`, `montecarlo`; "
+           "TOML, `extends = \"paper\"`) and **processing configs** (`deepnav process`). A quantity is a number "
+           "in the key's *unit* or a string `\"<number> <unit>\"` with any unit of its dimension "
+           "(`\"40 arcmin\"`, `\"2e-4 g0\"`, `\"0.1 deg/h\"`; table below). *Range* is checked after "
+           "loading, in SI (rad, m, s, Hz); an unknown key, a wrong type or unit, or a value out of range "
+           "is an error naming the file and the key. `[x[]]` is an array of tables (`[[x]]`).", ""]
+    from .units import UNITS
+    out += ["| dimension | units (first: SI) |", "|---|---|"]
+    for dim, table in UNITS.items():
+        out.append(f"| {dim} | {', '.join(f'`{u}`' if u else '(none)' for u in table)} |")
+    for lang, rows, title in ((SCENARIO, scenario_keys(), "Scenario files"),
+                              (PROCESS, process_keys(), "Processing configs")):
+        out += ["", f"## {title}", ""]
+        sec = None
+        for r in rows:
+            if r.section != sec:
+                sec = r.section
+                out += ["", f"### `[{sec}]`" if sec else "### top level", "",
+                        "| key | type | unit | default | range | meaning |", "|---|---|---|---|---|---|"]
+            t = r.type + (": " + ", ".join(f"`{c}`" for c in r.choices) if r.choices else "")
+            m = r.meaning + (f" Alias: {', '.join(f'`{a}`' for a in r.aliases)}." if r.aliases else "")
+            u = f"`{r.unit}` ({r.dimension})" if r.unit else (f"({r.dimension})" if r.dimension else "")
+            out.append(f"| `{r.name}` | {_cell(t)} | {_cell(u)} | "
+                       f"{_cell(r.default)} | {_cell(r.range)} | {_cell(m)} |")
+    return "\n".join(out) + "\n"
+
+
+def _main(argv: list[str]) -> int:
+    if len(argv) == 2 and argv[0] in ("--write", "--check"):
+        from pathlib import Path
+        text = markdown()
+        p = Path(argv[1])
+        if argv[0] == "--write":
+            p.write_text(text, encoding="utf-8")
+            return 0
+        ok = p.is_file() and p.read_text(encoding="utf-8") == text
+        print(f"{p}: {'up to date' if ok else 'differs from the schema (run --write)'}")
+        return 0 if ok else 1
+    print("usage: python -m deepnav.scenarios.schema --write|--check docs/config.md", file=sys.stderr)
+    return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(_main(sys.argv[1:]))
+

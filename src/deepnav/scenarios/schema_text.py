@@ -1,0 +1,2 @@
+MEANINGS = {}
+ALIASES = {}
