@@ -29,6 +29,12 @@ def _expected_sigmas(res, rows):
     spp = res.spp
     if hasattr(spp, "sig_h"):
         return spp.sig_h[rows], spp.sig_u[rows]
+    if "signals" in getattr(spp, "meta", {}) and spp.cov_x is not None:
+        # real receiver (process.gnss_input): the SPP's own covariance from its actual weights
+        # (C/N0, receiver sigmas, model terms), ENU; pr_sigma x DOP is not its scatter there
+        c = _enu_of(spp.r_e[rows])
+        cv = np.einsum("kji,kjl,klm->kim", c, spp.cov_x[rows][:, :3, :3], c)
+        return np.sqrt((cv[:, 0, 0] + cv[:, 1, 1]) / 2), np.sqrt(cv[:, 2, 2])
     u = res.config.gnss.pr_sigma
     return spp.hdop[rows] * u / math.sqrt(2), spp.vdop[rows] * u
 
@@ -166,7 +172,7 @@ def _spp_invariant_on(res, use, t_from: float) -> dict:
     ok = spp.valid[eu] & np.all(np.isfinite(spp.r_e[eu]), 1)
     if res.withheld is not None:
         ok &= ~res.withheld
-    ok &= rec.meas_idx * res.T > t_from
+    ok &= rec.meas_idx * res.T > t_from          # the integrity events' time base (run.py: meas_idx * T)
     j = np.flatnonzero(ok)
     if j.size == 0:
         return {"mode": "none", "n": 0, "ok": True, "note": "no usable fix"}
@@ -178,7 +184,7 @@ def _spp_invariant_on(res, use, t_from: float) -> dict:
         note = "the reference is the GNSS input file itself: scatter form instead"
     elif res.reference is not None:
         ref = res.reference
-        sow = res.sow0 + rec.meas_idx[j] * res.T
+        sow = res.sow0 + rec.t_meas[j]       # actual sample times (irregular logs: not k T)
         if ref.week0 != res.week0:
             sow = sow + (res.week0 - ref.week0) * 604800.0
         m = (sow >= ref.t[0]) & (sow <= ref.t[-1])
