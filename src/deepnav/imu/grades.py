@@ -1,7 +1,14 @@
 """IMU specifications (3-sigma values of the constant errors, plus noise) and presets.
 
 Every number is SI here; the preset table converts once from the datasheet units.
-A constant error parameter is drawn as ``x ~ N(0, (spec_3sigma / 3)^2)``.
+A constant error parameter is drawn as ``x ~ N(0, (spec_3sigma / 3)^2)``; each
+3-sigma may be one number shared by the axes or per axis (3 values; 6 for the
+misalignments, order xy xz yx yz zx zy). Fixed per-axis truth values replace the
+draws (the draw is still made so the random streams do not shift):
+``fixed_accel_bias`` / ``fixed_gyro_bias`` (3,), ``fixed_accel_matrix`` /
+``fixed_gyro_matrix`` (9, row-major ``S + M``: scale factors on the diagonal,
+cross-couplings ``M[i, j]`` off it, Groves' ``M_a`` / ``M_g``), ``gyro_g_sens``
+(9, row-major ``G_g``, rad/s per m/s^2; truth only, no filter state).
 
 Noise model (per axis, independent)::
 
@@ -44,12 +51,35 @@ class ImuSpec:
     gyro_quantum: float = 0.0  # rad per count (0: none)
     accel_quantum: float = 0.0  # m/s per count
     rate_hz: float = 200.0
+    fixed_accel_bias: tuple | None = None     # (3,) m/s^2, replaces the draw
+    fixed_accel_matrix: tuple | None = None   # (9,) S + M row-major, -
+    fixed_gyro_bias: tuple | None = None      # (3,) rad/s
+    fixed_gyro_matrix: tuple | None = None    # (9,) E + N row-major, -
+    gyro_g_sens: tuple | None = None          # (9,) G_g row-major, rad/s / (m/s^2), truth only
+
+    def __post_init__(self):
+        for name, n in (("accel_bias", 3), ("accel_sf", 3), ("accel_misalign", 6), ("accel_k2", 3),
+                        ("gyro_drift", 3), ("gyro_sf", 3), ("gyro_misalign", 6)):
+            v = np.asarray(getattr(self, name), dtype=float)
+            if v.ndim > 1 or (v.ndim == 1 and v.size != n):
+                raise ValueError(f"ImuSpec.{name}: expected one number or {n} per-axis values, "
+                                 f"got {v.size}")
+        for name, n in (("fixed_accel_bias", 3), ("fixed_accel_matrix", 9), ("fixed_gyro_bias", 3),
+                        ("fixed_gyro_matrix", 9), ("gyro_g_sens", 9)):
+            v = getattr(self, name)
+            if v is not None and np.asarray(v, dtype=float).size != n:
+                raise ValueError(f"ImuSpec.{name}: expected {n} values"
+                                 f"{' (a 3x3 matrix)' if n == 9 else ''}, got {np.asarray(v).size}")
+            if v is not None and not np.all(np.isfinite(np.asarray(v, dtype=float))):
+                raise ValueError(f"ImuSpec.{name}: values must be finite")
 
     def sigma_vector(self) -> np.ndarray:
         """1-sigma of the 27 constant parameters, in :data:`deepnav.imu.model.PARAM_NAMES` order."""
-        a = [self.accel_bias] * 3 + [self.accel_sf] * 3 + [self.accel_misalign] * 6 + [self.accel_k2] * 3
-        g = [self.gyro_drift] * 3 + [self.gyro_sf] * 3 + [self.gyro_misalign] * 6
-        return np.array(a + g) / 3.0
+        def ax(v, n):
+            return np.broadcast_to(np.asarray(v, dtype=float), (n,))
+        return np.concatenate([ax(self.accel_bias, 3), ax(self.accel_sf, 3), ax(self.accel_misalign, 6),
+                               ax(self.accel_k2, 3), ax(self.gyro_drift, 3), ax(self.gyro_sf, 3),
+                               ax(self.gyro_misalign, 6)]) / 3.0
 
     def noiseless(self) -> "ImuSpec":
         return replace(self, arw=0.0, vrw=0.0, gyro_bi_sigma=0.0, accel_bi_sigma=0.0,
@@ -57,8 +87,26 @@ class ImuSpec:
 
 
 def draw_errors(spec: ImuSpec, rng: np.random.Generator) -> ImuErrors:
-    """Draw one IMU's constant errors from the 3-sigma specs with an explicit generator."""
-    return ImuErrors.from_vector(rng.standard_normal(27) * spec.sigma_vector())
+    """Draw one IMU's constant errors from the 3-sigma specs with an explicit generator;
+    the fixed values of the spec (module doc) then replace their draws."""
+    from .model import MISALIGN_INDEX
+    p = rng.standard_normal(27) * spec.sigma_vector()
+    if spec.fixed_accel_bias is not None:
+        p[0:3] = spec.fixed_accel_bias
+    if spec.fixed_accel_matrix is not None:
+        A = np.asarray(spec.fixed_accel_matrix, dtype=float).reshape(3, 3)
+        p[3:6] = np.diag(A)
+        p[6:12] = [A[i, j] for i, j in MISALIGN_INDEX]
+    if spec.fixed_gyro_bias is not None:
+        p[15:18] = spec.fixed_gyro_bias
+    if spec.fixed_gyro_matrix is not None:
+        A = np.asarray(spec.fixed_gyro_matrix, dtype=float).reshape(3, 3)
+        p[18:21] = np.diag(A)
+        p[21:27] = [A[i, j] for i, j in MISALIGN_INDEX]
+    err = ImuErrors.from_vector(p)
+    if spec.gyro_g_sens is not None:
+        err = replace(err, G=np.asarray(spec.gyro_g_sens, dtype=float).reshape(3, 3))
+    return err
 
 
 IMU_GRADES: dict[str, ImuSpec] = {

@@ -6,7 +6,10 @@ angular rate along the body (IMU) axes::
     accelerometer (15):  df_i = b_i + s_i f_i + sum_{j != i} m_ij f_j + k2_i f_i^2
     gyro (12):           dw_i = d_i + e_i w_i + sum_{j != i} n_ij w_j
 
-i.e. ``f_meas = f + b + (S + M) f + K2 (f o f)`` with ``S = diag(s)``, ``M`` the
+plus, on the truth side only, an optional g-dependent gyro bias ``G_g f`` (3x3, rad/s
+per m/s^2, Groves 2013 eq. 4.18: ``w_meas = w + d + (E + N) w + G_g f``); it is no
+filter parameter (``ImuErrors.G``, outside the 27-vector), i.e.
+``f_meas = f + b + (S + M) f + K2 (f o f)`` with ``S = diag(s)``, ``M`` the
 off-diagonal misalignments (``M[i, j] = m_ij``), ``K2 = diag(k2)``, and likewise
 ``w_meas = w + d + (E + N) w``. Units: ``b`` m/s^2, ``s``, ``m_ij``, ``e``, ``n_ij``
 dimensionless (rad for misalignments), ``k2`` 1/(m/s^2) (the paper quotes it per
@@ -76,6 +79,7 @@ class ImuErrors:
     d: np.ndarray        # (3,) rad/s
     e: np.ndarray        # (3,)
     n: np.ndarray        # (6,) rad
+    G: np.ndarray | None = None   # (3,3) rad/s per m/s^2, g-dependent gyro bias (truth only)
 
     @classmethod
     def zeros(cls) -> "ImuErrors":
@@ -108,11 +112,14 @@ class ImuErrors:
 
 
 def apply_errors(err: ImuErrors, dtheta, dv, T: float):
-    """Corrupt true increments with the deterministic model (module doc). ``(N,3)`` each."""
+    """Corrupt true increments with the deterministic model (module doc). ``(N,3)`` each.
+    ``dtheta_m += G dv`` when ``err.G`` is set (g-dependent gyro bias)."""
     dtheta = np.asarray(dtheta, dtype=float)
     dv = np.asarray(dv, dtype=float)
     dv_m = dv + err.b * T + dv @ err.accel_matrix.T + err.k2 * dv * dv / T
     dth_m = dtheta + err.d * T + dtheta @ err.gyro_matrix.T
+    if err.G is not None:                 # G_g f T = G_g dv (interval-mean specific force)
+        dth_m = dth_m + dv @ np.asarray(err.G, dtype=float).T
     return dth_m, dv_m
 
 

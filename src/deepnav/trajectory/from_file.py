@@ -16,6 +16,13 @@ One row per epoch, columns by name (order free, extra columns ignored):
 =================  =========================================================
 
 CSV: one header line, comma separated, ``#`` starts a comment line.
+
+Named formats (``fmt``): ``"columns"`` (default, the header above) or ``"groves"``,
+the headerless CSV of P. D. Groves' book software (*Principles of GNSS, Inertial,
+and Multisensor Integrated Navigation Systems*, 2nd ed., 2013, e.g. Profile_1.csv):
+ten columns ``t`` (s), latitude, longitude (deg), height (m), north, east, down
+velocity (m/s), roll, pitch, yaw (deg, NED). The velocity columns are not used
+(velocity comes from the position spline like any file).
 Errors name the file, the line (CSV, 1-based, counting the header) or the row
 (Parquet, 0-based) and the column.
 
@@ -103,11 +110,16 @@ def _resolve_columns(names, where):
     return found, pos
 
 
-def _read_csv(path):
+GROVES_COLUMNS = ("t", "lat_deg", "lon_deg", "h_m", "vn_m_s", "ve_m_s", "vd_m_s", "roll_deg",
+                  "pitch_deg", "yaw_deg")
+FORMATS = ("columns", "groves")
+
+
+def _read_csv(path, fmt="columns"):
     where = str(path)
     with open(path, newline="") as fh:
         rows = []
-        header = None
+        header = list(GROVES_COLUMNS) if fmt == "groves" else None
         header_line = 0
         for lineno, rec in enumerate(csv.reader(fh), start=1):
             if not rec or (rec[0].lstrip().startswith("#")) or all(not c.strip() for c in rec):
@@ -115,6 +127,12 @@ def _read_csv(path):
             if header is None:
                 header, header_line = [c.strip() for c in rec], lineno
                 continue
+            if fmt == "groves" and not rows:
+                try:
+                    float(rec[0])
+                except ValueError:
+                    raise TrajectoryFileError(f"{where}, line {lineno}: format 'groves' has no header "
+                                              f"line, got {rec[0].strip()!r} as the time") from None
             rows.append((lineno, rec))
     if header is None:
         raise TrajectoryFileError(f"{where}: empty file (no header line)")
@@ -126,8 +144,10 @@ def _read_csv(path):
     for i, (lineno, rec) in enumerate(rows):
         lines[i] = lineno
         if len(rec) != len(header):
-            raise TrajectoryFileError(f"{where}, line {lineno}: {len(rec)} fields, the header "
-                                      f"(line {header_line}) has {len(header)}")
+            raise TrajectoryFileError(
+                f"{where}, line {lineno}: {len(rec)} fields, " +
+                (f"format 'groves' has {len(header)}" if fmt == "groves"
+                 else f"the header (line {header_line}) has {len(header)}"))
         for j, c in enumerate(idx):
             s = rec[c].strip()
             try:
@@ -172,14 +192,19 @@ def _read_parquet(path):
     return data, pos, [f"row {r}" for r in range(tab.num_rows)], [found[k] for k in keys]
 
 
-def read_trajectory_table(path):
-    """Read and validate a trajectory file. Returns a dict of float arrays (file units):
+def read_trajectory_table(path, fmt: str = "columns"):
+    """Read and validate a trajectory file (``fmt``: a named format, module doc).
+    Returns a dict of float arrays (file units):
     ``t`` (s), ``r_e`` (n, 3) m (converted from geodetic if needed), ``roll_deg``,
     ``pitch_deg``, ``yaw_deg``."""
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"{path}: no such trajectory file")
-    if path.suffix.lower() in (".parquet", ".pq"):
+    if fmt not in FORMATS:
+        raise TrajectoryFileError(f"{path}: unknown trajectory format {fmt!r} (known: {', '.join(FORMATS)})")
+    if fmt == "groves":
+        data, pos, locs, cols = _read_csv(path, fmt)
+    elif path.suffix.lower() in (".parquet", ".pq"):
         data, pos, locs, cols = _read_parquet(path)
     else:
         data, pos, locs, cols = _read_csv(path)
@@ -301,7 +326,7 @@ def truth_from_table(t, r_e, roll, pitch, yaw, rate_hz=200.0, pos_sigma_m=0.0,
 
 
 def truth_from_file(path, rate_hz=200.0, pos_sigma_m=0.0, att_sigma_deg=0.0,
-                    name=None, n_nodes=4) -> Truth:
+                    name=None, n_nodes=4, fmt: str = "columns") -> Truth:
     """Truth from a CSV or Parquet trajectory file (format in the module doc).
 
     rate_hz: output grid rate, Hz (the grid starts at the first record, processing time 0,
@@ -310,7 +335,7 @@ def truth_from_file(path, rate_hz=200.0, pos_sigma_m=0.0, att_sigma_deg=0.0,
         setting the spline smoothing (0: interpolating splines).
     Raises :class:`TrajectoryFileError` (a ValueError) naming the file, line/row and column.
     """
-    tab = read_trajectory_table(path)
+    tab = read_trajectory_table(path, fmt)
     return truth_from_table(tab["t"], tab["r_e"], tab["roll_deg"] * DEG, tab["pitch_deg"] * DEG,
                             tab["yaw_deg"] * DEG, rate_hz=rate_hz, pos_sigma_m=pos_sigma_m,
                             att_sigma_deg=att_sigma_deg,
