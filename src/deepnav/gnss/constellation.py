@@ -152,3 +152,42 @@ def default_constellation(week: int, sow: float, systems: str = "GC",
         else:
             raise ValueError(f"no nominal constellation for system {s!r}; expected 'G' or 'C'")
     return NavigationData.from_records(recs, source="nominal constellation")
+
+
+# Groves (2013), book software GNSS_config of the INS/GNSS demos: 30 satellites in
+# circular orbits of radius 2.656175e7 m, inclination 55 deg, 6 planes (satellite j
+# in plane mod(j, 6)), const_delta_lambda = const_delta_t = 0.
+GROVES_R_OS_M = 2.656175e7
+GROVES_MU = 3.986004418e14          # his WGS-84 mu (GPS ephemerides use 3.986005e14)
+GROVES_N_SAT = 30
+
+
+def groves_records(week: int, sow: float, fit_interval_s: float) -> list[dict]:
+    """Groves' circular constellation as LNAV-like records with toe = (week, sow) = his t = 0.
+
+    His model (book eqs. 8.14-8.16) for satellite ``j = 1..30`` at time ``t``::
+
+        u_j(t)     = 2 pi (j - 1) / 30 + n t,   n = sqrt(mu / r^3)
+        Omega_j(t) = pi mod(j, 6) / 3 - omega_ie t          (node longitude, ECEF)
+
+    Broadcast form (e = 0, omega = 0, no harmonics): ``M0 = u_j(0)``, ``delta_n = n -
+    sqrt(GM_GPS / A^3)`` (his mu differs from the ICD's), and, since the ICD gives
+    ``Omega = Omega0 - omega_e (t_k + toe)``, ``Omega0 = Omega_j(0) + omega_e toe``.
+    """
+    n = math.sqrt(GROVES_MU / GROVES_R_OS_M ** 3)
+    n0 = math.sqrt(GM_GPS / GROVES_R_OS_M ** 3)
+    recs = []
+    for j in range(1, GROVES_N_SAT + 1):
+        u = _wrap(2.0 * math.pi * (j - 1) / GROVES_N_SAT)
+        omega0 = _wrap(math.pi * (j % 6) / 3.0 + OMEGA_E_GPS * sow)
+        recs.append(_base_record("G", j, week, sow, sow, math.sqrt(GROVES_R_OS_M), 55.0 * _DEG,
+                                 omega0, u, n - n0, fit_interval_s))
+    return recs
+
+
+def groves_constellation(week: int, sow: float,
+                         fit_interval_s: float = 2.0 * SECONDS_PER_WEEK) -> NavigationData:
+    """Groves' 30-satellite demo constellation (:func:`groves_records`), GPS letter 'G'."""
+    t = GpsTime(int(week), float(sow))
+    return NavigationData.from_records(groves_records(t.week, t.sow, fit_interval_s),
+                                       source="Groves demo constellation")
