@@ -2,7 +2,7 @@
 
     python examples/make_synthetic_walk_imu.py [UBX] [OUT.csv] [--seed N]
 
-(defaults: ../shared/data/ubx-2025-08-28/gnss_1730.ubx and examples/walk_imu.csv, the
+(defaults: ../shared/data/ubx-2025-08-28/gnss_1730.ubx and examples/out/walk_imu.csv, the
 path ``examples/process_ubx_walk.toml`` reads). The u-blox log has no IMU; this makes one
 so that ``deepnav process`` can run its real GNSS measurements tightly coupled.
 
@@ -129,7 +129,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("ubx", nargs="?", default=str(here.parent / ".." / "shared" / "data" / "ubx-2025-08-28"
                                                   / "gnss_1730.ubx"))
-    ap.add_argument("out", nargs="?", default=str(here / "walk_imu.csv"))
+    ap.add_argument("out", nargs="?", default=str(here / "out" / "walk_imu.csv"))
     ap.add_argument("--seed", type=int, default=1)
     a = ap.parse_args(argv)
     r = make_walk_imu(a.ubx, a.out, a.seed)

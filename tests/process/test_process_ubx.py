@@ -48,7 +48,7 @@ def walk(tmp_path_factory):
     pvt = read_ubx(UBX).pvt
     d = tmp_path_factory.mktemp("ubx_walk")
     gen = _generator()
-    truth = gen.make_walk_imu(UBX, d / "walk_imu.csv", seed=1, pvt=pvt)
+    truth = gen.make_walk_imu(UBX, d / "out" / "walk_imu.csv", seed=1, pvt=pvt)
     return d, pvt, truth, gen
 
 
@@ -263,7 +263,7 @@ def test_device_held_sideways(walk, tmp_path):
     SPP; a course heading (``heading = 'gnss'``, forward axis assumed along the velocity)
     starts 90 deg off and the integrity monitor reports the divergence it causes."""
     d, pvt, _, gen = walk
-    truth = gen.make_walk_imu(UBX, tmp_path / "walk_imu.csv", seed=2, pvt=pvt, yaw_offset_deg=90.0)
+    truth = gen.make_walk_imu(UBX, tmp_path / "out" / "walk_imu.csv", seed=2, pvt=pvt, yaw_offset_deg=90.0)
     txt = EXAMPLE.read_text().replace("plots = true", "plots = false").replace(
         'path = "../../shared/data/ubx-2025-08-28/gnss_1730.ubx"', f'path = "{UBX}"')
     out = {}
