@@ -4,15 +4,27 @@ A scenario file has these tables (every key optional unless noted; defaults are 
 preset it extends, ``extends = "paper"`` at the top, or the library defaults)::
 
     [scenario]    name, description, seed, duration
-    [trajectory]  kind = "ballistic" | "segments" | "file", rate
+    [trajectory]  kind = "ballistic" | "segments" | "file", rate, file,
+                  format = "columns" (named header) | "groves" (Groves' headerless profile)
     [trajectory.ballistic]   fields of deepnav.trajectory.ballistic.BallisticParams
                              ([[trajectory.ballistic.stages]], pitch_steps, ...)
-    [imu]         grade = "paper" | "tactical" | "mems", then fields of ImuSpec
+    [imu]         grade = "paper" | "tactical" | "mems", then fields of ImuSpec: each
+                  3-sigma one number or per axis (3; misalignments 6), fixed truth
+                  values fixed_accel_bias / fixed_gyro_bias (3), fixed_accel_matrix /
+                  fixed_gyro_matrix (3x3, S + M, e.g. ppm), gyro_g_sens (3x3, deg/h/g)
     [gnss]        start (GPST, ISO 8601), rate, source ("embedded" or a RINEX nav path),
                   systems, clock ("tcxo" | "ocxo" | "rubidium" | "off"), el_mask, ...
-                  and the fields of deepnav.gnss.observables.GnssErrorConfig
+                  and the fields of deepnav.gnss.observables.GnssErrorConfig;
+                  source = "groves": Groves' 30-satellite demo constellation;
+                  clock = "ideal" (deterministic) with clock_bias0 (m), clock_drift0 (m/s);
+                  sat_bias_sis / sat_bias_iono_zenith / sat_bias_tropo_zenith: per-
+                  satellite constant biases with Groves' obliquity factors (pipeline)
     [filter]      mode = "tight" | "loose" | "none", layout (preset) or blocks (list),
                   then fields of deepnav.estimation.engine.FilterConfig
+    [filter.tuning]          the filter's own noise model, separate from the truth's
+                             (TUNING_KEYS; unset = the truth's values)
+    [filter.initial_errors]  fixed initial navigation errors att_ned (NED Euler roll,
+                             pitch, yaw error), pos_ned, vel_ned (unset = random draws)
     [[events.outage]]       start, duration                 (all satellites lost)
     [[events.few_satellites]] start, duration, count        (only `count` kept)
     [montecarlo]  runs, workers
@@ -32,10 +44,11 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-from ..constants import DEG
+from ..constants import DEG, G0
 from .units import UnitError, parse_quantity
 
-__all__ = ["ScenarioError", "Scenario", "load_scenario", "preset_names", "KEY_UNITS"]
+__all__ = ["ScenarioError", "Scenario", "FilterTuning", "load_scenario", "preset_names", "KEY_UNITS",
+           "TUNING_KEYS", "MATRIX_KEYS"]
 
 
 class ScenarioError(ValueError):
@@ -63,17 +76,22 @@ KEY_UNITS: dict[str, dict[str, tuple[str, str]]] = {
             "vrw": ("velocity_random_walk", "m/s/sqrt(h)"), "gyro_bi_sigma": ("angular_rate", "deg/h"),
             "gyro_bi_tau": ("time", "s"), "accel_bi_sigma": ("acceleration", "m/s^2"),
             "accel_bi_tau": ("time", "s"), "gyro_quantum": ("angle", "rad"),
-            "accel_quantum": ("speed", "m/s")},
+            "accel_quantum": ("speed", "m/s"), "fixed_accel_bias": ("acceleration", "m/s^2"),
+            "fixed_gyro_bias": ("angular_rate", "deg/h"), "fixed_accel_matrix": ("ratio", ""),
+            "fixed_gyro_matrix": ("ratio", "")},
     "gnss": {"rate": ("frequency", "Hz"), "pr_sigma_m": ("length", "m"),
              "prr_sigma_m_s": ("speed", "m/s"), "el_mask": ("angle", "deg"),
              "atmosphere_margin_m": ("length", "m"), "fov_half_angle": ("angle", "deg"),
              "multipath_sigma0_m": ("length", "m"), "multipath_sigma90_m": ("length", "m"),
              "multipath_tau_s": ("time", "s"), "sat_clock_sigma_m": ("length", "m"),
-             "orbit_sigma_rac_m": ("length", "m")},
+             "orbit_sigma_rac_m": ("length", "m"), "clock_bias0": ("length", "m"),
+             "clock_drift0": ("speed", "m/s"), "sat_bias_sis": ("length", "m"),
+             "sat_bias_iono_zenith": ("length", "m"), "sat_bias_tropo_zenith": ("length", "m")},
     "filter": {"pos_sigma": ("length", "m"), "vel_sigma": ("speed", "m/s"),
                "att_sigma": ("angle", "arcmin"), "cov_rate_hz": ("frequency", "Hz"),
                "clk_sigma": ("number", "")},
     "event": {"start": ("time", "s"), "duration": ("time", "s")},
+    "initial_errors": {"att_ned": ("angle", "deg"), "pos_ned": ("length", "m"), "vel_ned": ("speed", "m/s")},
     "segments": {"lat0": ("angle", "deg"), "lon0": ("angle", "deg"), "h0": ("length", "m"),
                  "heading0": ("angle", "deg"), "speed0": ("speed", "m/s")},
     "leg": {"duration": ("time", "s"), "d_speed": ("speed", "m/s"), "ramp": ("time", "s"),
@@ -82,6 +100,49 @@ KEY_UNITS: dict[str, dict[str, tuple[str, str]]] = {
             "d_fpa": ("angle", "deg"), "step_hz": ("frequency", "Hz"), "bounce": ("length", "m"),
             "surge": ("speed", "m/s"), "sway": ("angle", "deg")},
 }
+
+
+# 3x3 matrix keys of [imu] (3 lists of 3, row-major S + M / G_g; gyro_g_sens has its own
+# unit: numbers in deg/h/g, or strings "<x> deg/h/g" | "<x> rad/s/g" | "<x> rad/s/(m/s^2)")
+MATRIX_KEYS = ("fixed_accel_matrix", "fixed_gyro_matrix", "gyro_g_sens")
+G_SENS_UNITS = {"deg/h/g": DEG / 3600.0 / G0, "rad/s/g": 1.0 / G0, "rad/s/(m/s^2)": 1.0}
+
+# [filter.tuning]: key -> (dimension, default unit, SI unit of numbers when dimension is
+# "number"). PSDs are plain SI numbers (their units are not in deepnav.scenarios.units).
+TUNING_KEYS: dict[str, tuple[str, str, str]] = {
+    "pr_sigma": ("length", "m", "m"),                 # pseudorange 1-sigma the filter assumes
+    "prr_sigma": ("speed", "m/s", "m/s"),             # pseudorange-rate 1-sigma
+    "accel_noise_psd": ("number", "", "m^2/s^3"),     # velocity process noise (VRW^2)
+    "gyro_noise_psd": ("number", "", "rad^2/s"),      # attitude process noise (ARW^2)
+    "accel_bias_sigma": ("acceleration", "m/s^2", "m/s^2"),   # initial 1-sigma of the bias states
+    "gyro_bias_sigma": ("angular_rate", "deg/h", "rad/s"),
+    "accel_bias_psd": ("number", "", "m^2/s^5"),      # random walk of the accel bias states
+    "gyro_bias_psd": ("number", "", "rad^2/s^3"),     # random walk of the gyro bias states
+    "clock_phase_psd": ("number", "", "m^2/s"),       # receiver clock offset process noise
+    "clock_freq_psd": ("number", "", "m^2/s^3"),      # receiver clock drift process noise
+}
+
+
+@dataclass(frozen=True)
+class FilterTuning:
+    """What the filter assumes, separate from the truth (None = the truth's value).
+
+    ``spec``: the ImuSpec the filter reads (initial instrument sigmas, ARW/VRW, bias
+    random walks as ``2 sigma^2 / tau`` with ``tau = 1 s``); ``pr_sigma``/``prr_sigma``
+    measurement 1-sigma (m, m/s); ``init_att_ned`` = delta (roll, pitch, yaw error,
+    rad), as in Groves' Initialize_NED_attitude: ``C^b_n_hat = C(-delta) C^b_n`` with ``C(e)`` the n->b
+    coordinate matrix of the Euler angles e (so, small, ``C^n_b_hat = (I - [delta x])
+    C^n_b``: delta is the project's phi in NED axes); ``init_pos_ned`` (m),
+    ``init_vel_ned`` (m/s): estimate minus truth in the local NED axes. Each fixed
+    error replaces its random draw.
+    """
+
+    spec: object = None
+    pr_sigma: float | None = None
+    prr_sigma: float | None = None
+    init_att_ned: tuple | None = None
+    init_pos_ned: tuple | None = None
+    init_vel_ned: tuple | None = None
 
 
 @dataclass(frozen=True)
@@ -102,6 +163,11 @@ class GnssSetup:
     atmosphere_margin_m: float = 80e3
     boresight_b: tuple | None = None
     fov_half_angle: float = 90.0 * DEG
+    clock_bias0: float | None = None       # m, initial receiver clock offset (None: clock model's)
+    clock_drift0: float | None = None      # m/s
+    sat_bias_sis: float = 0.0              # m, per-satellite constant bias, signal in space 1-sigma
+    sat_bias_iono_zenith: float = 0.0      # m, zenith 1-sigma x 1/sqrt(1 - 0.899 cos^2 el)
+    sat_bias_tropo_zenith: float = 0.0     # m, zenith 1-sigma x 1/sqrt(1 - 0.998 cos^2 el)
     errors: object = None          # deepnav.gnss.observables.GnssErrorConfig
 
 
@@ -126,6 +192,8 @@ class Scenario:
     mc_runs: int = 20
     mc_workers: int = 2
     source: str = "<defaults>"
+    trajectory_format: str = "columns"
+    tuning: FilterTuning = FilterTuning()
 
     def with_seed(self, seed: int) -> "Scenario":
         return dataclasses.replace(self, seed=int(seed))
@@ -266,6 +334,90 @@ def _segments(tab: dict, where: str):
     return (tuple(start) + (bank,), tuple(out))
 
 
+def _matrix(value, key, where):
+    """A 3x3 matrix key (3 lists of 3) -> 9-tuple row-major (SI; units per element)."""
+    if (not isinstance(value, list) or len(value) != 3
+            or not all(isinstance(r, list) and len(r) == 3 for r in value)):
+        raise ScenarioError(f"{where}: key '{key}': expected a 3x3 matrix (a list of 3 rows of 3 values)")
+    flat = [x for r in value for x in r]
+    if key != "gyro_g_sens":
+        return flat                      # converted with the key's unit by _coerce
+    out = []
+    for i, x in enumerate(flat):
+        wk = f"{where}: key '{key}'[{i // 3}][{i % 3}]"
+        if isinstance(x, bool):
+            raise ScenarioError(f"{wk}: expected a number, got a boolean")
+        if isinstance(x, (int, float)):
+            v = float(x) * G_SENS_UNITS["deg/h/g"]
+        elif isinstance(x, str):
+            num, _, unit = x.strip().partition(" ")
+            unit = unit.strip() or "deg/h/g"
+            if unit not in G_SENS_UNITS:
+                raise ScenarioError(f"{wk}: unit {unit!r} is not a unit of g-dependent gyro bias "
+                                    f"(expected one of: {', '.join(G_SENS_UNITS)})")
+            try:
+                v = float(num) * G_SENS_UNITS[unit]
+            except ValueError:
+                raise ScenarioError(f"{wk}: cannot read {x!r} as '<number> <unit>'") from None
+        else:
+            raise ScenarioError(f"{wk}: expected a number or a '<number> <unit>' string")
+        if v != v or abs(v) == float("inf"):
+            raise ScenarioError(f"{wk}: value is not finite")
+        out.append(v)
+    return tuple(out)
+
+
+def _tuning(tab: dict, ie: dict, fcfg, spec, where: str, where_ie: str):
+    """(FilterConfig with the clock PSDs, FilterTuning) from [filter.tuning] and
+    [filter.initial_errors]. PSD -> engine parameters: ``vrw = sqrt(accel_noise_psd)``,
+    ``arw = sqrt(gyro_noise_psd)``, bias random walk ``q = 2 sigma^2 / tau`` with
+    ``tau = 1 s``, i.e. ``sigma = sqrt(q / 2)``; initial bias 3-sigma ``3 x`` the 1-sigma;
+    clock ``q_phase = c^2 h0 / 2`` and ``q_freq = 2 pi^2 c^2 h_-2`` (engine.process_noise)."""
+    import math
+
+    from ..constants import C_LIGHT
+    _only(tab, set(TUNING_KEYS), where)
+    _only(ie, set(KEY_UNITS["initial_errors"]), where_ie)
+    v = {}
+    for k, x in tab.items():
+        dim, unit, _ = TUNING_KEYS[k]
+        v[k] = _coerce(x, 0.0, (dim, unit), k, where)
+        if not (math.isfinite(v[k]) and v[k] >= 0.0) or (k in ("pr_sigma", "prr_sigma") and v[k] == 0):
+            rule = "> 0" if k in ("pr_sigma", "prr_sigma") else ">= 0"
+            raise ScenarioError(f"{where}: key '{k}' must be {rule} and finite, got {x!r}")
+    sk = {}
+    if "accel_noise_psd" in v:
+        sk["vrw"] = math.sqrt(v["accel_noise_psd"])
+    if "gyro_noise_psd" in v:
+        sk["arw"] = math.sqrt(v["gyro_noise_psd"])
+    if "accel_bias_sigma" in v:
+        sk["accel_bias"] = 3.0 * v["accel_bias_sigma"]
+    if "gyro_bias_sigma" in v:
+        sk["gyro_drift"] = 3.0 * v["gyro_bias_sigma"]
+    if "accel_bias_psd" in v:
+        sk.update(accel_bi_sigma=math.sqrt(v["accel_bias_psd"] / 2.0), accel_bi_tau=1.0)
+    if "gyro_bias_psd" in v:
+        sk.update(gyro_bi_sigma=math.sqrt(v["gyro_bias_psd"] / 2.0), gyro_bi_tau=1.0)
+    fspec = dataclasses.replace(spec, fixed_accel_bias=None, fixed_accel_matrix=None, fixed_gyro_bias=None,
+                                fixed_gyro_matrix=None, gyro_g_sens=None, **sk) if sk else None
+    ck = {}
+    if "clock_phase_psd" in v:
+        ck["clk_h0"] = 2.0 * v["clock_phase_psd"] / C_LIGHT ** 2
+    if "clock_freq_psd" in v:
+        ck["clk_hm2"] = v["clock_freq_psd"] / (2.0 * math.pi ** 2 * C_LIGHT ** 2)
+    if ck:
+        fcfg = dataclasses.replace(fcfg, **ck)
+    init = {}
+    for k in ("att_ned", "pos_ned", "vel_ned"):
+        if k in ie:
+            t = _coerce(ie[k], (), KEY_UNITS["initial_errors"][k], k, where_ie)
+            if len(t) != 3:
+                raise ScenarioError(f"{where_ie}: key '{k}': expected 3 values (N, E, D"
+                                    f"{'; roll, pitch, yaw' if k == 'att_ned' else ''}), got {len(t)}")
+            init[f"init_{k}"] = t
+    return fcfg, FilterTuning(fspec, v.get("pr_sigma"), v.get("prr_sigma"), **init)
+
+
 def _only(table, allowed, where):
     for k in table:
         if k not in allowed:
@@ -339,7 +491,7 @@ def _resolve_extends(doc: dict, where: str, base_dir: Path, chain: list) -> dict
     if bpath is not None:               # paths inherited from another file stay relative to that file
         for tab, key in (("trajectory", "file"), ("gnss", "source")):
             v = base.get(tab, {}).get(key) if isinstance(base.get(tab), dict) else None
-            if isinstance(v, str) and v != "embedded" and not Path(v).is_absolute():
+            if isinstance(v, str) and v not in ("embedded", "groves") and not Path(v).is_absolute():
                 base[tab][key] = str((bpath.parent / v).resolve())
     base = _resolve_extends(base, bwhere, bpath.parent if bpath is not None else base_dir, chain + [ident])
     return _merge(base, doc)
@@ -377,7 +529,12 @@ def _build(doc: dict, where: str, base_dir: Path) -> Scenario:
         raise ScenarioError(f"{where} [scenario]: key 'duration' must be positive")
 
     tr = _table(doc, "trajectory", where)
-    _only(tr, {"kind", "rate", "ballistic", "segments", "file"}, f"{where} [trajectory]")
+    _only(tr, {"kind", "rate", "ballistic", "segments", "file", "format"}, f"{where} [trajectory]")
+    from ..trajectory.from_file import FORMATS
+    tfmt = _coerce(tr.get("format", "columns"), "", None, "format", f"{where} [trajectory]")
+    if tfmt not in FORMATS:
+        raise ScenarioError(f"{where} [trajectory]: key 'format': expected one of {', '.join(FORMATS)}, "
+                            f"got {tfmt!r}")
     kind = _coerce(tr.get("kind", "ballistic"), "", None, "kind", f"{where} [trajectory]")
     if kind not in ("ballistic", "segments", "file"):
         raise ScenarioError(f"{where} [trajectory]: key 'kind': expected 'ballistic', 'segments' or 'file', "
@@ -409,6 +566,9 @@ def _build(doc: dict, where: str, base_dir: Path) -> Scenario:
     if grade not in IMU_GRADES:
         raise ScenarioError(f"{where} [imu]: key 'grade': unknown grade {grade!r} "
                             f"(known: {', '.join(IMU_GRADES)})")
+    for mk in MATRIX_KEYS:
+        if mk in im:
+            im[mk] = _matrix(im[mk], mk, f"{where} [imu]")
     spec = _override(IMU_GRADES[grade], im, KEY_UNITS["imu"], f"{where} [imu]", skip=("rate_hz",))
     spec = dataclasses.replace(spec, rate_hz=rate)
 
@@ -433,14 +593,24 @@ def _build(doc: dict, where: str, base_dir: Path) -> Scenario:
             v = gn.pop(k)
             setup_kw[k] = _coerce(v, getattr(GnssSetup(), k), KEY_UNITS["gnss"].get(k), k, w)
     clocks = {"tcxo": TCXO, "ocxo": OCXO, "rubidium": RUBIDIUM}
+    from ..gnss.rxclock import Oscillator
+    clocks["ideal"] = Oscillator("ideal", 0.0, 0.0, 0.0)
     clk_name = setup_kw.get("clock", "tcxo")
     if clk_name not in clocks and clk_name != "off":
-        raise ScenarioError(f"{w}: key 'clock': expected tcxo, ocxo, rubidium or off, got {clk_name!r}")
-    if setup_kw.get("source", "embedded") != "embedded":
+        raise ScenarioError(f"{w}: key 'clock': expected tcxo, ocxo, rubidium, ideal or off, got {clk_name!r}")
+    if setup_kw.get("source", "embedded") not in ("embedded", "groves"):
         setup_kw["source"] = str((base_dir / setup_kw["source"]).resolve())
     err_cfg = _override(err_cfg, gn, KEY_UNITS["gnss"], w)
+    from ..constants import C_LIGHT
+    ckw = {}
+    if setup_kw.get("clock_bias0") is not None:
+        ckw["bias0_s"] = setup_kw["clock_bias0"] / C_LIGHT
+    if setup_kw.get("clock_drift0") is not None:
+        ckw["drift0"] = setup_kw["clock_drift0"] / C_LIGHT
+    if clk_name == "off" and ckw:
+        raise ScenarioError(f"{w}: keys 'clock_bias0'/'clock_drift0' need a clock (not clock = 'off')")
     clock = (ReceiverClockConfig(enabled=False) if clk_name == "off"
-             else ReceiverClockConfig(oscillator=clocks[clk_name]))
+             else ReceiverClockConfig(oscillator=clocks[clk_name], **ckw))
     err_cfg = dataclasses.replace(err_cfg, clock=clock)
     gsetup = dataclasses.replace(GnssSetup(), errors=err_cfg, **setup_kw)
     if gsetup.rate <= 0 or gsetup.rate > rate:
@@ -451,6 +621,10 @@ def _build(doc: dict, where: str, base_dir: Path) -> Scenario:
     mode = fl.pop("mode", "tight")
     if mode not in ("tight", "loose", "none"):
         raise ScenarioError(f"{w}: key 'mode': expected 'tight', 'loose' or 'none', got {mode!r}")
+    tun_tab = fl.pop("tuning", {})
+    ie_tab = fl.pop("initial_errors", {})
+    if not isinstance(tun_tab, dict) or not isinstance(ie_tab, dict):
+        raise ScenarioError(f"{w}: 'tuning' and 'initial_errors' must be tables")
     layout_name = fl.pop("layout", None)
     blocks = fl.pop("blocks", None)
     try:
@@ -471,6 +645,8 @@ def _build(doc: dict, where: str, base_dir: Path) -> Scenario:
     fcfg = _override(FilterConfig(layout=layout), fl, KEY_UNITS["filter"], w, skip=("layout",))
     if mode == "tight" and "clock" not in layout:
         raise ScenarioError(f"{w}: tight coupling needs the 'clock' block in the state layout")
+    fcfg, tuning = _tuning(tun_tab, ie_tab, fcfg, spec, f"{where} [filter.tuning]",
+                           f"{where} [filter.initial_errors]")
 
     ev = _table(doc, "events", where)
     _only(ev, {"outage", "few_satellites"}, f"{where} [events]")
@@ -497,7 +673,7 @@ def _build(doc: dict, where: str, base_dir: Path) -> Scenario:
     runs = _coerce(mc.get("runs", 20), 0, None, "runs", f"{where} [montecarlo]")
     workers = _coerce(mc.get("workers", 2), 0, None, "workers", f"{where} [montecarlo]")
     out = Scenario(name, desc, seed, duration, kind, rate, bal, tuple(segs), tfile, grade, spec, gsetup,
-                   mode, fcfg, tuple(outages), tuple(few), runs, workers, where)
+                   mode, fcfg, tuple(outages), tuple(few), runs, workers, where, tfmt, tuning)
     from .ranges import check_ranges
     check_ranges(out, where)
     return out
