@@ -146,8 +146,8 @@ def test_instrument_estimates_and_covariance_kept(cases):
     rec = res.forward
     L = rec.layout
     ev = res.stats["init"]["integrity"]["events"][0]
-    kf = int(round(res.stats["init"]["integrity"]["reinit_t_s"][0] / res.T))
-    g = int(np.flatnonzero(rec.meas_idx == int(round(ev["good_epoch_t"] / res.T)))[0])   # last good epoch
+    kf = res.stats["init"]["integrity"]["reinit_k"][0]
+    g = int(np.flatnonzero(rec.meas_idx == ev["good_epoch_k"])[0])   # last good epoch
     assert ev["good_epoch_t"] < WINDOW[0]          # before the outage: the last consistent update
     e = int(np.flatnonzero(rec.meas_idx == kf)[0])       # last epoch of the diverged segment
     j = int(np.flatnonzero(rec.out_idx == kf)[0])        # first row of the re-started one
@@ -169,7 +169,7 @@ def test_quality_column_and_smoother_segments(cases):
     q = pq.read_table(out / "solution.parquet").column("quality").to_numpy()
     rec = res.forward
     assert q.size == rec.out_idx.size
-    kf = int(round(res.stats["init"]["integrity"]["reinit_t_s"][0] / res.T))
+    kf = res.stats["init"]["integrity"]["reinit_k"][0]
     assert np.flatnonzero(q & int(Quality.REINIT)).tolist() == [int(np.flatnonzero(rec.out_idx == kf)[0])]
     t = rec.t                                  # processing time = GPS time - (SOW0 - 1 s)
     # last accepted epoch before the window at 61 s; GNSS bit for 1.5 intervals (45 s) after
@@ -249,9 +249,9 @@ def test_drive_0708_moving_fault_recovered():
     after = rec["spp_invariant"]["after_last_reinit"]
     assert after["ok"] and after["n"] > 1000
     fr = res[True].forward
-    kf = int(round(ig["reinit_t_s"][0] / res[True].T))
+    kf = ig["reinit_k"][0]
     j = int(np.flatnonzero(fr.out_idx == kf)[0])
-    gi = int(np.flatnonzero(fr.meas_idx == int(round(div["good_epoch_t"] / res[True].T)))[0])
+    gi = int(np.flatnonzero(fr.meas_idx == div["good_epoch_k"])[0])
     np.testing.assert_array_equal(fr.params[j], fr.ep_params[gi])       # calibration of the good epoch
     # the rest of the outage evaluation: the recovered run is far better than the plain one
     assert rec["outage"]["forward_mean_h_m"] < 0.5 * plain["outage"]["forward_mean_h_m"]

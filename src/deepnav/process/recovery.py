@@ -101,11 +101,11 @@ def _restart_clock(meas, e: int, r_a, v_a, cddt_old: float):
     return cdt, cddt
 
 
-def _last_good_epoch(meas_idx, nis, na, nr, k_fire, config: IntegrityConfig):
-    """Index of the last epoch before sample ``k_fire`` (segment-relative) with GNSS
+def _last_good_epoch(t, nis, na, nr, t_fire, config: IntegrityConfig):
+    """Index of the last epoch (times ``t`` (K,) s) before ``t_fire`` with GNSS
     scalars whose own rejection rate is at most ``max_reject_rate`` and whose NIS is
     inside ``chi2.isf(p_nis, accepted)``; None if there is none (use the segment start)."""
-    for j in range(int(np.searchsorted(meas_idx, k_fire, side="left")) - 1, -1, -1):
+    for j in range(int(np.searchsorted(t, t_fire, side="left")) - 1, -1, -1):
         a, r = int(na[j]), int(nr[j])
         if a + r == 0:
             continue
@@ -155,8 +155,8 @@ def record_with_recovery(dtheta_m, dv_m, T: float, init, cfg, spec, meas, P0, fi
 
     Returns ``(rec, events, reinit_idx)``: the stitched record on absolute indices (epochs
     of each segment up to and including the next start, output rows before it), the
-    divergence / re-init events (dicts, time order, ``t = k T`` s of the engine) and the
-    re-start samples. Without a divergence ``rec`` is the plain pass itself."""
+    divergence / re-init events (dicts, time order, ``t`` s since the run start at the
+    actual sample times, ``k`` the engine sample index) and the re-start samples. Without a divergence ``rec`` is the plain pass itself."""
     import dataclasses
     from ..estimation.engine import NavInit
     from ..estimation.smoother import run_recording_filter
@@ -181,13 +181,14 @@ def record_with_recovery(dtheta_m, dv_m, T: float, init, cfg, spec, meas, P0, fi
             t_full = rec.t_samples
         mon = DivergenceMonitor(config)
         if k0:
-            events.append(mon.restarted(k0 * T, k0).as_dict())
+            events.append(mon.restarted(t0, k0).as_dict())
         nis, na, nr = epoch_stats(rec.innov, rec.innov_var, rec.accepted)
+        tm = rec.t_meas + t0                       # actual sample times since the run start
         div = None
         for j, mi in enumerate(rec.meas_idx):
             if na[j] + nr[j] == 0:             # constraint-only or withheld epoch: no GNSS scalar
                 continue
-            ev = mon.update(float((mi + k0) * T), float(nis[j]), int(na[j]), int(nr[j]), int(mi + k0))
+            ev = mon.update(float(tm[j]), float(nis[j]), int(na[j]), int(nr[j]), int(mi + k0))
             if ev is not None:
                 div = ev
                 break
@@ -209,7 +210,7 @@ def record_with_recovery(dtheta_m, dv_m, T: float, init, cfg, spec, meas, P0, fi
         # the last epoch before the divergence episode whose own scalars were consistent:
         # the instrument estimates (and their covariance) are taken there, before the
         # diverged updates corrupted them; its attitude corrections after it are undone
-        g = _last_good_epoch(rec.meas_idx, nis, na, nr, (div.stats["firing_since"] / T) - k0, config)
+        g = _last_good_epoch(tm, nis, na, nr, div.stats["firing_since"], config)
         if g is None:
             p_keep, P_keep = np.asarray(init_k.p, float).copy(), np.array(P_k if P_k is not None else rec.Pm[0])
             isb_keep, kg, g0 = np.asarray(init_k.isb, float).copy(), 0, 0
@@ -250,7 +251,8 @@ def record_with_recovery(dtheta_m, dv_m, T: float, init, cfg, spec, meas, P0, fi
         if "clock" in L and clk is not None:
             reset.append((L.clock, np.asarray(clk_sigma, float)))
         P_k = reinit_covariance(P_keep, reset)
-        events[-1]["good_epoch_t"] = None if g is None else float((kg + k0) * T)   # None: segment start
+        events[-1]["good_epoch_t"] = None if g is None else float(tm[g])   # None: segment start
+        events[-1]["good_epoch_k"] = None if g is None else int(kg + k0)
         t0 = float(t_full[kf]) if t_full is not None else kf * T
         k0 = kf
         reinit.append(kf)

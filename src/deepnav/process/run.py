@@ -153,7 +153,7 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
         sm = _keep_epochs(sm, sel) if sm is not None else None
     age = int(1.5 * np.median(np.diff(rec.meas_idx))) if rec.meas_idx.size > 1 else 0   # GNSS: 1.5 intervals
     cons_idx = kw["constraints"].idx if kw else ()
-    info["integrity"], qual = integrity_summary(rec.meas_idx * T, rec.meas_idx, rec.innov, rec.innov_var,
+    info["integrity"], qual = integrity_summary(rec.t_meas, rec.meas_idx, rec.innov, rec.innov_var,
                                                 rec.accepted, rec.out_idx, cons_idx, reinit,
                                                 config=_integrity_config(meas, T), max_age=age)
     # the monitor on the stitched record re-declares a divergence before each re-start; the
@@ -163,7 +163,8 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
         info["integrity"]["events"] = ev
         info["integrity"]["n_divergence"] = sum(e["kind"] == "divergence" for e in ev)
     info["integrity"]["n_reinit"] = int(len(reinit))
-    info["integrity"]["reinit_t_s"] = (reinit * T).tolist()      # engine time k T (as the events' t)
+    info["integrity"]["reinit_t_s"] = rec.t_samples[reinit].tolist() if rec.t_samples is not None \
+        else (reinit * T).tolist()                                 # actual sample times (as the events' t)
     info["integrity"]["reinit_k"] = reinit.tolist()                # engine sample indices
     qual_sm = None
     if sm is not None:

@@ -148,14 +148,14 @@ def compute_stats(res: ProcessResult, use) -> dict:
 def _spp_invariant(res, use) -> dict:
     """:func:`_spp_invariant_on` over the whole run; after a re-initialisation also over the
     epochs after the last one (``after_last_reinit``: the diverged span is in the first)."""
-    out = _spp_invariant_on(res, use, 0.0)
-    tr = res.init_info.get("integrity", {}).get("reinit_t_s", [])
+    out = _spp_invariant_on(res, use, -1)
+    tr = res.init_info.get("integrity", {}).get("reinit_k", [])
     if tr:
-        out["after_last_reinit"] = _spp_invariant_on(res, use, float(tr[-1]))
+        out["after_last_reinit"] = _spp_invariant_on(res, use, int(tr[-1]))
     return out
 
 
-def _spp_invariant_on(res, use, t_from: float) -> dict:
+def _spp_invariant_on(res, use, k_from: int) -> dict:
     """Never worse than single-point positioning of the same GNSS data
     (:func:`deepnav.estimation.integrity.spp_invariant`), at the forward epochs with a valid
     fix that the filter was allowed to use (outage windows excluded). With a reference
@@ -172,7 +172,7 @@ def _spp_invariant_on(res, use, t_from: float) -> dict:
     ok = spp.valid[eu] & np.all(np.isfinite(spp.r_e[eu]), 1)
     if res.withheld is not None:
         ok &= ~res.withheld
-    ok &= rec.meas_idx * res.T > t_from          # the integrity events' time base (run.py: meas_idx * T)
+    ok &= rec.meas_idx > k_from                  # epochs after the re-start sample (engine index)
     j = np.flatnonzero(ok)
     if j.size == 0:
         return {"mode": "none", "n": 0, "ok": True, "note": "no usable fix"}
