@@ -85,12 +85,14 @@ def walk_truth(pvt, rate_hz: float = 100.0, f_step: float = 2.0, bounce_m: float
 
 
 def make_walk_imu(ubx, out_csv, seed: int = 1, pvt=None, accel_bias_mg=ACCEL_BIAS_MG,
-                  gyro_bias_deg_h=GYRO_BIAS_DEG_H, stamp_offset_s: float = 0.0, yaw_offset_deg: float = 0.0):
+                  gyro_bias_deg_h=GYRO_BIAS_DEG_H, stamp_offset_s: float = 0.0, yaw_offset_deg: float = 0.0,
+                  gyro_sf=(0.0, 0.0, 0.0), accel_sf=(0.0, 0.0, 0.0)):
     """Write the CSV (module doc). Returns the truth at the sample end times: dict(t (N,)
     GPS s of week, r_e (N,3) ECEF m, C_eb (N,3,3) body FRD -> ECEF, n, rate_hz).
     Variations for robustness checks: the biases; ``stamp_offset_s`` added to the written
     stamps (a logger whose clock is off); ``yaw_offset_deg`` the device turned about its
-    vertical from the walking direction (held sideways)."""
+    vertical from the walking direction (held sideways); ``gyro_sf`` / ``accel_sf`` per-axis
+    scale-factor errors (output = (1 + s) x true)."""
     from deepnav.constants import DEG, DEG_PER_H, G0, MG
     from deepnav.trajectory._quadrature import integrate_intervals
     if pvt is None:
@@ -109,8 +111,8 @@ def make_walk_imu(ubx, out_csv, seed: int = 1, pvt=None, accel_bias_mg=ACCEL_BIA
     ba = np.asarray(accel_bias_mg, float) * MG
     arw = ARW_DEG_SQRTH * DEG / 60.0
     vrw = VRW_M_S_SQRTH / 60.0
-    dth = inc[:, :3] + bg * dt + arw * np.sqrt(dt) * rng.standard_normal((N, 3))
-    dv = inc[:, 3:] + ba * dt + vrw * np.sqrt(dt) * rng.standard_normal((N, 3))
+    dth = inc[:, :3] * (1.0 + np.asarray(gyro_sf, float)) + bg * dt + arw * np.sqrt(dt) * rng.standard_normal((N, 3))
+    dv = inc[:, 3:] * (1.0 + np.asarray(accel_sf, float)) + ba * dt + vrw * np.sqrt(dt) * rng.standard_normal((N, 3))
     gyro = dth / dt / DEG
     acc = dv / dt / G0
     out_csv = Path(out_csv)
