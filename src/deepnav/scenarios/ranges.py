@@ -101,6 +101,11 @@ RANGES: dict[tuple[str, str], tuple[float, float, bool, str]] = {
     ("filter", "zaru_sigma"): (1e-12, 1.0, False, ""),
     ("filter", "nhc_sigma"): (1e-9, 1e3, False, ""),
     ("filter", "isb_rw"): (0.0, 1e9, False, ""),
+    # [filter.tuning] is checked where it is read (config._tuning); the bounds are documented here
+    **{("filter.tuning", k): (0.0, _INF, k in ("pr_sigma", "prr_sigma"), u) for k, u in (
+        ("pr_sigma", "m"), ("prr_sigma", "m/s"), ("accel_noise_psd", "m^2/s^3"), ("gyro_noise_psd", "rad^2/s"),
+        ("accel_bias_sigma", "m/s^2"), ("gyro_bias_sigma", "rad/s"), ("accel_bias_psd", "m^2/s^5"),
+        ("gyro_bias_psd", "rad^2/s^3"), ("clock_phase_psd", "m^2/s"), ("clock_freq_psd", "m^2/s^3"))},
     ("events.outage[]", "start"): (0.0, _INF, False, "s"),
     ("events.outage[]", "duration"): (0.0, _INF, True, "s"),
     ("events.few_satellites[]", "start"): (0.0, _INF, False, "s"),

@@ -151,6 +151,10 @@ def scenario_keys() -> list[Key]:
     add("trajectory", "ballistic", None, type_="table")
     add("trajectory", "segments", None, type_="table")
     add("trajectory", "file", None, type_="path")
+    from . import config as SC
+    if "trajectory_format" in {f.name for f in dataclasses.fields(SC.Scenario)}:
+        from ..trajectory.from_file import FORMATS
+        add("trajectory", "format", "columns", choices=tuple(FORMATS))
     nested = {"stages": ("trajectory.ballistic.stages[]", Stage, "stage")}
     for ax in ("pitch", "yaw", "roll"):
         nested[f"{ax}_steps"] = (f"trajectory.ballistic.{ax}_steps[]", AngleStep, "angle_step")
@@ -192,6 +196,18 @@ def scenario_keys() -> list[Key]:
     for k, v in _fields(FilterConfig()):
         if k != "layout":
             add("filter", k, v, "filter")
+    tuning = getattr(SC, "TUNING_KEYS", None)      # [filter.tuning]: the filter's own noise model
+    if tuning:
+        add("filter", "tuning", None, type_="table")
+        add("filter", "initial_errors", None, type_="table")
+        for k, (dim, unit, si) in tuning.items():
+            u = (dim, unit) if dim != "number" else None
+            rows.append(Key(SCENARIO, "filter.tuning", k, "quantity" if u else f"number ({si})",
+                            dim if u else "", unit if u else "", "none (the truth's value)",
+                            _range(R.RANGES, "filter.tuning", k), (), ALIASES.get((SCENARIO, "filter.tuning", k), ()),
+                            MEANINGS.get((SCENARIO, "filter.tuning", k), "")))
+        for k in KEY_UNITS.get("initial_errors", {}):
+            add("filter.initial_errors", k, None, "initial_errors", type_="list of 3 quantities")
     for ev in ("outage", "few_satellites"):
         for k in ("start", "duration"):
             add(f"events.{ev}[]", k, dataclasses.MISSING, "event", type_="quantity")

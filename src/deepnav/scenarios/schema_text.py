@@ -19,6 +19,7 @@ rate: IMU (and truth) sample rate.
 ballistic: table of the ballistic (sounding rocket) trajectory parameters.
 segments: table of a trajectory made of legs (straight, turn, climb, ...).
 file: truth trajectory file (kind = "file"), relative to the scenario file.
+format: truth file format: named-header columns, or Groves' headerless profile.
 scenario trajectory.ballistic
 lat0: geodetic latitude of the launch point.
 lon0: longitude of the launch point.
@@ -148,10 +149,17 @@ multipath_sigma0_m: multipath sigma at the horizon.
 multipath_sigma90_m: multipath sigma at the zenith.
 multipath_el_scale: elevation scale (rad) of the multipath sigma decay.
 multipath_tau_s: correlation time of the multipath.
+clock_bias0: initial receiver clock offset (none: the clock model's draw).
+clock_drift0: initial receiver clock drift (none: the clock model's draw).
+sat_bias_sis: 1-sigma per-satellite constant signal-in-space bias.
+sat_bias_iono_zenith: 1-sigma per-satellite constant zenith ionosphere bias (x Groves' obliquity 1/sqrt(1 - 0.899 cos^2 el)).
+sat_bias_tropo_zenith: 1-sigma per-satellite constant zenith troposphere bias (x 1/sqrt(1 - 0.998 cos^2 el)).
 scenario filter
 mode: coupling of the filter: tight (pseudoranges), loose (positions) or none (INS only).
 layout: preset state layout (blocks of the error state).
 blocks: explicit list of state blocks, instead of layout.
+tuning: table of the filter's own noise model, separate from the truth's ([filter.tuning]).
+initial_errors: table of fixed initial navigation errors ([filter.initial_errors]).
 frame: navigation frame of the filter: l (launch inertial) or e (ECEF).
 closed_loop: feed the estimated errors back into the INS after each update.
 use_pr: use the pseudoranges.
@@ -170,6 +178,21 @@ isb_rw: random walk of the inter-system biases.
 zupt_sigma: sigma of a zero-velocity update (m/s).
 zaru_sigma: sigma of a zero-angular-rate update (rad/s).
 nhc_sigma: sigma of the non-holonomic constraint (m/s).
+scenario filter.tuning
+pr_sigma: pseudorange 1-sigma the filter assumes (unset: the truth's).
+prr_sigma: pseudorange-rate 1-sigma the filter assumes.
+accel_noise_psd: velocity process noise PSD (VRW^2), m^2/s^3.
+gyro_noise_psd: attitude process noise PSD (ARW^2), rad^2/s.
+accel_bias_sigma: initial 1-sigma of the accelerometer bias states.
+gyro_bias_sigma: initial 1-sigma of the gyro bias states.
+accel_bias_psd: random-walk PSD of the accelerometer bias states, m^2/s^5.
+gyro_bias_psd: random-walk PSD of the gyro bias states, rad^2/s^3.
+clock_phase_psd: receiver clock offset process noise PSD, m^2/s.
+clock_freq_psd: receiver clock drift process noise PSD, m^2/s^3.
+scenario filter.initial_errors
+att_ned: fixed initial attitude error (NED roll, pitch, yaw), replacing the random draw.
+pos_ned: fixed initial position error (north, east, down).
+vel_ned: fixed initial velocity error (north, east, down).
 scenario events.outage[]
 start: start of a window with all satellites lost.
 duration: length of the window.
