@@ -14,13 +14,12 @@ which uses the same broadcast measurements, shares it).
 from __future__ import annotations
 
 import importlib.util
-import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from deepnav.constants import DEG, DEG_PER_H, MG
+from deepnav.constants import DEG
 from deepnav.estimation.integrity import rms3d, spp_invariant
 from deepnav.process import load_process_config, process
 from deepnav.process.geometry import _enu_of
