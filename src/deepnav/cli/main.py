@@ -118,9 +118,11 @@ from .common import write_json as _write_json  # noqa: E402
 # ----------------------------------------------------------------------------- scenarios
 @app.command()
 @cli_errors
-def scenarios(keys: bool = typer.Option(False, "--keys", help="List every scenario key with its unit.")):
-    """List the built-in scenario presets (and, with --keys, every key and its unit)."""
-    from ..scenarios.config import KEY_UNITS, load_scenario, preset_names
+def scenarios(keys: bool = typer.Option(False, "--keys", help="List every key of scenario files and process "
+                                                                 "configs (docs/config.md).")):
+    """List the built-in scenario presets (and, with --keys, every configuration key:
+    section, key, type, unit, default, range, meaning; one line each)."""
+    from ..scenarios.config import load_scenario, preset_names
     t = Table(title="scenario presets")
     t.add_column("preset")
     t.add_column("description")
@@ -128,13 +130,9 @@ def scenarios(keys: bool = typer.Option(False, "--keys", help="List every scenar
         t.add_row(p, load_scenario(p).description)
     out_console.print(t)
     if keys:
-        k = Table(title="quantity keys (numbers are taken in the default unit; or write '<value> <unit>')")
-        for c in ("table", "key", "dimension", "default unit"):
-            k.add_column(c)
-        for table, d in KEY_UNITS.items():
-            for key, (dim, unit) in d.items():
-                k.add_row(table, key, dim, unit or "-")
-        out_console.print(k)
+        from ..scenarios.schema import key_lines
+        for line in key_lines():
+            out_console.print(line, markup=False, highlight=False, soft_wrap=True)
 
 
 # ----------------------------------------------------------------------------- simulate
