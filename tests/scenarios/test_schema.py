@@ -169,3 +169,17 @@ def test_docs_config_md_is_generated():
     p = ROOT / "docs" / "config.md"
     assert p.read_text(encoding="utf-8") == markdown(), \
         "docs/config.md differs: python -m deepnav.scenarios.schema --write docs/config.md"
+
+
+def test_cli_keys_lists_every_key_including_those_without_unit():
+    from typer.testing import CliRunner
+
+    from deepnav.cli.main import app
+    r = CliRunner().invoke(app, ["scenarios", "--keys"])
+    assert r.exit_code == 0, r.stdout
+    lines = [ln for ln in r.stdout.splitlines() if ln.startswith(("scenario  ", "process  "))]
+    assert len(lines) == len(SK) + len(PK)
+    for want in ("scenario  [trajectory] file  ", "scenario  [imu] grade  ", "scenario  [gnss] source  ",
+                 "scenario  [gnss] clock  ", "scenario  [filter] layout  ", "scenario  [filter] frame  ",
+                 "scenario  [filter] gate  ", "scenario  [filter] instrument_rw  ", "process  [gnss] iono  "):
+        assert any(ln.startswith(want) for ln in lines), want

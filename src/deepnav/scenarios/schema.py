@@ -26,7 +26,7 @@ import datetime as _dt
 import sys
 from dataclasses import dataclass
 
-__all__ = ["Key", "scenario_keys", "process_keys", "all_keys", "markdown"]
+__all__ = ["Key", "scenario_keys", "process_keys", "all_keys", "markdown", "key_lines"]
 
 SCENARIO, PROCESS = "scenario", "process"
 
@@ -287,6 +287,20 @@ def markdown() -> str:
             out.append(f"| `{r.name}` | {_cell(t)} | {_cell(u)} | "
                        f"{_cell(r.default)} | {_cell(r.range)} | {_cell(m)} |")
     return "\n".join(out) + "\n"
+
+
+def key_lines() -> list[str]:
+    """One line per key (``deepnav scenarios --keys``): language, [section] key, type,
+    unit, default, range, meaning; columns separated by two spaces, greppable."""
+    out = ["# language  [section] key  type  unit  default  range  meaning "
+           "(a number is read in the unit; or write '<value> <unit>')"]
+    for r in all_keys():
+        t = r.type + (" (" + "|".join(r.choices) + ")" if r.choices else "")
+        u = f"{r.unit or '-'} ({r.dimension})" if r.dimension else "-"
+        m = r.meaning + (f" Alias: {', '.join(r.aliases)}." if r.aliases else "")
+        out.append("  ".join((r.language, f"[{r.section}] {r.name}" if r.section else r.name, t, u, r.default,
+                              r.range or "-", m)))
+    return out
 
 
 def _main(argv: list[str]) -> int:

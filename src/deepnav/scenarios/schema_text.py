@@ -305,6 +305,11 @@ nhc: non-holonomic constraint (land vehicle).
 nhc_sigma: sigma of the lateral and vertical body velocity of the constraint.
 nhc_rate: rate of the constraint epochs.
 recover: re-initialise from SPP at a declared divergence.
+zupt: zero-velocity updates where the still detector says still.
+zupt_sigma: sigma of each ECEF velocity component of a zero-velocity update.
+zaru: zero-angular-rate updates where the detector says static.
+zaru_sigma: sigma of each body rate component of a zero-angular-rate update (+ ARW^2 / Tc).
+zupt_rate: rate of the ZUPT / ZARU epochs inside still / static spans.
 process outage
 windows: GNSS withheld in these [start, end] windows (GPS seconds of week).
 start: start of the first window of the pattern.
