@@ -160,6 +160,11 @@ class FilterSettings:
     nhc: bool = False               # non-holonomic constraint (land vehicle), engine constraints
     nhc_sigma: float = 0.1          # m/s, body lateral and vertical velocity
     nhc_rate: float = 10.0          # Hz, constraint epochs (every sample after the first)
+    zupt: bool = False              # zero-velocity updates where the detector says still (process.constraints)
+    zupt_sigma: float = 0.02        # m/s, each ECEF velocity component when still
+    zaru: bool = False              # zero-angular-rate updates where the detector says static
+    zaru_sigma: float = 1e-5        # rad/s, each body rate component when static (+ ARW^2 / Tc)
+    zupt_rate: float = 10.0         # Hz, ZUPT/ZARU epochs inside still/static spans
     recover: bool = True            # re-initialise from SPP at a declared divergence (estimation.integrity)
 
 
@@ -229,7 +234,9 @@ _SPEC = {
     "filter": {"coupling": ("str",), "layout": ("str",), "gate": ("float",), "cov_rate": ("frequency", "Hz"),
                "clk_h0": ("float",), "clk_hm2": ("float",), "instrument_rw": ("float",), "smoother": ("bool",),
                "lever_arm": ("length", "m", 3), "nhc": ("bool",), "nhc_sigma": ("speed", "m/s"),
-               "nhc_rate": ("frequency", "Hz"), "recover": ("bool",)},
+               "nhc_rate": ("frequency", "Hz"), "recover": ("bool",),
+               "zupt": ("bool",), "zupt_sigma": ("speed", "m/s"), "zaru": ("bool",),
+               "zaru_sigma": ("angular_rate", "rad/s"), "zupt_rate": ("frequency", "Hz")},
     "outage": {"windows": ("pairs",), "start": ("time", "s"), "length": ("time", "s"), "period": ("time", "s"),
                "count": ("int",)},
 }
@@ -314,6 +321,8 @@ def _section(fname, base, doc, sec, skip=()):
         tab = tab.get(part, {})
         if not isinstance(tab, dict):
             raise InputError(fname, None, sec, f"expected a table, got {_tname(tab)}")
+    from ..scenarios.schema_text import normalize       # aliases, mixed units (schema)
+    tab = normalize("process", sec, tab, lambda k, m: InputError(fname, None, f"{sec}.{k}", m))
     spec = _SPEC[sec]
     out = {}
     for k, v in tab.items():

@@ -97,7 +97,8 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
                         vel_sigma=ic.vel_sigma, att_sigma=tuple(ic.att_sigma), clk_sigma=tuple(ic.clk_sigma),
                         instrument_rw=cfg.filter.instrument_rw, clk_h0=cfg.filter.clk_h0,
                         clk_hm2=cfg.filter.clk_hm2,
-                        **({"nhc_sigma": cfg.filter.nhc_sigma} if cfg.filter.nhc else {}))
+                        nhc_sigma=cfg.filter.nhc_sigma, zupt_sigma=cfg.filter.zupt_sigma,
+                        zaru_sigma=cfg.filter.zaru_sigma)
     spec = cfg.imu.spec(log.rate_hz)
     P0 = initial_covariance(fcfg, spec)
     sg = info.pop("_gyro_sigma", None)
@@ -127,8 +128,13 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
     # each sample integrated over its own interval (the engine's dt keyword; T stays the nominal)
     dts = np.ascontiguousarray(log.dt[i0:], dtype=float)
     kw = {}
-    if cfg.filter.nhc:
-        kw["constraints"] = _nhc_epochs(cfg, dth.shape[0], T)
+    from ..earth import ecef_to_geodetic as _geo
+    from .constraints import constraint_epochs
+    lat0, _, h0 = _geo(r0)
+    cons, cinfo = constraint_epochs(cfg, log, i0, T, lat0, h0)
+    if cons is not None:
+        kw["constraints"] = cons
+        info.update(cinfo)
     from ..estimation.integrity import integrity_summary, quality_flags
     from .recovery import record_with_recovery, smooth_segments
     if cfg.filter.recover:
@@ -146,7 +152,7 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
         # constraint-only epochs joined the record: smoothed over all, reported at the GNSS epochs
         sel = np.isin(rec.meas_idx, meas.idx)
         info["constraint_epochs"] = int((~sel).sum())
-        if getattr(rec, "cons_res", None) is not None:
+        if getattr(rec, "cons_res", None) is not None and cfg.filter.nhc:
             cr = np.asarray(rec.cons_res)[:, 6:8]
             info["nhc_residual_rms_m_s"] = np.sqrt(np.nanmean(cr ** 2, axis=0)).tolist()
         rec = _keep_epochs(rec, sel)
@@ -324,20 +330,6 @@ def _raw_measurements(cfg, gnss, spp, prep, k, use, eu, wh, T, sow0, log, r0, C_
         raise ValueError("loose coupling: no single-point fix to use")
     return (LooseEpochs(ep.idx[keep], np.ascontiguousarray(z[keep]), np.ascontiguousarray(np.nan_to_num(sig[keep]))),
             eu[keep], cdt, cddt)
-
-
-def _nhc_epochs(cfg, N: int, T: float):
-    """Non-holonomic constraint epochs every ``1 / nhc_rate`` s over the whole run (a
-    car has no lateral or vertical velocity in its own axes, at rest too: the engine's
-    NHC rows, :mod:`deepnav.estimation.constraints`). Needs ``mount_rpy`` to put the
-    body axes on the vehicle's."""
-    try:
-        from ..estimation.constraints import NHC, ConstraintEpochs
-    except ImportError:
-        raise InputError(cfg.source, None, "filter.nhc", "this engine has no constraint updates") from None
-    step = max(1, int(round(1.0 / (cfg.filter.nhc_rate * T))))
-    idx = np.arange(step, N + 1, step, dtype=np.int64)
-    return ConstraintEpochs(idx, np.full(idx.size, NHC, dtype=np.int64))
 
 
 def _keep_epochs(obj, sel):
