@@ -56,13 +56,15 @@ class RunResult:
 def seed_streams(seed) -> dict[str, np.random.Generator]:
     """Independent generators of one run from an int seed or a SeedSequence."""
     ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(int(seed))
-    imu_err, imu_noise, gnss, init = ss.spawn(4)
+    # spawn(5) keeps the first four children of spawn(4) (SeedSequence spawn keys 0..3)
+    imu_err, imu_noise, gnss, init, sat_bias = ss.spawn(5)
     return {"imu_errors": np.random.default_rng(imu_err), "imu_noise": np.random.default_rng(imu_noise),
-            "gnss": np.random.default_rng(gnss), "init": np.random.default_rng(init)}
+            "gnss": np.random.default_rng(gnss), "init": np.random.default_rng(init),
+            "sat_bias": np.random.default_rng(sat_bias)}
 
 
 @lru_cache(maxsize=4)
-def _truth_cached(kind, ballistic, segments, tfile, rate, duration):
+def _truth_cached(kind, ballistic, segments, tfile, rate, duration, fmt="columns"):
     if kind == "ballistic":
         from .trajectory.ballistic import ballistic_truth
         return ballistic_truth(ballistic, rate_hz=rate)
@@ -71,12 +73,12 @@ def _truth_cached(kind, ballistic, segments, tfile, rate, duration):
         (lat0, lon0, h0, heading0, speed0, bank), legs = segments
         return segment_truth(list(legs), lat0, lon0, h0, heading0, speed0, rate_hz=rate, bank=bank)
     from .trajectory.from_file import truth_from_file
-    return truth_from_file(tfile, rate_hz=rate)
+    return truth_from_file(tfile, rate_hz=rate, fmt=fmt)
 
 
 def make_truth(sc: Scenario) -> Truth:
     return _truth_cached(sc.trajectory_kind, sc.ballistic, sc.segments, sc.trajectory_file, sc.imu_rate,
-                         sc.duration)
+                         sc.duration, sc.trajectory_format)
 
 
 def make_nav(sc: Scenario, t0: GpsTime):
@@ -90,6 +92,9 @@ def _nav_cached(source: str, t0: GpsTime, systems: str):
     if source == "embedded":
         from .gnss.constellation import default_constellation
         return default_constellation(t0.week, t0.sow, systems=systems)
+    if source == "groves":
+        from .gnss.constellation import groves_constellation
+        return groves_constellation(t0.week, t0.sow)
     from .gnss.rinex_nav import read_rinex_nav
     return read_rinex_nav(source)
 
@@ -109,7 +114,38 @@ def simulate(sc: Scenario, seed=None) -> Simulation:
     sats = [s for s in nav.satellites() if s[0] in sc.gnss.systems]
     obs = simulate_observables(ReceiverTrack.from_truth(truth), nav, t0, sc.gnss.errors, g["gnss"],
                                rate_hz=sc.gnss.rate, sats=sats, vis=vis)
+    obs = _add_sat_biases(obs, sc, g["sat_bias"])
     return Simulation(sc, truth, imu, obs, nav, t0)
+
+
+def _add_sat_biases(obs, sc: Scenario, rng: np.random.Generator):
+    """Per-satellite constant pseudorange biases (Groves 2013, Initialize_GNSS_biases,
+    eqs. 9.79-9.80), one draw per satellite (sorted names) at its first elevation el
+    above the mask::
+
+        b = s_sis n1 + s_iono / sqrt(1 - 0.899 cos^2 el) n2 + s_tropo / sqrt(1 - 0.998 cos^2 el) n3
+
+    added to ``pr_m`` (truth side; column ``sat_bias_m`` keeps them). No-op when the
+    three sigmas are 0."""
+    g = sc.gnss
+    if not (g.sat_bias_sis or g.sat_bias_iono_zenith or g.sat_bias_tropo_zenith) or len(obs) == 0:
+        return obs
+    sat = np.asarray(obs["sat"])
+    el = np.asarray(obs["el_rad"], dtype=float)
+    bias = np.zeros(len(sat))
+    for name in sorted(set(sat.tolist())):
+        m = sat == name
+        e = el[m]
+        above = e >= g.el_mask
+        e0 = e[np.argmax(above)] if above.any() else e[0]
+        c2 = np.cos(e0) ** 2
+        n = rng.standard_normal(3)
+        bias[m] = (g.sat_bias_sis * n[0] + g.sat_bias_iono_zenith / np.sqrt(1 - 0.899 * c2) * n[1]
+                   + g.sat_bias_tropo_zenith / np.sqrt(1 - 0.998 * c2) * n[2])
+    cols = dict(obs.columns)
+    cols["pr_m"] = np.asarray(cols["pr_m"], dtype=float) + bias
+    cols["sat_bias_m"] = bias
+    return dataclasses.replace(obs, columns=cols)
 
 
 def _apply_events(ep: GnssEpochs, sc: Scenario, dt: float) -> GnssEpochs:
@@ -139,8 +175,11 @@ def receiver_epochs(sim: Simulation, spp=None) -> GnssEpochs:
     if err.iono or err.tropo:
         spp = spp if spp is not None else receiver_spp(sim)
         approx = _fill_positions(spp.r_e)
+    tu = sc.tuning
+    pr_sig = err.pr_sigma_m if tu.pr_sigma is None else tu.pr_sigma
+    prr_sig = err.prr_sigma_m_s if tu.prr_sigma is None else tu.prr_sigma
     ep = prepare_tight(week0, sow[keep], k[keep], sats, pr[keep], prr[keep], sim.nav, sim.t0,
-                       sim.truth.frame, sc.filter.frame, sim.truth.dt, err.pr_sigma_m, err.prr_sigma_m_s,
+                       sim.truth.frame, sc.filter.frame, sim.truth.dt, pr_sig, prr_sig,
                        approx_r_e=None if approx is None else approx[keep], iono=err.iono, tropo=err.tropo)
     return _apply_events(ep, sc, sim.truth.dt)
 
@@ -215,18 +254,35 @@ def loose_epochs(sim: Simulation, rate_hz: float = 10.0) -> LooseEpochs:
 def initial_state(sim: Simulation, rng: np.random.Generator, epochs: GnssEpochs | None) -> NavInit:
     """Truth at t = 0 perturbed by the initial errors (1-sigma of the filter config):
     ``C_hat = (I - [phi x]) C``, ``phi ~ N(0, att_sigma^2)`` per axis of the nav frame.
-    The clock starts from the first epoch's pseudoranges (receiver-side)."""
+    The clock starts from the first epoch's pseudoranges (receiver-side). Fixed initial
+    errors of ``sc.tuning`` (NED axes at the start, see FilterTuning) replace the draws:
+    ``C_hat = C_xn C(-delta) C_nx C`` (x the nav frame), ``dr = C_xn dr_n``, ``dv = C_xn dv_n``."""
     sc, tr = sim.scenario, sim.truth
     fc = sc.filter
+    tu = sc.tuning
     phi = rng.standard_normal(3) * np.asarray(fc.att_sigma)
     dr = rng.standard_normal(3) * fc.pos_sigma
     dv = rng.standard_normal(3) * fc.vel_sigma
+    r_e, v_e, C_eb = tr.ecef()
     if fc.frame == "l":
         C, v, r = tr.C_lb[0], tr.v_l[0], tr.r_l[0]
     else:
-        r_e, v_e, C_eb = tr.ecef()
         C, v, r = C_eb[0], v_e[0], r_e[0]
     C_hat = rotvec_to_dcm(-phi) @ C
+    if tu.init_att_ned is not None or tu.init_pos_ned is not None or tu.init_vel_ned is not None:
+        from .attitude import dcm_nb_from_euler
+        from .earth import dcm_en_ned, ecef_to_geodetic
+        lat, lon, _ = ecef_to_geodetic(r_e[0])
+        C_xn = dcm_en_ned(lat, lon)                                   # n -> e
+        if fc.frame == "l":
+            C_xn = tr.frame.dcm_el(np.array([0.0]))[0].T @ C_xn      # n -> l
+        if tu.init_att_ned is not None:
+            D = np.swapaxes(dcm_nb_from_euler(*(-np.asarray(tu.init_att_ned))), -1, -2)   # C(-delta)
+            C_hat = C_xn @ D @ C_xn.T @ C
+        if tu.init_pos_ned is not None:
+            dr = C_xn @ np.asarray(tu.init_pos_ned, dtype=float)
+        if tu.init_vel_ned is not None:
+            dv = C_xn @ np.asarray(tu.init_vel_ned, dtype=float)
     r_hat, v_hat = r + dr, v + dv
     cdt = cddt = 0.0
     if epochs is not None and epochs.idx.size:
@@ -246,6 +302,7 @@ def estimate(sim: Simulation, seed=None, mode: str | None = None, cfg=None, kind
     g = seed_streams(sc.seed if seed is None else seed)
     mode = mode or sc.filter_mode
     cfg = cfg or sc.filter
+    spec = sc.tuning.spec if sc.tuning.spec is not None else sc.imu     # the filter's noise model
     epochs = receiver_epochs(sim)
     if mode == "loose":
         meas = loose_epochs(sim)
@@ -256,9 +313,9 @@ def estimate(sim: Simulation, seed=None, mode: str | None = None, cfg=None, kind
     init = initial_state(sim, g["init"], epochs)
     if kind == "ukf":
         from .estimation.ukf import run_ukf
-        res = run_ukf(sim.truth.frame, sim.imu.dtheta_b, sim.imu.dv_b, sim.truth.dt, init, cfg, sc.imu, meas)
+        res = run_ukf(sim.truth.frame, sim.imu.dtheta_b, sim.imu.dv_b, sim.truth.dt, init, cfg, spec, meas)
     elif kind == "ekf":
-        res = run_filter(sim.truth.frame, sim.imu.dtheta_b, sim.imu.dv_b, sim.truth.dt, init, cfg, sc.imu, meas)
+        res = run_filter(sim.truth.frame, sim.imu.dtheta_b, sim.imu.dv_b, sim.truth.dt, init, cfg, spec, meas)
     else:
         raise ValueError(f"filter kind: expected 'ekf' or 'ukf', got {kind!r}")
     return res, meas

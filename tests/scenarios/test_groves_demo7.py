@@ -1,0 +1,101 @@
+"""Groves' Demo 7 (tightly coupled INS/GNSS, consumer-grade IMU, Profile_1) reproduced
+from a scenario file alone (examples/groves_demo7.toml); his published rms errors after
+t = 10 s (INS_GNSS_Demo_7, one run): velocity 0.023/0.021/0.029 m/s, attitude
+0.96/0.74/0.75 deg, NED. See docs/groves_demo7.md for the 20-seed table."""
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+EXAMPLE = ROOT / "examples" / "groves_demo7.toml"
+PROFILE = ROOT / ".." / "shared" / "data" / "groves-profile-1" / "Profile_1.csv"
+GROVES_VEL = np.array([0.023, 0.021, 0.029])     # m/s rms, N E D, t >= 10 s
+GROVES_ATT = np.array([0.96, 0.74, 0.75])        # deg rms
+
+
+def ned_rms(sc, seed, t_min=10.0):
+    """(3, 3) rms of position (m), velocity (m/s), attitude (deg) errors in NED over
+    t >= t_min of one run (filter output epochs; errors rotated from ECEF with the
+    true latitude/longitude)."""
+    from deepnav.earth import dcm_en_ned, ecef_to_geodetic
+    from deepnav.pipeline import run
+    r = run(sc, seed=seed)
+    e = r.errors
+    j = r.result.out_idx
+    r_e, _, _ = r.sim.truth.ecef()
+    lat, lon, _ = ecef_to_geodetic(r_e[j])
+    C_en = dcm_en_ned(lat, lon)
+    m = np.asarray(e["t"]) >= t_min
+    out = []
+    for k, s in (("pos", 1.0), ("vel", 1.0), ("att", 180.0 / np.pi)):
+        x = np.einsum("nji,nj->ni", C_en, e[k]) * s
+        out.append(np.sqrt(np.mean(x[m] ** 2, axis=0)))
+    return np.array(out)
+
+
+def _scenario():
+    if not PROFILE.exists():
+        pytest.skip("shared data groves-profile-1/Profile_1.csv absent")
+    from deepnav.scenarios.config import load_scenario
+    return load_scenario(EXAMPLE)
+
+
+def test_example_states_his_configuration():
+    """The file loads into his numbers (SI), independently converted here."""
+    sc = _scenario()
+    from deepnav.constants import C_LIGHT, DEG, G0
+    ug, dph = 1e-6 * G0, DEG / 3600.0
+    im = sc.imu
+    np.testing.assert_allclose(im.fixed_accel_bias, np.array([9000, -13000, 8000]) * ug)
+    np.testing.assert_allclose(im.fixed_gyro_bias, np.array([-180, 260, -160]) * dph)
+    np.testing.assert_allclose(np.reshape(im.gyro_g_sens, (3, 3)),
+                               np.array([[90, -110, -60], [-50, 190, -160], [30, 110, -130]]) * dph / G0)
+    np.testing.assert_allclose(np.reshape(im.fixed_accel_matrix, (3, 3))[1], [-7500e-6, -60000e-6, 12500e-6])
+    assert im.vrw == pytest.approx(1000 * ug) and im.arw == pytest.approx(DEG / 60)
+    assert im.accel_quantum == pytest.approx(0.1 * 0.01) and im.gyro_quantum == pytest.approx(2e-3 * 0.01)
+    tu = sc.tuning
+    assert tu.pr_sigma == 2.5 and tu.prr_sigma == 0.1 and sc.gnss.errors.pr_sigma_m == 1.0
+    # filter-side PSDs as the engine computes them (engine.process_noise)
+    assert tu.spec.vrw ** 2 == pytest.approx(0.04) and tu.spec.arw ** 2 == pytest.approx(1e-4)
+    assert 2 * tu.spec.accel_bi_sigma ** 2 / tu.spec.accel_bi_tau == pytest.approx(1e-5)
+    assert 2 * tu.spec.gyro_bi_sigma ** 2 / tu.spec.gyro_bi_tau == pytest.approx(4e-11)
+    assert C_LIGHT ** 2 * sc.filter.clk_h0 / 2 == pytest.approx(1.0)
+    assert C_LIGHT ** 2 * 2 * np.pi ** 2 * sc.filter.clk_hm2 == pytest.approx(1.0)
+    np.testing.assert_allclose(tu.init_att_ned, np.array([-0.5, 0.4, 2.0]) * DEG)
+
+
+def test_initial_attitude_error_is_his():
+    """Fixed NED Euler error: the filter's first attitude is C(-delta) C_nb (Groves,
+    Initialize_NED_attitude), i.e. for small angles phi_n = -delta."""
+    sc = _scenario()
+    from deepnav.earth import dcm_en_ned, ecef_to_geodetic
+    from deepnav.pipeline import initial_state, seed_streams, simulate
+    sim = simulate(sc, 1)
+    init = initial_state(sim, seed_streams(1)["init"], None)
+    r_e, _, C_eb = sim.truth.ecef()
+    lat, lon, _ = ecef_to_geodetic(r_e[0])
+    C_en = dcm_en_ned(lat, lon)
+    D = C_en.T @ init.C_nb @ C_eb[0].T @ C_en          # C_hat_nb C_nb^T, must be C(-delta)
+    # his error measure (Calculate_errors_NED): delta = -CTM_to_Euler(C_hat_nb C_nb^T),
+    # CTM_to_Euler(C) = [atan2(C23, C33), -asin(C13), atan2(C12, C11)]
+    delta = -np.array([np.arctan2(D[1, 2], D[2, 2]), -np.arcsin(D[0, 2]), np.arctan2(D[0, 1], D[0, 0])])
+    np.testing.assert_allclose(np.degrees(delta), [-0.5, 0.4, 2.0], atol=1e-9)
+    phi = np.array([D[2, 1] - D[1, 2], D[0, 2] - D[2, 0], D[1, 0] - D[0, 1]]) / 2   # D ~ I + [delta x]
+    np.testing.assert_allclose(np.degrees(phi), [-0.5, 0.4, 2.0], atol=0.02)   # 2nd order: 2 deg x 0.5 deg
+    np.testing.assert_allclose(C_en.T @ (init.r - r_e[0]), [4, 2, 3], atol=1e-9)
+
+
+@pytest.mark.slow
+def test_demo7_rms_against_groves():
+    """5 seeds: the mean per-run rms against his single published run."""
+    sc = _scenario()
+    R = np.array([ned_rms(sc, s) for s in range(1, 6)])
+    vel, att = R[:, 1].mean(0), R[:, 2].mean(0)
+    print("vel", vel, "att", att)
+    assert np.all(np.abs(vel / GROVES_VEL - 1) < TOL_VEL)
+    assert np.all(np.abs(att / GROVES_ATT - 1) < TOL_ATT)
+
+
+TOL_VEL = 0.2
+TOL_ATT = 0.2
