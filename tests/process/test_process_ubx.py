@@ -279,3 +279,22 @@ def test_device_held_sideways(walk, tmp_path):
     assert bad.stats["init"]["integrity"]["n_divergence"] >= 1
     print(f"sideways: search {e_f:.2f} m (SPP {e_s:.2f}); course heading {rms3d(d_f):.2f} m, "
           f"{bad.stats['init']['integrity']['n_divergence']} divergence events")
+
+
+def test_walk_with_car_default_min_speed_falls_back(walk, tmp_path):
+    """A user config that keeps the car-like default ``init.min_speed`` (2 m/s) on a walk
+    used to stop with "never exceeds init.min_speed"; the course heading now takes the
+    epochs above a walking pace (0.7 m/s), says so with a WARNING line, and the solution
+    is still never worse than SPP."""
+    d, pvt, truth, gen = walk
+    txt = EXAMPLE.read_text().replace("plots = true", "plots = false").replace(
+        'path = "../../shared/data/ubx-2025-08-28/gnss_1730.ubx"', f'path = "{UBX}"')
+    txt = txt.replace('min_speed = "0.8 m/s"', "").replace('heading = "search"', 'heading = "gnss"')
+    p = d / "p_default_speed.toml"
+    p.write_text(txt)
+    res = process(load_process_config(p))
+    assert res.config.init.min_speed == 2.0
+    assert res.stats["init"]["min_speed_fallback_m_s"] == 0.7
+    from deepnav.process import summary_text
+    assert any(line.startswith("WARNING: no GNSS speed above init.min_speed") for line in summary_text(res).splitlines())
+    _check_common(res, pvt, walk, max_rms=2.5)

@@ -146,10 +146,13 @@ def test_every_range_is_in_the_schema_and_enforced(tmp_path, lang):
         assert r.range, r.path
         integer = r.type == "integer"
         x = _below(lo, lo_open, integer)
-        v = str(x) if integer else (f"'{f'{x!r} {_si_unit(r)}'.strip()}'" if r.dimension else repr(x))
+        v = str(x) if integer or "," in r.dimension else (f"'{f'{x!r} {_si_unit(r)}'.strip()}'"
+                                                          if r.dimension else repr(x))
         n = re.match(r"list of (\d+)", r.type)
         if n:
             v = "[" + ", ".join([v] * int(n.group(1))) + "]"
+        if "," in r.dimension:          # elements of different units: SI numbers
+            v = "[" + ", ".join([repr(x)] * len(r.dimension.split(","))) + "]"
         if lang == "scenario":
             msg = _scenario_error(tmp_path, _scenario_text(sec, key, v))
             assert f"key '{key}'" in msg and "must be" in msg, (r.path, v, msg)
@@ -183,3 +186,38 @@ def test_cli_keys_lists_every_key_including_those_without_unit():
                  "scenario  [gnss] clock  ", "scenario  [filter] layout  ", "scenario  [filter] frame  ",
                  "scenario  [filter] gate  ", "scenario  [filter] instrument_rw  ", "process  [gnss] iono  "):
         assert any(ln.startswith(want) for ln in lines), want
+
+
+def _filter_clk(tmp_path, text):
+    p = tmp_path / "a.toml"
+    p.write_text('extends = "paper"\n' + text)
+    return load_scenario(p)
+
+
+def test_aliases_give_the_same_value_and_refuse_both(tmp_path):
+    sc = _filter_clk(tmp_path, "[gnss]\npr_sigma = '2 m'\nprr_sigma = 0.05\n[filter]\ncoupling = 'loose'\n"
+                               "cov_rate = '20 Hz'\n")
+    assert sc.gnss.errors.pr_sigma_m == 2.0 and sc.gnss.errors.prr_sigma_m_s == 0.05
+    assert sc.filter_mode == "loose" and sc.filter.cov_rate_hz == 20.0
+    with pytest.raises(ScenarioError, match=r"\[gnss\]: key 'pr_sigma': alias of 'pr_sigma_m'"):
+        _filter_clk(tmp_path, "[gnss]\npr_sigma = 2\npr_sigma_m = 3\n")
+    p = tmp_path / "p.toml"
+    p.write_text("[imu]\nformat = 'psins_mat'\npath = 'x.mat'\n[gnss]\npr_sigma_m = '40 cm'\n"
+                 "prr_sigma_m_s = 0.2\n[filter]\nmode = 'loose'\ncov_rate_hz = 10\n[init]\n"
+                 "clk_sigma = ['3 km', '20 cm/s']\n".replace("20 cm/s", "0.2 m/s"))
+    cfg = load_process_config(p)
+    assert cfg.gnss.pr_sigma == pytest.approx(0.4) and cfg.gnss.prr_sigma == 0.2
+    assert cfg.filter.coupling == "loose" and cfg.filter.cov_rate == 10.0
+    assert cfg.init.clk_sigma == (3000.0, 0.2)
+    p.write_text("[imu]\nformat = 'psins_mat'\npath = 'x.mat'\n[filter]\nmode = 'loose'\ncoupling = 'tight'\n")
+    with pytest.raises(InputError, match="filter.mode.*alias of 'coupling'"):
+        load_process_config(p)
+
+
+def test_clk_sigma_takes_units(tmp_path):
+    sc = _filter_clk(tmp_path, "[filter]\nclk_sigma = ['0.1 km', '50 cm']\n".replace("'50 cm'", "2"))
+    assert sc.filter.clk_sigma == (100.0, 2.0)
+    with pytest.raises(ScenarioError, match=r"\[filter\]: key 'clk_sigma': \[1\]: unit 'm' is not a unit of speed"):
+        _filter_clk(tmp_path, "[filter]\nclk_sigma = [30, '1 m']\n")
+    with pytest.raises(ScenarioError, match="expected a list of 2 quantities"):
+        _filter_clk(tmp_path, "[filter]\nclk_sigma = 30\n")

@@ -323,6 +323,8 @@ def _section(fname, base, doc, sec, skip=()):
             raise InputError(fname, None, sec, f"expected a table, got {_tname(tab)}")
     from ..scenarios.schema_text import normalize       # aliases, mixed units (schema)
     tab = normalize("process", sec, tab, lambda k, m: InputError(fname, None, f"{sec}.{k}", m))
+    from ..scenarios.schema_text import normalize       # aliases, mixed units (schema)
+    tab = normalize("process", sec, tab, lambda k, m: InputError(fname, None, f"{sec}.{k}", m))
     spec = _SPEC[sec]
     out = {}
     for k, v in tab.items():

@@ -141,6 +141,13 @@ def _initialize(cfg: ProcessConfig, log, T, spp, spp_i, spp_ok, lever):
     speed = np.where(has_v, speed, np.nan)
     ev = np.flatnonzero(valid)
     fast = ev[speed[ev] > ic.min_speed]
+    speed_fallback = None
+    if fast.size == 0 and ic.heading != "gyrocompass":
+        # a walker never reaches the car-like default: take a walking pace (0.7 m/s, several
+        # times a Doppler velocity sigma) rather than refuse; said in the summary
+        slow_fast = ev[speed[ev] > 0.7]
+        if slow_fast.size >= 3:
+            fast, speed_fallback = slow_fast, 0.7
     if not has_v.any() and ic.mode != "static":
         raise ValueError("no GNSS velocity (Doppler) to detect a static start or to give a heading: "
                          "set init.mode = 'static' and init.heading = 'gyrocompass'")
@@ -150,6 +157,10 @@ def _initialize(cfg: ProcessConfig, log, T, spp, spp_i, spp_ok, lever):
             raise ValueError(f"the vehicle never exceeds init.min_speed = {ic.min_speed} m/s: no GNSS heading "
                              f"(a static data set needs init.heading = 'gyrocompass')")
     info = {}
+    if speed_fallback is not None:
+        info["min_speed_fallback_m_s"] = speed_fallback
+        info["warning_min_speed"] = (f"no GNSS speed above init.min_speed = {ic.min_speed} m/s; the course "
+                                     f"epochs above {speed_fallback} m/s are used instead")
     # static window: valid epochs from the first, slower than static_speed
     e_first = ev[0]
     slow = ev[(ev >= e_first)]

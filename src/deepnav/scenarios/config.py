@@ -46,6 +46,7 @@ from pathlib import Path
 
 from ..constants import DEG, G0
 from .units import UnitError, parse_quantity
+from .schema_text import normalize
 
 __all__ = ["ScenarioError", "Scenario", "FilterTuning", "load_scenario", "preset_names", "KEY_UNITS",
            "TUNING_KEYS", "MATRIX_KEYS"]
@@ -470,6 +471,10 @@ def _read_doc(ref, base_dir: Path | None, where_from: str | None):
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ScenarioError(f"{where}: not valid TOML ({e})") from None
+    for tab in ("gnss", "filter"):      # aliases and mixed-unit lists, per file (before extends merges)
+        if isinstance(doc.get(tab), dict):
+            doc[tab] = normalize("scenario", tab, doc[tab],
+                                 lambda k, m, tab=tab: ScenarioError(f"{where} [{tab}]: key '{k}': {m}"))
     return doc, where, path
 
 

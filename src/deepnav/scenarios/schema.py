@@ -214,7 +214,7 @@ def scenario_keys() -> list[Key]:
     add("events.few_satellites[]", "count", dataclasses.MISSING, type_="integer")
     add("montecarlo", "runs", 20)
     add("montecarlo", "workers", 2)
-    return rows
+    return _mixed(rows)
 
 
 # ----------------------------------------------------------------------------- process language
@@ -247,7 +247,20 @@ def process_keys() -> list[Key]:
             rows.append(Key(PROCESS, sec, k, t, units[0] if units else "", units[1] if units else "", d,
                             _range(R.RANGES, sec, k), tuple(C._CHOICES.get((sec, k), ())),
                             ALIASES.get((PROCESS, sec, k), ()), MEANINGS.get((PROCESS, sec, k), "")))
-    return rows
+    return _mixed(rows)
+
+
+def _mixed(rows: list[Key]) -> list[Key]:
+    """Lists whose elements have different units (schema_text.MIXED_UNITS)."""
+    from .schema_text import MIXED_UNITS
+    out = []
+    for r in rows:
+        dims = MIXED_UNITS.get((r.language, r.section, r.name))
+        if dims:
+            r = dataclasses.replace(r, type=f"list of {len(dims)} quantities", dimension=", ".join(d for d, _ in dims),
+                                    unit=", ".join(u for _, u in dims))
+        out.append(r)
+    return out
 
 
 def all_keys() -> list[Key]:

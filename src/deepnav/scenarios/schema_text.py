@@ -318,8 +318,51 @@ period: period of the pattern.
 count: windows of the pattern (0: none).
 """
 
-# (language, section, key) -> other names accepted for the key
-ALIASES: dict[tuple[str, str, str], tuple[str, ...]] = {}
+# (language, section, key) -> other names accepted for the key: the other language's name
+# of the same thing (the unit system carries the unit, so `pr_sigma` = `pr_sigma_m`)
+ALIASES: dict[tuple[str, str, str], tuple[str, ...]] = {
+    ("scenario", "gnss", "pr_sigma_m"): ("pr_sigma",),
+    ("scenario", "gnss", "prr_sigma_m_s"): ("prr_sigma",),
+    ("scenario", "filter", "mode"): ("coupling",),
+    ("scenario", "filter", "cov_rate_hz"): ("cov_rate",),
+    ("process", "gnss", "pr_sigma"): ("pr_sigma_m",),
+    ("process", "gnss", "prr_sigma"): ("prr_sigma_m_s",),
+    ("process", "filter", "coupling"): ("mode",),
+    ("process", "filter", "cov_rate"): ("cov_rate_hz",),
+}
+
+# (language, section, key) -> (dimension, default unit) of each element of a list whose
+# elements are quantities of different dimensions (receiver clock bias, drift)
+MIXED_UNITS: dict[tuple[str, str, str], tuple[tuple[str, str], ...]] = {
+    ("scenario", "filter", "clk_sigma"): (("length", "m"), ("speed", "m/s")),
+    ("process", "init", "clk_sigma"): (("length", "m"), ("speed", "m/s")),
+}
+
+
+def normalize(language: str, section: str, table: dict, fail) -> dict:
+    """The loaders' first step on a table: aliases renamed to the key's name, lists of
+    :data:`MIXED_UNITS` converted element by element to SI numbers. ``fail(key, reason)``
+    returns the loader's exception (it names the file, the section and the key)."""
+    from .units import UnitError, parse_quantity
+    t = dict(table)
+    for (lg, sec, key), names in ALIASES.items():
+        if lg == language and sec == section:
+            for a in names:
+                if a in t:
+                    if key in t:
+                        raise fail(a, f"alias of '{key}', which is given too")
+                    t[key] = t.pop(a)
+    for (lg, sec, key), dims in MIXED_UNITS.items():
+        if lg == language and sec == section and key in t:
+            v = t[key]
+            units = ", ".join(u for _, u in dims)
+            if not isinstance(v, list) or len(v) != len(dims):
+                raise fail(key, f"expected a list of {len(dims)} quantities ({units})")
+            try:
+                t[key] = [parse_quantity(x, d, u, f"[{i}]") for i, (x, (d, u)) in enumerate(zip(v, dims))]
+            except UnitError as e:
+                raise fail(key, str(e)) from None
+    return t
 
 
 def _parse(text: str) -> dict:
