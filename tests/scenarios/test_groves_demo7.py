@@ -99,3 +99,56 @@ def test_demo7_rms_against_groves():
 
 TOL_VEL = 0.2
 TOL_ATT = 0.2
+
+
+def test_per_satellite_biases_follow_his_obliquity_model():
+    """b / sd(el0) over satellites and seeds is N(0, 1), sd(el0)^2 = 1 + 4/(1 - 0.899 cos^2)
+    + 0.04/(1 - 0.998 cos^2) (his eqs. 9.79-9.80); constant per satellite."""
+    sc = _scenario()
+    from deepnav.pipeline import simulate
+    z = []
+    for seed in range(1, 9):
+        obs = simulate(sc, seed).obs
+        sat, el, b = np.asarray(obs["sat"]), np.asarray(obs["el_rad"]), np.asarray(obs["sat_bias_m"])
+        for s in np.unique(sat):
+            m = sat == s
+            assert np.ptp(b[m]) == 0.0
+            e0 = el[m][np.argmax(el[m] >= sc.gnss.el_mask)]
+            c2 = np.cos(e0) ** 2
+            z.append(b[m][0] / np.sqrt(1 + 4 / (1 - 0.899 * c2) + 0.04 / (1 - 0.998 * c2)))
+    z = np.array(z)
+    assert len(z) >= 60
+    # chi-square(n) / n within its 99.9 % band for n ~ 60-100: [0.55, 1.6]
+    assert 0.55 < np.mean(z ** 2) < 1.6
+
+
+def _write(tmp_path, text):
+    p = tmp_path / "s.toml"
+    p.write_text(text)
+    return p
+
+
+@pytest.mark.parametrize("text, match", [
+    ("[imu]\naccel_bias = [1, 2]\n", "accel_bias"),
+    ("[imu]\nfixed_accel_matrix = [[1, 2, 3], [4, 5, 6]]\n", "fixed_accel_matrix.*3x3"),
+    ("[imu]\ngyro_g_sens = [[1, 2, 3], [4, 5, 6], [7, 8, '9 m']]\n", r"gyro_g_sens'\[2\]\[2\].*unit"),
+    ("[imu]\nfixed_gyro_bias = ['1 m', 0, 0]\n", "fixed_gyro_bias"),
+    ("[filter.tuning]\npr_sigma = 0\n", "pr_sigma"),
+    ("[filter.tuning]\nbogus = 1\n", "unknown key 'bogus'"),
+    ("[filter.initial_errors]\natt_ned = ['1 deg', 0]\n", "att_ned.*3 values"),
+    ("[trajectory]\nformat = 'rinex'\n", "format"),
+    ("[gnss]\nclock = 'off'\nclock_bias0 = 10\n", "clock_bias0"),
+])
+def test_bad_keys_name_the_key(tmp_path, text, match):
+    from deepnav.scenarios.config import ScenarioError, load_scenario
+    with pytest.raises(ScenarioError, match=match):
+        load_scenario(_write(tmp_path, text))
+
+
+def test_per_axis_sigma_and_tuning_keys_load(tmp_path):
+    from deepnav.constants import G0
+    from deepnav.scenarios.config import load_scenario
+    sc = load_scenario(_write(tmp_path, "[imu]\naccel_bias = ['1 mg', '2 mg', '3 mg']\n"
+                                        "[filter.tuning]\npr_sigma = '4 m'\n"))
+    np.testing.assert_allclose(sc.imu.sigma_vector()[:3], np.array([1, 2, 3]) * 1e-3 * G0 / 3)
+    assert sc.tuning.pr_sigma == 4.0 and sc.tuning.spec is None
