@@ -45,7 +45,7 @@ def _scenario_text(sec: str, key: str, value: str) -> str:
         return "[trajectory.segments]\nlat0 = 1\nlon0 = 1\n[[trajectory.segments.legs]]\n" + line
     if sec == "trajectory.segments":
         return ("[trajectory.segments]\n" + _required(SK, sec, key) + line
-                + "[[trajectory.segments.legs]]\ntype = 'straight'\nduration = 1\n")
+                + ("" if key == "legs" else "[[trajectory.segments.legs]]\ntype = 'straight'\nduration = 1\n"))
     if sec.endswith("[]"):
         return f"[[{sec[:-2]}]]\n" + _required(SK, sec, key) + line
     return f"[{sec}]\n" + line
@@ -57,6 +57,7 @@ def _scenario_error(tmp_path, text: str) -> str:
     try:
         load_scenario(p)
     except Exception as e:          # noqa: BLE001  (any refusal; we only look for 'unknown key')
+        assert "not valid TOML" not in str(e), (text, str(e))
         return str(e)
     return ""
 
@@ -89,8 +90,8 @@ def test_every_key_the_scenario_loader_accepts_is_in_the_schema(tmp_path):
 
 
 def _process_text(sec: str, key: str, value: str) -> str:
-    imu = "[imu]\nformat = 'csv'\npath = 'x.csv'\n" if sec == "imu.layout" else "[imu]\nformat = 'psins_mat'\n" \
-        "path = 'x.mat'\n"
+    base = {"format": "'csv'" if sec == "imu.layout" else "'psins_mat'", "path": "'x.csv'"}
+    imu = "[imu]\n" + "".join(f"{k} = {v}\n" for k, v in base.items() if not (sec == "imu" and k == key))
     line = f"{key} = {value}\n"
     if (sec, key) == ("outage", "count"):     # a pattern is checked (length, period) before the ranges
         line += "length = 1\nperiod = 2\n"
@@ -105,6 +106,7 @@ def _process_error(tmp_path, text: str) -> str:
     try:
         load_process_config(p)
     except Exception as e:          # noqa: BLE001
+        assert "TOML syntax" not in str(e), (text, str(e))
         return str(e)
     return ""
 
@@ -221,3 +223,18 @@ def test_clk_sigma_takes_units(tmp_path):
         _filter_clk(tmp_path, "[filter]\nclk_sigma = [30, '1 m']\n")
     with pytest.raises(ScenarioError, match="expected a list of 2 quantities"):
         _filter_clk(tmp_path, "[filter]\nclk_sigma = 30\n")
+
+
+def test_choices_are_accepted_and_other_values_refused_naming_the_key(tmp_path):
+    for r in SK + PK:
+        if not r.choices:
+            continue
+        if r.language == "scenario":
+            text, err = (lambda v: _scenario_text(r.section, r.name, v)), (lambda t: _scenario_error(tmp_path, t))
+        else:
+            text, err = (lambda v: _process_text(r.section, r.name, v)), (lambda t: _process_error(tmp_path, t))
+        for c in r.choices:                 # a choice may need other keys, but is never itself refused
+            msg = err(text(f"'{c}'"))
+            assert f"key '{r.name}'" not in msg and f"'{r.section}.{r.name}'" not in msg, (r.path, c, msg)
+        msg = err(text("'zz?'"))
+        assert msg and r.name in msg, (r.path, msg)

@@ -121,6 +121,12 @@ def _fields(obj_or_cls):
             for f in dataclasses.fields(obj_or_cls)]
 
 
+# string keys the domain dataclasses validate themselves (FilterConfig, GnssErrorConfig
+# __post_init__); tests/scenarios/test_schema.py checks each choice loads and others do not
+_SC_CHOICES = {("filter", "frame"): ("l", "e"), ("gnss", "orbit_clock"): ("none", "precise", "synthetic"),
+               ("gnss", "tropo_mapping"): ("niell", "sine")}
+
+
 def scenario_keys() -> list[Key]:
     from ..estimation.engine import FilterConfig
     from ..estimation.layout import LAYOUT_PRESETS
@@ -178,9 +184,20 @@ def scenario_keys() -> list[Key]:
             add(f"{seg}.legs[type={typ}]", k, v, "leg", type_=("quantity" if u else "number")
                 + (" or omitted" if v is None else ""))
     add("imu", "grade", "paper", choices=tuple(IMU_GRADES))
+    matrix = getattr(SC, "MATRIX_KEYS", ())
     for k, v in _fields(IMU_GRADES["paper"]):
-        if k != "rate_hz":
-            add("imu", k, v, "imu")
+        if k == "rate_hz":
+            continue
+        u = KEY_UNITS["imu"].get(k)
+        if k == "gyro_g_sens" and hasattr(SC, "G_SENS_UNITS"):     # its own unit table (config._matrix)
+            rows.append(Key(SCENARIO, "imu", k, "3x3 matrix (3 lists of 3) or omitted", "g-sensitivity",
+                            next(iter(SC.G_SENS_UNITS)), _default(v, None), "", (), (),
+                            MEANINGS.get((SCENARIO, "imu", k), "") + " Units: " + ", ".join(SC.G_SENS_UNITS) + "."))
+            continue
+        t = ("3x3 matrix (3 lists of 3) or omitted" if k in matrix else
+             "list of 3 quantities or omitted" if v is None else
+             "quantity or list (per axis)" if u and u[1] else None)
+        add("imu", k, v, "imu", type_=t)
     for k, v in _fields(GnssSetup()):
         if k == "errors":
             continue
@@ -189,13 +206,13 @@ def scenario_keys() -> list[Key]:
             ("string (\"embedded\" or a RINEX nav path)" if k == "source" else None))
     for k, v in _fields(GnssErrorConfig()):
         if k != "clock":
-            add("gnss", k, v, "gnss")
+            add("gnss", k, v, "gnss", choices=_SC_CHOICES.get(("gnss", k), ()))
     add("filter", "mode", "tight", choices=("tight", "loose", "none"))
     add("filter", "layout", "paper38", choices=tuple(LAYOUT_PRESETS))
     add("filter", "blocks", None, type_="list of block names (instead of layout)")
     for k, v in _fields(FilterConfig()):
         if k != "layout":
-            add("filter", k, v, "filter")
+            add("filter", k, v, "filter", choices=_SC_CHOICES.get(("filter", k), ()))
     tuning = getattr(SC, "TUNING_KEYS", None)      # [filter.tuning]: the filter's own noise model
     if tuning:
         add("filter", "tuning", None, type_="table")

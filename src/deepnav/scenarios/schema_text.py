@@ -118,11 +118,11 @@ accel_bi_sigma: accelerometer bias instability (Gauss-Markov sigma).
 accel_bi_tau: correlation time of the accelerometer bias instability.
 gyro_quantum: gyro output quantization (angle increment LSB; 0: none).
 accel_quantum: accelerometer output quantization (velocity increment LSB; 0: none).
-fixed_accel_bias: (3,) m/s^2: fixed accelerometer bias replacing the draw (Groves' b_a).
-fixed_accel_matrix: (9,) row-major S + M of the accelerometers replacing the draw (Groves' M_a).
-fixed_gyro_bias: (3,) rad/s: fixed gyro bias replacing the draw (Groves' b_g).
-fixed_gyro_matrix: (9,) row-major S + M of the gyros replacing the draw (Groves' M_g).
-gyro_g_sens: (9,) row-major gyro g-sensitivity G_g, rad/s per m/s^2 (truth only).
+fixed_accel_bias: fixed accelerometer bias (x, y, z) replacing the draw (Groves' b_a).
+fixed_accel_matrix: fixed accelerometer scale factors + misalignments S + M replacing the draw (Groves' M_a).
+fixed_gyro_bias: fixed gyro bias (x, y, z) replacing the draw (Groves' b_g).
+fixed_gyro_matrix: fixed gyro scale factors + misalignments S + M replacing the draw (Groves' M_g).
+gyro_g_sens: gyro g-sensitivity G_g (truth only).
 scenario gnss
 start: GPS time of t = 0 (ISO 8601, GPST), selects the constellation geometry.
 rate: GNSS measurement rate (at most the IMU rate).
