@@ -68,10 +68,11 @@ def load_inputs(obs_path: Path, nav_path: Path | None):
         log = read_ubx(obs_path)
         nav = read_rinex_nav(nav_path) if nav_path is not None else log.nav
         return log.obs, nav, getattr(log, "std", None), getattr(log, "pvt", None)
+    obs = read_rinex_obs(obs_path)   # first: a navigation file given alone is named as such
     if nav_path is None:
         raise ValueError(f"{os.path.basename(str(obs_path))}: a RINEX observation file needs "
                          f"a navigation file (NAV argument)")
-    return read_rinex_obs(obs_path), read_rinex_nav(nav_path), None, None
+    return obs, read_rinex_nav(nav_path), None, None
 
 
 def run_spp(obs_path: Path, nav_path: Path | None, out_dir: Path, el_mask_deg: float = 10.0,
@@ -232,8 +233,17 @@ def spp_command(
     """Single-point positioning: spp.parquet, spp.pos, residuals.csv, skyplot.png, dop.png in OUT."""
     from ..gnss.errors import FormatError
     from ..io.errors import InputError
+    import warnings
+
+    def _one_line(message, category, filename, lineno, file=None, line=None):
+        # a data warning (e.g. an ephemeris record screened out) is one stderr line, not
+        # Python's two-line form with the source path and code
+        typer.echo(f"warning: {' '.join(str(message).split())}", err=True)
+
     try:
-        s = run_spp(obs, nav, out, el_mask_deg, raim, p_fa, systems.upper(), freq, plots, force)
+        with warnings.catch_warnings():
+            warnings.showwarning = _one_line
+            s = run_spp(obs, nav, out, el_mask_deg, raim, p_fa, systems.upper(), freq, plots, force)
     except (FormatError, InputError, OSError, ValueError) as exc:
         msg = str(exc)
         if isinstance(exc, OSError) and exc.filename:
