@@ -83,12 +83,31 @@ def make_truth(sc: Scenario) -> Truth:
 
 def make_nav(sc: Scenario, t0: GpsTime):
     """The broadcast ephemeris (the same object for every run of a process, so the
-    measurement geometry can be shared across Monte Carlo runs)."""
-    return _nav_cached(sc.gnss.source, t0, sc.gnss.systems)
+    measurement geometry can be shared across Monte Carlo runs).
+
+    With ``iono`` on and a source that broadcasts no Klobuchar set (the embedded and
+    Groves constellations, a RINEX file without the header lines), the truth applies
+    ``GnssErrorConfig.klobuchar`` or ``DEFAULT_KLOBUCHAR`` (observables.py); the same
+    set is then put into the receiver's ephemeris, as a broadcast message would carry it,
+    so the receiver models the delay the truth applies."""
+    err = sc.gnss.errors
+    klob = None
+    if err.iono:
+        from .gnss.observables import DEFAULT_KLOBUCHAR
+        k = err.klobuchar or DEFAULT_KLOBUCHAR
+        klob = (tuple(map(float, k[0])), tuple(map(float, k[1])))
+    return _nav_cached(sc.gnss.source, t0, sc.gnss.systems, klob)
 
 
 @lru_cache(maxsize=4)
-def _nav_cached(source: str, t0: GpsTime, systems: str):
+def _nav_cached(source: str, t0: GpsTime, systems: str, klob=None):
+    nav = _nav_source(source, t0, systems)
+    if klob is not None and nav.klobuchar is None:
+        nav = dataclasses.replace(nav, iono={**nav.iono, "GPSA": np.array(klob[0]), "GPSB": np.array(klob[1])})
+    return nav
+
+
+def _nav_source(source: str, t0: GpsTime, systems: str):
     if source == "embedded":
         from .gnss.constellation import default_constellation
         return default_constellation(t0.week, t0.sow, systems=systems)

@@ -152,3 +152,28 @@ def test_per_axis_sigma_and_tuning_keys_load(tmp_path):
                                         "[filter.tuning]\npr_sigma = '4 m'\n"))
     np.testing.assert_allclose(sc.imu.sigma_vector()[:3], np.array([1, 2, 3]) * 1e-3 * G0 / 3)
     assert sc.tuning.pr_sigma == 4.0 and sc.tuning.spec is None
+
+
+def test_iono_on_a_source_without_klobuchar_is_modelled_by_the_receiver():
+    """Issue 14: iono = true on a constellation without a broadcast Klobuchar set made the
+    truth apply a delay the receiver never modelled. The receiver's ephemeris now carries
+    the set the truth uses; the position rms with iono on stays that of iono off."""
+    import dataclasses
+    sc = _scenario()
+    from deepnav.gnss.observables import DEFAULT_KLOBUCHAR
+    from deepnav.pipeline import make_nav, run
+    from deepnav.time import GpsTime
+    g = dataclasses.replace(sc.gnss, sat_bias_sis=0.0, sat_bias_iono_zenith=0.0, sat_bias_tropo_zenith=0.0)
+    base = dataclasses.replace(sc, gnss=g)
+    on = dataclasses.replace(base, gnss=dataclasses.replace(g, errors=dataclasses.replace(g.errors, iono=True)))
+    t0 = GpsTime.from_datetime(sc.gnss.start, "gpst")
+    assert make_nav(base, t0).klobuchar is None
+    np.testing.assert_allclose(make_nav(on, t0).klobuchar[0], DEFAULT_KLOBUCHAR[0])
+    rms = []
+    for s in (base, on):
+        r = run(s, seed=3)
+        m = r.errors["t"] >= 10
+        rms.append(np.sqrt(np.mean(np.sum(r.errors["pos"][m] ** 2, axis=1))))
+    iono_m = np.abs(np.asarray(run(on, seed=3).sim.obs["iono_m"])).mean()
+    assert iono_m > 1.0                       # the truth does apply a delay of metres
+    assert rms[1] < rms[0] + 0.3, rms
