@@ -103,14 +103,20 @@ def _type(v, units, n=None) -> str:
     return "table"
 
 
-def _range(table: dict, sec: str, key: str, dynamic: dict | None = None) -> str:
+def _range(table: dict, sec: str, key: str, dynamic: dict | None = None, units=None) -> str:
+    """Range in SI (as checked), followed by the bounds in the key's unit when it differs."""
     from .ranges import rule_text
+    from .units import UNITS
     r = table.get((sec, key))
     if r is None:
         return ""
     lo, hi, lo_open, unit = r
     dyn = (dynamic or {}).get((sec, key))
-    return rule_text(lo, hi, lo_open, unit, f"[{dyn[0]}] {dyn[1]}" if dyn else None)
+    text = rule_text(lo, hi, lo_open, unit, f"[{dyn[0]}] {dyn[1]}" if dyn else None)
+    if units and units[0] in UNITS and units[1] and units[1] != unit and unit == next(iter(UNITS[units[0]])):
+        f = UNITS[units[0]][units[1]]
+        text += f" (= {rule_text(lo / f, hi / f, lo_open, units[1], 'trajectory rate' if dyn else None)[11:]})"
+    return text
 
 
 # ----------------------------------------------------------------------------- scenario language
@@ -146,7 +152,7 @@ def scenario_keys() -> list[Key]:
             units = None        # dimensionless without units: a plain number
         t = type_ or _type(v if v is not dataclasses.MISSING else (0.0 if units else None), units)
         rows.append(Key(SCENARIO, sec, name, t, units[0] if units else "", units[1] if units else "",
-                        _default(v, units), _range(R.RANGES, rsec or sec, name, R.DYNAMIC_HI), tuple(choices),
+                        _default(v, units), _range(R.RANGES, rsec or sec, name, R.DYNAMIC_HI, units), tuple(choices),
                         ALIASES.get((SCENARIO, sec, name), ()), MEANINGS.get((SCENARIO, sec, name), "")))
 
     add("", "extends", None, type_="string (preset name or file path)", choices=())
@@ -221,7 +227,7 @@ def scenario_keys() -> list[Key]:
             u = (dim, unit) if dim != "number" else None
             rows.append(Key(SCENARIO, "filter.tuning", k, "quantity" if u else f"number ({si})",
                             dim if u else "", unit if u else "", "none (the truth's value)",
-                            _range(R.RANGES, "filter.tuning", k), (), ALIASES.get((SCENARIO, "filter.tuning", k), ()),
+                            _range(R.RANGES, "filter.tuning", k, None, u), (), ALIASES.get((SCENARIO, "filter.tuning", k), ()),
                             MEANINGS.get((SCENARIO, "filter.tuning", k), "")))
         for k in KEY_UNITS.get("initial_errors", {}):
             add("filter.initial_errors", k, None, "initial_errors", type_="list of 3 quantities")
@@ -262,7 +268,7 @@ def process_keys() -> list[Key]:
             v = defaults[sec].get(k, dataclasses.MISSING)
             d = v if isinstance(v, str) and v.startswith("<") else _default(v, units)
             rows.append(Key(PROCESS, sec, k, t, units[0] if units else "", units[1] if units else "", d,
-                            _range(R.RANGES, sec, k), tuple(C._CHOICES.get((sec, k), ())),
+                            _range(R.RANGES, sec, k, None, units), tuple(C._CHOICES.get((sec, k), ())),
                             ALIASES.get((PROCESS, sec, k), ()), MEANINGS.get((PROCESS, sec, k), "")))
     return _mixed(rows)
 
