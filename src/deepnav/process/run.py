@@ -79,6 +79,12 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
     i0, C_eb0, v0, r0, p0, info = _initialize(cfg, log, T, spp, spp_i,
                                               ~in_windows(tags, cfg.outage.all_windows()), lever)
     info.update(load_info)
+    qr = getattr(log, "quality", None)
+    if qr is not None:
+        # what the IMU checks found (gaps, duplicates, spikes, saturation: io.imu_readers),
+        # in the summary whatever the policy did with it
+        info["imu_quality"] = qr.summary()
+        info["imu_issues"] = [str(i) for i in qr.issues]
     info["epochs_dropped_outside_imu"] = int((~inside).sum())
     info["max_abs_time_offset_s"] = float(np.max(np.abs(dt_all[ge])))
     info["rms_time_offset_s"] = float(np.sqrt(np.mean(dt_all[ge] ** 2)))

@@ -313,6 +313,8 @@ def summary_text(res: ProcessResult) -> str:
                          f"{e.get('accepted')}, rejected {e.get('rejected')}, NIS {e.get('nis', float('nan')):.1f} vs "
                          f"{e.get('nis_bound', float('nan')):.1f}, firing since {e.get('firing_since', float('nan')):.3f} s)"
                          + (f" {e['note']}" if "note" in e else ""))
+    if s["init"].get("imu_issues"):
+        L.append(f"  IMU log: {s['init']['imu_quality']}")
     for key, val in s["init"].items():
         if key.startswith("warning_"):
             L.append(f"WARNING: {val}")
