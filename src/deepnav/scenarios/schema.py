@@ -16,6 +16,12 @@ here. ``tests/scenarios/test_schema.py`` probes both loaders for every key they 
 and fails on any difference, on a key without a meaning, and when ``docs/config.md`` is
 not what :func:`markdown` writes.
 
+Aliases (the other language's name of the same key: ``pr_sigma`` = ``pr_sigma_m``,
+``coupling`` = ``mode``, ``cov_rate`` = ``cov_rate_hz``) and lists whose elements have
+different units (``clk_sigma = ["30 m", "1 m/s"]``) are applied by both loaders through
+one function, :func:`deepnav.scenarios.schema_text.normalize` (a leaf module, so the
+loaders import nothing from here).
+
 ``python -m deepnav.scenarios.schema --write docs/config.md`` regenerates the page;
 ``deepnav scenarios --keys`` prints the same rows.
 """
