@@ -177,3 +177,4 @@ def test_iono_on_a_source_without_klobuchar_is_modelled_by_the_receiver():
     iono_m = np.abs(np.asarray(run(on, seed=3).sim.obs["iono_m"])).mean()
     assert iono_m > 1.0                       # the truth does apply a delay of metres
     assert rms[1] < rms[0] + 0.3, rms
+

@@ -132,8 +132,8 @@ class FilterTuning:
     random walks as ``2 sigma^2 / tau`` with ``tau = 1 s``); ``pr_sigma``/``prr_sigma``
     measurement 1-sigma (m, m/s); ``init_att_ned`` = delta (roll, pitch, yaw error,
     rad), as in Groves' Initialize_NED_attitude: ``C^b_n_hat = C(-delta) C^b_n`` with ``C(e)`` the n->b
-    coordinate matrix of the Euler angles e (so, small, ``C^n_b_hat = (I - [delta x])
-    C^n_b``: delta is the project's phi in NED axes); ``init_pos_ned`` (m),
+    coordinate matrix of the Euler angles e (so, small, ``C^n_b_hat = (I + [delta x])
+    C^n_b``: delta is minus the project's phi, in NED axes); ``init_pos_ned`` (m),
     ``init_vel_ned`` (m/s): estimate minus truth in the local NED axes. Each fixed
     error replaces its random draw.
     """
