@@ -143,7 +143,7 @@ class InitConfig:
     att_sigma: tuple = (1.0 * DEG, 1.0 * DEG, 5.0 * DEG)
     clk_sigma: tuple = (10.0, 1.0)
     static_bias_prior: bool = True  # static start: gyro-bias prior sigma from the static mean
-    static_spans: bool = False      # gyro bias from the still detector's static spans only (ins.static_detect)
+    static_spans: bool = True       # gyro bias from the still detector's static spans only (ins.static_detect)
 
 
 @dataclass(frozen=True)
@@ -321,8 +321,6 @@ def _section(fname, base, doc, sec, skip=()):
         tab = tab.get(part, {})
         if not isinstance(tab, dict):
             raise InputError(fname, None, sec, f"expected a table, got {_tname(tab)}")
-    from ..scenarios.schema_text import normalize       # aliases, mixed units (schema)
-    tab = normalize("process", sec, tab, lambda k, m: InputError(fname, None, f"{sec}.{k}", m))
     from ..scenarios.schema_text import normalize       # aliases, mixed units (schema)
     tab = normalize("process", sec, tab, lambda k, m: InputError(fname, None, f"{sec}.{k}", m))
     spec = _SPEC[sec]
