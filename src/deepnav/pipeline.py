@@ -303,6 +303,19 @@ def initial_state(sim: Simulation, rng: np.random.Generator, epochs: GnssEpochs 
         if tu.init_vel_ned is not None:
             dv = C_xn @ np.asarray(tu.init_vel_ned, dtype=float)
     r_hat, v_hat = r + dr, v + dv
+    if tu.init_from_spp:            # receiver side: the first valid single-point fix (Groves' Demo 7)
+        sol = receiver_spp(sim)
+        kk = np.asarray(sol.meta["k"])
+        ok = np.flatnonzero(sol.valid & np.all(np.isfinite(sol.r_e), 1) & np.all(np.isfinite(sol.v_e), 1))
+        if not ok.size:
+            raise ValueError("pos_vel_from_spp: no single-point fix with velocity in the run")
+        i = ok[0]
+        t_i = kk[i] * tr.dt
+        r_f, v_f = sol.r_e[i] - sol.v_e[i] * t_i, sol.v_e[i]      # back to t = 0 at constant velocity
+        if fc.frame == "l":
+            rl, vl = tr.frame.from_ecef(np.array([0.0]), r_f[None, :], v_f[None, :])
+            r_f, v_f = rl[0], vl[0]
+        r_hat, v_hat = r_f, v_f
     cdt = cddt = 0.0
     if epochs is not None and epochs.idx.size:
         okk = epochs.ok[0]

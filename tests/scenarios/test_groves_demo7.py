@@ -83,7 +83,13 @@ def test_initial_attitude_error_is_his():
     np.testing.assert_allclose(np.degrees(delta), [-0.5, 0.4, 2.0], atol=1e-9)
     phi = np.array([D[2, 1] - D[1, 2], D[0, 2] - D[2, 0], D[1, 0] - D[0, 1]]) / 2   # D ~ I + [delta x]
     np.testing.assert_allclose(np.degrees(phi), [-0.5, 0.4, 2.0], atol=0.02)   # 2nd order: 2 deg x 0.5 deg
-    np.testing.assert_allclose(C_en.T @ (init.r - r_e[0]), [4, 2, 3], atol=1e-9)
+    # position/velocity: the receiver's first single-point fix (his GNSS_LS_position_velocity)
+    from deepnav.pipeline import receiver_spp
+    sol = receiver_spp(sim)
+    i = int(np.flatnonzero(sol.valid)[0])
+    assert sim.scenario.tuning.init_from_spp and np.asarray(sol.meta["k"])[i] == 0
+    np.testing.assert_allclose(init.r, sol.r_e[i], atol=1e-9)
+    assert 0.1 < np.linalg.norm(init.r - r_e[0]) < 30.0       # a fix with his biases, not the truth
 
 
 @pytest.mark.slow
