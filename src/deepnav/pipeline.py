@@ -298,24 +298,27 @@ def initial_state(sim: Simulation, rng: np.random.Generator, epochs: GnssEpochs 
         if tu.init_att_ned is not None:
             D = np.swapaxes(dcm_nb_from_euler(*(-np.asarray(tu.init_att_ned))), -1, -2)   # C(-delta)
             C_hat = C_xn @ D @ C_xn.T @ C
-        if tu.init_pos_ned is not None:
+        if tu.init_pos_ned is not None and not isinstance(tu.init_pos_ned, str):
             dr = C_xn @ np.asarray(tu.init_pos_ned, dtype=float)
-        if tu.init_vel_ned is not None:
+        if tu.init_vel_ned is not None and not isinstance(tu.init_vel_ned, str):
             dv = C_xn @ np.asarray(tu.init_vel_ned, dtype=float)
     r_hat, v_hat = r + dr, v + dv
-    if tu.init_from_spp:            # receiver side: the first valid single-point fix (Groves' Demo 7)
+    if "spp" in (tu.init_pos_ned, tu.init_vel_ned):   # receiver side: first valid fix (Groves' Demo 7)
         sol = receiver_spp(sim)
         kk = np.asarray(sol.meta["k"])
         ok = np.flatnonzero(sol.valid & np.all(np.isfinite(sol.r_e), 1) & np.all(np.isfinite(sol.v_e), 1))
         if not ok.size:
-            raise ValueError("pos_vel_from_spp: no single-point fix with velocity in the run")
+            raise ValueError("[filter.initial_errors] pos_ned/vel_ned = \"spp\": no single-point fix with velocity in the run")
         i = ok[0]
         t_i = kk[i] * tr.dt
         r_f, v_f = sol.r_e[i] - sol.v_e[i] * t_i, sol.v_e[i]      # back to t = 0 at constant velocity
         if fc.frame == "l":
             rl, vl = tr.frame.from_ecef(np.array([0.0]), r_f[None, :], v_f[None, :])
             r_f, v_f = rl[0], vl[0]
-        r_hat, v_hat = r_f, v_f
+        if tu.init_pos_ned == "spp":
+            r_hat = r_f
+        if tu.init_vel_ned == "spp":
+            v_hat = v_f
     cdt = cddt = 0.0
     if epochs is not None and epochs.idx.size:
         okk = epochs.ok[0]

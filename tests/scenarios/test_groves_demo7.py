@@ -87,7 +87,7 @@ def test_initial_attitude_error_is_his():
     from deepnav.pipeline import receiver_spp
     sol = receiver_spp(sim)
     i = int(np.flatnonzero(sol.valid)[0])
-    assert sim.scenario.tuning.init_from_spp and np.asarray(sol.meta["k"])[i] == 0
+    assert sim.scenario.tuning.init_pos_ned == "spp" and np.asarray(sol.meta["k"])[i] == 0
     np.testing.assert_allclose(init.r, sol.r_e[i], atol=1e-9)
     assert 0.1 < np.linalg.norm(init.r - r_e[0]) < 30.0       # a fix with his biases, not the truth
 

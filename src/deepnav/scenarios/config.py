@@ -24,8 +24,8 @@ preset it extends, ``extends = "paper"`` at the top, or the library defaults)::
     [filter.tuning]          the filter's own noise model, separate from the truth's
                              (TUNING_KEYS; unset = the truth's values)
     [filter.initial_errors]  fixed initial navigation errors att_ned (NED Euler roll,
-                             pitch, yaw error), pos_ned, vel_ned (unset = random draws),
-                             or pos_vel_from_spp = true (the receiver's first fix)
+                             pitch, yaw error), pos_ned, vel_ned (unset = random draws;
+                             "spp" = the receiver's first single-point fix)
     [[events.outage]]       start, duration                 (all satellites lost)
     [[events.few_satellites]] start, duration, count        (only `count` kept)
     [montecarlo]  runs, workers
@@ -144,8 +144,7 @@ class FilterTuning:
     prr_sigma: float | None = None
     init_att_ned: tuple | None = None
     init_pos_ned: tuple | None = None
-    init_vel_ned: tuple | None = None
-    init_from_spp: bool = False     # position, velocity (and clock) from the first SPP fix
+    init_vel_ned: tuple | str | None = None   # "spp" (also init_pos_ned): from the receiver's first fix
 
 
 @dataclass(frozen=True)
@@ -380,7 +379,7 @@ def _tuning(tab: dict, ie: dict, fcfg, spec, where: str, where_ie: str):
 
     from ..constants import C_LIGHT
     _only(tab, set(TUNING_KEYS), where)
-    _only(ie, set(KEY_UNITS["initial_errors"]) | {"pos_vel_from_spp"}, where_ie)
+    _only(ie, set(KEY_UNITS["initial_errors"]), where_ie)
     v = {}
     for k, x in tab.items():
         dim, unit, _ = TUNING_KEYS[k]
@@ -412,16 +411,15 @@ def _tuning(tab: dict, ie: dict, fcfg, spec, where: str, where_ie: str):
         fcfg = dataclasses.replace(fcfg, **ck)
     init = {}
     for k in ("att_ned", "pos_ned", "vel_ned"):
+        if k in ie and k != "att_ned" and ie[k] == "spp":
+            init[f"init_{k}"] = "spp"           # estimate = the receiver's first single-point fix
+            continue
         if k in ie:
             t = _coerce(ie[k], (), KEY_UNITS["initial_errors"][k], k, where_ie)
             if len(t) != 3:
                 raise ScenarioError(f"{where_ie}: key '{k}': expected 3 values (N, E, D"
                                     f"{'; roll, pitch, yaw' if k == 'att_ned' else ''}), got {len(t)}")
             init[f"init_{k}"] = t
-    if "pos_vel_from_spp" in ie:
-        init["init_from_spp"] = _coerce(ie["pos_vel_from_spp"], False, None, "pos_vel_from_spp", where_ie)
-        if init["init_from_spp"] and ("init_pos_ned" in init or "init_vel_ned" in init):
-            raise ScenarioError(f"{where_ie}: key 'pos_vel_from_spp' = true excludes 'pos_ned' and 'vel_ned'")
     return fcfg, FilterTuning(fspec, v.get("pr_sigma"), v.get("prr_sigma"), **init)
 
 
