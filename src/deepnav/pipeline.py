@@ -56,8 +56,11 @@ class RunResult:
 def seed_streams(seed) -> dict[str, np.random.Generator]:
     """Independent generators of one run from an int seed or a SeedSequence."""
     ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(int(seed))
-    # spawn(5) keeps the first four children of spawn(4) (SeedSequence spawn keys 0..3)
-    imu_err, imu_noise, gnss, init, sat_bias = ss.spawn(5)
+    imu_err, imu_noise, gnss, init = ss.spawn(4)
+    # per-satellite biases: a child with a fixed spawn key, built without spawning, so the
+    # four streams above (and those of a SeedSequence reused by simulate and estimate) are
+    # exactly what they were before this stream existed
+    sat_bias = np.random.SeedSequence(ss.entropy, spawn_key=tuple(ss.spawn_key) + (1000,))
     return {"imu_errors": np.random.default_rng(imu_err), "imu_noise": np.random.default_rng(imu_noise),
             "gnss": np.random.default_rng(gnss), "init": np.random.default_rng(init),
             "sat_bias": np.random.default_rng(sat_bias)}
