@@ -65,3 +65,23 @@ def test_truth_and_detector_verdicts_separate(sim10):
     # at nominal C/N0 neither verdict reports a loss
     for v in ("truth", "detector"):
         assert deep.run_deep(sim10, deep.DeepConfig(mode="aided", verdict=v, p_fa=1e-3, record=False), seed=1).lock_kept
+
+
+def test_threshold_table_renders_both_verdicts(tmp_path):
+    """The CLI table and figure of the threshold study (a hand-made result dict)."""
+    from rich.console import Console
+
+    from deepnav.cli.deep import _threshold_table
+    from deepnav.plots.deep import threshold_figure
+    vs = ("unaided", "ultra-known")
+    th = {"t_end_s": 150.0, "n_seeds": 3, "p_fa_per_decision": 1e-3, "T_s": {"unaided": 1e-3, "ultra-known": 0.02},
+          "pll_bn_hz": {"unaided": 18.0, "ultra-known": 3.0},
+          "detector_threshold_dbhz": {"unaided": 19.9, "ultra-known": 13.9},
+          "verdicts": {v: {"threshold_cn0_dbhz": {"unaided": 31.3, "ultra-known": 18.2 if v == "truth" else float("nan")},
+                           "at_search_bound": {m: False for m in vs},
+                           "gain_over_unaided_db": {"unaided": 0.0, "ultra-known": 13.1}} for v in ("truth", "detector")}}
+    con = Console(record=True, width=200)
+    con.print(_threshold_table(th))
+    txt = con.export_text()
+    assert "truth: threshold" in txt and "detector: threshold" in txt and "18.2" in txt and "13.9" in txt
+    assert threshold_figure(th, tmp_path / "t.png").stat().st_size > 1000
