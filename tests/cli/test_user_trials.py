@@ -83,3 +83,39 @@ def test_truncated_gzip_copy(tmp_path):
     lines = _lines(r)
     assert len(lines) == 1 and lines[0].startswith("error: cut.05o.gz: truncated or corrupt gzip")
     assert not out.exists()
+
+
+def test_damaged_ubx_log_is_said_once(tmp_path):
+    """The u-blox log with 2000 bytes overwritten at random (seeded): most RAWX frames (2-3
+    kB each) fail their checksum and are skipped; the run still solves what is left but
+    says so in one ``warning:`` line (before: only "30/30 epochs solved"). The intact log
+    gives no such line."""
+    import numpy as np
+    ubx = data_path("ubx-2025-08-28", "gnss_1730.ubx")
+    raw = bytearray(ubx.read_bytes())
+    rng = np.random.default_rng(3)
+    for i in rng.choice(len(raw), 2000, replace=False):
+        raw[int(i)] = int(rng.integers(256))
+    bad = tmp_path / "noisy.ubx"
+    bad.write_bytes(bytes(raw))
+    r = runner.invoke(app, ["spp", str(bad), "-o", str(tmp_path / "o"), "--no-plots", "--freq", "single"])
+    assert r.exit_code == 0, r.output
+    lines = _lines(r)
+    warn = [ln for ln in lines if ln.startswith("warning: ")]
+    assert len(warn) == 1 and warn[0].startswith("warning: noisy.ubx: damaged UBX log: ")
+    assert "with a bad checksum skipped" in warn[0] and "RXM-RAWX epoch(s) kept" in warn[0]
+    n_kept = int(warn[0].split("; ")[-1].split()[0])
+    assert 0 < n_kept < 536
+    assert f"{n_kept}/{n_kept} epochs solved" in r.output
+    r2 = runner.invoke(app, ["spp", str(ubx), "-o", str(tmp_path / "o2"), "--no-plots", "--freq", "single"])
+    assert r2.exit_code == 0 and "warning:" not in r2.output and "536/536 epochs solved" in r2.output
+
+
+def test_truncated_ubx_log_is_said_once(tmp_path):
+    ubx = data_path("ubx-2025-08-28", "gnss_1730.ubx")
+    cut = tmp_path / "cut.ubx"
+    cut.write_bytes(ubx.read_bytes()[:700000])
+    r = runner.invoke(app, ["spp", str(cut), "-o", str(tmp_path / "o"), "--no-plots", "--freq", "single"])
+    assert r.exit_code == 0, r.output
+    warn = [ln for ln in _lines(r) if ln.startswith("warning: ")]
+    assert len(warn) == 1 and "the file ends inside a frame" in warn[0]

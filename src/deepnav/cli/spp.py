@@ -55,6 +55,29 @@ def _is_ubx(path: Path) -> bool:
         return False
 
 
+def _warn_damaged_ubx(path: Path, st: dict) -> None:
+    """One warning when the reader skipped damaged UBX frames (bad checksum, malformed, a
+    truncated last frame): the epochs in those frames are lost, which the epoch count
+    alone ("30/30 epochs solved") does not show."""
+    import warnings
+    bad, mal, tail = (int(st.get(k) or 0) for k in ("bad_checksum", "malformed", "truncated_tail_bytes"))
+    if not (bad or mal or tail):
+        return
+    parts = []
+    if bad:
+        first = st.get("first_bad_offset")
+        parts.append(f"{bad} frame(s) with a bad checksum skipped"
+                     + (f" (first at byte {first})" if first is not None else ""))
+    if mal:
+        parts.append(f"{mal} malformed message(s) skipped")
+    if tail:
+        parts.append(f"the file ends inside a frame ({tail} bytes)")
+    n_rawx = (st.get("messages") or {}).get("RXM-RAWX")
+    kept = f"; {n_rawx} RXM-RAWX epoch(s) kept" if n_rawx is not None else ""
+    warnings.warn(f"{os.path.basename(str(path))}: damaged UBX log: {', '.join(parts)}{kept}",
+                  stacklevel=2)
+
+
 def load_inputs(obs_path: Path, nav_path: Path | None):
     """(ObsData, NavigationData, std dict or None, NAV-PVT dict or None)."""
     from ..gnss.rinex_nav import read_rinex_nav
@@ -66,6 +89,7 @@ def load_inputs(obs_path: Path, nav_path: Path | None):
             raise ValueError(f"{os.path.basename(str(obs_path))}: u-blox input needs "
                              f"deepnav.gnss.ubx, which is not available") from None
         log = read_ubx(obs_path)
+        _warn_damaged_ubx(obs_path, getattr(log, "stats", None) or {})
         nav = read_rinex_nav(nav_path) if nav_path is not None else log.nav
         return log.obs, nav, getattr(log, "std", None), getattr(log, "pvt", None)
     obs = read_rinex_obs(obs_path)   # first: a navigation file given alone is named as such
