@@ -43,7 +43,7 @@ def report(f: dict) -> None:
     print(f"signal table + truth + IMU simulation: {f['sim_s']:.1f} s")
     print(f"closed loop ({f['mode']}, {f['filter']}, T = {f['T'] * 1e3:g} ms, {f['channels']} channels, "
           f"{f['epochs']} epochs of {f['W'] * 1e3:g} ms, {f['channel_intervals'] / 1e6:.2f} M channel-intervals): "
-          f"{f['loop_s']:.1f} s ({f['loop_s'] / f['epochs'] * 1e6:.0f} us per 10-ms epoch)")
+          f"{f['loop_s']:.1f} s ({f['loop_s'] / f['epochs'] * 1e6:.0f} us per epoch)")
     print(f"lock kept: {f['lock_kept']}, final position error {f['pos_err_m']:.3f} m")
 
 
