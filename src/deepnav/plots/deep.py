@@ -62,7 +62,7 @@ def threshold_figure(thr: dict, path: Path) -> Path:
     ax.set_xticks(x, vs)
     ax.set_ylabel("weakest tracked C/N0 at threshold (dB-Hz)")
     ax.set_title(f"tracking threshold, 0-{thr['t_end_s']:.0f} s, {thr['n_seeds']} seeds")
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="lower left", framealpha=0.9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

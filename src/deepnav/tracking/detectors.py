@@ -25,7 +25,7 @@ on a channel with no signal):
 and its probability of declaring loss on a present signal (missed detection) per decision
 is ``ncx2.cdf(N (2 + 2 T 10^(thr/10)), 2N, lambda)``. Longer coherent intervals at the
 same window lower the threshold (fewer, stronger non-coherent terms): for p_fa = 1e-3 and
-a 1-s window, 19.9 dB-Hz at T = 1 ms, 15.3 at 10 ms, 13.9 at 20 ms.
+a 1-s window, 20.0 dB-Hz at T = 1 ms, 15.3 at 10 ms, 13.9 at 20 ms.
 """
 from __future__ import annotations
 
