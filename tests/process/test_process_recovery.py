@@ -82,6 +82,7 @@ att_sigma = ["0.05 deg", "0.05 deg", "0.5 deg"]
 [filter]
 cov_rate = "10 Hz"
 recover = {str(recover).lower()}
+adapt_noise = false          # the fault is transient: recovery, not the noise matching, is under test
 [outage]
 windows = [[{SOW0 + WINDOW[0]}, {SOW0 + WINDOW[1]}]]
 """)
@@ -236,7 +237,8 @@ def test_drive_0708_moving_fault_recovered():
     dv = log.dv_b.copy()
     dv[m, 0] += 2.0 * log.dt[m]
     flog = dataclasses.replace(log, dv_b=dv)
-    res = {r: process(dataclasses.replace(cfg, filter=dataclasses.replace(cfg.filter, recover=r)), flog, g)
+    res = {r: process(dataclasses.replace(cfg, filter=dataclasses.replace(cfg.filter, recover=r, adapt_noise=False)),
+                      flog, g)
            for r in (False, True)}
     plain, rec = res[False].stats, res[True].stats
     assert plain["init"]["integrity"]["n_divergence"] >= 3

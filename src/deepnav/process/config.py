@@ -166,6 +166,7 @@ class FilterSettings:
     zaru_sigma: float = 1e-5        # rad/s, each body rate component when static (+ ARW^2 / Tc)
     zupt_rate: float = 10.0         # Hz, ZUPT/ZARU epochs inside still/static spans
     recover: bool = True            # re-initialise from SPP at a declared divergence (estimation.integrity)
+    adapt_noise: bool = True        # inflate ARW/VRW (x4 steps) while the forward pass is inconsistent (process.run)
 
 
 @dataclass(frozen=True)
@@ -234,7 +235,7 @@ _SPEC = {
     "filter": {"coupling": ("str",), "layout": ("str",), "gate": ("float",), "cov_rate": ("frequency", "Hz"),
                "clk_h0": ("float",), "clk_hm2": ("float",), "instrument_rw": ("float",), "smoother": ("bool",),
                "lever_arm": ("length", "m", 3), "nhc": ("bool",), "nhc_sigma": ("speed", "m/s"),
-               "nhc_rate": ("frequency", "Hz"), "recover": ("bool",),
+               "nhc_rate": ("frequency", "Hz"), "recover": ("bool",), "adapt_noise": ("bool",),
                "zupt": ("bool",), "zupt_sigma": ("speed", "m/s"), "zaru": ("bool",),
                "zaru_sigma": ("angular_rate", "rad/s"), "zupt_rate": ("frequency", "Hz")},
     "outage": {"windows": ("pairs",), "start": ("time", "s"), "length": ("time", "s"), "period": ("time", "s"),

@@ -143,16 +143,20 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
         info.update(cinfo)
     from ..estimation.integrity import integrity_summary, quality_flags
     from .recovery import record_with_recovery, smooth_segments
-    if cfg.filter.recover:
-        # divergence monitor on the forward pass; re-start from the next usable fix (instrument
-        # estimates kept); the smoother runs per segment (never across a re-start)
-        rec, ev, reinit = record_with_recovery(dth, dvb, T, init, fcfg, spec, meas, P0,
-                                               _restart_fixes(spp, k, eu, wh, rows), lever_b=lever, dt=dts,
-                                               constraints=kw.get("constraints"), config=_integrity_config(meas, T),
-                                               clk_sigma=tuple(ic.clk_sigma))
-    else:
-        rec = run_recording_filter(None, dth, dvb, T, init, fcfg, spec, meas, P0=P0, lever_b=lever, dt=dts, **kw)
-        ev, reinit = [], np.zeros(0, np.int64)
+    def forward(spec_):
+        if cfg.filter.recover:
+            # divergence monitor on the forward pass; re-start from the next usable fix (instrument
+            # estimates kept); the smoother runs per segment (never across a re-start)
+            return record_with_recovery(dth, dvb, T, init, fcfg, spec_, meas, P0,
+                                        _restart_fixes(spp, k, eu, wh, rows), lever_b=lever, dt=dts,
+                                        constraints=kw.get("constraints"), config=_integrity_config(meas, T),
+                                        clk_sigma=tuple(ic.clk_sigma))
+        rec_ = run_recording_filter(None, dth, dvb, T, init, fcfg, spec_, meas, P0=P0, lever_b=lever, dt=dts, **kw)
+        return rec_, [], np.zeros(0, np.int64)
+
+    rec, ev, reinit = forward(spec)
+    if cfg.filter.adapt_noise:
+        rec, ev, reinit, info["noise_adaptation"] = _adapt_noise(forward, spec, rec, ev, reinit)
     sm = smooth_segments(rec, reinit, rts_smooth) if cfg.filter.smoother and rec.meas_idx.size > 1 else None
     if kw:
         # constraint-only epochs joined the record: smoothed over all, reported at the GNSS epochs
@@ -193,6 +197,64 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
                         rows, withheld, qual, qual_sm)
     stats = compute_stats(res, use)
     return dataclasses.replace(res, stats=stats)
+
+
+def _consistency(rec, ev):
+    """Innovation consistency of a forward pass: divergence events, the fraction of GNSS rows
+    the gate rejected, and the std of all normalized innovations (gated or not)."""
+    nu = np.asarray(rec.innov, dtype=float)
+    S = np.asarray(rec.innov_var, dtype=float)
+    have = np.isfinite(nu) & np.isfinite(S) & (S > 0)
+    acc = np.asarray(rec.accepted, dtype=bool) & have
+    z = nu[have] / np.sqrt(S[have])
+    n = int(have.sum())
+    return {"divergences": int(sum(e.get("kind") == "divergence" for e in ev)),
+            "rejected_frac": float((n - acc.sum()) / n) if n else 0.0,
+            "norm_std": float(np.std(z)) if n else 0.0,
+            "norm_robust_std": float(1.4826 * np.median(np.abs(z - np.median(z)))) if n else 0.0}
+
+
+def _inconsistent(c) -> bool:
+    """Broadly inconsistent (the noise model, not one event): more than 10 % of the GNSS
+    rows gated out, or normalized innovations whose robust std (1.4826 MAD) exceeds 3. A
+    transient fault (a few diverged seconds, handled by the re-initialisation) moves
+    neither."""
+    return c["rejected_frac"] > 0.10 or c["norm_robust_std"] > 3.0
+
+
+def _adapt_noise(forward, spec, rec, ev, reinit, factor_step: float = 4.0, max_factor: float = 256.0):
+    """Process-noise matching (``[filter] adapt_noise``). Declared IMU noise densities are
+    often far below what a real installation shows (vibration, timing jitter, an
+    unmodelled lever arm or scale factor: on drive-0708 the data README's ARW/VRW leave
+    the innovations 4-6 times their predicted sigma, the gate then rejects the fixes and
+    the solution is lost). When the forward pass is broadly inconsistent — more than 10 %
+    of the GNSS rows gated out, or normalized innovations with a robust std > 3 — the
+    white-noise densities ARW and VRW are inflated by 4, 16, 64, 256 and the pass is
+    run again; the first consistent one without a divergence is kept (else the one with
+    the fewest rejected rows), and the summary says which factor was used and why. A consistent first pass is
+    returned untouched (bit-identical results)."""
+    c0 = _consistency(rec, ev)
+    out = {"factor": 1.0, "first_pass": c0, "tried": []}
+    if not _inconsistent(c0):
+        return rec, ev, reinit, out
+    best = (c0["rejected_frac"], c0["divergences"], 1.0, rec, ev, reinit)
+    f = 1.0
+    while f < max_factor:
+        f *= factor_step
+        sp = dataclasses.replace(spec, arw=spec.arw * f, vrw=spec.vrw * f)
+        r_, e_, ri_ = forward(sp)
+        c = _consistency(r_, e_)
+        out["tried"].append({"factor": f, **c})
+        cand = (c["rejected_frac"], c["divergences"], f, r_, e_, ri_)
+        if cand[:2] < best[:2]:
+            best = cand
+        if not _inconsistent(c) and c["divergences"] == 0:
+            best = cand
+            break
+    _, _, f_used, rec, ev, reinit = best
+    out["factor"] = f_used
+    out["arw_used"], out["vrw_used"] = spec.arw * f_used, spec.vrw * f_used
+    return rec, ev, reinit, out
 
 
 def _integrity_config(meas, T):

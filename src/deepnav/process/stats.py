@@ -313,6 +313,14 @@ def summary_text(res: ProcessResult) -> str:
                          f"{e.get('accepted')}, rejected {e.get('rejected')}, NIS {e.get('nis', float('nan')):.1f} vs "
                          f"{e.get('nis_bound', float('nan')):.1f}, firing since {e.get('firing_since', float('nan')):.3f} s)"
                          + (f" {e['note']}" if "note" in e else ""))
+    na = s["init"].get("noise_adaptation")
+    if na and na.get("factor", 1.0) != 1.0:
+        c0 = na["first_pass"]
+        last = [t for t in na["tried"] if t["factor"] == na["factor"]][0]
+        L.append(f"WARNING: IMU noise densities (ARW, VRW) inflated x{na['factor']:g} to make the filter consistent: "
+                 f"with the declared ones {c0['divergences']} divergence(s), {100 * c0['rejected_frac']:.1f} % of the "
+                 f"GNSS rows gated out, normalized innovation robust std {c0['norm_robust_std']:.1f}; now "
+                 f"{last['divergences']}, {100 * last['rejected_frac']:.1f} %, {last['norm_robust_std']:.1f} (set [filter] adapt_noise = false to keep them)")
     if s["init"].get("imu_issues"):
         L.append(f"  IMU log: {s['init']['imu_quality']}")
     for key, val in s["init"].items():
