@@ -68,6 +68,7 @@ from numba import njit
 
 from ..attitude import dcm_nb_from_euler
 from ..io.errors import InputError
+from .alignment import _rod
 
 __all__ = ["HeadingSearchConfig", "HeadingSearchResult", "yaw_free_sums", "search_heading", "wrap"]
 
@@ -154,24 +155,7 @@ def _yaw_free_kernel(C0, dth, dv, dts, C_out, cdv, cdt):
         px, py, pz, qx, qy, qz = tx, ty, tz, ux, uy, uz
         for i in range(3):
             cdv[k, i] = C[i, 0] * sx + C[i, 1] * sy + C[i, 2] * sz
-        # Rodrigues exp([c x])
-        a2 = cx * cx + cy * cy + cz * cz
-        if a2 < 1e-8:
-            s = 1.0 - a2 / 6.0 + a2 * a2 / 120.0
-            c = 0.5 - a2 / 24.0 + a2 * a2 / 720.0
-        else:
-            a = math.sqrt(a2)
-            s = math.sin(a) / a
-            c = (1.0 - math.cos(a)) / a2
-        A[0, 0] = 1.0 - c * (cy * cy + cz * cz)
-        A[1, 1] = 1.0 - c * (cx * cx + cz * cz)
-        A[2, 2] = 1.0 - c * (cx * cx + cy * cy)
-        A[0, 1] = -s * cz + c * cx * cy
-        A[1, 0] = s * cz + c * cx * cy
-        A[0, 2] = s * cy + c * cx * cz
-        A[2, 0] = -s * cy + c * cx * cz
-        A[1, 2] = -s * cx + c * cy * cz
-        A[2, 1] = s * cx + c * cy * cz
+        _rod(cx, cy, cz, A)             # Rodrigues exp([c x]) (the alignment kernel's)
         for i in range(3):
             for j in range(3):
                 T[i, j] = C[i, 0] * A[0, j] + C[i, 1] * A[1, j] + C[i, 2] * A[2, j]
