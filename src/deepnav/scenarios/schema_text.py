@@ -305,6 +305,7 @@ nhc: non-holonomic constraint (land vehicle).
 nhc_sigma: sigma of the lateral and vertical body velocity of the constraint.
 nhc_rate: rate of the constraint epochs.
 recover: re-initialise from SPP at a declared divergence.
+adapt_noise: inconsistent forward pass (> 10 % of fixes gated out or robust normalized std > 3): rerun with ARW/VRW x4 until consistent (WARNING).
 zupt: zero-velocity updates where the still detector says still.
 zupt_sigma: sigma of each ECEF velocity component of a zero-velocity update.
 zaru: zero-angular-rate updates where the detector says static.
