@@ -92,3 +92,16 @@ def test_align_epochs_nearest_sample_and_span():
     assert abs(dt[2]) <= T / 2 + 1e-12 and ok[2]
     assert not ok[0] and not ok[4]            # outside the IMU span
     assert ok[3] and i[3] == 499
+
+
+def test_negative_outage_count_names_its_own_key(tmp_path):
+    """``[outage] count = -1`` is refused naming ``outage.count`` (the pattern check used
+    to run first and name ``outage.length``)."""
+    import pytest as _pt
+    from deepnav.io.errors import InputError
+    from deepnav.process import load_process_config
+    p = tmp_path / "p.toml"
+    p.write_text('[imu]\nformat = "psins_imu"\npath = "x.imu"\n[gnss]\nformat = "rinex"\nobs = "a.o"\nnav = "a.n"\n'
+                 '[outage]\ncount = -1\n')
+    with _pt.raises(InputError, match="outage.count"):
+        load_process_config(p)

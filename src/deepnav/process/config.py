@@ -397,6 +397,9 @@ def load_process_config(path) -> ProcessConfig:
     init = _section(fname, base, doc, "init")
     filt = _section(fname, base, doc, "filter")
     out = _section(fname, base, doc, "outage")
+    if out.get("count", 0) and not isinstance(out["count"], bool) and isinstance(out["count"], (int, float)) \
+            and out["count"] < 0:
+        raise InputError(fname, None, "outage.count", f"must be >= 0, got {out['count']}")
     if out.get("count", 0) and not (out.get("length", 0) > 0 and out.get("period", 0) >= out.get("length", 0)):
         raise InputError(fname, None, "outage.length", "a window pattern needs length > 0 and period >= length")
     if (lay is not None and lay.time_scale == "tag") and not imu.get("tag"):
