@@ -22,7 +22,7 @@ from deepnav.earth import ecef_to_geodetic, normal_gravity
 from deepnav.estimation.integrity import Quality
 from deepnav.process import load_process_config, process, summary_text, write_outputs
 
-from .conftest import DATA
+from .conftest import DATA, station_toml
 
 STATION = (DATA / "station-0759-2005-04-02").resolve()
 R_HDR = np.array([-3976219.5082, 3382372.5671, 3652512.9849])
@@ -45,47 +45,11 @@ def _write_case(d, recover: bool):
         rows = "".join(f"{ti:.3f},{w[0]:.9e},{w[1]:.9e},{w[2]:.9e},0,0,{a:.6f}\n" for ti, a in zip(t, az))
         (d / "imu.csv").write_text("t,gx,gy,gz,ax,ay,az\n" + rows)
     p = d / f"p_{int(recover)}.toml"
-    p.write_text(f"""
-[run]
-name = "station-fault"
-plots = false
-[imu]
-format = "csv"
-path = "imu.csv"
-on_bad = "error"
-gyro_bias = "0.01 deg/h"
-accel_bias = "0.05 mg"
-arw = "0.003 deg/sqrt(h)"
-vrw = "0.001 m/s/sqrt(h)"
-gyro_bi = "0.001 deg/h"
-accel_bi = "0.001 mg"
-[imu.layout]
-kind = "rate"
-gyro_unit = "rad/s"
-accel_unit = "m/s^2"
-time = "t"
-time_scale = "gps_sow"
-rate_hz = "50 Hz"
-[gnss]
-format = "rinex"
-obs = "{obs}"
-nav = "{nav}"
-pr_sigma = "1.5 m"
-pr_sigma_el = "0.5 m"
-[init]
-mode = "static"
-heading = "gyrocompass"
-min_static = "60 s"
-pos_sigma = "5 m"
-vel_sigma = "0.05 m/s"
-att_sigma = ["0.05 deg", "0.05 deg", "0.5 deg"]
-[filter]
-cov_rate = "10 Hz"
-recover = {str(recover).lower()}
-adapt_noise = false          # the fault is transient: recovery, not the noise matching, is under test
-[outage]
-windows = [[{SOW0 + WINDOW[0]}, {SOW0 + WINDOW[1]}]]
-""")
+    p.write_text(station_toml(
+        obs, nav, run='name = "station-fault"',
+        filter_=(f"recover = {str(recover).lower()}\n"
+                 "adapt_noise = false          # the fault is transient: recovery, not the noise matching, is under test"),
+        extra=f"[outage]\nwindows = [[{SOW0 + WINDOW[0]}, {SOW0 + WINDOW[1]}]]\n"))
     return load_process_config(p)
 
 

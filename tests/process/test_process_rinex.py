@@ -10,7 +10,7 @@ from deepnav.constants import OMEGA_E
 from deepnav.earth import ecef_to_geodetic, normal_gravity
 from deepnav.process import load_process_config, process
 
-from .conftest import DATA
+from .conftest import DATA, station_toml
 
 STATION = (DATA / "station-0759-2005-04-02").resolve()
 R_HDR = np.array([-3976219.5082, 3382372.5671, 3652512.9849])
@@ -30,42 +30,7 @@ def rinex_case(tmp_path_factory):
     w = OMEGA_E * np.array([np.cos(lat), 0.0, -np.sin(lat)])          # FRD = NED (heading north, level)
     rows = "".join(f"{ti:.3f},{w[0]:.9e},{w[1]:.9e},{w[2]:.9e},0,0,{-g:.6f}\n" for ti in t)
     (d / "imu.csv").write_text("t,gx,gy,gz,ax,ay,az\n" + rows)
-    (d / "p.toml").write_text(f"""
-[run]
-plots = false
-[imu]
-format = "csv"
-path = "imu.csv"
-on_bad = "error"
-gyro_bias = "0.01 deg/h"
-accel_bias = "0.05 mg"
-arw = "0.003 deg/sqrt(h)"
-vrw = "0.001 m/s/sqrt(h)"
-gyro_bi = "0.001 deg/h"
-accel_bi = "0.001 mg"
-[imu.layout]
-kind = "rate"
-gyro_unit = "rad/s"
-accel_unit = "m/s^2"
-time = "t"
-time_scale = "gps_sow"
-rate_hz = "50 Hz"
-[gnss]
-format = "rinex"
-obs = "{obs}"
-nav = "{nav}"
-pr_sigma = "1.5 m"
-pr_sigma_el = "0.5 m"
-[init]
-mode = "static"
-heading = "gyrocompass"
-min_static = "60 s"
-pos_sigma = "5 m"
-vel_sigma = "0.05 m/s"
-att_sigma = ["0.05 deg", "0.05 deg", "0.5 deg"]
-[filter]
-cov_rate = "10 Hz"
-""")
+    (d / "p.toml").write_text(station_toml(obs, nav))
     cfg = load_process_config(d / "p.toml")
     return process(cfg)
 

@@ -15,7 +15,7 @@ from deepnav.estimation.layout import StateLayout
 from deepnav.imu.model import PARAM_NAMES
 from deepnav.process import load_process_config, process
 
-from .conftest import DATA
+from .conftest import DATA, station_toml
 
 STATION = (DATA / "station-0759-2005-04-02").resolve()
 R_HDR = np.array([-3976219.5082, 3382372.5671, 3652512.9849])
@@ -40,44 +40,10 @@ def _run(tmp, zaru: bool):
     rows = "".join(f"{ti:.3f},{a[0]:.9e},{a[1]:.9e},{a[2]:.9e},{b[0]:.7e},{b[1]:.7e},{b[2]:.7f}\n"
                    for ti, a, b in zip(t, gw, fa))
     (tmp / "imu.csv").write_text("t,gx,gy,gz,ax,ay,az\n" + rows)
-    (tmp / "p.toml").write_text(f"""
-[run]
-plots = false
-[imu]
-format = "csv"
-path = "imu.csv"
-gyro_bias = "10 deg/h"
-accel_bias = "0.5 mg"
-arw = "0.05 deg/sqrt(h)"
-vrw = "0.01 m/s/sqrt(h)"
-gyro_bi = "0.01 deg/h"
-accel_bi = "0.001 mg"
-[imu.layout]
-kind = "rate"
-gyro_unit = "rad/s"
-accel_unit = "m/s^2"
-time = "t"
-time_scale = "gps_sow"
-rate_hz = "50 Hz"
-[gnss]
-format = "rinex"
-obs = "{obs}"
-nav = "{nav}"
-pr_sigma = "1.5 m"
-pr_sigma_el = "0.5 m"
-[init]
-mode = "static"
-heading = "gyrocompass"
-min_static = "60 s"
-static_bias_prior = false
-pos_sigma = "5 m"
-vel_sigma = "0.05 m/s"
-att_sigma = ["0.05 deg", "0.05 deg", "0.5 deg"]
-[filter]
-cov_rate = "10 Hz"
-zupt = {str(zaru).lower()}
-zaru = {str(zaru).lower()}
-""")
+    imu = {"gyro_bias": "10 deg/h", "accel_bias": "0.5 mg", "arw": "0.05 deg/sqrt(h)", "vrw": "0.01 m/s/sqrt(h)",
+           "gyro_bi": "0.01 deg/h", "accel_bi": "0.001 mg"}
+    (tmp / "p.toml").write_text(station_toml(obs, nav, imu=imu, on_bad=None, init="static_bias_prior = false",
+                                             filter_=f"zupt = {str(zaru).lower()}\nzaru = {str(zaru).lower()}"))
     return process(load_process_config(tmp / "p.toml"))
 
 
