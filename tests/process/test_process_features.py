@@ -4,8 +4,6 @@ on RINEX without Doppler."""
 from __future__ import annotations
 
 import dataclasses
-import re
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -260,10 +258,8 @@ def test_loose_on_rinex_without_doppler(tmp_path):
     obs, nav = station / "07590920.05o", station / "07590920.05n"
     if not obs.is_file() or not nav.is_file():
         pytest.skip(f"real data absent: {station}")
-    src = (Path(__file__).parent / "test_process_rinex.py").read_text()
-    toml = re.search(r'\(d / "p.toml"\).write_text\(f"""(.*?)"""\)', src, re.S).group(1)
-    toml = toml.replace("{obs}", str(obs)).replace("{nav}", str(nav))
-    toml = toml.replace('cov_rate = "10 Hz"', 'cov_rate = "10 Hz"\ncoupling = "loose"')
+    from .conftest import station_toml
+    toml = station_toml(obs, nav, filter_='coupling = "loose"')     # the RINEX test's case, loose
     R = np.array([-3976219.5082, 3382372.5671, 3652512.9849])
     lat, lon, h = ecef_to_geodetic(R)
     t = 6 * 86400.0 - 1.0 + np.arange(1, 301 * 50 + 1) / 50.0
