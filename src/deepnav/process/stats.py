@@ -278,6 +278,8 @@ def summary_text(res: ProcessResult) -> str:
                  + "; ".join(f"{k}: {v}" for k, v in gi.get("iono", {}).items()))
     for k, lab in zip(("pr", "prr"), s.get("innovation_kinds", ("pr", "prr"))):
         d = s[f"innov_{k}"]
+        if not d["n"]:
+            continue                    # kind not used (e.g. no velocity input, no Doppler)
         L.append(f"  innovations {lab:3s}: n={d['n']} rejected={d['rejected']} normalized mean={d['mean']:+.3f} "
                  f"std={d['std']:.3f}")
     for tag in ("prior", "post"):
@@ -294,7 +296,13 @@ def summary_text(res: ProcessResult) -> str:
         L.append(f"  {nm:4s} = {e['final']:+9.3f} +- {e['sigma_final']:.3f} {e['unit']} "
                  f"(prior sigma {e['sigma_initial']:.3f}; change over last 30 s {e['change_last_30s']:+.3f})")
     if "reference" in s:
-        L.append(f"  reference: {s['reference']}")
+        r = s["reference"]
+        if r.get("n"):
+            e, n_, u = r["rms_enu_m"]
+            L.append(f"  reference: forward minus reference rms E {e:.3f} N {n_:.3f} U {u:.3f} m, max horizontal "
+                     f"{r['max_h_m']:.2f} m ({r['n']} output rows)")
+        else:
+            L.append(f"  reference: {r.get('note', 'no overlap')}")
     ig = s["init"].get("integrity")
     if ig:
         q = ig.get("quality_rows", {})
