@@ -92,7 +92,7 @@ def _search_heading(cfg: ProcessConfig, log, T, spp, spp_i, usable, i_end, lat, 
     filter's heading prior sigma becomes the search's mixture sigma at hand-over
     (``info['_att_sigma_ned']``, applied in NED by the run)."""
     from ..attitude import dcm_nb_from_euler
-    from ..earth import dcm_en_ned, normal_gravity
+    from ..earth import dcm_en_ned
     from ..ins.heading_align import HeadingSearchConfig, search_heading
     im = cfg.imu
     w_s, t_s, spans = _static_rate(cfg, log, i_end, lat, h, ca)

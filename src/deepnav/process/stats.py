@@ -43,7 +43,6 @@ def compute_stats(res: ProcessResult, use) -> dict:
     """Numbers for the report (all SI unless the key says otherwise)."""
     rec = res.forward
     L = rec.layout
-    T = res.T
     st = {"name": res.config.name, "init": res.init_info, "epochs": int(rec.meas_idx.size),
           "duration_s": float(rec.t[-1])}
     # innovations (accepted), per kind
