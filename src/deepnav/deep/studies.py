@@ -182,22 +182,31 @@ def variant_config(label: str) -> DeepConfig:
 
 
 def navigation_study(sc, n_seeds: int = 3, base_seed: int = 23, modes=("aided",), t_end=None,
-                     progress=None) -> dict:
+                     progress=None, source=None) -> dict:
     """Analysis (3): the filter with tracking-loop measurements over the flight, per run
     the paper's claim metrics (:func:`deepnav.analysis.claims.claim_metrics`). ``modes``:
     variant labels (:func:`variant_config`); every variant sees the same simulations and
-    tracking-noise seeds, so centralized and federated differ only by the filter."""
-    from ..analysis.claims import CLAIMS, claim_metrics
+    tracking-noise seeds, so centralized and federated differ only by the filter.
+    ``source``: passed to every :func:`run_deep` (None: correlator model; e.g. a
+    :class:`deepnav.deep.samples.SampleSource`). A run ending before
+    ``CLAIMS_MIN_DURATION`` (not every claim window covered) gets NaN claims, pass None."""
+    from ..analysis.claims import CLAIMS, CLAIMS_MIN_DURATION, claim_metrics
     out = {"n_seeds": n_seeds, "modes": {}}
     runs = {}
     seeds = _seeds(base_seed, n_seeds)
     cfgs = {m: variant_config(m) for m in modes}
     for m in modes:
-        per = []
+        per, short = [], False
         for k, s in enumerate(seeds):
             sim = simulate_deep(sc, _fresh(s), t_end=t_end)   # the same simulation for every variant
-            r = run_deep(sim, cfgs[m], seed=2000 + k)
-            cm = claim_metrics(r.errors, r.filter_result)
+            r = run_deep(sim, cfgs[m], seed=2000 + k, source=source)
+            try:
+                cm = claim_metrics(r.errors, r.filter_result)
+            except ValueError:                                # a claim window not covered
+                if r.errors["t"][-1] >= CLAIMS_MIN_DURATION:
+                    raise
+                cm = {c.key: (float("nan"), float("nan")) for c in CLAIMS}
+                short = True
             used = r.used
             pe = np.where(used, r.pr_err_m, np.nan)[:-1]
             qe = np.where(used, r.prr_err_m_s, np.nan)[:-1]
@@ -218,7 +227,8 @@ def navigation_study(sc, n_seeds: int = 3, base_seed: int = 23, modes=("aided",)
             sig = np.array([p["claims"][c.key][1] for p in per])
             summ[c.key] = {"bound_si": c.bound_si, "p95": float(np.percentile(vals, 95)),
                            "max": float(vals.max()), "mean": float(vals.mean()),
-                           "filter_3sigma_max": float(sig.max()), "pass": bool(np.percentile(vals, 95) < c.bound_si)}
+                           "filter_3sigma_max": float(sig.max()),
+                           "pass": None if short else bool(np.percentile(vals, 95) < c.bound_si)}
         out["modes"][m] = {"runs": per, "summary": summ,
                            "nees_nav_per_dof": float(np.mean([p["nees_nav_per_dof"] for p in per])),
                            "nees_instr_per_dof": float(np.mean([p["nees_instr_per_dof"] for p in per]))}
