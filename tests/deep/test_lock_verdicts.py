@@ -23,7 +23,8 @@ def test_mode_parameters():
     assert deep.loop_config(deep.DeepConfig(mode="ultra", wipeoff="known", known_disc="atan2")).pll_disc == "pilot"
     assert u.dll_hz == 0.05 and deep.DeepConfig(mode="aided").dll_hz == 0.5
     assert deep.loop_config(k).pld_kind == "pilot_norm" and deep.loop_config(u).pld_kind == "costas_norm"
-    assert deep.loop_config(k).pld_tau_s == 1.0 and deep.loop_config(deep.DeepConfig()).pld_kind == "ratio"
+    assert deep.loop_config(k).pld_tau_s == 2.0 and deep.loop_config(u).pld_tau_s == 1.0
+    assert deep.loop_config(deep.DeepConfig()).pld_kind == "ratio"
     assert deep.DeepConfig(mode="aided").pullin_hz == pytest.approx(5.0)
     assert deep.loop_config(k).cn0_estimator == "power"
     assert k.detector_threshold_dbhz == pytest.approx(power_detector_threshold_dbhz(0.02, 1.0, 1e-3))

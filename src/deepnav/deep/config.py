@@ -53,6 +53,9 @@ class DeepConfig:
     verdict: str = "both"               # loss of lock: 'truth' | 'detector' | 'both' (module doc)
     p_fa: float | None = None           # power detector designed for this false-alarm prob. per 1-s decision
                                         # (None: the loops' default C/N0 estimator and 20 dB-Hz threshold)
+    pld_tau_s: float | None = None      # phase-lock indicator smoothing time constant, s (None: per mode,
+                                        # pld_time_constant_s); with p_fa its threshold is designed for
+                                        # p_fa false alarms per second (pld_p_block)
     wipeoff: str = "estimated"          # ultra: data bits 'known' (pure PLL) or 'estimated' (Costas)
     known_disc: str = "linear"          # ultra, bits known: 'linear' Q / A_hat or 'atan2' phase discriminator
     adr_window_s: float = 0.1           # vector_pll: ADR fusion window (M = adr_window_s * rate_hz intervals)
@@ -73,6 +76,8 @@ class DeepConfig:
             raise ValueError(f"DeepConfig.known_disc={self.known_disc!r}: one of ['linear', 'atan2']")
         if self.p_fa is not None and not 0.0 < self.p_fa < 1.0:
             raise ValueError(f"DeepConfig.p_fa={self.p_fa}: must be in (0, 1)")
+        if self.pld_tau_s is not None and not self.pld_tau_s >= 0.02:
+            raise ValueError(f"DeepConfig.pld_tau_s={self.pld_tau_s}: must be >= 0.02 s (one block)")
         if self.fed_groups < 1:
             raise ValueError("DeepConfig.fed_groups must be >= 1")
         if self.mode == "vector_pll":
@@ -133,6 +138,27 @@ class DeepConfig:
         return power_detector_threshold_dbhz(self.T_s, 1.0, self.p_fa)
 
     @property
+    def pld_time_constant_s(self) -> float:
+        """Smoothing time constant of the phase-lock indicator, s. Without ``p_fa``: 0.1 s
+        (ultra 1 s), the loops' historical setting with the fixed 0.5 threshold. With ``p_fa``
+        (the designed detectors, package doc): unaided 0.5 s, aided / vector_pll 1 s, ultra 2 s --
+        long enough that the threshold for ``p_fa`` per second sits well below the in-lock mean at
+        the mode's operating C/N0 (per-block miss probability < 1e-6 for the scalar modes there),
+        short enough that a lost carrier (indicator mean 0) is declared within ~1-2 tau, while the
+        carrier-aided DLL still holds the code."""
+        if self.pld_tau_s is not None:
+            return float(self.pld_tau_s)
+        if self.p_fa is None:
+            return 1.0 if self.mode == "ultra" else 0.1
+        return {"unaided": 0.5, "ultra": 2.0}.get(self.mode, 1.0)
+
+    @property
+    def pld_p_block(self) -> float | None:
+        """False-alarm probability per 20-ms phase-lock decision: ``p_fa * 0.02`` (at most
+        ``p_fa`` false alarms per second, union bound; tracking.detectors). None without p_fa."""
+        return None if self.p_fa is None else self.p_fa * 0.02
+
+    @property
     def pullin_cyc(self) -> float:
         """Half-range of the carrier-phase discriminator (cycles): Costas atan 1/4, atan2 1/2."""
         return 0.5 if (self.mode == "ultra" and self.wipeoff == "known") else 0.25
@@ -144,15 +170,16 @@ def loop_config(cfg: DeepConfig) -> LoopConfig:
     base = dict(T=cfg.T_s, cn0_estimator=est, pll_order=cfg.pll_order, pll_bn_hz=cfg.bn_hz, dll_order=1,
                 dll_bn_hz=cfg.dll_hz, spacing_chips=cfg.spacing_chips, cn0_window_s=1.0,
                 cn0_lock_threshold_dbhz=cfg.detector_threshold_dbhz,
-                output_rate_hz=cfg.rate_hz, reacquire=cfg.verdict != "truth")
+                output_rate_hz=cfg.rate_hz, reacquire=cfg.verdict != "truth",
+                pld_tau_s=cfg.pld_time_constant_s, pld_p_fa=cfg.pld_p_block)
     if cfg.mode == "unaided":
         return LoopConfig(carrier_aiding=False, code_aiding="carrier", **base)
     if cfg.mode == "aided":
         return LoopConfig(carrier_aiding=True, code_aiding="carrier", **base)
     if cfg.mode == "ultra":
         # phase-lock indicator normalised by the power estimate (unbiased at any C/N0) and
-        # averaged over 1 s (50 blocks), package doc
-        base.update(pld_kind="pilot_norm" if cfg.wipeoff == "known" else "costas_norm", pld_tau_s=1.0)
+        # smoothed over pld_time_constant_s, package doc
+        base.update(pld_kind="pilot_norm" if cfg.wipeoff == "known" else "costas_norm")
         return LoopConfig(carrier_aiding=True, code_aiding="carrier",
                           pll_disc=(("pilot_linear" if cfg.known_disc == "linear" else "pilot")
                                     if cfg.wipeoff == "known" else "costas"), **base)

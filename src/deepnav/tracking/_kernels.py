@@ -52,7 +52,10 @@ P_SIGSCALE = 33   # signal scale R_B(0)^-1/2 (noise normalised to unit variance)
 P_CAR_OPEN = 34   # 1: open carrier loop (vector FLL): NCO = external aiding only, the FLL
                   #    discriminator is measured (not fed back), lock = C/N0 detector only
 P_PLD_KIND = 35   # phase-lock indicator: 0 NBD/NBP, 1 NBD/(m A_hat)^2 (cos 2 dphi), 2 NBI/(m A_hat) (cos dphi, pilot)
-NP = 36
+P_PLD_Z = 36      # > 0: phase-lock threshold designed for a false-alarm probability per block,
+                  #    z sqrt(v0 alpha / (2 - alpha)) (tracking.detectors.pld_threshold; v0 from the
+                  #    running power estimate for the normalised kinds); 0: fixed P_PLD_THR
+NP = 37
 
 # ---- packed per-channel state, shape (nch, NS)
 S_TH = 0          # carrier NCO phase at the start of the next interval, cycles
@@ -339,8 +342,23 @@ def run_kernel(T, noise_scale, n_out, m_blk,
                 S[c, S_BQ] = 0.0
                 S[c, S_BW] = 0.0
                 S[c, S_BCNT] = 0.0
+                thr = P[c, P_PLD_THR]
+                if P[c, P_PLD_Z] > 0.0:
+                    # designed for a false-alarm probability per block (tracking.detectors):
+                    # H0 = carrier phase uniform (out of lock), variance v0 of one block's
+                    # indicator, first-order smoothing alpha -> variance v0 alpha / (2 - alpha)
+                    al = P[c, P_PLD_ALPHA]
+                    if pk < 0.5:
+                        v0 = 0.5
+                    else:
+                        a2r = S[c, S_ALIN]
+                        if a2r < LIN_A2_FLOOR:
+                            a2r = LIN_A2_FLOOR
+                        rho = m_blk * a2r / (2.0 * noise_scale * noise_scale)
+                        v0 = 0.5 + 2.0 / rho + 1.0 / (rho * rho) if pk < 1.5 else 0.5 + 0.5 / rho
+                    thr = P[c, P_PLD_Z] * math.sqrt(v0 * al / (2.0 - al))
                 if not copen:
-                    if S[c, S_PLD] < P[c, P_PLD_THR]:
+                    if S[c, S_PLD] < thr:
                         S[c, S_LOWCNT] += 1.0
                     else:
                         S[c, S_LOWCNT] = 0.0

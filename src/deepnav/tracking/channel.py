@@ -42,7 +42,8 @@ factor M A^2 / (M A^2 + 2)) -- or, normalised by a signal-power estimate A^2_hat
 running mean of |P|^2 - 2 sigma^2 from the channel start, then smoothed over amp_tau_s),
 NBD / (M A_hat)^2 (``'costas_norm'``, unbiased cos 2 dphi) or NBI / (M A_hat)
 (``'pilot_norm'``, known bits: unbiased cos dphi) -- and low-pass filtered; when it stays below the
-threshold for ``lost_blocks`` blocks, or when the C/N0 estimate (code-lock detector)
+threshold (fixed ``pld_threshold``, or designed for a false-alarm probability ``pld_p_fa``
+per block, :func:`deepnav.tracking.detectors.pld_threshold`) for ``lost_blocks`` blocks, or when the C/N0 estimate (code-lock detector)
 falls below ``cn0_lock_threshold_dbhz``, the channel declares loss of lock, and if it is
 carrier-aided and ``reacquire`` is set, the loop states are zeroed (NCO frequency =
 aiding) and the code NCO is set to the predicted delay. The C/N0 estimate (narrow-to-
@@ -74,6 +75,7 @@ from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
+from scipy.stats import norm
 
 from deepnav.constants import C_LIGHT, CA_CHIP_RATE, F_L1
 from deepnav.tracking import _kernels as kn
@@ -107,7 +109,9 @@ class LoopConfig:
     code_aiding: str = "carrier"         # 'carrier', 'external', 'none'
     carrier_aiding: bool = False         # external Doppler / Doppler-rate aiding
     carrier_loop: str = "closed"         # 'closed' (PLL/FLL) or 'open' (vector FLL: NCO = aiding only)
-    pld_threshold: float = 0.5           # on filtered cos(2 dphi)
+    pld_threshold: float = 0.5           # on filtered cos(2 dphi) (fixed; unused with pld_p_fa)
+    pld_p_fa: float | None = None        # threshold designed for this false-alarm prob. per 20-ms block
+                                         # (tracking.detectors.pld_threshold); None: fixed pld_threshold
     pld_tau_s: float = 0.1               # PLD smoothing time constant
     pld_kind: str = "ratio"              # 'ratio' NBD/NBP; 'costas_norm' NBD/(m A_hat)^2; 'pilot_norm' NBI/(m A_hat)
     lost_blocks: int = 5                 # 20-ms blocks below threshold -> loss of lock
@@ -129,6 +133,8 @@ class LoopConfig:
         if abs(n_out - round(n_out)) > 1e-9 or round(n_out) < 1:
             raise ValueError(f"LoopConfig.output_rate_hz={self.output_rate_hz}: 1/rate must be a"
                              f" multiple of T={self.T}")
+        if self.pld_p_fa is not None and not 0.0 < self.pld_p_fa < 0.5:
+            raise ValueError(f"LoopConfig.pld_p_fa={self.pld_p_fa}: must be in (0, 0.5)")
         for name, table in (("dll_disc", _DLL_KINDS), ("pll_disc", _PLL_KINDS),
                             ("code_aiding", _CODE_AID), ("cn0_estimator", _CN0_EST), ("pld_kind", _PLD_KINDS)):
             if getattr(self, name) not in table:
@@ -344,6 +350,7 @@ def pack_params(configs: Sequence[LoopConfig]) -> tuple[np.ndarray, np.ndarray]:
         P[i, kn.P_PLD_THR] = c.pld_threshold
         P[i, kn.P_PLD_ALPHA] = min(1.0, 0.02 / c.pld_tau_s)
         P[i, kn.P_PLD_KIND] = _PLD_KINDS[c.pld_kind]
+        P[i, kn.P_PLD_Z] = 0.0 if c.pld_p_fa is None else float(norm.isf(c.pld_p_fa))
         P[i, kn.P_NLOST] = c.lost_blocks
         P[i, kn.P_REACQ] = 1.0 if c.reacquire else 0.0
         P[i, kn.P_AMP_ALPHA] = min(1.0, c.T / c.amp_tau_s)

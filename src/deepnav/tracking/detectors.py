@@ -26,13 +26,49 @@ and its probability of declaring loss on a present signal (missed detection) per
 is ``ncx2.cdf(N (2 + 2 T 10^(thr/10)), 2N, lambda)``. Longer coherent intervals at the
 same window lower the threshold (fewer, stronger non-coherent terms): for p_fa = 1e-3 and
 a 1-s window, 20.0 dB-Hz at T = 1 ms, 15.3 at 10 ms, 13.9 at 20 ms.
+
+Phase-lock indicator (PLI) designed for a false-alarm probability
+-----------------------------------------------------------------
+The tracking kernel forms one indicator per 20-ms block of m prompts (block sum
+``z = sum_k P_k = m A e^{i dphi} + w``, ``w ~ CN(0, 2 m)`` in the unit-noise scale, block
+coherent SNR ``rho = |m A|^2 / E|w|^2 = m A^2 / 2 = (C/N0) 0.02 s``) and smooths it with a
+first-order filter of gain ``alpha = min(1, 0.02 / tau)`` per block
+(:mod:`deepnav.tracking.channel`). Indicators (``pld_kind``): ``ratio`` NBD/NBP
+= Re(z^2)/|z|^2; ``costas_norm`` Re(z^2) / (m A)^2 (estimates cos 2 dphi); ``pilot_norm``
+Re(z) / (m A) (estimates cos dphi, bits known).
+
+H0 = carrier out of lock: dphi uniform on the circle, signal still present (the
+dangerous case: a loop slipping or run away in frequency, its power detector still
+satisfied). Then every indicator has mean 0 and per-block variance
+
+* ``ratio``: ``v0 = E cos^2 2 theta = 1/2`` exactly, at any C/N0 (z's phase is uniform);
+* ``costas_norm``: ``v0 = E|z|^4 / (2 S^2) = 1/2 + 2/rho + 1/rho^2``
+  (``E|z|^4 = S^2 + 4 S s2 + 2 s2^2``, S = |m A|^2, s2 = E|w|^2);
+* ``pilot_norm``: ``v0 = (S/2 + s2/2) / S = 1/2 + 1/(2 rho)``.
+
+Successive blocks are independent under H0, so the smoothed indicator has variance
+``v0 alpha / (2 - alpha)`` (Gaussian by the central limit theorem over the
+``(2 - alpha)/alpha`` blocks it averages). The threshold for a false-alarm probability
+``p_blk`` per block decision ("in lock" declared on an out-of-lock carrier) is
+
+    thr = z(p_blk) sqrt(v0 alpha / (2 - alpha)),    z = Phi^-1(1 - p_blk).
+
+The kernel evaluates it every block with rho from its running power estimate (the
+normalised kinds; the ratio's threshold is constant). The deep loop states the rate per
+second: ``p_blk = p_fa * 0.02`` gives at most ``p_fa`` false alarms per second by the union
+bound over a second's 50 block decisions (:mod:`deepnav.deep.config`). Example: p_fa =
+1e-3/s, tau = 1 s: ratio 0.29; costas_norm at 24 dB-Hz (rho = 5) 0.40; pilot_norm at
+14 dB-Hz (rho = 0.5) 0.51 (tau = 2 s: 0.36).
 """
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from scipy import stats
 
-__all__ = ["power_detector_pfa", "power_detector_pmiss", "power_detector_threshold_dbhz"]
+__all__ = ["pld_h0_variance", "pld_threshold", "power_detector_pfa", "power_detector_pmiss",
+           "power_detector_threshold_dbhz"]
 
 
 def _n(T: float, window_s: float) -> int:
@@ -65,3 +101,33 @@ def power_detector_pmiss(T: float, window_s: float, thr_dbhz: float, cn0_dbhz) -
     N = _n(T, window_s)
     lam = 2.0 * N * T * 10.0 ** (0.1 * np.asarray(cn0_dbhz, float))
     return stats.ncx2.cdf(N * (2.0 + 2.0 * T * 10.0 ** (0.1 * thr_dbhz)), 2 * N, lam)
+
+
+PLD_KINDS = ("ratio", "costas_norm", "pilot_norm")
+
+
+def pld_h0_variance(kind: str, rho: float = float("inf")) -> float:
+    """Per-block variance of the phase-lock indicator ``kind`` with the carrier out of lock
+    (phase uniform) at block coherent SNR ``rho`` (module doc)."""
+    if kind == "ratio":
+        return 0.5
+    if not rho > 0.0:
+        raise ValueError(f"rho={rho}: must be > 0")
+    if kind == "costas_norm":
+        return 0.5 + 2.0 / rho + 1.0 / (rho * rho)
+    if kind == "pilot_norm":
+        return 0.5 + 0.5 / rho
+    raise ValueError(f"pld kind {kind!r}: one of {PLD_KINDS}")
+
+
+def pld_threshold(p_blk: float, tau_s: float, kind: str, rho: float = float("inf")) -> float:
+    """Threshold of the smoothed phase-lock indicator for false-alarm probability
+    ``p_blk`` per 20-ms block decision, smoothing time constant ``tau_s`` (module doc;
+    the same expression the tracking kernel evaluates)."""
+    if not 0.0 < p_blk < 0.5:
+        raise ValueError(f"p_blk={p_blk}: must be in (0, 0.5)")
+    if not tau_s > 0.0:
+        raise ValueError(f"tau_s={tau_s}: must be > 0")
+    al = min(1.0, 0.02 / tau_s)
+    z = float(stats.norm.isf(p_blk))
+    return z * math.sqrt(pld_h0_variance(kind, rho) * al / (2.0 - al))

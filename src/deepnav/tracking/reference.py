@@ -12,6 +12,7 @@ import numpy as np
 
 from deepnav.tracking import _kernels as kn
 from deepnav.tracking import discriminators as dsc
+from deepnav.tracking.detectors import pld_threshold
 from deepnav.tracking.channel import (Aiding, LoopConfig, SignalTruth, _as_configs, _zeros_aiding,
                                       dll_gain_constant)
 from deepnav.tracking.correlator import (bandlimited_autocorrelation, correlation_table,
@@ -138,8 +139,12 @@ class ReferenceChannel:
             self.pld += min(1.0, 0.02 / c.pld_tau_s) * (ind - self.pld)
             self.np_list.append((bi.sum() ** 2 + bq.sum() ** 2) / np.sum(bi ** 2 + bq ** 2))
             self.blk_i, self.blk_q = [], []
+            thr = c.pld_threshold
+            if c.pld_p_fa is not None:
+                a2r = max(self.alin, kn.LIN_A2_FLOOR)
+                thr = pld_threshold(c.pld_p_fa, c.pld_tau_s, c.pld_kind, rho=c.m_blk * a2r / (2.0 * noise_scale ** 2))
             if not copen:
-                if self.pld < c.pld_threshold:
+                if self.pld < thr:
                     self.lowcnt += 1
                 else:
                     self.lowcnt = 0
