@@ -140,13 +140,20 @@ are not), after the first ``initial_wide_s + settle_s``:
   cross/dot FLL's range. With ``verdict='truth'`` the detectors neither re-initialise a
   channel nor count (their flag still gates the measurements);
 * from the detectors (``n_reacq``; ``verdict='detector'``): a re-initialisation they
-  cause (scalar: phase-lock indicator, filtered cos(2 dphi) < 0.5 for 5 blocks of 20 ms,
-  or the code-lock detector) or, where they do not re-initialise (vector), a drop of the
-  code-lock flag. With ``p_fa`` the code-lock detector is the power detector of
+  cause (scalar: the phase-lock indicator below its threshold for 5 blocks of 20 ms, or
+  the code-lock detector) or, where they do not re-initialise (vector), a drop of the
+  code-lock flag. With ``p_fa`` both detectors are designed for ``p_fa`` false alarms per
+  second: the code-lock detector is the power detector of
   :mod:`deepnav.tracking.detectors` over 1-s windows (non-coherent sum of 1000, 100 or
-  50 prompts at T = 1, 10, 20 ms), its threshold set for false-alarm probability
-  ``p_fa`` per decision on a channel without signal (per mode, since it depends on T);
-  without ``p_fa`` the loops' NWPR/moments estimator and a fixed 20 dB-Hz;
+  50 prompts at T = 1, 10, 20 ms), its threshold set for ``p_fa`` per decision on a
+  channel without signal (per mode, since it depends on T); the phase-lock indicator
+  (smoothed with the mode's time constant ``DeepConfig.pld_time_constant_s``: unaided
+  0.5 s, aided and vector PLL 1 s, ultra 2 s) has the threshold
+  :func:`deepnav.tracking.detectors.pld_threshold` for ``p_fa * 0.02`` per 20-ms block
+  on an out-of-lock carrier (phase uniform, signal present), evaluated each block from
+  the power estimate for the normalised indicators. Without ``p_fa``: the loops'
+  NWPR/moments estimator with a fixed 20 dB-Hz, and the indicator's fixed 0.5
+  (time constant 0.1 s, ultra 1 s);
 * ``verdict='both'`` (default): either.
 
 Ultra-tight mode (``ultra``)
