@@ -11,6 +11,12 @@ filter fed by the tracking loops, against the paper's claims, centralized and fe
 (5) the receiver oscillator's g-sensitivity on the boost (aided vs vector).
 Monte Carlo over ``--seeds`` noise seeds.
 
+``--source samples`` (``--fs``, ``--bits``): the navigation study on sample-level
+correlators (deep/samples.py: IF samples generated per 0.1-s block, IF fs/4) and a
+model-vs-samples agreement table (deep/compare.py, aided, seed 1, 0-``--agree-s`` s);
+the other studies are not run (marked skipped in results.json). ``--source model``
+(default) is the correlator-level model, unchanged.
+
 Writes OUTDIR atomically: ``results.json`` (every number of the table), ``dynamics.png``,
 ``threshold.png``, ``navigation.png``, ``federated.png``, ``gsensitivity.png``. Exit codes: 0 success, 2 bad input (one line on
 stderr), 1 internal failure.
@@ -26,6 +32,134 @@ __all__ = ["app", "deep_command"]
 app = typer.Typer(add_completion=False, help="Deep coupling: aided tracking loops closed through the filter.")
 
 
+_AGREE_FROM_S = 4.5        # agreement window start: after pull-in, wide initial loops, C/N0 settling
+_SKIPPED = "skipped: sample source (hours of CPU at 1-3x real time per run; use --source model)"
+_FS_MAX = 50e6             # Hz: correlator cost and block memory grow with fs (0.1-s blocks)
+
+
+def _ran(results, study) -> bool:
+    return study in results and "skipped" not in results[study]
+
+
+def _sample_source(fs, bits, cfgs):
+    """The :class:`~deepnav.deep.samples.SampleSource` of ``--fs`` / ``--bits`` (IF fs/4),
+    checked against every run's coherent interval T and aiding interval W (T fs, W fs
+    integers, 0.1-s blocks a multiple of W) before anything runs; ValueError otherwise."""
+    import math
+
+    from ..deep.samples import SampleSource
+    from ..signals.acquisition import GPS_CA
+    if not (math.isfinite(fs) and fs > 0.0):
+        raise ValueError(f"--fs must be a finite sampling rate > 0 Hz, got {fs}")
+    fs_min = 4.0 * GPS_CA.chip_rate      # real IF at fs/4: the main lobe f_IF +/- R_c inside (0, fs/2)
+    if not fs_min - 1e-6 <= fs <= _FS_MAX:
+        raise ValueError(f"--fs {fs:g} Hz: outside [{fs_min:g}, {_FS_MAX:g}] Hz (real IF at fs/4 needs "
+                         f"fs >= 4 R_c for the C/A main lobe)")
+    b = str(bits).strip().lower()
+    if b in ("0", "float", "none"):
+        q = None
+    else:
+        try:
+            q = int(b)
+        except ValueError:
+            q = -1
+        if q not in (1, 2, 4, 8, 16):
+            raise ValueError(f"--bits: expected 1, 2, 4, 8, 16 or 0/float (unquantised), got {bits!r}")
+    block_s = 0.1
+    for c in cfgs:
+        T, W = c.T_s, 1.0 / c.rate_hz
+        ns, nw, nb = T * fs, W * fs, block_s * fs
+        if (abs(ns - round(ns)) > 1e-6 or abs(nw - round(nw)) > 1e-6 or abs(nb - round(nb)) > 1e-6
+                or round(nb) % round(nw)):
+            raise ValueError(f"--fs {fs:g} Hz: T fs and W fs must be integers (mode {c.mode}: T = {T:g} s, "
+                             f"W = {W:g} s, T fs = {ns:.6g}, W fs = {nw:.6g})")
+    return SampleSource(fs=float(fs), fif=0.25 * float(fs), bits=q, block_s=block_s)
+
+
+def _run_samples(results, sc, src, seeds, modes, nav_s, agree_s, sk, task):
+    """``--source samples``: the navigation study with ``src`` in every run, the
+    model-vs-samples agreement (deep/compare.py), the other studies marked skipped."""
+    import numpy as np
+
+    from .. import deep as dp
+    from ..deep.compare import error_rms, source_agreement
+    results["source"] = {"kind": "samples", "fs_hz": src.fs, "fif_hz": src.fif, "bits": src.bits,
+                         "block_s": src.block_s}
+    for st in ("dynamics", "threshold", "federated", "gsens"):
+        results[st] = {"skipped": _SKIPPED}
+    runs = None
+    if "navigation" not in sk:
+        span = f"0-{nav_s:g} s" if nav_s is not None else "the flight"
+        nav, runs = dp.navigation_study(sc, n_seeds=seeds, modes=modes, t_end=nav_s, source=src,
+                                        progress=task(f"[1/2] navigation on IF samples, {span} (runs)",
+                                                      seeds * len(modes)))
+        for m, rr in runs.items():                      # span-independent errors (claims need 600 s)
+            t_end = float(rr[0].errors["t"][-1])
+            t_from = min(100.0, 0.5 * t_end)
+            ev = np.array([error_rms(r, t_from) for r in rr])
+            nav["modes"][m].update({"errors_from_s": t_from, "pos_err_rms_m": float(np.mean(ev[:, 0])),
+                                    "vel_err_rms_m_s": float(np.mean(ev[:, 1]))})
+        results["navigation"] = nav
+    results["agreement"] = source_agreement(sc, src, mode="aided", seed=1, t_end=agree_s, t_from=_AGREE_FROM_S,
+                                            progress=task(f"[2/2] agreement model vs samples, aided, "
+                                                          f"0-{agree_s:g} s (runs)", 2))
+    return runs
+
+
+def _print_samples(con, results):
+    """Stdout tables of ``--source samples``: navigation (span-independent errors and, if
+    the span covers them, the claims) and the model-vs-samples agreement."""
+    import numpy as np
+    from rich.table import Table
+
+    from ..analysis.claims import CLAIMS
+    so = results["source"]
+    q = "float" if so["bits"] is None else f"{so['bits']}-bit"
+    if "navigation" in results:
+        n = Table(title=f"navigation on IF samples ({so['fs_hz'] / 1e6:g} MHz, {q}, IF {so['fif_hz'] / 1e6:g} MHz), "
+                        f"{results['seeds']} seed(s): mean over seeds")
+        for c in ("variant", "errors from (s)", "pos rms (m)", "vel rms (m/s)", "pr err rms (m)",
+                  "prr err rms (m/s)", "used", "reacq/slips", "wall (s)"):
+            n.add_column(c)
+        for m, v in results["navigation"]["modes"].items():
+            rr = v["runs"]
+            n.add_row(m, f"{v['errors_from_s']:g}", f"{v['pos_err_rms_m']:.3f}", f"{v['vel_err_rms_m_s']:.4f}",
+                      f"{np.mean([r['pr_err_rms_m'] for r in rr]):.3f}",
+                      f"{np.mean([r['prr_err_rms_m_s'] for r in rr]):.4f}",
+                      f"{np.mean([r['used_fraction'] for r in rr]):.3f}",
+                      f"{sum(r['reacq'] for r in rr)}/{sum(r['slips'] for r in rr)}",
+                      f"{sum(r['wall_s'] for r in rr):.1f}")
+        con.print(n)
+        modes = results["navigation"]["modes"]
+        if all(v["summary"][c.key]["pass"] is not None for v in modes.values() for c in CLAIMS):
+            c_t = Table(title="navigation on IF samples: paper claims (p95 over seeds)")
+            c_t.add_column("claim")
+            c_t.add_column("bound")
+            for m in modes:
+                c_t.add_column(f"{m} p95 / pass")
+            for c in CLAIMS:
+                c_t.add_row(c.short, f"{c.bound:g} {c.unit}",
+                            *[f"{v['summary'][c.key]['p95'] * c.scale:.3g} "
+                              f"{'yes' if v['summary'][c.key]['pass'] else 'NO'}" for v in modes.values()])
+            con.print(c_t)
+        else:
+            con.print("paper claims: not evaluated (the span does not cover their windows, 600 s)")
+    a = results["agreement"]
+    g = Table(title=f"model vs samples, {a['mode']}, seed {a['seed']}, t = {a['window_s'][0]:g}-{a['window_s'][1]:g} s: "
+                    f"C/N0 samples - model against predicted -(MAI + {a['quantisation_loss_db']:g} dB quantisation)")
+    for c in ("satellite", "model C/N0 (dB-Hz)", "samples - model (dB)", "predicted (dB)", "phase jitter ratio"):
+        g.add_column(c)
+    for k, v in a["satellites"].items():
+        g.add_row(k, f"{v['cn0_model_dbhz']:.2f}", f"{v['diff_db']:+.2f}", f"{v['predicted_diff_db']:+.2f}",
+                  f"{v['phase_jitter_ratio']:.2f}")
+    g.add_row("mean / all", "", f"{a['cn0_diff_mean_db']:+.2f}", f"{a['predicted_diff_mean_db']:+.2f}",
+              f"{a['phase_jitter']['ratio']:.2f}")
+    con.print(g)
+    con.print(f"jitter ratio samples/model: phase {a['phase_jitter']['ratio']:.2f}, pseudorange "
+              f"{a['pr_jitter']['ratio']:.2f}, range rate {a['prr_jitter']['ratio']:.2f}; "
+              f"same channel allocation: {a['same_allocation']}")
+
+
 def _fmt(x, f="{:.3g}"):
     try:
         return f.format(x)
@@ -36,7 +170,8 @@ def _fmt(x, f="{:.3g}"):
 def deep_command(scenario: str | None, out: Path, seeds: int = 3, boost_s: float = 150.0,
                  nav_s: float | None = None, nav_modes: str = "aided,vector,vector_pll,aided-federated",
                  skip: str = "", overwrite: bool = True, fed_s: float = 200.0,
-                 fed_periods: str = "0.01,0.1,1,10", force: bool = False, p_fa: float = 1e-3) -> int:
+                 fed_periods: str = "0.01,0.1,1,10", force: bool = False, p_fa: float = 1e-3,
+                 source: str = "model", fs: float = 5e6, bits: str = "2", agree_s: float = 8.0) -> int:
     """Run the three studies and write OUTDIR; returns the exit code. OUTDIR follows
     :func:`deepnav.io.atomic.atomic_output_dir` (``force``: replace a directory not
     written by deepnav; ``overwrite`` is ignored)."""
@@ -68,7 +203,9 @@ def deep_command(scenario: str | None, out: Path, seeds: int = 3, boost_s: float
             raise ValueError(f"--fed-periods: expected comma-separated seconds, got {fed_periods!r}") from None
         if not periods or min(periods) < 0.01:
             raise ValueError("--fed-periods: at least one fusion period, each >= 0.01 s (one aiding interval)")
-        if nav_s is not None and nav_s < 600.0:
+        if source not in ("model", "samples"):
+            raise ValueError(f"--source: expected 'model' or 'samples', got {source!r}")
+        if source == "model" and nav_s is not None and nav_s < 600.0:
             raise ValueError("--nav-s must be >= 600 s (the claims' windows reach 600 s)")
         modes = tuple(m.strip() for m in nav_modes.split(",") if m.strip())
         for m in modes:
@@ -77,6 +214,15 @@ def deep_command(scenario: str | None, out: Path, seeds: int = 3, boost_s: float
             except ValueError:
                 raise ValueError(f"--nav-modes: unknown variant {m!r} (one of {', '.join(dp.MODES)}, "
                                  "or MODE-federated)") from None
+        src = None
+        if source == "samples":
+            src = _sample_source(fs, bits, [dp.variant_config(m) for m in modes] + [dp.DeepConfig(mode="aided")])
+            if nav_s is not None and not (np.isfinite(nav_s) and nav_s >= 2.0):
+                raise ValueError(f"--nav-s must be >= 2 s with --source samples (measurements are withheld "
+                                 f"for the first second), got {nav_s}")
+            if not (np.isfinite(agree_s) and agree_s >= _AGREE_FROM_S + 1.0):
+                raise ValueError(f"--agree-s must be >= {_AGREE_FROM_S + 1.0:g} s (compared from "
+                                 f"{_AGREE_FROM_S:g} s on), got {agree_s}")
         sk = {s.strip() for s in skip.split(",") if s.strip()}
         bad = sk - {"dynamics", "threshold", "navigation", "federated", "gsens"}
         if bad:
@@ -93,27 +239,29 @@ def deep_command(scenario: str | None, out: Path, seeds: int = 3, boost_s: float
             def task(desc, total):
                 tid = prog.add_task(desc, total=total)
                 return lambda: prog.advance(tid)
-            if "dynamics" not in sk:
+            if src is not None:
+                runs = _run_samples(results, sc, src, seeds, modes, nav_s, agree_s, sk, task)
+            elif "dynamics" not in sk:
                 dyn, hist = dp.dynamics_study(sc, n_seeds=seeds, t_end=boost_s,
                                               progress=task(f"[1/5] dynamics, boost 0-{boost_s:g} s", 3))
                 results["dynamics"] = dyn
-            if "threshold" not in sk:
+            if src is None and "threshold" not in sk:
                 ubn = 20.0
                 if "dynamics" in results and np.isfinite(results["dynamics"]["lowest_bn_hz"]["unaided"]):
                     ubn = max(15.0, results["dynamics"]["lowest_bn_hz"]["unaided"])
                 results["threshold"] = dp.threshold_study(
                     sc, n_seeds=seeds, t_end=boost_s, unaided_bn=ubn, p_fa=p_fa,
                     progress=task("[2/5] tracking threshold (variants x verdicts)", 2 * len(dp.THRESHOLD_VARIANTS)))
-            if "navigation" not in sk:
+            if src is None and "navigation" not in sk:
                 nav, runs = dp.navigation_study(sc, n_seeds=seeds, modes=modes, t_end=nav_s,
                                                 progress=task("[3/5] navigation (runs)", seeds * len(modes)))
                 results["navigation"] = nav
-            if "federated" not in sk:
+            if src is None and "federated" not in sk:
                 results["federated"] = dp.federated_study(
                     sc, n_seeds=seeds, t_end=fed_s, periods=periods,
                     progress=task(f"[4/5] federated vs centralized, 0-{fed_s:g} s (runs)",
                                   seeds * (2 + len(periods))))
-            if "gsens" not in sk:
+            if src is None and "gsens" not in sk:
                 gams = (1e-10, 3e-10, 1e-9)
                 results["gsens"], gs_hist = dp.gsensitivity_study(
                     sc, n_seeds=seeds, gammas=gams, t_end=boost_s,
@@ -122,11 +270,11 @@ def deep_command(scenario: str | None, out: Path, seeds: int = 3, boost_s: float
             _write_json(d / "results.json", results)
             if hist:
                 pdp.phase_error_figure(hist, d / "dynamics.png")
-            if "threshold" in results:
+            if _ran(results, "threshold"):
                 pdp.threshold_figure(results["threshold"], d / "threshold.png")
             if runs:
                 pdp.navigation_figure(runs, d / "navigation.png")
-            if "federated" in results:
+            if _ran(results, "federated"):
                 pdp.federated_figure(results["federated"], d / "federated.png")
             if gs_hist:
                 pdp.gsensitivity_figure(gs_hist, d / "gsensitivity.png")
@@ -140,6 +288,10 @@ def deep_command(scenario: str | None, out: Path, seeds: int = 3, boost_s: float
         err.print(f"error: internal failure: {type(e).__name__}: {' '.join(str(e).split())}", highlight=False,
                   markup=False)
         return 1
+    if src is not None:
+        _print_samples(con, results)
+        con.print(f"wrote {out}")
+        return 0
     t = Table(title=f"deepnav deep: {sc.name}, {seeds} seed(s)")
     for c in ("study", "quantity", "unaided", "aided", "vector"):
         t.add_column(c)
@@ -231,7 +383,9 @@ def deep(scenario: str | None = typer.Argument(None, help="Scenario TOML or pres
          out: Path = typer.Option(..., "-o", "--out", help="Output directory (replaced atomically)."),
          seeds: int = typer.Option(3, help="Monte Carlo noise seeds per study."),
          boost_s: float = typer.Option(150.0, "--boost-s", help="Span [0, s] of the dynamics, threshold and g-sensitivity studies."),
-         nav_s: float | None = typer.Option(None, "--nav-s", help="Span of the navigation study (default: the flight)."),
+         nav_s: float | None = typer.Option(None, "--nav-s", help="Span of the navigation study (default: the flight; "
+                                            ">= 600 s with the model, >= 2 s with --source samples, whose claims "
+                                            "are evaluated only if the span covers their windows, 600 s)."),
          nav_modes: str = typer.Option("aided,vector,vector_pll,aided-federated",
                                         help="Variants of the navigation study: MODE or MODE-federated."),
          skip: str = typer.Option("", help="Comma list of studies to skip: dynamics,threshold,navigation,federated,gsens."),
@@ -239,8 +393,19 @@ def deep(scenario: str | None = typer.Argument(None, help="Scenario TOML or pres
          fed_periods: str = typer.Option("0.01,0.1,1,10", "--fed-periods", help="Fusion periods (s) compared."),
          force: bool = typer.Option(False, "--force", help="Replace OUT even if it holds files not written by deepnav."),
          p_fa: float = typer.Option(1e-3, "--p-fa", help="False-alarm probability per 1-s decision of the "
-                                                          "code-lock detector (threshold study).")):
+                                                          "code-lock detector (threshold study)."),
+         source: str = typer.Option("model", "--source", help="Correlator source: model (correlator-level, "
+                                    "every study) or samples (generated IF samples, 1-3x real time per run: "
+                                    "navigation study + model-vs-samples agreement only)."),
+         fs: float = typer.Option(5e6, "--fs", help="--source samples: sampling rate (Hz), real IF at fs/4; "
+                                  "T fs and W fs must be integers. Not 4.092e6: at exactly 4 samples a chip "
+                                  "the sampled E-L discriminator is a staircase (code bias; docs/deep.md)."),
+         bits: str = typer.Option("2", "--bits", help="--source samples: quantisation bits 1, 2, 4, 8, 16, "
+                                  "or 0 / float (unquantised)."),
+         agree_s: float = typer.Option(8.0, "--agree-s", help="--source samples: span [0, s] of the "
+                                       "model-vs-samples agreement run (aided, seed 1; compared from 4.5 s).")):
     """Deep coupling: aided vs unaided tracking under the boost, tracking threshold, navigation
     (results.json, dynamics.png, threshold.png, navigation.png in OUTDIR)."""
     raise typer.Exit(deep_command(scenario, out, seeds, boost_s, nav_s, nav_modes, skip, fed_s=fed_s,
-                                  fed_periods=fed_periods, force=force, p_fa=p_fa))
+                                  fed_periods=fed_periods, force=force, p_fa=p_fa, source=source, fs=fs,
+                                  bits=bits, agree_s=agree_s))
