@@ -33,7 +33,7 @@ app = typer.Typer(add_completion=False, help="Deep coupling: aided tracking loop
 
 
 _AGREE_FROM_S = 4.5        # agreement window start: after pull-in, wide initial loops, C/N0 settling
-_SKIPPED = "skipped: sample source (hours of CPU at 1-3x real time per run; use --source model)"
+_SKIPPED = "sample source: not run (hours of CPU at 1-3x real time per run; use --source model)"
 _FS_MAX = 50e6             # Hz: correlator cost and block memory grow with fs (0.1-s blocks)
 
 
@@ -214,9 +214,11 @@ def deep_command(scenario: str | None, out: Path, seeds: int = 3, boost_s: float
             except ValueError:
                 raise ValueError(f"--nav-modes: unknown variant {m!r} (one of {', '.join(dp.MODES)}, "
                                  "or MODE-federated)") from None
-        src = None
-        if source == "samples":
-            src = _sample_source(fs, bits, [dp.variant_config(m) for m in modes] + [dp.DeepConfig(mode="aided")])
+        # --fs / --bits checked with either source (ignored by the model, but a bad value is an error)
+        src = _sample_source(fs, bits, [dp.variant_config(m) for m in modes] + [dp.DeepConfig(mode="aided")])
+        if source == "model":
+            src = None
+        else:
             if nav_s is not None and not (np.isfinite(nav_s) and nav_s >= 2.0):
                 raise ValueError(f"--nav-s must be >= 2 s with --source samples (measurements are withheld "
                                  f"for the first second), got {nav_s}")
