@@ -258,14 +258,28 @@ class _ClosedLoop:
         return bool(self.ch_sat[i] >= 0 and _counted(self.vis, j, self.cs[i], self.settle_ep, self.guard,
                                                      max(self.j_count0, self.assigned_j[i] + self.settle_ep + self.guard)))
 
-    def doppler_sigma_hz(self, i) -> float:
-        """1-sigma bound on the predicted-Doppler error of channel i from the filter covariance
-        (its aiding filter): ``(sqrt(lambda_max(P_vv)) + sqrt(P_cddt)) / lambda`` (triangle
-        inequality on the line-of-sight rate ``u.dv + dcddt``); inf if the filter does not
-        expose its covariance (federated locals)."""
+    def aiding_covariance(self, i):
+        """Covariance of the navigation solution that aids channel i (None: not exposed).
+        Centralized: the filter's P. Federated (channel i aided by local g = i mod G): right
+        after a fusion-reset (and at the start) local g's nominal state *is* the fused one,
+        whose covariance is the master's P_f (the local's own P_f / beta_g is Carlson's
+        information-sharing inflation, not its uncertainty); between fusions, or without
+        reset, local g's own P_g (its conservative bound, module doc of
+        :mod:`deepnav.estimation.federated`)."""
         ses = self.ses
-        P, L = getattr(ses, "P", None), getattr(ses, "L", None)
-        if P is None or L is None or self.G > 1:
+        if self.G == 1:
+            return getattr(ses, "P", None)
+        if ses.n_epochs == 0 or (ses.reset and ses.n_epochs % ses.fusion_every == 0):
+            return ses.P
+        return ses.locals[self.grp[i]].P
+
+    def doppler_sigma_hz(self, i) -> float:
+        """1-sigma bound on the predicted-Doppler error of channel i from the covariance of
+        its aiding solution (:meth:`aiding_covariance`):
+        ``(sqrt(lambda_max(P_vv)) + sqrt(P_cddt)) / lambda`` (triangle inequality on the
+        line-of-sight rate ``u.dv + dcddt``); inf if the filter does not expose it."""
+        P, L = self.aiding_covariance(i), getattr(self.ses, "L", None)
+        if P is None or L is None:
             return float("inf")
         sl = L.slices
         vv = P[sl["vel"], sl["vel"]]
