@@ -112,7 +112,7 @@ def test_samples_short_run(tmp_path):
     """3-s navigation (aided, 1 seed) on 2-bit 5-MHz samples + the 8-s agreement: ~25 s."""
     out = tmp_path / "s"
     r = runner.invoke(app, ["deep", "-o", str(out), "--source", "samples", "--seeds", "1", "--nav-s", "3",
-                            "--nav-modes", "aided", "--fs", "5e6", "--bits", "2"])
+                            "--nav-modes", "aided", "--fs", "5e6", "--bits", "2", "--agree-s", "8"])
     assert r.exit_code == 0, r.stderr
     res = json.loads((out / "results.json").read_text())
     assert res["source"] == {"kind": "samples", "fs_hz": 5e6, "fif_hz": 1.25e6, "bits": 2, "block_s": 0.1}

@@ -171,7 +171,7 @@ def deep_command(scenario: str | None, out: Path, seeds: int = 3, boost_s: float
                  nav_s: float | None = None, nav_modes: str = "aided,vector,vector_pll,aided-federated",
                  skip: str = "", overwrite: bool = True, fed_s: float = 200.0,
                  fed_periods: str = "0.01,0.1,1,10", force: bool = False, p_fa: float = 1e-3,
-                 source: str = "model", fs: float = 5e6, bits: str = "2", agree_s: float = 8.0) -> int:
+                 source: str = "model", fs: float = 5e6, bits: str = "2", agree_s: float = 20.0) -> int:
     """Run the three studies and write OUTDIR; returns the exit code. OUTDIR follows
     :func:`deepnav.io.atomic.atomic_output_dir` (``force``: replace a directory not
     written by deepnav; ``overwrite`` is ignored)."""
@@ -404,8 +404,9 @@ def deep(scenario: str | None = typer.Argument(None, help="Scenario TOML or pres
                                   "the sampled E-L discriminator is a staircase (code bias; docs/deep.md)."),
          bits: str = typer.Option("2", "--bits", help="--source samples: quantisation bits 1, 2, 4, 8, 16, "
                                   "or 0 / float (unquantised)."),
-         agree_s: float = typer.Option(8.0, "--agree-s", help="--source samples: span [0, s] of the "
-                                       "model-vs-samples agreement run (aided, seed 1; compared from 4.5 s).")):
+         agree_s: float = typer.Option(20.0, "--agree-s", help="--source samples: span [0, s] of the "
+                                       "model-vs-samples agreement run (aided, seed 1; compared from 4.5 s; "
+                                       "per-satellite C/N0 means need ~15 s: estimator noise).")):
     """Deep coupling: aided vs unaided tracking under the boost, tracking threshold, navigation
     (results.json, dynamics.png, threshold.png, navigation.png in OUTDIR)."""
     raise typer.Exit(deep_command(scenario, out, seeds, boost_s, nav_s, nav_modes, skip, fed_s=fed_s,
