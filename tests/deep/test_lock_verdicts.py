@@ -27,7 +27,10 @@ def test_mode_parameters():
     assert deep.loop_config(deep.DeepConfig()).pld_kind == "ratio"
     assert deep.DeepConfig(mode="aided").pullin_hz == pytest.approx(5.0)
     assert deep.loop_config(k).cn0_estimator == "power"
-    assert k.detector_threshold_dbhz == pytest.approx(power_detector_threshold_dbhz(0.02, 1.0, 1e-3))
+    assert k.detector_window == 4.0 and deep.DeepConfig(mode="aided", p_fa=1e-3).detector_window == 1.0
+    assert deep.DeepConfig(mode="vector", p_fa=1e-3).detector_window == 8.0 and u.detector_window == 1.0
+    assert k.detector_threshold_dbhz == pytest.approx(power_detector_threshold_dbhz(0.02, 4.0, 4e-3))
+    assert deep.loop_config(k).cn0_window_s == 4.0
     assert deep.DeepConfig(mode="aided").rate_hz == 100.0 and deep.DeepConfig().detector_threshold_dbhz == 20.0
     assert not deep.loop_config(deep.DeepConfig(verdict="truth")).reacquire
     with pytest.raises(ValueError):
@@ -80,7 +83,7 @@ def test_threshold_table_renders_both_verdicts(tmp_path):
     from deepnav.cli.deep import _threshold_table
     from deepnav.plots.deep import threshold_figure
     vs = ("unaided", "ultra-known")
-    th = {"t_end_s": 150.0, "n_seeds": 3, "p_fa_per_decision": 1e-3, "T_s": {"unaided": 1e-3, "ultra-known": 0.02},
+    th = {"t_end_s": 150.0, "n_seeds": 3, "p_fa_per_second": 1e-3, "detector_window_s": {"unaided": 1.0, "ultra-known": 4.0}, "T_s": {"unaided": 1e-3, "ultra-known": 0.02},
           "pll_bn_hz": {"unaided": 18.0, "ultra-known": 3.0},
           "detector_threshold_dbhz": {"unaided": 19.9, "ultra-known": 13.9},
           "verdicts": {v: {"threshold_cn0_dbhz": {"unaided": 31.3, "ultra-known": 18.2 if v == "truth" else float("nan")},

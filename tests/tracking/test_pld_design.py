@@ -112,3 +112,27 @@ def test_deep_modes_design():
     assert deep.loop_config(deep.DeepConfig(mode="aided", p_fa=1e-3, pld_tau_s=0.4)).pld_tau_s == 0.4
     with pytest.raises(ValueError):
         deep.DeepConfig(pld_tau_s=0.01)
+
+
+def test_power_detector_window_design():
+    """The per-mode window is the shortest of 1, 2, 4, 8 s whose designed threshold (p_fa per
+    second, p_fa W per decision) misses the design C/N0 with probability <= 1e-3 per
+    decision (else the longest): checked against the closed-form miss probability on both
+    sides. The vector mode's design point (12 dB-Hz at T = 10 ms) is not met even at 8 s
+    (3.7 % per decision), so it gets the longest window."""
+    from deepnav.tracking.detectors import (power_detector_pmiss, power_detector_threshold_dbhz,
+                                            power_detector_window_s)
+
+    def pmiss(T, w, c):
+        return float(power_detector_pmiss(T, w, power_detector_threshold_dbhz(T, w, 1e-3 * w), c))
+    for T, cn0, w_exp in ((1e-3, 30.0, 1.0), (1e-2, 24.0, 1.0), (2e-2, 15.0, 4.0), (1e-2, 12.0, 8.0)):
+        w = power_detector_window_s(T, 1e-3, cn0)
+        assert w == w_exp
+        assert pmiss(T, w, cn0) <= 1e-3 or w == 8.0
+        if w > 1.0:
+            assert pmiss(T, w / 2, cn0) > 1e-3
+    assert 0.03 < pmiss(1e-2, 8.0, 12.0) < 0.05
+    for mode, w in (("unaided", 1.0), ("aided", 1.0), ("vector_pll", 1.0), ("ultra", 4.0), ("vector", 8.0)):
+        assert deep.DeepConfig(mode=mode, p_fa=1e-3).detector_window == w, mode
+    with pytest.raises(ValueError):
+        deep.DeepConfig(detector_window_s=0.03)

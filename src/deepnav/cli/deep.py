@@ -368,8 +368,12 @@ def _threshold_table(th):
     for v in vs:
         t.add_column(v)
     t.add_row("T (ms) / PLL Bn (Hz)", *[f"{th['T_s'][v] * 1e3:g} / {th['pll_bn_hz'][v] or 'FLL open'}" for v in vs])
-    t.add_row(f"power detector threshold (dB-Hz), p_fa {th['p_fa_per_decision']:g} per 1 s",
-              *[f"{th['detector_threshold_dbhz'][v]:.1f}" for v in vs])
+    t.add_row(f"power detector threshold (dB-Hz), p_fa {th['p_fa_per_second']:g} per s, window (s)",
+              *[f"{th['detector_threshold_dbhz'][v]:.1f} / {th['detector_window_s'][v]:g}" for v in vs])
+    if "pld_time_constant_s" in th:
+        t.add_row("phase-lock indicator time constant (s)",
+                  *[_fmt(th["pld_time_constant_s"].get(v), "{:g}") if th["pld_time_constant_s"].get(v) else "-"
+                    for v in vs])
     for name, r in th["verdicts"].items():
         t.add_row(f"{name}: threshold (dB-Hz)", *[("<= " if r["at_search_bound"][v] else "")
                                                  + _fmt(r["threshold_cn0_dbhz"][v], "{:.1f}") for v in vs])

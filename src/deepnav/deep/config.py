@@ -5,12 +5,18 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..tracking.channel import LoopConfig
-from ..tracking.detectors import power_detector_threshold_dbhz
+from ..tracking.detectors import power_detector_threshold_dbhz, power_detector_window_s
 
 MODES = ("unaided", "aided", "vector", "ultra", "vector_pll")
 FILTERS = ("centralized", "federated")
 VERDICTS = ("both", "truth", "detector")
 NO_SIGNAL_DBHZ = -30.0
+# design C/N0 of each mode's detectors (dB-Hz): the lowest C/N0 the mode is meant to track at,
+# where the code-lock power detector must miss <= 1e-3 per decision (its window follows):
+# unaided 30 and aided 24 (issue 12: aided >= 6 dB below the unaided 30.5), vector PLL 20 (its
+# loops' truth threshold), ultra 15 (issue 12 target), vector 12 (3 dB above its loops' 8.9;
+# not met even at 8 s: p_miss 3.7 % per decision, so it gets the longest window)
+DESIGN_CN0_DBHZ = {"unaided": 30.0, "aided": 24.0, "vector_pll": 20.0, "ultra": 15.0, "vector": 12.0}
 
 
 @dataclass(frozen=True)
@@ -53,6 +59,8 @@ class DeepConfig:
     verdict: str = "both"               # loss of lock: 'truth' | 'detector' | 'both' (module doc)
     p_fa: float | None = None           # power detector designed for this false-alarm prob. per 1-s decision
                                         # (None: the loops' default C/N0 estimator and 20 dB-Hz threshold)
+    detector_window_s: float | None = None  # code-lock power detector window, s (None: 1 s; with p_fa
+                                        # designed per mode, detector_window)
     pld_tau_s: float | None = None      # phase-lock indicator smoothing time constant, s (None: per mode,
                                         # pld_time_constant_s); with p_fa its threshold is designed for
                                         # p_fa false alarms per second (pld_p_block)
@@ -76,6 +84,11 @@ class DeepConfig:
             raise ValueError(f"DeepConfig.known_disc={self.known_disc!r}: one of ['linear', 'atan2']")
         if self.p_fa is not None and not 0.0 < self.p_fa < 1.0:
             raise ValueError(f"DeepConfig.p_fa={self.p_fa}: must be in (0, 1)")
+        if self.detector_window_s is not None:
+            n = self.detector_window_s / 0.02
+            if not (n >= 1.0 - 1e-9 and abs(n - round(n)) < 1e-6):
+                raise ValueError(f"DeepConfig.detector_window_s={self.detector_window_s}: a whole number of "
+                                 "20-ms blocks")
         if self.pld_tau_s is not None and not self.pld_tau_s >= 0.02:
             raise ValueError(f"DeepConfig.pld_tau_s={self.pld_tau_s}: must be >= 0.02 s (one block)")
         if self.fed_groups < 1:
@@ -131,11 +144,27 @@ class DeepConfig:
         return min(self.pullin_bn_hz, cap / self.T_s)
 
     @property
+    def detector_window(self) -> float:
+        """Decision window of the code-lock detector (= the C/N0 estimate's window), s:
+        ``detector_window_s``; else 1 s without ``p_fa``; with ``p_fa`` the shortest of 1, 2, 4,
+        8 s at which the power detector misses a signal at the mode's design C/N0
+        (``DESIGN_CN0_DBHZ``) with probability <= 1e-3 per decision
+        (:func:`deepnav.tracking.detectors.power_detector_window_s`): 1 s unaided, aided and
+        vector PLL, 4 s ultra, 8 s vector (its design point not met: p_miss 3.7 % there)."""
+        if self.detector_window_s is not None:
+            return float(self.detector_window_s)
+        if self.p_fa is None:
+            return 1.0
+        return power_detector_window_s(self.T_s, self.p_fa, DESIGN_CN0_DBHZ[self.mode])
+
+    @property
     def detector_threshold_dbhz(self) -> float:
-        """C/N0 threshold of the code-lock detector (designed for p_fa, module doc)."""
+        """C/N0 threshold of the code-lock detector, designed for ``p_fa`` false alarms per
+        second (``p_fa * window`` per decision of its window; module doc)."""
         if self.p_fa is None:
             return 20.0
-        return power_detector_threshold_dbhz(self.T_s, 1.0, self.p_fa)
+        w = self.detector_window
+        return power_detector_threshold_dbhz(self.T_s, w, min(0.5, self.p_fa * w))
 
     @property
     def pld_time_constant_s(self) -> float:
@@ -168,7 +197,7 @@ def loop_config(cfg: DeepConfig) -> LoopConfig:
     """The channel LoopConfig of a mode (see module doc)."""
     est = "power" if cfg.p_fa is not None else ("nwpr" if cfg.T_s <= 5e-3 else "moments")
     base = dict(T=cfg.T_s, cn0_estimator=est, pll_order=cfg.pll_order, pll_bn_hz=cfg.bn_hz, dll_order=1,
-                dll_bn_hz=cfg.dll_hz, spacing_chips=cfg.spacing_chips, cn0_window_s=1.0,
+                dll_bn_hz=cfg.dll_hz, spacing_chips=cfg.spacing_chips, cn0_window_s=cfg.detector_window,
                 cn0_lock_threshold_dbhz=cfg.detector_threshold_dbhz,
                 output_rate_hz=cfg.rate_hz, reacquire=cfg.verdict != "truth",
                 pld_tau_s=cfg.pld_time_constant_s, pld_p_fa=cfg.pld_p_block)

@@ -121,8 +121,9 @@ def threshold_study(sc, n_seeds: int = 3, base_seed: int = 11, t_end: float = 15
     """Analysis (2): lowest C/N0 (offset bisection) at which each tracking variant keeps
     lock on all satellites over [0, t_end] for every seed, under each loss-of-lock verdict
     (package doc): ``truth`` (true errors beyond the discriminator ranges) and ``detector``
-    (the receiver's own detectors, the code-lock power detector designed for ``p_fa`` per
-    1-s decision in every mode). Gains over unaided in dB per verdict.
+    (the receiver's own detectors, designed per mode for ``p_fa`` false alarms per second:
+    the code-lock power detector with its window, the phase-lock indicator with its time
+    constant; :mod:`deepnav.deep.config`). Gains over unaided in dB per verdict.
 
     ``unaided_bn``: PLL bandwidth of the unaided loop, which must keep lock through the
     boost at the nominal C/N0 for the threshold to exist (the CLI passes the narrowest
@@ -133,8 +134,11 @@ def threshold_study(sc, n_seeds: int = 3, base_seed: int = 11, t_end: float = 15
     ref = min(min_tracked_cn0(s) for s in sims)
     cfg = {m: DeepConfig(**variant_kw(m), p_fa=p_fa, **({"pll_bn_hz": unaided_bn} if m == "unaided" else {}))
            for m in modes}
-    out = {"t_end_s": t_end, "n_seeds": n_seeds, "weakest_nominal_cn0_dbhz": ref, "p_fa_per_decision": p_fa,
-           "detector_window_s": 1.0, "search_bound_offset_db": lo,
+    out = {"t_end_s": t_end, "n_seeds": n_seeds, "weakest_nominal_cn0_dbhz": ref, "p_fa_per_second": p_fa,
+           "detector_window_s": {m: c.detector_window for m, c in cfg.items()},
+           "pld_time_constant_s": {m: (None if c.mode == "vector" else c.pld_time_constant_s)
+                                   for m, c in cfg.items()},
+           "search_bound_offset_db": lo,
            "pll_bn_hz": {m: (None if m == "vector" else c.bn_hz) for m, c in cfg.items()},
            "T_s": {m: c.T_s for m, c in cfg.items()},
            "detector_threshold_dbhz": {m: c.detector_threshold_dbhz for m, c in cfg.items()},

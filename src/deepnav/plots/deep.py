@@ -58,7 +58,7 @@ def threshold_figure(thr: dict, path: Path) -> Path:
                 ax.text(x[i] + (k - 0.5 * (len(verdicts) - 1)) * w, val + 0.3, ("<=" if lo else "") + f"{val:.1f}",
                         ha="center", fontsize=7)
     ax.plot(x, [thr["detector_threshold_dbhz"][m] for m in vs], "k_", ms=18,
-            label=f"power-detector threshold (p_fa {thr['p_fa_per_decision']:g}/s)")
+            label=f"power-detector threshold (p_fa {thr['p_fa_per_second']:g}/s)")
     ax.set_xticks(x, vs)
     ax.set_ylabel("weakest tracked C/N0 at threshold (dB-Hz)")
     ax.set_title(f"tracking threshold, 0-{thr['t_end_s']:.0f} s, {thr['n_seeds']} seeds")

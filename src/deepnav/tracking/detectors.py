@@ -68,7 +68,7 @@ import numpy as np
 from scipy import stats
 
 __all__ = ["pld_h0_variance", "pld_threshold", "power_detector_pfa", "power_detector_pmiss",
-           "power_detector_threshold_dbhz"]
+           "power_detector_threshold_dbhz", "power_detector_window_s"]
 
 
 def _n(T: float, window_s: float) -> int:
@@ -131,3 +131,17 @@ def pld_threshold(p_blk: float, tau_s: float, kind: str, rho: float = float("inf
     al = min(1.0, 0.02 / tau_s)
     z = float(stats.norm.isf(p_blk))
     return z * math.sqrt(pld_h0_variance(kind, rho) * al / (2.0 - al))
+
+
+def power_detector_window_s(T: float, p_fa_per_s: float, design_cn0_dbhz: float, p_miss: float = 1e-3,
+                            windows=(1.0, 2.0, 4.0, 8.0)) -> float:
+    """Shortest decision window (s, from ``windows``) for which the power detector, at
+    ``p_fa_per_s`` false alarms per second (``p_fa_per_s * W`` per decision of a W-s
+    window), misses a signal at ``design_cn0_dbhz`` with probability <= ``p_miss`` per
+    decision; the longest window if none does. Longer windows trade detection latency
+    for a lower threshold (module doc)."""
+    for w in windows:
+        thr = power_detector_threshold_dbhz(T, w, min(0.5, p_fa_per_s * w))
+        if float(power_detector_pmiss(T, w, thr, design_cn0_dbhz)) <= p_miss:
+            return float(w)
+    return float(windows[-1])
