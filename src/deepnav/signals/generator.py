@@ -130,7 +130,8 @@ def truth_from_table(table, t_start: float, duration: float, T: float = 1e-3,
     g = np.arange(table.pr_code.shape[0]) / table.rate_hz
     K = int(round(duration / T))
     te = t_start + T * np.arange(K + 1)
-    if te[0] < g[0] or te[-1] > g[-1]:
+    tol = 1e-9 * max(1.0, abs(g[-1]))      # float round-off of block starts (b * block_s)
+    if te[0] < g[0] - tol or te[-1] > g[-1] + tol:
         raise ValueError(f"window [{t_start}, {t_start + duration}] s outside the table [0, {g[-1]}] s")
     i0 = int(np.floor(t_start * table.rate_hz + 1e-9))
     cols = [j for j, s in enumerate(table.sats) if str(s).startswith(sys_letter) and table.visible[i0, j]]
