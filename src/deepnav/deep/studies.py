@@ -117,7 +117,7 @@ THRESHOLD_VARIANTS = ("unaided", "aided", "vector", "vector_pll", "ultra", "ultr
 
 def threshold_study(sc, n_seeds: int = 3, base_seed: int = 11, t_end: float = 150.0,
                     modes=THRESHOLD_VARIANTS, verdicts=("truth", "detector"), p_fa: float = 1e-3,
-                    lo: float = -30.0, tol: float = 1.0, unaided_bn: float = 20.0, progress=None) -> dict:
+                    lo: float = -30.0, tol: float = 0.5, unaided_bn: float = 20.0, progress=None) -> dict:
     """Analysis (2): lowest C/N0 (offset bisection) at which each tracking variant keeps
     lock on all satellites over [0, t_end] for every seed, under each loss-of-lock verdict
     (package doc): ``truth`` (true errors beyond the discriminator ranges) and ``detector``
@@ -128,7 +128,8 @@ def threshold_study(sc, n_seeds: int = 3, base_seed: int = 11, t_end: float = 15
     ``unaided_bn``: PLL bandwidth of the unaided loop, which must keep lock through the
     boost at the nominal C/N0 for the threshold to exist (the CLI passes the narrowest
     bandwidth found by :func:`dynamics_study`); the other variants use their defaults.
-    ``lo``: the most negative offset searched (a variant still in lock there is reported
+    ``tol``: bisection resolution, dB (0.5: the aided gain sits near the issue's 6-dB
+    target). ``lo``: the most negative offset searched (a variant still in lock there is reported
     as ``<=`` it, flag ``at_search_bound``)."""
     sims = _sims(sc, _seeds(base_seed, n_seeds), t_end)
     ref = min(min_tracked_cn0(s) for s in sims)
@@ -138,7 +139,7 @@ def threshold_study(sc, n_seeds: int = 3, base_seed: int = 11, t_end: float = 15
            "detector_window_s": {m: c.detector_window for m, c in cfg.items()},
            "pld_time_constant_s": {m: (None if c.mode == "vector" else c.pld_time_constant_s)
                                    for m, c in cfg.items()},
-           "search_bound_offset_db": lo,
+           "search_bound_offset_db": lo, "resolution_db": tol,
            "pll_bn_hz": {m: (None if m == "vector" else c.bn_hz) for m, c in cfg.items()},
            "T_s": {m: c.T_s for m, c in cfg.items()},
            "detector_threshold_dbhz": {m: c.detector_threshold_dbhz for m, c in cfg.items()},
