@@ -97,7 +97,8 @@ the aided Costas loops, 5 Hz at T = 10 ms; 0.1 for ultra) for the first
 aiding error is a 1.6 Hz frequency step for every channel at once, which a 3-Hz Costas
 loop does not survive when the filter corrects it). A channel (re)initialised later
 starts with ``pullin_s`` (0.5 s) at the pull-in bandwidth unless the navigation-aided
-pull-in applies (``aided_pullin``): the filter's predicted-Doppler sigma
+pull-in applies (``aided_pullin``): the filter's predicted-Doppler sigma (federated: of the
+solution aiding the channel, the fused P right after a fusion-reset, else the local's P_g)
 ``sigma_f <= (sqrt(lambda_max P_vv) + sqrt(P_cddt)) / lambda`` is small enough that the
 narrow loop's peak phase transient for a 3-sigma Doppler step, ``k_n 2 pi 3 sigma_f / w0``
 (k_3 = 0.310, k_2 = 0.456: peak of the loop's frequency-step response), stays below
