@@ -38,6 +38,10 @@ def test_mode_parameters():
     with pytest.raises(ValueError):
         deep.DeepConfig(mode="ultra", wipeoff="maybe")
     assert deep.variant_kw("ultra-known") == {"mode": "ultra", "wipeoff": "known"}
+    nc = deep.variant_config("ultra-nc")
+    assert deep.variant_kw("ultra-nc") == {"mode": "vector", "T": 0.02, "aid_rate_hz": 50.0}
+    assert nc.T_s == 0.02 and nc.rate_hz == 50.0 and deep.loop_config(nc).carrier_loop == "open"
+    assert "ultra-nc" in deep.THRESHOLD_VARIANTS
 
 
 def test_resample_table_is_every_other_epoch(sim10):

@@ -174,6 +174,15 @@ range +/- 1/2 cycle, no squaring loss and, unlike the four-quadrant atan2
 prompt I, which is the Costas atan(Q/I) (range +/- 1/4 cycle) with its squaring loss
 ``1 + 1/(2 C/N0 T)`` in the phase variance (1.8 dB at 15 dB-Hz, T = 20 ms).
 
+Non-coherent ultra-tight (study label ``ultra-nc``, :func:`deepnav.deep.studies.variant_kw`):
+``DeepConfig(mode='vector', T=0.02, aid_rate_hz=50)``. Below the Costas threshold no
+loop of usable bandwidth holds the carrier phase with the bits unknown (3 Hz, 20 ms:
+~18-19 dB-Hz by the 15-deg rule), so this variant drops phase lock altogether: the filter
+drives the carrier NCO, the cross/dot FLL (atan, range +/- 1/(4T) = 12.5 Hz, insensitive
+to a bit-sign change between consecutive 20-ms intervals) and the VDLL discriminators go
+to the filter as the vector mode's, over one coherent interval per data bit. No bit
+estimate is needed; the price is the vector FLL's rate accuracy (no carrier phase).
+
 Data bits: integration is aligned with the 20-ms bit edges in every mode (bit
 synchronisation assumed, not simulated, as above).
 """

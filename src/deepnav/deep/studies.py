@@ -45,12 +45,18 @@ def lowest_bandwidth(sims, mode: str, grid, **kw) -> float:
 
 
 def variant_kw(label: str) -> dict:
-    """DeepConfig keywords of a tracking variant label: a mode, or ``ultra-known`` (ultra
-    with the data bits known, pure PLL) -- ``ultra`` alone estimates them (Costas)."""
+    """DeepConfig keywords of a tracking variant label: a mode, ``ultra-known`` (ultra
+    with the data bits known, pure PLL) -- ``ultra`` alone estimates them (Costas) -- or
+    ``ultra-nc``, the non-coherent ultra-tight loop: no carrier-phase lock, so no bit
+    estimate needed -- the vector mode's filter-driven carrier NCO, cross/dot FLL (atan:
+    insensitive to a bit-sign change between intervals) and VDLL on 20-ms coherent
+    intervals, one per data bit (bit-synchronous from the filter's time), at 50 Hz."""
     if label == "ultra-known":
         return {"mode": "ultra", "wipeoff": "known"}
+    if label == "ultra-nc":
+        return {"mode": "vector", "T": 0.02, "aid_rate_hz": 50.0}
     if label not in MODES:
-        raise ValueError(f"tracking variant {label!r}: one of {', '.join(MODES)}, ultra-known")
+        raise ValueError(f"tracking variant {label!r}: one of {', '.join(MODES)}, ultra-known, ultra-nc")
     return {"mode": label}
 
 
@@ -112,7 +118,7 @@ def dynamics_study(sc, n_seeds: int = 3, base_seed: int = 7, t_end: float = 150.
     return out, hist
 
 
-THRESHOLD_VARIANTS = ("unaided", "aided", "vector", "vector_pll", "ultra", "ultra-known")
+THRESHOLD_VARIANTS = ("unaided", "aided", "vector", "vector_pll", "ultra", "ultra-known", "ultra-nc")
 
 
 def threshold_study(sc, n_seeds: int = 3, base_seed: int = 11, t_end: float = 150.0,
@@ -140,7 +146,7 @@ def threshold_study(sc, n_seeds: int = 3, base_seed: int = 11, t_end: float = 15
            "pld_time_constant_s": {m: (None if c.mode == "vector" else c.pld_time_constant_s)
                                    for m, c in cfg.items()},
            "search_bound_offset_db": lo, "resolution_db": tol,
-           "pll_bn_hz": {m: (None if m == "vector" else c.bn_hz) for m, c in cfg.items()},
+           "pll_bn_hz": {m: (None if c.mode == "vector" else c.bn_hz) for m, c in cfg.items()},
            "T_s": {m: c.T_s for m, c in cfg.items()},
            "detector_threshold_dbhz": {m: c.detector_threshold_dbhz for m, c in cfg.items()},
            "verdicts": {}}
@@ -180,6 +186,8 @@ def _nees_per_dof(r, dt: float, t_from: float = 100.0) -> dict:
 def variant_config(label: str) -> DeepConfig:
     """DeepConfig of a navigation-study variant: a mode (``aided``), optionally with
     ``-federated`` (4 local filters, fusion-reset at 1 Hz: ``aided-federated``)."""
+    if label in ("ultra-known", "ultra-nc"):
+        return DeepConfig(**variant_kw(label))
     mode, _, rest = label.partition("-")
     if mode not in MODES or rest not in ("", "federated"):
         raise ValueError(f"variant {label!r}: expected MODE or MODE-federated, MODE one of {', '.join(MODES)}")
