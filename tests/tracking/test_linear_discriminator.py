@@ -9,6 +9,8 @@ from deepnav.tracking.channel import (LoopConfig, aiding_from_range, init_state_
                                       truth_from_range)
 from deepnav.tracking.reference import run_reference
 
+from .conftest import aided_ramp
+
 T20 = 0.02
 
 
@@ -45,14 +47,7 @@ def test_linear_discriminator_unit_slope_and_thermal_variance():
 def test_kernel_equals_reference_linear():
     """Compiled kernel and plain-Python reference agree step by step for the linear
     discriminator (own growing-memory power estimate), aided, T = 20 ms, weak and strong."""
-    K = 400
-    t = np.arange(K + 1) * T20
-    rho = np.stack([2.1e7 + 300 * t + 5 * t ** 2, 2.3e7 - 150 * t], axis=1)
-    rd = np.gradient(rho, T20, axis=0)
-    ra = np.gradient(rd, T20, axis=0)
-    cn0 = np.broadcast_to(np.array([16.0, 30.0]), (K, 2)).copy()
-    tr = truth_from_range(rho, cn0, T20, 1.0)
-    aid = aiding_from_range(rho + 2.0, rd[:-1] + 0.03, ra[:-1], T20)
+    tr, aid = aided_ramp(400, (16.0, 30.0), T20)
     cfg = [LoopConfig(T=T20, pll_bn_hz=3.0, pll_disc="pilot_linear", carrier_aiding=True, dll_bn_hz=0.05,
                       output_rate_hz=50.0, cn0_estimator="power", reacquire=False, pld_kind=k, pld_tau_s=0.2)
            for k in ("pilot_norm", "costas_norm")]

@@ -9,10 +9,11 @@ from scipy.signal import lfilter
 from deepnav import deep
 from deepnav.tracking import _kernels as kn
 from deepnav.tracking import discriminators as dsc
-from deepnav.tracking.channel import (LoopConfig, aiding_from_range, init_state_from_truth, run_channels,
-                                      truth_from_range)
+from deepnav.tracking.channel import LoopConfig, init_state_from_truth, run_channels
 from deepnav.tracking.detectors import pld_h0_variance, pld_threshold
 from deepnav.tracking.reference import run_reference
+
+from .conftest import aided_ramp
 
 CASES = [("ratio", 5.0, 2), ("costas_norm", 5.0, 2), ("costas_norm", 0.5, 1), ("pilot_norm", 0.5, 1),
          ("pilot_norm", 2.5, 1)]
@@ -78,14 +79,7 @@ def test_kernel_adaptive_threshold_equals_reference():
     indicator kinds, at a C/N0 where the designed threshold is crossed (12 dB-Hz, rho 0.3)
     and at 30 dB-Hz."""
     T = 0.02
-    K = 600
-    t = np.arange(K + 1) * T
-    rho = np.stack([2.1e7 + 300 * t + 5 * t ** 2, 2.3e7 - 150 * t], axis=1)
-    rd = np.gradient(rho, T, axis=0)
-    ra = np.gradient(rd, T, axis=0)
-    cn0 = np.broadcast_to(np.array([12.0, 30.0]), (K, 2)).copy()
-    tr = truth_from_range(rho, cn0, T, 1.0)
-    aid = aiding_from_range(rho + 2.0, rd[:-1] + 0.03, ra[:-1], T)
+    tr, aid = aided_ramp(600, (12.0, 30.0), T)
     for kind in ("ratio", "costas_norm", "pilot_norm"):
         cfg = LoopConfig(T=T, pll_bn_hz=3.0, pll_disc="pilot_linear", carrier_aiding=True, dll_bn_hz=0.05,
                          output_rate_hz=50.0, cn0_estimator="power", reacquire=True, pld_kind=kind,
