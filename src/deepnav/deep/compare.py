@@ -25,9 +25,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..constants import CA_CHIP_RATE
+
 __all__ = ["KAPPA_BPSK1", "QUANT_LOSS_DB", "mai_loss_db", "jitter", "source_agreement", "error_rms"]
 
-KAPPA_BPSK1 = 2.0 / (3.0 * 1.023e6)          # s: spectral separation coefficient, BPSK-R(1) on itself
+KAPPA_BPSK1 = 1.0 / (1.5 * CA_CHIP_RATE)     # s: spectral separation coefficient, BPSK-R(1) on itself
+                                              # (Q = 1.5 of tracking.correlator.jammed_cn0_dbhz)
 QUANT_LOSS_DB = {None: 0.0, 1: 1.96, 2: 0.55, 4: 0.07, 8: 0.0, 16: 0.0}
 
 
@@ -70,8 +73,8 @@ def source_agreement(sc, source, mode: str = "aided", seed: int = 1, t_end: floa
     from .simulation import simulate_deep
     if not t_end > t_from:
         raise ValueError(f"source_agreement: t_end {t_end} s must exceed t_from {t_from} s")
-    sim = simulate_deep(sc, seed, t_end=t_end + 1.0)   # 1 s beyond the run: the table's last epoch is
-    cfg = DeepConfig(mode=mode, t_end=t_end)          # an edge (navigation_study drops it: [:-1])
+    sim = simulate_deep(sc, seed, t_end=t_end + 1.0)   # the run ends inside the table
+    cfg = DeepConfig(mode=mode, t_end=t_end)
     runs = {}
     for name, src in (("model", None), ("samples", source)):
         runs[name] = run_deep(sim, cfg, seed=seed, source=src)

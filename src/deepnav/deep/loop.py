@@ -550,8 +550,8 @@ class _History:
         if lp.vpll:
             self.adr_err[j] = lp.adr_err
             self.adr_sig[j] = lp.adr_sig
-        self.prre[j] = prr_meas - (tb.pr_phase[min(j + 2, tb.n_epochs - 1), cs]
-                                   - tb.pr_phase[j, cs]) * tb.rate_hz * 0.5
+        j2 = min(j + 2, tb.n_epochs - 1)      # central difference; one-sided at the table's end
+        self.prre[j] = prr_meas - (tb.pr_phase[j2, cs] - tb.pr_phase[j, cs]) * tb.rate_hz / (j2 - j)
 
     def trimmed(self, E):
         return {k: v[:E] for k, v in vars(self).items()}

@@ -201,24 +201,17 @@ def navigation_study(sc, n_seeds: int = 3, base_seed: int = 23, modes=("aided",)
     variant labels (:func:`variant_config`); every variant sees the same simulations and
     tracking-noise seeds, so centralized and federated differ only by the filter.
     ``source``: passed to every :func:`run_deep` (None: correlator model; e.g. a
-    :class:`deepnav.deep.samples.SampleSource`; its runs end 1 s before the signal table,
-    whose last block would otherwise reach past it). A run ending before
+    :class:`deepnav.deep.samples.SampleSource`). A run ending before
     ``CLAIMS_MIN_DURATION`` (not every claim window covered) gets NaN claims, pass None."""
     from ..analysis.claims import CLAIMS, CLAIMS_MIN_DURATION, claim_metrics
     out = {"n_seeds": n_seeds, "modes": {}}
     runs = {}
     seeds = _seeds(base_seed, n_seeds)
     cfgs = {m: variant_config(m) for m in modes}
-    t_sim = t_end
-    if source is not None:      # samples: the IF of the last 0.1-s block must lie inside the table
-        t_sim = None if t_end is None else t_end + 1.0
     for m in modes:
         per, short = [], False
         for k, s in enumerate(seeds):
-            sim = simulate_deep(sc, _fresh(s), t_end=t_sim)   # the same simulation for every variant
-            if source is not None:
-                t_run = t_end if t_end is not None else (sim.table.n_epochs - 1) / sim.table.rate_hz - 1.0
-                cfgs[m] = dataclasses.replace(cfgs[m], t_end=t_run)
+            sim = simulate_deep(sc, _fresh(s), t_end=t_end)   # the same simulation for every variant
             r = run_deep(sim, cfgs[m], seed=2000 + k, source=source)
             try:
                 cm = claim_metrics(r.errors, r.filter_result)
