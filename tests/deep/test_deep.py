@@ -350,3 +350,14 @@ def test_typer_app_registered_as_subcommand(tmp_path):
     assert r.exit_code == 2 and "error:" in r.output
     r = CliRunner().invoke(root, ["deep", "-o", str(tmp_path / "o"), "--seeds", "0"])
     assert r.exit_code == 2
+
+
+def test_range_rate_error_record_at_the_table_end(sc):
+    """The recorded range-rate error uses the true rate over the epoch's window: a central
+    difference inside the signal table, one-sided at its last epoch (it once took half the
+    rate there, a 330 m/s 'error'). The last epoch's error stays at the loop's level."""
+    sim = deep.simulate_deep(sc, 5, t_end=3.0)
+    r = deep.run_deep(sim, deep.DeepConfig(mode="aided"), seed=1)
+    assert r.t[-1] == pytest.approx(3.0)
+    last, inner = np.nanmax(np.abs(r.prr_err_m_s[-1])), np.nanmax(np.abs(r.prr_err_m_s[-20:-1]))
+    assert last < 1.0 and last < 5.0 * inner + 0.1
