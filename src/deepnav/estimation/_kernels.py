@@ -23,7 +23,7 @@ def run_filter(frame_id, dth_m, dv_m, T, dts, cov_steps,
                pidx, ipos, ivel, iatt, iclk, ptr, cols,
                meas_idx, mode, sat_pos, sat_vel, pr, prr, pr_sig, prr_sig, ch_ok, sys_idx, isb_s,
                c_kind, c_sig, c_res, c_var, c_acc,
-               loose_z, loose_sig, gate, closed_loop, lever_b,
+               loose_z, loose_sig, gate, huber_k, closed_loop, lever_b,
                out_idx, out_q, out_v, out_r, out_clk, out_p, out_isb, out_g, out_x, out_sig,
                innov, innov_s, accepted, nis, nmeas, pout_idx, out_P,
                record, Phi, rec_Pm, rec_Pp, rec_Phi, rec_dx, rec_q, rec_v, rec_r, rec_clk, rec_p, rec_isb,
@@ -279,7 +279,7 @@ def run_filter(frame_id, dth_m, dv_m, T, dts, cov_steps,
                         R_b[mm] = prr_sig[km, m] ** 2
                         slot[mm] = M + m
                         mm += 1
-                nis_k, cnt = batch_update(P, x, aidx, Ha, nu_b, R_b, mm, gate, res_b, s_b, ok_b)
+                nis_k, cnt = batch_update(P, x, aidx, Ha, nu_b, R_b, mm, gate, res_b, s_b, ok_b, huber_k)
             elif mode == 2 and not wide:
                 # whitened fixes: loose_sig[km] = W (6x6) with W cov W^T = I, so each row
                 # c is a unit-variance scalar  W_c (z - [r, v]) = -W_c [dr, dv] + noise
@@ -297,7 +297,7 @@ def run_filter(frame_id, dth_m, dv_m, T, dts, cov_steps,
                     R_b[mm] = 1.0
                     slot[mm] = (c % 3) + M * (c // 3)
                     mm += 1
-                nis_k, cnt = batch_update(P, x, aidx_l, Hl, nu_b, R_b, mm, gate, res_b, s_b, ok_b)
+                nis_k, cnt = batch_update(P, x, aidx_l, Hl, nu_b, R_b, mm, gate, res_b, s_b, ok_b, huber_k)
             elif mode == 2:
                 # whitened fixes at the antenna: z - [r_a, v_a] = -[dr + a x phi, dv] + noise
                 for c in range(6):
@@ -326,7 +326,7 @@ def run_filter(frame_id, dth_m, dv_m, T, dts, cov_steps,
                     R_b[mm] = 1.0
                     slot[mm] = (c % 3) + M * (c // 3)
                     mm += 1
-                nis_k, cnt = batch_update(P, x, aidx, Ha, nu_b, R_b, mm, gate, res_b, s_b, ok_b)
+                nis_k, cnt = batch_update(P, x, aidx, Ha, nu_b, R_b, mm, gate, res_b, s_b, ok_b, huber_k)
             elif mode == 3:
                 # per-component fixes at the antenna, sigma_c = loose_sig[km, c, c]
                 for c in range(6):
@@ -355,7 +355,7 @@ def run_filter(frame_id, dth_m, dv_m, T, dts, cov_steps,
                     R_b[mm] = sc ** 2
                     slot[mm] = (c % 3) + M * (c // 3)
                     mm += 1
-                nis_k, cnt = batch_update(P, x, aidx, Ha, nu_b, R_b, mm, gate, res_b, s_b, ok_b)
+                nis_k, cnt = batch_update(P, x, aidx, Ha, nu_b, R_b, mm, gate, res_b, s_b, ok_b, huber_k)
             for a in range(mm):
                 ch = slot[a] % M
                 kind = slot[a] // M

@@ -129,7 +129,7 @@ def _inv_small(A, out, na):
 
 
 @njit(cache=True)
-def batch_update(P, x, aidx, Ha, nu, Rd, m, gate, res_out, s_out, ok_out):
+def batch_update(P, x, aidx, Ha, nu, Rd, m, gate, res_out, s_out, ok_out, huber_k=0.0):
     """Update with ``m`` scalars that all depend on the same few states ``aidx`` (na <= 8).
 
     ``H = [Ha 0]`` (columns ``aidx``), uncorrelated noise ``R = diag(Rd)``. With
@@ -146,7 +146,16 @@ def batch_update(P, x, aidx, Ha, nu, Rd, m, gate, res_out, s_out, ok_out):
     updates; the tests check it against sequential scalar Joseph updates.
 
     Each scalar is gated on its own prior residual first (``res^2 > gate S_ii``
-    rejects it; gate <= 0 disables). ``res = nu - Ha x_a``. Returns (NIS, accepted)."""
+    rejects it; gate <= 0 disables). ``res = nu - Ha x_a``. Returns (NIS, accepted).
+
+    Robust weighting (``huber_k > 0``, Huber's M-estimator in its Kalman form): a scalar
+    kept by the gate whose normalized prior residual ``z = |res| / sqrt(S_ii)`` exceeds
+    ``huber_k`` enters with its noise variance inflated, ``R_ii <- R_ii z / huber_k``
+    (weight ``huber_k / z`` on the information), so a multipath outlier pulls the state
+    linearly, not quadratically, in its size. ``s_out`` keeps the un-inflated prior
+    ``S_ii`` so that consistency statistics see the measurement as it came (the
+    down-weighting never hides an inconsistency). ``huber_k = 0``: plain update
+    (bit-identical)."""
     n = P.shape[0]
     na = aidx.shape[0]
     Paa = np.empty((na, na))
@@ -176,6 +185,10 @@ def batch_update(P, x, aidx, Ha, nu, Rd, m, gate, res_out, s_out, ok_out):
         if ok:
             mk += 1
             w = 1.0 / Rd[i]
+            if huber_k > 0.0:
+                zz = r * r / sii
+                if zz > huber_k * huber_k:
+                    w *= huber_k / np.sqrt(zz)
             nis += r * r * w
             for j in range(na):
                 hj = Ha[i, j] * w

@@ -62,6 +62,9 @@ class FilterConfig:
     use_pr: bool = True
     use_prr: bool = True
     gate: float = 25.0               # chi-square(1) threshold on each scalar residual; 0 = off
+    # robust (Huber) weighting of the GNSS rows kept by the gate: a row whose normalized
+    # prior residual exceeds huber_k enters with R x |z| / huber_k; 0 = off (plain update)
+    huber_k: float = 0.0
     cov_rate_hz: float = 100.0       # covariance propagation rate (>= measurement rate)
     # rate of the output rows (navigation solution, instrument estimates, 1-sigma); None:
     # cov_rate_hz. Rows between covariance epochs carry the nominal state of that sample
@@ -501,7 +504,7 @@ class FilterSession:
                      L.instrument_index, L.start("pos"), L.start("vel"), L.start("att"), L.start("clock"),
                      self.ptr, self.cols, midx, mode, sp, sv, pr, prr, prs, prrs, ok, sysi, L.isb_index,
                      ckind, c_sig, c_res, c_var, c_acc, lz, ls,
-                     float(cfg.gate), bool(cfg.closed_loop), self.lever_b, self.out_idx, self.out_q, self.out_v,
+                     float(cfg.gate), float(cfg.huber_k), bool(cfg.closed_loop), self.lever_b, self.out_idx, self.out_q, self.out_v,
                      self.out_r, self.out_clk, self.out_p, self.out_isb, self.out_g, self.out_x, self.out_sig, innov, innov_s,
                      accepted, nis,
                      nmeas, self.pout_idx, self.out_P, self.record, self.Phi, *rec, self.k + 1, k_end)

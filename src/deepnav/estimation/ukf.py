@@ -171,6 +171,8 @@ def run_ukf(frame: LaunchFrame | None, dtheta_m, dv_m, T: float, init: NavInit, 
     L = cfg.layout
     if not cfg.closed_loop:
         raise ValueError("run_ukf: only the closed-loop filter is implemented (cfg.closed_loop=False)")
+    if cfg.huber_k > 0:
+        raise ValueError("run_ukf: robust (Huber) weighting is not implemented in the UKF (cfg.huber_k > 0)")
     if "gyro_g_sens" in L:
         raise ValueError("run_ukf: the state block 'gyro_g_sens' (g-dependent gyro bias) is not implemented in "
                          "the UKF (its sigma points carry the 27 instrument parameters only); use the EKF engine")
