@@ -281,20 +281,30 @@ def test_device_held_sideways(walk, tmp_path):
           f"{bad.stats['init']['integrity']['n_divergence']} divergence events")
 
 
-def test_walk_with_car_default_min_speed_falls_back(walk, tmp_path):
-    """A user config that keeps the car-like default ``init.min_speed`` (2 m/s) on a walk
-    used to stop with "never exceeds init.min_speed"; the course heading now takes the
-    epochs above a walking pace (0.7 m/s), says so with a WARNING line, and the solution
-    is still never worse than SPP."""
+def test_walk_min_speed_default_and_user_setting_overridden(walk, tmp_path):
+    """``init.min_speed`` not written: the platform preset (a walk is inferred pedestrian,
+    0.5 m/s) applies and no fallback is needed. Written as a car's 2 m/s on a walk: the
+    course epochs above a walking pace (0.7 m/s) are used, and since that overrides the
+    user's own setting it is a ``WARNING`` line and exit 3 (issue: never a quiet remark),
+    while the solution stays never worse than SPP."""
     d, pvt, truth, gen = walk
+    from deepnav.cli.process import process_warnings
+    from deepnav.process import summary_text
     txt = EXAMPLE.read_text().replace("plots = true", "plots = false").replace(
         'path = "../../shared/data/ubx-2025-08-28/gnss_1730.ubx"', f'path = "{UBX}"')
-    txt = txt.replace('min_speed = "0.8 m/s"', "").replace('heading = "search"', 'heading = "gnss"')
+    txt = txt.replace('heading = "search"', 'heading = "gnss"')
     p = d / "p_default_speed.toml"
-    p.write_text(txt)
+    p.write_text(txt.replace('min_speed = "0.8 m/s"', ""))
     res = process(load_process_config(p))
-    assert res.config.init.min_speed == 2.0
-    assert res.stats["init"]["min_speed_fallback_m_s"] == 0.7
-    from deepnav.process import summary_text
-    assert any(line.startswith("warning: no GNSS speed above init.min_speed") for line in summary_text(res).splitlines())
-    _check_common(res, pvt, walk, max_rms=2.5)
+    assert res.stats["init"]["presets"]["platform"] == {"value": "pedestrian", "source": "inferred",
+                                                        "why": res.stats["init"]["presets"]["platform"]["why"]}
+    assert res.config.init.min_speed == 0.5 and "min_speed_fallback_m_s" not in res.stats["init"]
+    assert not any("min_speed" in w for w in process_warnings(res))
+    p2 = d / "p_car_speed.toml"
+    p2.write_text(txt.replace('min_speed = "0.8 m/s"', 'min_speed = "2 m/s"'))
+    res2 = process(load_process_config(p2))
+    assert res2.config.init.min_speed == 2.0
+    assert res2.stats["init"]["min_speed_fallback_m_s"] == 0.7
+    assert any(line.startswith("WARNING: no GNSS speed above init.min_speed") for line in summary_text(res2).splitlines())
+    assert any("init.min_speed = 2.0" in w for w in process_warnings(res2))          # exit 3
+    _check_common(res2, pvt, walk, max_rms=2.5)

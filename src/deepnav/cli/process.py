@@ -62,8 +62,13 @@ def process_warnings(res) -> list[str]:
                  + "; the integrated solution is worse than GNSS alone (see summary.txt)")
     na = (s.get("init") or {}).get("noise_adaptation") or {}
     if na.get("consistent") is False:
-        w.append(f"{name}: the filter is still inconsistent after inflating the IMU noise x{na.get('factor', 1):g}: "
-                 f"the result is not trustworthy; check the IMU units, axes, mounting, time offset and lever arm")
+        w.append(f"{name}: the filter is still inconsistent with the noise at its bounds (measurement sigmas x5, "
+                 f"bias instability x{na.get('bi_factor', 1):g}, IMU white noise x{na.get('white_factor', 1):g}): the "
+                 f"result is not trustworthy; check the IMU units, axes, mounting, grade, time offset, the time-tag "
+                 f"file and the lever arm")
+    for key, val in (s.get("init") or {}).items():
+        if key.startswith("loud_"):               # a user setting overridden (process.init)
+            w.append(f"{name}: {val}")
     rec = res.forward
     bad = nonfinite_note(rec.t, rec.r, rec.v, rec.C_nb)
     if bad:

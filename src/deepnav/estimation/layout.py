@@ -76,6 +76,9 @@ LAYOUT_PRESETS = {
     "paper38": ("pos", "vel", "att", "accel_bias", "accel_sf", "accel_mis", "accel_k2", "gyro_drift", "gyro_sf",
                 "gyro_mis", "clock"),
     "bias17": ("pos", "vel", "att", "accel_bias", "gyro_drift", "clock"),
+    # + scale factors: a consumer gyro's 1 % scale factor turns every 360 deg of turning
+    # into 3.6 deg of heading error (process grade presets)
+    "sf23": ("pos", "vel", "att", "accel_bias", "accel_sf", "gyro_drift", "gyro_sf", "clock"),
     "nav9": ("pos", "vel", "att", "clock"),
 }
 

@@ -219,6 +219,42 @@ def span_means(dtheta_b, dv_b, dt, spans):
     return th / T, v / T, T
 
 
+def mean_rate_sigma(dtheta_b, dt, spans, window_s: float = 1.0) -> np.ndarray:
+    """Honest 1-sigma (3,) rad/s of the pooled mean rate of ``spans`` as a gyro-bias
+    estimate, from the data themselves: a hand-held device "at rest" turns slowly, and
+    that rotation, not the white noise, limits the mean. Per span of length ``T_s`` the
+    integrated rate minus its mean, ``theta(t) = sum (w_k - w_bar) dt_k``, is the attitude
+    wander about a constant-rate line; its bias error is bounded by ``2 rms(theta) / T_s``
+    (a wander of rms ``a`` over ``T_s`` moves the fitted slope by about that), and by the
+    spread of the ``window_s`` window means, ``std_w / sqrt(n_w)``; the larger of the two
+    is taken per span and the spans are pooled by their lengths (inverse variance). For a
+    white-noise-only record both are of order ``ARW / sqrt(T_s)``."""
+    sp = np.asarray(spans, dtype=np.int64).reshape(-1, 2)
+    dts = np.broadcast_to(np.asarray(dt, dtype=float), (len(dtheta_b),))
+    info = np.zeros(3)
+    for a, b in sp:
+        if b - a < 4:
+            continue
+        d = np.asarray(dtheta_b[a:b], float)
+        tt = dts[a:b]
+        Ts = float(tt.sum())
+        wbar = d.sum(0) / Ts
+        th = np.cumsum(d - wbar * tt[:, None], axis=0)
+        s1 = 2.0 * np.sqrt(np.mean(th ** 2, axis=0)) / Ts
+        W = max(2, int(round(window_s / float(np.median(tt)))))
+        m = (b - a) // W
+        if m >= 2:
+            wm = d[: m * W].reshape(m, W, 3).sum(1) / tt[: m * W].reshape(m, W).sum(1)[:, None]
+            s2 = wm.std(axis=0, ddof=1) / np.sqrt(m)
+        else:
+            s2 = np.zeros(3)
+        s = np.maximum(np.maximum(s1, s2), 1e-12)
+        info += 1.0 / s ** 2
+    if not np.any(info > 0):
+        return np.full(3, np.inf)
+    return 1.0 / np.sqrt(info)
+
+
 def noise_floor(dtheta_b, dv_b, dt, window_s: float = 1.0, quantile: float = 0.1):
     """Per-axis per-sample sigmas ``(s_a (3,) m/s^2, s_g (3,) rad/s)`` as the ``quantile`` of
     the standard deviations of consecutive ``window_s`` windows: a declaration of the noise

@@ -158,6 +158,7 @@ class FilterSettings:
     coupling: str = "tight"         # tight | loose
     layout: str = "bias17"
     gate: float = 25.0
+    huber_k: float = 2.0            # robust Huber weighting of the GNSS rows (engine FilterConfig.huber_k; 0 = off)
     cov_rate: float = 50.0          # Hz
     clk_h0: float = 2e-19
     clk_hm2: float = 2e-20
@@ -208,12 +209,23 @@ class ProcessConfig:
     plots: bool = True
     name: str = "process"
     source: str = "<config>"
+    # presets (process.presets): "" = inferred from the data at run time
+    platform: str = ""              # pedestrian | vehicle | aircraft | static
+    grade: str = ""                 # consumer | industrial | tactical | navigation
+    explicit: frozenset = frozenset()   # "section.key" set by the config itself (presets fill the rest)
+    # the reference trajectory declared (process.reference_frame)
+    reference_height: str = "ellipsoidal"   # ellipsoidal | msl
+    reference_undulation: float | None = None   # m, geoid height N (h = H_msl + N); None: the geoid model
+    reference_offset: str = "none"  # none | estimate (constant datum offset reference - broadcast GNSS)
+    output: str = "imu"             # imu | gnss | "<rate> Hz" (epochs of solution.pos / solution.parquet)
 
 
 # key -> (dimension, default unit) for quantities; ("bool",) ("int",) ("str",) ("strlist",)
 _SPEC = {
-    "run": {"name": ("str",), "plots": ("bool",), "reference": ("path",)},
-    "imu": {"format": ("str",), "path": ("path",), "on_bad": ("str",), "time_offset": ("time", "s"),
+    "run": {"name": ("str",), "plots": ("bool",), "reference": ("path",), "platform": ("str",),
+            "reference_height": ("str",), "reference_undulation": ("length", "m"), "reference_offset": ("str",),
+            "output": ("str",)},
+    "imu": {"format": ("str",), "path": ("path",), "grade": ("str",), "on_bad": ("str",), "time_offset": ("time", "s"),
             "week": ("int",), "tag": ("path",), "mount_rpy": ("angle", "deg", 3),
             "mount_inverse": ("bool",), "unit_check": ("bool",), "gyro_bias": ("angular_rate", "rad/s"), "accel_bias": ("acceleration", "m/s^2"),
             "gyro_sf": ("ratio", ""), "accel_sf": ("ratio", ""), "gyro_mis": ("angle", "rad"),
@@ -239,7 +251,7 @@ _SPEC = {
              "min_static": ("time", "s"), "min_speed": ("speed", "m/s"), "n_course": ("int",),
              "pos_sigma": ("length", "m"), "vel_sigma": ("speed", "m/s"), "att_sigma": ("angle", "deg", 3),
              "clk_sigma": ("float", None, 2), "static_bias_prior": ("bool",), "static_spans": ("bool",)},
-    "filter": {"coupling": ("str",), "layout": ("str",), "gate": ("float",), "cov_rate": ("frequency", "Hz"),
+    "filter": {"coupling": ("str",), "layout": ("str",), "gate": ("float",), "huber_k": ("float",), "cov_rate": ("frequency", "Hz"),
                "clk_h0": ("float",), "clk_hm2": ("float",), "instrument_rw": ("float",), "smoother": ("bool",),
                "lever_arm": ("length", "m", 3), "nhc": ("bool",), "nhc_sigma": ("speed", "m/s"),
                "nhc_rate": ("frequency", "Hz"), "recover": ("bool",), "adapt_noise": ("bool",),
@@ -248,11 +260,14 @@ _SPEC = {
     "outage": {"windows": ("pairs",), "start": ("time", "s"), "length": ("time", "s"), "period": ("time", "s"),
                "count": ("int",)},
 }
-_CHOICES = {("imu", "format"): ("psins_mat", "psins_imu", "csv"), ("imu", "on_bad"): ("error", "bridge"),
+_CHOICES = {("run", "platform"): ("pedestrian", "vehicle", "aircraft", "static"),
+            ("imu", "grade"): ("consumer", "industrial", "tactical", "navigation"),
+            ("run", "reference_height"): ("ellipsoidal", "msl"), ("run", "reference_offset"): ("none", "estimate"),
+            ("imu", "format"): ("psins_mat", "psins_imu", "csv"), ("imu", "on_bad"): ("error", "bridge"),
             ("gnss", "format"): ("psins_mat", "rinex", "pos", "ubx"),
             ("gnss", "freq"): ("single", "auto"), ("init", "mode"): ("auto", "static", "moving"),
             ("init", "heading"): ("gnss", "gyrocompass", "search"), ("filter", "coupling"): ("tight", "loose"),
-            ("filter", "layout"): ("bias17", "paper38", "nav9")}
+            ("filter", "layout"): ("bias17", "sf23", "paper38", "nav9")}
 
 
 def _convert(fname, base: Path, sec, key, value, spec):
@@ -305,6 +320,7 @@ def load_process_config(path) -> ProcessConfig:
     run = _section(fname, base, doc, "run", origins=origins)
     auto_off = isinstance(doc.get("imu"), dict) and doc["imu"].get("time_offset") == "auto"   # process.time_offset
     imu = _section(fname, base, doc, "imu", skip=("layout",) + (("time_offset",) if auto_off else ()), origins=origins)
+    grade = imu.pop("grade", "")
     if auto_off:
         imu["time_offset_auto"] = True
     if "format" not in imu or "path" not in imu:
@@ -356,9 +372,32 @@ def load_process_config(path) -> ProcessConfig:
     if (lay is not None and lay.time_scale == "tag") and not imu.get("tag"):
         imu["tag"] = imu["path"] + ".tag"
     from .ranges import check_ranges        # value ranges (sigmas > 0, counts >= 1, ...)
-    check_ranges(fname, {"imu": imu, "gnss": gn, "init": init, "filter": filt, "outage": out}, origins)
+    check_ranges(fname, {"run": run, "imu": imu, "gnss": gn, "init": init, "filter": filt, "outage": out}, origins)
+    explicit = frozenset(f"{sec}.{k}" for sec, d in (("imu", imu), ("gnss", gn), ("init", init), ("filter", filt))
+                         for k in d) | (frozenset({"imu.time_offset"}) if auto_off else frozenset())
+    out_mode = _output_mode(at("run.output"), run.get("output", "imu"))
     return ProcessConfig(
         imu=ImuSource(layout=lay, **imu), gnss=GnssSource(**gn), init=InitConfig(**init),
         filter=FilterSettings(**filt), outage=OutageConfig(**out), reference=run.get("reference", ""), plots=run.get("plots", True),
-        name=run.get("name", path.stem), source=str(path))
+        name=run.get("name", path.stem), source=str(path), platform=run.get("platform", ""), grade=grade,
+        explicit=explicit, reference_height=run.get("reference_height", "ellipsoidal"),
+        reference_undulation=run.get("reference_undulation"), reference_offset=run.get("reference_offset", "none"),
+        output=out_mode)
+
+
+def _output_mode(fname, value: str) -> str:
+    """``[run] output``: 'imu' (every output row), 'gnss' (the GNSS epochs) or '<rate> Hz'
+    (a regular grid, rate in (0, 1000] Hz); returned normalised ('imu', 'gnss', '<float> Hz')."""
+    v = str(value).strip().lower()
+    if v in ("imu", "gnss"):
+        return v
+    parts = v.split()
+    try:
+        rate = float(parts[0]) if len(parts) == 2 and parts[1] == "hz" else float("nan")
+    except ValueError:
+        rate = float("nan")
+    if not (0.0 < rate <= 1000.0):
+        raise InputError(fname, None, "run.output", f"expected 'imu', 'gnss' or '<rate> Hz' with 0 < rate <= 1000, "
+                                                    f"got {value!r}")
+    return f"{rate:g} Hz"
 

@@ -7,6 +7,7 @@ import math
 import numpy as np
 
 from ..constants import DEG, OMEGA_E
+from ..ins.static_detect import mean_rate_sigma
 from .config import ProcessConfig
 from .geometry import _course
 
@@ -29,10 +30,10 @@ def _static_rate(cfg: ProcessConfig, log, i_end, lat, h, ca):
                                 g=float(normal_gravity(lat, h)), g_tol=3 * im.accel_bias + 0.05,
                                 rate_tol=3 * im.gyro_bias + OMEGA_E)
     det = detect_static(log.dtheta_b[:i_end], log.dv_b[:i_end], log.dt[:i_end], dcfg)
-    if len(det.static_spans):
-        w_s, _, t_s = span_means(log.dtheta_b, log.dv_b, log.dt, det.static_spans)
-        return w_s, t_s, det.static_spans
-    return ca.w_b, float(np.sum(log.dt[:i_end])), np.array([[0, i_end]])
+    spans = det.static_spans if len(det.static_spans) else np.array([[0, i_end]])
+    w_s, _, t_s = span_means(log.dtheta_b, log.dv_b, log.dt, spans) if len(det.static_spans) else \
+        (ca.w_b, None, float(np.sum(log.dt[:i_end])))
+    return w_s, t_s, spans, mean_rate_sigma(log.dtheta_b, log.dt, spans)
 
 
 def _search_moving(cfg: ProcessConfig, log, T, spp, spp_i, usable, e0, lever):
@@ -95,7 +96,7 @@ def _search_heading(cfg: ProcessConfig, log, T, spp, spp_i, usable, i_end, lat, 
     from ..earth import dcm_en_ned
     from ..ins.heading_align import HeadingSearchConfig, search_heading
     im = cfg.imu
-    w_s, t_s, spans = _static_rate(cfg, log, i_end, lat, h, ca)
+    w_s, t_s, spans, s_w = _static_rate(cfg, log, i_end, lat, h, ca)
     w_ie_n = OMEGA_E * np.array([math.cos(lat), 0.0, -math.sin(lat)])
     eps = np.flatnonzero(usable & (spp_i >= i_end - 1))
     if eps.size < 3:
@@ -104,7 +105,9 @@ def _search_heading(cfg: ProcessConfig, log, T, spp, spp_i, usable, i_end, lat, 
     v_ne = (spp.v_e[eps] @ C_ne.T)[:, :2]
     sv = np.asarray(spp.sigma)[eps, 3:5] if getattr(spp, "sigma", None) is not None else np.zeros((eps.size, 2))
     v_sig = np.where(np.all(sv > 0, axis=1), np.sqrt(np.mean(sv ** 2, axis=1)), 0.1)
-    s_g = math.sqrt(im.arw ** 2 / max(t_s, T) + (OMEGA_E * math.cos(lat)) ** 2)
+    # the bias the search starts from errs by the static mean's own sigma (wander included)
+    s_g = math.sqrt(im.arw ** 2 / max(t_s, T) + (OMEGA_E * math.cos(lat)) ** 2 + float(np.max(s_w)) ** 2)
+    s_g = min(s_g, im.gyro_bias) if im.gyro_bias > 0 else s_g
     hcfg = HeadingSearchConfig(gyro_bias_sigma=s_g, accel_sigma=im.accel_bias, level_sigma=im.accel_bias,
                                arw=im.arw, vrw=im.vrw, gyro_sf_sigma=im.gyro_sf, gyro_mis_sigma=im.gyro_mis)
     yaw = 0.0
@@ -123,7 +126,7 @@ def _search_heading(cfg: ProcessConfig, log, T, spp, spp_i, usable, i_end, lat, 
             "heading_deg": float(yaw / DEG), "sigma_heading_deg": float(res.sigma_yaw / DEG),
             "search_handover_s": float(res.i_handover * T), "search_epochs": int(res.k_handover + 1),
             "static_spans_s": (spans * T).tolist(), "static_span_total_s": float(t_s),
-            "_att_sigma_ned": (cfg.init.att_sigma[0], cfg.init.att_sigma[1], float(res.sigma_yaw))}
+            "_static_mean_sigma": s_w, "_att_sigma_ned": (cfg.init.att_sigma[0], cfg.init.att_sigma[1], float(res.sigma_yaw))}
     return yaw, bg, info
 
 
@@ -159,8 +162,13 @@ def _initialize(cfg: ProcessConfig, log, T, spp, spp_i, spp_ok, lever):
     info = {}
     if speed_fallback is not None:
         info["min_speed_fallback_m_s"] = speed_fallback
-        info["warning_min_speed"] = (f"no GNSS speed above init.min_speed = {ic.min_speed} m/s; the course "
-                                     f"epochs above {speed_fallback} m/s are used instead")
+        msg = (f"no GNSS speed above init.min_speed = {ic.min_speed} m/s; the course epochs above "
+               f"{speed_fallback} m/s are used instead")
+        if "init.min_speed" in getattr(cfg, "explicit", ()):
+            # the user's own setting overridden: loud (exit 3), never a quiet remark
+            info["loud_min_speed"] = msg + " (the configured value was overridden: set it below the data's speeds)"
+        else:
+            info["warning_min_speed"] = msg
     # static window: valid epochs from the first, slower than static_speed
     e_first = ev[0]
     slow = ev[(ev >= e_first)]
@@ -211,8 +219,9 @@ def _initialize(cfg: ProcessConfig, log, T, spp, spp_i, spp_ok, lever):
             first = fast[: ic.n_course]
             w_b = ca.w_b
             if ic.static_spans:             # gyro bias only from genuinely static spans
-                w_b, t_span, spans = _static_rate(cfg, log, i_end, lat, h, ca)
-                info.update(static_spans_s=(spans * T).tolist(), static_span_total_s=float(t_span))
+                w_b, t_span, spans, s_w = _static_rate(cfg, log, i_end, lat, h, ca)
+                info.update(static_spans_s=(spans * T).tolist(), static_span_total_s=float(t_span),
+                            _static_mean_sigma=s_w)
             for _it in range(2):
                 C0 = dcm_nb_from_euler(roll, pitch, yaw)
                 # gyro bias = static mean rate - Earth rate in body axes (heading-dependent part
@@ -242,7 +251,12 @@ def _initialize(cfg: ProcessConfig, log, T, spp, spp_i, spp_ok, lever):
         t_s = max(float(info.get("static_span_total_s", i_end * T)), T)
         s_psi = info["sigma_heading_deg"] * DEG if ic.heading == "search" else ic.att_sigma[2]
         s_h = OMEGA_E * math.cos(lat) * s_psi
-        sg = np.sqrt(cfg.imu.arw ** 2 / t_s + np.array([s_h, s_h, 0.0]) ** 2)
+        # plus the spread of the data themselves (a hand-held "static" span turns slowly:
+        # ins.static_detect.mean_rate_sigma), never below the white-noise figure
+        s_w = info.pop("_static_mean_sigma", None)
+        if s_w is None:
+            s_w = mean_rate_sigma(log.dtheta_b, log.dt, np.array([[0, i_end]]))
+        sg = np.sqrt(cfg.imu.arw ** 2 / t_s + np.array([s_h, s_h, 0.0]) ** 2 + np.asarray(s_w) ** 2)
         info["gyro_bias_static_sigma_rad_s"] = sg.tolist()
         info["_gyro_sigma"] = sg
         i0 = 0

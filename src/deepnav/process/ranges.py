@@ -59,6 +59,8 @@ RANGES: dict[tuple[str, str], tuple[float, float, bool, str]] = {
     ("init", "att_sigma"): (1e-9, math.pi, False, "rad"),
     ("init", "clk_sigma"): (1e-6, 1e9, False, ""),
     ("filter", "gate"): (0.0, 1e12, False, ""),
+    ("filter", "huber_k"): (0.0, 100.0, False, ""),
+    ("run", "reference_undulation"): (-200.0, 200.0, False, "m"),
     ("filter", "cov_rate"): (0.0, 1e5, True, "Hz"),
     ("filter", "clk_h0"): (0.0, 1e-12, True, ""),
     ("filter", "clk_hm2"): (0.0, 1e-12, False, ""),

@@ -29,4 +29,5 @@ class ProcessResult:
     withheld: np.ndarray | None = None  # (K,) bool: epoch inside an outage window (no update)
     quality: np.ndarray | None = None   # (J,) int quality bits of the forward output rows (integrity.Quality)
     quality_smoothed: np.ndarray | None = None   # (K,) the same at the smoothed epochs
+    reference_raw: object | None = None  # the reference as given (``reference`` is the declared one)
 

@@ -22,6 +22,12 @@ def _sigmas(base, el_term, el):
 
 
 
+def _significant(x, sigma, n_sigma: float = 3.0, min_abs: float = 0.02) -> bool:
+    """An estimated time shift worth applying: beyond ``n_sigma`` and ``min_abs`` s (the
+    rule of :mod:`deepnav.process.time_offset`)."""
+    return abs(x) > n_sigma * sigma and abs(x) > min_abs
+
+
 def in_windows(sow, windows) -> np.ndarray:
     """(E,) bool: ``sow`` inside any ``(a, b)`` window (inclusive)."""
     sow = np.asarray(sow, float)
@@ -59,9 +65,29 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
     i_all, dt_all, inside, ge, spp, prep = _align(cfg, log, gnss, T, pos_in)
     from .time_offset import process_time_offset
     log, off_info = process_time_offset(cfg, log, gnss, spp, ge, pos_in)
-    if off_info["time_offset"]["applied_s"]:                   # [imu] time_offset = "auto": align again
+    realign = bool(off_info["time_offset"]["applied_s"])
+    lag = off_info["time_offset"].get("pos_velocity_lag_s")
+    if pos_in and lag is not None and "gnss.vel_lag" not in cfg.explicit and cfg.gnss.use_vel \
+            and _significant(lag, off_info["time_offset"]["pos_velocity_lag_sigma_s"]):
+        # the .pos velocities lag their positions (a filtered velocity): not set in the config,
+        # so the measured lag is compensated (said on the summary line), the fixes read again
+        cfg = dataclasses.replace(cfg, gnss=dataclasses.replace(cfg.gnss, vel_lag=float(lag)))
+        gnss = load_pos_fixes(cfg.gnss)
+        off_info.pop("warning_pos_velocity_lag", None)
+        off_info["time_offset"]["vel_lag_applied_s"] = float(lag)
+        realign = True
+    if realign:                                                # an estimate applied: align again
         i_all, dt_all, inside, ge, spp, prep = _align(cfg, log, gnss, T, pos_in)
     load_info.update(off_info)
+    from .presets import resolve_presets       # platform and grade: the config's, else inferred
+    cfg, load_info["presets"] = resolve_presets(cfg, log, spp)
+    if not pos_in and "filter.clk_hm2" not in cfg.explicit and getattr(spp, "clk_drift_m_s", None) is not None:
+        # the receiver's oscillator from its own single-point clock drift (process.presets)
+        from .presets import clock_model_from_spp
+        ok = spp.valid
+        h, a = clock_model_from_spp(spp.sow[ok], spp.clk_drift_m_s[ok], cfg.filter.clk_hm2)
+        load_info["clock_model"] = {"clk_hm2": h, "drift_rate_rms_m_s2": a, "default_clk_hm2": cfg.filter.clk_hm2}
+        cfg = dataclasses.replace(cfg, filter=dataclasses.replace(cfg.filter, clk_hm2=h))
     spp_i = i_all[ge]
     # fixes inside outage windows are withheld from the initialisation too
     tags = gnss.sow[ge]                            # the GNSS epochs' own time tags (windows refer to them)
@@ -88,7 +114,7 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
         fl = isb_layout(fl, gnss.sats)
     ic = cfg.init
     fcfg = FilterConfig(layout=fl, frame="e", closed_loop=True, use_pr=cfg.gnss.use_pr, use_prr=cfg.gnss.use_prr,
-                        gate=cfg.filter.gate, cov_rate_hz=cfg.filter.cov_rate, pos_sigma=ic.pos_sigma,
+                        gate=cfg.filter.gate, huber_k=cfg.filter.huber_k, cov_rate_hz=cfg.filter.cov_rate, pos_sigma=ic.pos_sigma,
                         vel_sigma=ic.vel_sigma, att_sigma=tuple(ic.att_sigma), clk_sigma=tuple(ic.clk_sigma),
                         instrument_rw=cfg.filter.instrument_rw, clk_h0=cfg.filter.clk_h0,
                         clk_hm2=cfg.filter.clk_hm2,
@@ -132,20 +158,23 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
         info.update(cinfo)
     from ..estimation.integrity import integrity_summary, quality_flags
     from .recovery import record_with_recovery, smooth_segments
-    def forward(spec_):
+    def forward(spec_, meas_=meas):
         if cfg.filter.recover:
             # divergence monitor on the forward pass; re-start from the next usable fix (instrument
             # estimates kept); the smoother runs per segment (never across a re-start)
-            return record_with_recovery(dth, dvb, T, init, fcfg, spec_, meas, P0,
+            return record_with_recovery(dth, dvb, T, init, fcfg, spec_, meas_, P0,
                                         _restart_fixes(spp, k, eu, wh, rows), lever_b=lever, dt=dts,
-                                        constraints=kw.get("constraints"), config=_integrity_config(meas, T),
+                                        constraints=kw.get("constraints"), config=_integrity_config(meas_, T),
                                         clk_sigma=tuple(ic.clk_sigma))
-        rec_ = run_recording_filter(None, dth, dvb, T, init, fcfg, spec_, meas, P0=P0, lever_b=lever, dt=dts, **kw)
+        rec_ = run_recording_filter(None, dth, dvb, T, init, fcfg, spec_, meas_, P0=P0, lever_b=lever, dt=dts, **kw)
         return rec_, [], np.zeros(0, np.int64)
 
     rec, ev, reinit = forward(spec)
     if cfg.filter.adapt_noise:
-        rec, ev, reinit, info["noise_adaptation"] = _adapt_noise(forward, spec, rec, ev, reinit)
+        from .adapt import adapt_noise
+        from .presets import GRADES
+        bi_max = GRADES[cfg.grade].bi_max_factor if cfg.grade in GRADES else 3.0
+        rec, ev, reinit, info["noise_adaptation"] = adapt_noise(forward, spec, meas, rec, ev, reinit, bi_max)
     sm = smooth_segments(rec, reinit, rts_smooth) if cfg.filter.smoother and rec.meas_idx.size > 1 else None
     if kw:
         # constraint-only epochs joined the record: smoothed over all, reported at the GNSS epochs
@@ -176,14 +205,18 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
         from ..estimation.integrity import epoch_stats
         qual_sm = quality_flags(sm.idx, rec.meas_idx, epoch_stats(rec.innov, rec.innov_var, rec.accepted)[1],
                                 cons_idx, reinit, max_age=age)
-    ref = None
+    ref = ref_raw = None
     if cfg.reference:
         from ..io.reference import read_rtklib_pos
+        from .reference_frame import declare_reference
         _require_file(cfg.reference, "run.reference")
-        ref = read_rtklib_pos(cfg.reference)
+        ref_raw = read_rtklib_pos(cfg.reference)
+        okr = spp.valid & ~in_windows(spp.sow, windows)
+        ref, info["reference_declared"] = declare_reference(cfg, ref_raw, None if pos_in else spp.sow[okr],
+                                                            None if pos_in else spp.r_e[okr])
     withheld = in_windows(tags[rows], windows)
     res = ProcessResult(cfg, T, sow0, gnss.week0, i0, rec, sm, spp, k, () if pos_in else gnss.sats, info, {}, ref,
-                        rows, withheld, qual, qual_sm)
+                        rows, withheld, qual, qual_sm, reference_raw=ref_raw)
     stats = compute_stats(res, use)
     return dataclasses.replace(res, stats=stats)
 
@@ -211,69 +244,6 @@ def _align(cfg, log, gnss, T, pos_in):
     else:
         spp, prep = _raw_spp(cfg, gnss, ge, dt_all)
     return i_all, dt_all, inside, ge, spp, prep
-
-
-def _consistency(rec, ev):
-    """Innovation consistency of a forward pass: divergence events, the fraction of GNSS rows
-    the gate rejected, and the std of all normalized innovations (gated or not)."""
-    nu = np.asarray(rec.innov, dtype=float)
-    S = np.asarray(rec.innov_var, dtype=float)
-    have = np.isfinite(nu) & np.isfinite(S) & (S > 0)
-    acc = np.asarray(rec.accepted, dtype=bool) & have
-    z = nu[have] / np.sqrt(S[have])
-    n = int(have.sum())
-    return {"divergences": int(sum(e.get("kind") == "divergence" for e in ev)),
-            "rejected_frac": float((n - acc.sum()) / n) if n else 0.0,
-            "norm_std": float(np.std(z)) if n else 0.0,
-            "norm_robust_std": float(1.4826 * np.median(np.abs(z - np.median(z)))) if n else 0.0}
-
-
-def _inconsistent(c) -> bool:
-    """Broadly inconsistent (the noise model, not one event): more than 10 % of the GNSS
-    rows gated out, or normalized innovations whose robust std (1.4826 MAD) exceeds 3. A
-    transient fault (a few diverged seconds, handled by the re-initialisation) moves
-    neither."""
-    return c["rejected_frac"] > 0.10 or c["norm_robust_std"] > 3.0
-
-
-def _adapt_noise(forward, spec, rec, ev, reinit, factor_step: float = 4.0, max_factor: float = 256.0):
-    """Process-noise matching (``[filter] adapt_noise``). Declared IMU noise densities are
-    often far below what a real installation shows (vibration, timing jitter, an
-    unmodelled lever arm or scale factor: on drive-0708 the data README's ARW/VRW leave
-    the innovations 4-6 times their predicted sigma, the gate then rejects the fixes and
-    the solution is lost). When the forward pass is broadly inconsistent — more than 10 %
-    of the GNSS rows gated out, or normalized innovations with a robust std > 3 — the
-    white-noise densities ARW and VRW are inflated by 4, 16, 64, 256 and the pass is
-    run again; the first consistent one without a divergence is kept (else the one with
-    the fewest rejected rows), and the summary says which factor was used and why
-    (``consistent = False`` when even the kept one is not: then the summary says the
-    result is not trustworthy). A consistent first pass is returned untouched
-    (bit-identical results)."""
-    c0 = _consistency(rec, ev)
-    out = {"factor": 1.0, "first_pass": c0, "tried": []}
-    if not _inconsistent(c0):
-        return rec, ev, reinit, out
-    best = (c0["rejected_frac"], c0["divergences"], 1.0, rec, ev, reinit)
-    f = 1.0
-    while f < max_factor:
-        f *= factor_step
-        sp = dataclasses.replace(spec, arw=spec.arw * f, vrw=spec.vrw * f)
-        r_, e_, ri_ = forward(sp)
-        c = _consistency(r_, e_)
-        out["tried"].append({"factor": f, **c})
-        cand = (c["rejected_frac"], c["divergences"], f, r_, e_, ri_)
-        if cand[:2] < best[:2]:
-            best = cand
-        if not _inconsistent(c) and c["divergences"] == 0:
-            best = cand
-            break
-    _, _, f_used, rec, ev, reinit = best
-    out["factor"] = f_used
-    c_used = c0 if f_used == 1.0 else [t for t in out["tried"] if t["factor"] == f_used][0]
-    # no inflation up to max_factor made it consistent: said loudly (units, axes, timing?)
-    out["consistent"] = bool(not _inconsistent(c_used) and c_used["divergences"] == 0)
-    out["arw_used"], out["vrw_used"] = spec.arw * f_used, spec.vrw * f_used
-    return rec, ev, reinit, out
 
 
 def _integrity_config(meas, T):

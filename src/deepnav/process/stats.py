@@ -138,6 +138,8 @@ def compute_stats(res: ProcessResult, use) -> dict:
     st["spp_invariant"] = _spp_invariant(res, use)
     if res.reference is not None:
         st["reference"] = _reference_stats(res)
+        if res.reference_raw is not None and res.reference_raw is not res.reference:
+            st["reference_as_given"] = _reference_stats(res, res.reference_raw)
         if res.config.outage.all_windows():
             from .outage import outage_stats
             st["outage"] = outage_stats(res)
@@ -191,9 +193,13 @@ def _spp_invariant_on(res, use, k_from: int) -> dict:
             rr = np.stack([np.interp(sow[m], ref.t, ref.r_e[:, i]) for i in range(3)], 1)
             jm = j[m]
             rs_imu = rs_ant[m] - np.einsum("kij,j->ki", rec.ep_C[jm], lever)
-            out = spp_invariant(rec.ep_r[jm], rs_imu, rr)
+            # filter and SPP share the broadcast datum: their common offset from the reference
+            # (an RTK base's datum, a sea-level height) is removed first (process.reference_frame)
+            off = np.median(rs_imu - rr, axis=0)
+            out = spp_invariant(rec.ep_r[jm], rs_imu, rr + off)
+            out["common_offset_enu_m"] = (_enu_of(rr[:1])[0].T @ off).tolist()
             if sm is not None:
-                out["smoothed_rms_m"] = float(np.sqrt(np.mean(np.sum((sm.r[jm] - rr) ** 2, 1))))
+                out["smoothed_rms_m"] = float(np.sqrt(np.mean(np.sum((sm.r[jm] - rr - off) ** 2, 1))))
             out["n"] = int(m.sum())
             return out
     exp_h, exp_u = _expected_sigmas(res, eu[ok])
@@ -249,11 +255,12 @@ def _mounting_check(res, min_speed: float = 3.0) -> dict:
             "climb_mad_deg": float(1.4826 * np.median(np.abs(climb - np.median(climb))))}
 
 
-def _reference_stats(res):
-    """Forward solution (IMU reference point) minus the reference trajectory, ENU, at the
-    filter output times inside the reference span (reference positions linearly
-    interpolated in ECEF; the reference is taken to describe the IMU point)."""
-    ref = res.reference
+def _reference_stats(res, ref=None):
+    """Forward solution (IMU reference point) minus the reference trajectory (``ref``, default
+    the declared one), ENU, at the filter output times inside the reference span
+    (reference positions linearly interpolated in ECEF; the reference is taken to describe
+    the IMU point)."""
+    ref = res.reference if ref is None else ref
     rec = res.forward
     sow = res.sow0 + rec.t
     if ref.week0 != res.week0:
@@ -274,6 +281,9 @@ def summary_text(res: ProcessResult) -> str:
     L.append(f"deepnav process '{s['name']}': {s['epochs']} GNSS epochs over {s['duration_s']:.1f} s, "
              f"init {s['init'].get('mode')} (heading {s['init'].get('heading_deg', float('nan')):.2f} deg from "
              f"{s['init'].get('heading_source')})")
+    if s["init"].get("presets"):
+        from .presets import presets_line
+        L.append(presets_line({**s["init"]["presets"], "clock_model": s["init"].get("clock_model")}))
     if s["init"].get("time_offset"):
         from .time_offset import summary_line
         L.append(summary_line(s["init"]["time_offset"]))
@@ -300,14 +310,21 @@ def summary_text(res: ProcessResult) -> str:
     for nm, e in s["instrument"].items():
         L.append(f"  {nm:4s} = {e['final']:+9.3f} +- {e['sigma_final']:.3f} {e['unit']} "
                  f"(prior sigma {e['sigma_initial']:.3f}; change over last 30 s {e['change_last_30s']:+.3f})")
-    if "reference" in s:
-        r = s["reference"]
+    if s["init"].get("reference_declared"):
+        from .reference_frame import reference_line
+        L.append(reference_line(s["init"]["reference_declared"]))
+    for key, lab in (("reference_as_given", "reference as given"), ("reference", "reference" if
+                                                                      "reference_as_given" not in s else
+                                                                      "reference, declared")):
+        if key not in s:
+            continue
+        r = s[key]
         if r.get("n"):
             e, n_, u = r["rms_enu_m"]
-            L.append(f"  reference: forward minus reference rms E {e:.3f} N {n_:.3f} U {u:.3f} m, max horizontal "
+            L.append(f"  {lab}: forward minus reference rms E {e:.3f} N {n_:.3f} U {u:.3f} m, max horizontal "
                      f"{r['max_h_m']:.2f} m ({r['n']} output rows)")
         else:
-            L.append(f"  reference: {r.get('note', 'no overlap')}")
+            L.append(f"  {lab}: {r.get('note', 'no overlap')}")
     ig = s["init"].get("integrity")
     if ig:
         q = ig.get("quality_rows", {})
@@ -326,32 +343,24 @@ def summary_text(res: ProcessResult) -> str:
                          f"{e.get('accepted')}, rejected {e.get('rejected')}, NIS {e.get('nis', float('nan')):.1f} vs "
                          f"{e.get('nis_bound', float('nan')):.1f}, firing since {e.get('firing_since', float('nan')):.3f} s)"
                          + (f" {e['note']}" if "note" in e else ""))
-    na = s["init"].get("noise_adaptation")
-    if na and na.get("factor", 1.0) != 1.0:
-        c0 = na["first_pass"]
-        last = [t for t in na["tried"] if t["factor"] == na["factor"]][0]
-        decl = (f"with the declared ones {c0['divergences']} divergence(s), {100 * c0['rejected_frac']:.1f} % of the "
-                f"GNSS rows gated out, normalized innovation robust std {c0['norm_robust_std']:.1f}; now "
-                f"{last['divergences']}, {100 * last['rejected_frac']:.1f} %, {last['norm_robust_std']:.1f}")
-        if na.get("consistent", True):
-            L.append(f"warning: IMU noise densities (ARW, VRW) inflated x{na['factor']:g} to make the filter consistent: "
-                     f"{decl} (set [filter] adapt_noise = false to keep them)")
-        else:
-            L.append(f"WARNING: IMU noise densities (ARW, VRW) inflated x{na['factor']:g} and the filter is STILL "
-                     f"INCONSISTENT ({decl}): the result is not trustworthy; check the IMU units, axes, mounting, "
-                     f"time offset and lever arm")
+    from .adapt import adaptation_lines
+    L.extend(adaptation_lines(s["init"].get("noise_adaptation")))
     if s["init"].get("imu_issues"):
         L.append(f"  IMU log: {s['init']['imu_quality']}")
     for key, val in s["init"].items():
-        if key.startswith("warning_"):
+        if key.startswith("loud_"):
+            L.append(f"WARNING: {val}")
+        elif key.startswith("warning_"):
             L.append(f"warning: {val}")
         elif key.startswith("note_"):
             L.append(f"warning: {val}")
     inv = s.get("spp_invariant")
     if inv and inv.get("mode") in ("reference", "scatter"):
         if inv["mode"] == "reference":
+            co = inv.get("common_offset_enu_m")
+            cot = f", their common offset E {co[0]:+.2f} N {co[1]:+.2f} U {co[2]:+.2f} m removed" if co else ""
             txt = (f"filter {inv['filter_rms_m']:.2f} m vs SPP {inv['spp_rms_m']:.2f} m 3-D rms against the reference "
-                   f"({inv['n']} epochs)")
+                   f"({inv['n']} epochs{cot})")
         else:
             txt = (f"filter - SPP {inv['filter_minus_spp_rms_m']:.2f} m 3-D rms vs bound {inv['bound']:.2f} m "
                    f"(sqrt 2 x SPP predicted scatter {inv['spp_scatter_m']:.2f} m; {inv['n']} epochs)")

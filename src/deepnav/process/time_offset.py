@@ -330,6 +330,9 @@ def process_time_offset(cfg, log, gnss, spp, ge, pos_in):
     import dataclasses
 
     auto = bool(getattr(cfg.imu, "time_offset_auto", False))
+    # not written in the config: the estimate is applied where the data show one (> 3 sigma
+    # and > 20 ms), said on the summary line; a written value is kept (a warning if they differ)
+    default = not auto and "imu.time_offset" not in getattr(cfg, "explicit", frozenset({"imu.time_offset"}))
     conf = 0.0 if auto else float(cfg.imu.time_offset)
     win = cfg.outage.all_windows()
     if pos_in:
@@ -349,7 +352,7 @@ def process_time_offset(cfg, log, gnss, spp, ge, pos_in):
         est = TimeOffsetEstimate(None, None, f"no GNSS series ({e})")
     d = est.as_dict()
     d.update(configured=("auto" if auto else conf), estimated_s=(None if est.offset_s is None else conf + est.offset_s),
-             applied_s=0.0)
+             applied_s=0.0, default=default)
     info = {"time_offset": d}
     if pos_in and est.offset_s is not None and np.isfinite(gnss.v_e).all(1).sum() >= min(30, len(t)):
         # the .pos velocities against the positions: their lag (the velocity at tag t describes
@@ -368,10 +371,11 @@ def process_time_offset(cfg, log, gnss, spp, ge, pos_in):
             info["warning_time_offset"] = (f"[imu] time_offset = \"auto\": no estimate ({est.reason}); the stamps are "
                                            f"used as they are (offset 0 s)")
         return log, info
-    if auto:
+    significant = abs(est.offset_s) > WARN_SIGMAS * est.sigma_s and abs(est.offset_s) > WARN_MIN_S
+    if auto or (default and significant):
         d["applied_s"] = est.offset_s
         log = dataclasses.replace(log, t=log.t + est.offset_s)
-    elif abs(est.offset_s) > WARN_SIGMAS * est.sigma_s and abs(est.offset_s) > WARN_MIN_S:
+    elif significant:
         info["warning_time_offset"] = (
             f"the IMU time offset estimated from the data ({conf + est.offset_s:+.3f} +- {est.sigma_s:.3f} s, "
             f"{est.source}) differs from the configured {conf:+.3f} s by {est.offset_s:+.3f} s (> {WARN_SIGMAS:g} "
@@ -382,14 +386,17 @@ def process_time_offset(cfg, log, gnss, spp, ge, pos_in):
 def summary_line(d: dict) -> str:
     """The summary line of ``info["time_offset"]``."""
     c = d.get("configured")
-    cs = "auto" if c == "auto" else f"{c:+.3f} s"
+    cs = "auto" if c == "auto" else f"{c:+.3f} s" + (" (not set: the estimate applies where significant)"
+                                                     if d.get("default") else "")
     if d.get("estimated_s") is None:
         return f"  IMU time offset: configured {cs}, not estimated from the data: {d.get('reason')}"
     parts = [f"{k.replace('_', ' ')} {s['offset_s'] + (0.0 if c == 'auto' else c):+.3f} +- {s['sigma_s']:.3f} s, "
              f"rho {s['rho']:.3f}" for k, s in d.get("signals", {}).items() if s.get("ok")]
     line = (f"  IMU time offset: configured {cs}, estimated from the data {d['estimated_s']:+.3f} +- "
-            f"{d['sigma_s']:.3f} s{' (applied)' if c == 'auto' else ''} ({'; '.join(parts)}; {d.get('source')})")
+            f"{d['sigma_s']:.3f} s{' (applied)' if d.get('applied_s') else ''} ({'; '.join(parts)}; {d.get('source')})")
     if "pos_velocity_lag_s" in d:
         line += (f"\n  .pos velocities lag their positions by {d['pos_velocity_lag_s']:+.3f} +- "
-                 f"{d['pos_velocity_lag_sigma_s']:.3f} s (IMU correlation; [gnss] vel_lag compensates it)")
+                 f"{d['pos_velocity_lag_sigma_s']:.3f} s (IMU correlation; " +
+                 ("compensated: [gnss] vel_lag not set)" if d.get("vel_lag_applied_s") is not None
+                  else "[gnss] vel_lag compensates it)"))
     return line

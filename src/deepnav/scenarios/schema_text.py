@@ -165,6 +165,7 @@ closed_loop: feed the estimated errors back into the INS after each update.
 use_pr: use the pseudoranges.
 use_prr: use the pseudorange rates.
 gate: innovation gate (normalized innovation squared; 0: no gate).
+huber_k: robust Huber weighting of the GNSS rows the gate keeps: a row whose normalized residual |z| exceeds huber_k enters with R x |z| / huber_k (0: off).
 cov_rate_hz: rate of the covariance propagation.
 output_rate_hz: rate of the recorded output rows (solution, errors, instrument estimates, 1-sigma; default: cov_rate_hz); rows between covariance epochs carry the last propagated 1-sigma.
 pos_sigma: 1-sigma prior of the position error.
@@ -212,7 +213,13 @@ process run
 name: run name (outputs, summary).
 plots: write the figures.
 reference: RTKLIB .pos reference trajectory (optional; needed for the outage evaluation).
+platform: pedestrian, vehicle, aircraft or static: sets heading strategy, minimum speeds and constraints for every key not set (process.presets); empty: inferred from the GNSS speed profile and said on the summary line.
+reference_height: heights of the reference file: ellipsoidal, or msl (sea level: the geoid height is added, from reference_undulation or the built-in EGM96 model).
+reference_undulation: geoid height N of the reference's site (h = H + N); empty: the EGM96 model (process.reference_frame).
+reference_offset: none, or estimate: a constant datum offset between the reference and the broadcast GNSS (SPP) solution, estimated, reported and removed (both figures shown).
+output: epochs of solution.pos / solution.parquet: imu (every output row), gnss (the GNSS epochs), or '<rate> Hz'.
 process imu
+grade: consumer, industrial, tactical or navigation: the documented 1-sigma error model (process.presets) for every error-model key not set; empty: inferred from the gyro noise floor of the log.
 format: IMU log format.
 path: IMU log file (relative to the config file).
 on_bad: bad samples (gaps, NaN, saturation): stop with an error, or bridge them.
@@ -302,6 +309,7 @@ process filter
 coupling: tight (pseudoranges) or loose (positions).
 layout: preset state layout.
 gate: innovation gate (normalized innovation squared; 0: no gate).
+huber_k: robust Huber weighting of the GNSS rows the gate keeps: a row whose normalized residual |z| exceeds huber_k enters with R x |z| / huber_k (0: off).
 cov_rate: rate of the covariance propagation.
 clk_h0: Allan h0 (white frequency noise) of the clock model.
 clk_hm2: Allan h-2 (random-walk frequency noise) of the clock model.

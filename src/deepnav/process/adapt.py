@@ -1,0 +1,213 @@
+"""Noise adaptation of a processing run that keeps coasting honest (``[filter] adapt_noise``).
+
+A forward pass is *broadly inconsistent* when more than 10 % of its GNSS rows are gated
+out or the robust standard deviation (1.4826 MAD) of all its normalized innovations
+``z = nu / sqrt(S)`` exceeds 3 (:func:`consistency`). A transient fault (a few diverged
+seconds handled by the re-initialisation) moves neither. A consistent first pass is
+returned untouched (bit-identical).
+
+What is adapted, each stage run only if the previous ones left the pass inconsistent or
+diverging (more than two re-starts); the order follows the first pass's excess
+(:func:`adapt_noise`): white (epoch to epoch) goes to the measurements first, correlated
+to the process model first:
+
+1. **Measurement noise** (outliers and multipath belong to the measurements): per system
+   (G, E, C, ...) and kind (pseudorange / rate; loose: position / velocity) and per
+   ``window_s`` window of the first pass, the robust std of the normalized innovations
+   ``s_w`` gives a sigma scale ``clip(s_w, 1, r_max)`` (``r_max`` = 5: variance x25 at
+   most) applied to that window's measurement sigmas. Robust per-row weighting inside
+   the update (Huber, ``[filter] huber_k``) is always on besides.
+2. **Process noise, bias instability**: the Gauss-Markov sigmas of the gyro and
+   accelerometer biases x ``bi_max_factor`` of the sensor grade (:mod:`deepnav.process.presets`),
+   the only growth allowed without a warning besides step 3's first factor.
+3. **Process noise, white**: ARW and VRW x2, then x4 — the bound. Still inconsistent at
+   x4: the least inconsistent pass is kept and the run ends with ``WARNING`` (exit 3),
+   not a silent fix: the cause is elsewhere (units, axes, mounting, time offset, a
+   timing fault of the log).
+
+The white noise never grows past x4 and never before the measurements have been given
+their share: a coast (no GNSS) is propagated with the white noise, so inflating it to
+buy consistency is what turned 15-s coasts into 50-120 m.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+__all__ = ["adapt_noise", "consistency", "inconsistent"]
+
+R_MAX = 5.0          # sigma scale bound of the measurement stage
+WHITE_STEPS = (2.0, 4.0)
+
+
+def consistency(rec, ev) -> dict:
+    """Innovation consistency of a forward pass: divergence events, the fraction of GNSS
+    rows the gate rejected, and the std / robust std of all normalized innovations."""
+    nu = np.asarray(rec.innov, dtype=float)
+    S = np.asarray(rec.innov_var, dtype=float)
+    have = np.isfinite(nu) & np.isfinite(S) & (S > 0)
+    acc = np.asarray(rec.accepted, dtype=bool) & have
+    z = nu[have] / np.sqrt(S[have])
+    n = int(have.sum())
+    return {"divergences": int(sum(e.get("kind") == "divergence" for e in ev)),
+            "rejected_frac": float((n - acc.sum()) / n) if n else 0.0,
+            "norm_std": float(np.std(z)) if n else 0.0,
+            "norm_robust_std": float(1.4826 * np.median(np.abs(z - np.median(z)))) if n else 0.0}
+
+
+def inconsistent(c) -> bool:
+    """Broadly inconsistent (module doc)."""
+    return c["rejected_frac"] > 0.10 or c["norm_robust_std"] > 3.0
+
+
+def _good(c) -> bool:
+    return not inconsistent(c) and c["divergences"] == 0
+
+
+def measurement_scales(rec, meas, window_s: float = 30.0, min_rows: int = 10):
+    """(K, M, 2) sigma scales per epoch, satellite column and kind from the first pass
+    (module doc, stage 1), and a summary {"<sys>/<kind>": [min, max]}."""
+    from ..estimation.layout import SYSTEMS
+    # the record may hold constraint-only epochs too (NHC/ZUPT): keep the measurement epochs
+    sel = np.isin(np.asarray(rec.meas_idx), np.asarray(meas.idx))
+    nu = np.asarray(rec.innov, float)[sel]
+    S = np.asarray(rec.innov_var, float)[sel]
+    K, M, _ = nu.shape
+    z = np.where(np.isfinite(nu) & np.isfinite(S) & (S > 0), nu / np.sqrt(np.where(S > 0, S, 1.0)), np.nan)
+    sysi = meas.system_index() if hasattr(meas, "system_index") else np.zeros((K, M), np.int64)
+    t = np.asarray(rec.t_meas, float)[sel]
+    blk = np.floor((t - t[0]) / window_s).astype(int) if K else np.zeros(0, int)
+    scale = np.ones((K, M, 2))
+    summ = {}
+    for b in np.unique(blk):
+        rows = blk == b
+        for s in np.unique(sysi[rows]):
+            cols = sysi[rows] == s
+            for kind in (0, 1):
+                zz = z[rows][..., kind][cols]
+                zz = zz[np.isfinite(zz)]
+                if zz.size < min_rows:
+                    continue
+                f = float(np.clip(1.4826 * np.median(np.abs(zz - np.median(zz))), 1.0, R_MAX))
+                sub = scale[rows]
+                sub[..., kind][cols] = f
+                scale[rows] = sub
+                key = f"{SYSTEMS[s] if 0 <= s < len(SYSTEMS) else s}/{('pr', 'prr')[kind]}"
+                lo, hi = summ.get(key, (f, f))
+                summ[key] = (min(lo, f), max(hi, f))
+    return scale, {k: [round(a, 2), round(b, 2)] for k, (a, b) in summ.items()}
+
+
+def scaled_measurements(meas, scale):
+    """``meas`` with its sigmas multiplied by ``scale`` (K, M, 2) (tight: pseudorange
+    columns by kind 0, rate by kind 1; loose: position components by kind 0 of column 0..2,
+    velocity by kind 1; a whitened loose fix has its weight matrix divided instead)."""
+    if hasattr(meas, "pr_sigma"):
+        return dataclasses.replace(meas, pr_sigma=np.asarray(meas.pr_sigma) * scale[..., 0],
+                                   prr_sigma=np.asarray(meas.prr_sigma) * scale[..., 1])
+    f = np.concatenate([np.repeat(scale[:, :1, 0], 3, 1), np.repeat(scale[:, :1, 1], 3, 1)], 1)   # (K, 6)
+    if getattr(meas, "sigma", None) is not None:
+        return dataclasses.replace(meas, sigma=np.asarray(meas.sigma) * f)
+    if getattr(meas, "cov", None) is not None:
+        return dataclasses.replace(meas, cov=np.asarray(meas.cov) * f[:, :, None] * f[:, None, :])
+    return meas
+
+
+def _white_excess(rec, lag_max: float = 0.5) -> bool:
+    """The first pass's excess is *white* (a measurement-noise deficit) when the median
+    lag-1 autocorrelation of the normalized innovations, per satellite column and kind over
+    consecutive epochs, is below ``lag_max``; a correlated excess (a slowly drifting
+    residual) is what a process-noise deficit leaves."""
+    nu = np.asarray(rec.innov, float)
+    S = np.asarray(rec.innov_var, float)
+    z = np.where(np.isfinite(nu) & (S > 0), nu / np.sqrt(np.where(S > 0, S, 1.0)), np.nan)
+    rho = []
+    for j in range(z.shape[1]):
+        for kind in (0, 1):
+            a, b = z[:-1, j, kind], z[1:, j, kind]
+            m = np.isfinite(a) & np.isfinite(b)
+            if m.sum() >= 20 and np.std(a[m]) > 0 and np.std(b[m]) > 0:
+                rho.append(float(np.corrcoef(a[m], b[m])[0, 1]))
+    return bool(rho) and float(np.median(rho)) < lag_max
+
+
+MAX_DIVERGENCES = 2      # more re-starts than this in one pass: a broad problem, not a transient fault
+
+
+def needs_adaptation(c) -> bool:
+    """Broadly inconsistent, or repeatedly diverging (a transient fault handled by one or
+    two re-starts does not call for other noise)."""
+    return inconsistent(c) or c["divergences"] > MAX_DIVERGENCES
+
+
+def adapt_noise(forward, spec, meas, rec, ev, reinit, bi_max_factor: float = 3.0):
+    """The stages of the module doc. ``forward(spec, meas) -> (rec, events, reinit)`` runs
+    one forward pass. The order of the stages follows the first pass: a *white* excess
+    (:func:`_white_excess`) goes to the measurements first, a correlated one to the
+    process model first (bias instability, then the white noise x2, x4), the other kind
+    last. The first pass that is consistent without a divergence is kept; else the
+    consistent one with the fewest divergences (lowest stage on ties); else the least
+    inconsistent, and ``consistent = False`` (WARNING, exit 3). Returns (rec, ev, reinit,
+    info)."""
+    c0 = consistency(rec, ev)
+    info = {"first_pass": c0, "tried": [], "stage": 0, "bi_factor": 1.0, "white_factor": 1.0, "r_scaled": False,
+            "factor": 1.0, "consistent": True}
+    if not needs_adaptation(c0):
+        return rec, ev, reinit, info
+    white = _white_excess(rec)
+    info["excess"] = "white (measurements first)" if white else "correlated (process noise first)"
+    scale, summ = measurement_scales(rec, meas)
+    m1 = scaled_measurements(meas, scale)
+    fb = bi_max_factor
+    proc = [(False, fb, 1.0), (False, fb, 2.0), (False, fb, 4.0)]
+    meas_first = [(True, 1.0, 1.0), (True, fb, 1.0), (True, fb, 2.0), (True, fb, 4.0)]
+    order = meas_first if white else proc + [(True, fb, 4.0)]
+    cands = [(0, c0, rec, ev, reinit, False, 1.0, 1.0)]
+    for stage, (rs, b, w) in enumerate(order, start=1):
+        sp = dataclasses.replace(spec, gyro_bi_sigma=spec.gyro_bi_sigma * b, accel_bi_sigma=spec.accel_bi_sigma * b,
+                                 arw=spec.arw * w, vrw=spec.vrw * w)
+        r_, e_, ri_ = forward(sp, m1 if rs else meas)
+        c = consistency(r_, e_)
+        info["tried"].append({"stage": stage, "r_scaled": rs, "bi_factor": b, "white_factor": w, **c})
+        cands.append((stage, c, r_, e_, ri_, rs, b, w))
+        if _good(c):
+            break
+    good = [x for x in cands if _good(x[1])]
+    ok = [x for x in cands if not inconsistent(x[1])]
+    if good:
+        pick = good[0]
+    elif ok:
+        pick = min(ok, key=lambda x: (x[1]["divergences"], x[0]))
+    else:
+        pick = min(cands, key=lambda x: (x[1]["rejected_frac"] + x[1]["divergences"], x[0]))
+    stage, c, rec, ev, reinit, rs, b, w = pick
+    if rs:
+        info["measurement_scale"] = summ
+    info.update(stage=stage, bi_factor=b, white_factor=w, factor=w, r_scaled=rs, used=c,
+                consistent=bool(not inconsistent(c)))
+    info["arw_used"], info["vrw_used"] = spec.arw * w, spec.vrw * w
+    return rec, ev, reinit, info
+
+
+def adaptation_lines(na: dict) -> list[str]:
+    """Summary lines: a lower-case remark for an adaptation inside the bounds, WARNING
+    for a pass still inconsistent at the bounds."""
+    if not na or na.get("stage", 0) == 0 and na.get("consistent", True):
+        return []
+    c0 = na["first_pass"]
+    first = (f"first pass {c0['divergences']} divergence(s), {100 * c0['rejected_frac']:.1f} % of the GNSS rows gated "
+             f"out, normalized innovation robust std {c0['norm_robust_std']:.1f}")
+    ms = na.get("measurement_scale") or {}
+    mtxt = ", ".join(f"{k} x{a:g}-{b:g}" for k, (a, b) in ms.items()) or "none"
+    u = na.get("used") or c0
+    now = f"; now {u['divergences']}, {100 * u['rejected_frac']:.1f} %, {u['norm_robust_std']:.1f}"
+    what = (f"excess {na.get('excess', '?')}: measurement sigmas scaled ({mtxt}), bias instability "
+            f"x{na['bi_factor']:g}, white noise (ARW, VRW) x{na['white_factor']:g}")
+    if na.get("consistent", True):
+        return [f"warning: noise adapted to make the filter consistent: {what} ({first}{now}; "
+                f"[filter] adapt_noise = false keeps the declared noise)"]
+    return [f"WARNING: the filter is STILL INCONSISTENT with the noise at its bounds ({what}; {first}{now}): "
+            f"consistency would need more than x{WHITE_STEPS[-1]:g} on the IMU white noise, which would degrade "
+            f"every coast; the result is not trustworthy: check the IMU units, axes, mounting, grade, time offset, "
+            f"the time-tag file and the lever arm"]
