@@ -35,6 +35,14 @@ exactly the number of lines. That case is recognised (no CR left in the file and
 removed CRs; anything else that does not match (an offset beyond the file, offsets
 or times going backwards, a truncated record) is an :class:`InputError` naming the
 tag file and the record.
+
+The tag must also cover the stream it tags (issue 21): its last offset must reach the
+stream's size (the CRLF size for a converted file) to within :data:`TAIL_TOL_BYTES` or
+:data:`TAIL_TOL_FRAC` of the size, whichever is larger, and the fitted clock rate must
+be within :data:`MAX_RATE_PPM` of GPST (a real crystal is tens of ppm off; drive-0708:
++13 ppm; its tag cut to half its records gave 2.2 % through the LF-only reading).
+Otherwise the tag is refused, naming the tag file and its last record (coverage) or the
+fit (rate), and fewer than :data:`MIN_PAIRS` stamped lines is refused too.
 """
 from __future__ import annotations
 
@@ -47,11 +55,17 @@ import numpy as np
 from .errors import InputError
 
 __all__ = ["TimeTag", "TickFit", "read_tag", "line_receive_times", "fit_tick_to_gpst", "stamp_stream_lines",
-           "GPST_UNIX_OFFSET"]
+           "GPST_UNIX_OFFSET", "check_coverage", "MAX_RATE_PPM"]
 
 HEADER_LEN = 60
 PREFIX_LEN = 76                      # 60 text + uint32 tick + uint32 + float64 start time
 GPST_UNIX_OFFSET = 315964800         # 1980-01-06 00:00:00 as seconds since 1970-01-01
+#: uncovered stream tail a tag may leave (bytes, or fraction of the stream size: the larger)
+TAIL_TOL_BYTES, TAIL_TOL_FRAC = 4096, 0.01
+#: largest plausible rate error of the logger/IMU clock against GPST (ppm)
+MAX_RATE_PPM = 1000.0
+#: fewest (tick, receive time) pairs a clock fit needs
+MIN_PAIRS = 10
 
 
 @dataclass(frozen=True, eq=False)
@@ -127,21 +141,43 @@ def line_receive_times(tag: TimeTag, stream_path):
     info = {"stream_size": size, "n_lines": int(nl.size), "crlf_restored": False}
     end = nl
     last = int(tag.offset[-1]) if len(tag) else 0
+    tname = os.path.basename(tag.path)
+    full = size
     if last > size:
-        if b"\r" not in data and last == size + nl.size:
+        if b"\r" not in data and last <= size + nl.size:
             end = nl + np.arange(1, nl.size + 1)         # the CR removed before each LF
             info["crlf_restored"] = True
+            full = size + int(nl.size)
         else:
             i = int(np.argmax(tag.offset > size))
-            raise InputError(os.path.basename(tag.path), None, f"record {i}",
+            raise InputError(tname, None, f"record {i}",
                              f"byte offset {int(tag.offset[i])} beyond the size of {sname} ({size} bytes): "
                              "the tag does not belong to this stream")
+    check_coverage(tag, full, sname)
     j = np.searchsorted(tag.offset, end + 1, side="left")    # first record with offset > end
     t = np.full(end.size, np.nan)
     ok = j < len(tag)
     t[ok] = tag.start_gps_s + tag.ms[j[ok]] * 1e-3
     lines = data.split(b"\n")[: nl.size]
     return end, t, lines, info
+
+
+def check_coverage(tag: TimeTag, stream_size: int, stream_name: str) -> None:
+    """The tag's last byte offset must reach ``stream_size`` (the stream as logged) to
+    within max(:data:`TAIL_TOL_BYTES`, :data:`TAIL_TOL_FRAC` x size); else an
+    :class:`InputError` naming the tag and its last record (a tag cut short, or the tag
+    of a shorter stream)."""
+    name = os.path.basename(tag.path)
+    if len(tag) == 0:
+        raise InputError(name, None, "record 0", f"no time-tag record: the tag covers none of {stream_name}")
+    last = int(tag.offset[-1])
+    tol = max(TAIL_TOL_BYTES, TAIL_TOL_FRAC * stream_size)
+    if stream_size - last > tol:
+        raise InputError(name, None, f"record {len(tag) - 1}",
+                         f"the last record reaches byte {last} of the {stream_size}-byte stream "
+                         f"{stream_name} ({100.0 * (stream_size - last) / max(stream_size, 1):.1f} % "
+                         f"not covered, at most {tol:.0f} bytes allowed): the tag file is truncated "
+                         "or belongs to another stream")
 
 
 @dataclass(frozen=True)
@@ -173,12 +209,13 @@ class TickFit:
 def fit_tick_to_gpst(tick_s, t_recv, iters: int = 20) -> TickFit:
     """Robust line ``t_recv ~ a + b (tick - tick_ref)``: least squares start, then
     Tukey-biweight IRLS (c = 4.685 x MAD scale). ``tick_s`` and ``t_recv`` in s; NaN
-    pairs ignored. Raises ValueError for fewer than 10 pairs."""
+    pairs ignored. Raises ValueError for fewer than :data:`MIN_PAIRS` pairs
+    (:func:`stamp_stream_lines` turns it into an :class:`InputError` naming the tag)."""
     x = np.asarray(tick_s, float)
     y = np.asarray(t_recv, float)
     m = np.isfinite(x) & np.isfinite(y)
     x, y = x[m], y[m]
-    if x.size < 10:
+    if x.size < MIN_PAIRS:
         raise ValueError(f"only {x.size} (tick, receive time) pairs: cannot fit the IMU clock")
     x0 = float(np.median(x))
     y0 = float(np.median(y))
@@ -210,7 +247,9 @@ def stamp_stream_lines(stream_path, tag_path, tick_column: int, tick_scale: floa
     """Fit the tick -> GPST line of a text stream logged with a tag file: read the tag,
     find each line's receive time, take the tick from field ``tick_column`` (0-based;
     ``tick_scale`` s per tick unit, 1e-3 for ms) of every complete line that parses,
-    and fit (:func:`fit_tick_to_gpst`). Returns the fit and an info dict."""
+    and fit (:func:`fit_tick_to_gpst`). Returns the fit and an info dict. Refuses
+    (:class:`InputError` naming the tag) a tag that does not cover the stream, fewer
+    than :data:`MIN_PAIRS` stamped lines, or a clock rate beyond :data:`MAX_RATE_PPM`."""
     tag = read_tag(tag_path)
     _, t, lines, info = line_receive_times(tag, stream_path)
     tick = np.full(len(lines), np.nan)
@@ -221,7 +260,19 @@ def stamp_stream_lines(stream_path, tag_path, tick_column: int, tick_scale: floa
                 tick[i] = float(f[tick_column]) * tick_scale
             except ValueError:
                 pass
+    tname = os.path.basename(str(tag_path))
+    n_pairs = int((np.isfinite(tick) & np.isfinite(t)).sum())
+    if n_pairs < MIN_PAIRS:
+        raise InputError(tname, None, f"record {len(tag) - 1}",
+                         f"only {n_pairs} stamped lines of {os.path.basename(str(stream_path))} with a "
+                         f"tick (at least {MIN_PAIRS} needed to fit the IMU clock)")
     fit = fit_tick_to_gpst(tick, t)
+    ppm = (fit.b - 1.0) * 1e6
+    if not (np.isfinite(ppm) and abs(ppm) <= MAX_RATE_PPM):
+        raise InputError(tname, None, "clock fit",
+                         f"the IMU clock fitted through the tag runs {ppm:+.0f} ppm against GPST (bound "
+                         f"+-{MAX_RATE_PPM:g} ppm; a real clock is tens of ppm off): the tag file does not "
+                         f"match {os.path.basename(str(stream_path))} (truncated or edited tag?)")
     info.update(tag_records=len(tag), tag_start_gps_s=tag.start_gps_s, tag_header=tag.header,
                 lines_with_tick=int(np.isfinite(tick).sum()), lines_received=int(np.isfinite(t).sum()))
     return fit, info
