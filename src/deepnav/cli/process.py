@@ -114,7 +114,8 @@ def process_command(config: Path, out: Path, overwrite: bool = False, force: boo
         return 2
     except (OSError, ValueError, KeyError, IndexError) as exc:
         # scipy / numpy errors on a malformed file land here: still an input problem
-        typer.echo(f"error: {Path(str(config)).name}: {type(exc).__name__}: {_one_line(exc)}", err=True)
+        # (the message, never the exception type: the file at fault names itself in it)
+        typer.echo(f"error: {Path(str(config)).name}: {_one_line(exc)}", err=True)
         return 2
     except Exception as exc:   # noqa: BLE001 - anything else is our failure, not the input's
         typer.echo(f"error: internal failure: {type(exc).__name__}: {_one_line(exc)}", err=True)

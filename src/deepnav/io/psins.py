@@ -389,7 +389,10 @@ def read_psins_tc_mat(path, *, axes=("-x", "y", "-z"), body: str = "frd", on_bad
     obs = GnssObsTable(o[:, 0].copy(), o[:, 1].astype(np.int64), o[:, 2].copy(), col6 / lam,
                        -col6.copy(), o[:, 3].copy(), o[:, 4].copy())
     e = np.asarray(m["ephs"], dtype=float)
-    e = e[(e[:, 0] > 0) & (e[:, 12] > 0)]
+    keep = (e[:, 0] > 0) & (e[:, 12] != 0)      # absent satellites: sqrt(A) 0 (NaN is kept: refused later)
+    rows = np.flatnonzero(keep) + 1
+    e = e[keep]
     eph = {name: e[:, j].copy() for j, name in enumerate(EPHS_COLUMNS)}
     eph["prn"] = eph["prn"].astype(np.int64)
+    eph["row"] = rows                            # 1-based row of ``ephs`` (for messages)
     return PsinsTcData(log, obs, eph, t0)

@@ -39,8 +39,11 @@ class GnssData:
 def nav_from_psins_eph(eph: dict, source: str = "psins"):
     """:class:`~deepnav.gnss.ephemeris.NavigationData` from PSINS ``ephs`` columns
     (:data:`deepnav.io.psins.EPHS_COLUMNS`, GPS LNAV). A zero fit interval means the
-    standard 4 h."""
+    standard 4 h. Each row must pass :func:`deepnav.gnss.nav_plausibility.check_record`
+    (finite values, the GPS orbit band, e in [0, 0.1), word ranges): else an
+    :class:`InputError` naming ``source`` (the .mat file), the row and the field."""
     from ..gnss.ephemeris import NavigationData
+    from ..gnss.nav_plausibility import check_record
     recs = []
     for i in range(len(eph["prn"])):
         wk = int(eph["week"][i])
@@ -56,12 +59,26 @@ def nav_from_psins_eph(eph: dict, source: str = "psins"):
             cis=float(eph["cis"][i]), af0=float(eph["af0"][i]), af1=float(eph["af1"][i]),
             af2=float(eph["af2"][i]), tgd=float(eph["tgd"][i]), health=int(eph["health"][i]),
             iode=int(eph["iode"][i]), fit_interval_s=(fit if fit > 0 else 4.0) * 3600.0))
+        _check_psins_eph(recs[-1], eph, i, source, check_record)
     return NavigationData.from_records(recs, source=source)
+
+
+def _check_psins_eph(rec, eph, i, source, check_record):
+    """One PSINS ``ephs`` row through the RINEX plausibility bounds (its IODC taken as the
+    IODE: the PSINS columns carry one issue of data)."""
+    r = dict(rec, week=rec["toe_week"], iodc=float(eph["iode"][i]), health=float(eph["health"][i]),
+             iode=float(eph["iode"][i]))
+    bad = check_record(r)
+    if bad is not None:
+        raise InputError(source, None, f"ephs row {int(eph['row'][i]) if 'row' in eph else i + 1} {bad[0]}", f"implausible ephemeris of G{rec['prn']:02d}: "
+                         f"{bad[1]}")
 
 
 def _require_file(path, what):
     if not path:
         raise InputError("<config>", None, what, "no file given")
+    if os.path.isdir(path):
+        raise InputError(path, None, what, "is a directory, not a file")
     if not os.path.isfile(path):
         raise InputError(path, None, None, "file not found")
 
