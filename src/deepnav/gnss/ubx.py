@@ -15,6 +15,10 @@ skipped (``stats['bad_checksum']``) and scanning resumes after it if a frame hea
 follows, else one byte after its start; bytes belonging to no frame are counted in
 ``stats['non_ubx_bytes']`` (NMEA sentences are frames, counted in
 ``stats['nmea']``); an incomplete last frame is ``stats['truncated_tail_bytes']``.
+A checksum-valid RXM-RAWX epoch whose time does not move forward (repeated, going
+back, a lone epoch ahead of its successors) is dropped and counted with its byte
+offset, and a non-finite measurement flagged valid is blanked and counted
+(:mod:`deepnav.gnss.ubx_screen`; one ``UbxScreeningWarning``).
 A file holding no valid UBX frame, or no RXM-RAWX epoch, raises
 :class:`~deepnav.gnss.errors.FormatError` naming the file and the byte offset.
 
@@ -34,7 +38,9 @@ RINEX 3 signal strength ``clip(floor(cno/6), 1, 9)``. GLONASS with an unknown sl
 from __future__ import annotations
 
 import io
+import os
 import struct
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -45,6 +51,7 @@ from ..earth import dcm_en_ned, geodetic_to_ecef
 from .errors import FormatError
 from .navmsg import NavDecoder
 from .rinex_obs import ObsData
+from .ubx_screen import UbxScreeningWarning, count_non_finite, screen_epochs, warning_text
 
 __all__ = ["UbxLog", "read_ubx", "SIGNALS"]
 
@@ -212,8 +219,9 @@ def _sat_id(gnss: np.ndarray, sv: np.ndarray) -> np.ndarray:
 
 
 def _decode_rawx(payloads, stats):
-    """RAWX payloads -> (week, sow, leap, meas (M,) structured, epoch index (M,))."""
-    weeks, sows, leaps, blocks, counts = [], [], [], [], []
+    """RAWX payloads -> (week, sow, leap, meas (M,) structured, epoch index (M,)); epochs
+    out of time order dropped and non-finite values blanked (:mod:`deepnav.gnss.ubx_screen`)."""
+    weeks, sows, leaps, blocks, counts, offs = [], [], [], [], [], []
     for off, p in payloads:
         if len(p) < _RAWX_HDR:
             stats["malformed"] += 1
@@ -227,7 +235,27 @@ def _decode_rawx(payloads, stats):
         leaps.append(leap)
         blocks.append(p[_RAWX_HDR:])
         counts.append(nmeas)
-    meas = np.frombuffer(b"".join(blocks), dtype=_RAWX_MEAS)
+        offs.append(off)
+    t = np.array(weeks, dtype=float) * 604800.0 + np.array(sows, dtype=float)
+    keep, dropped = screen_epochs(t, offs)
+    if dropped:
+        stats["epochs_dropped"] = {}
+        for _, why in dropped:
+            k = "time not finite" if "not finite" in why else "repeated time" if "same" in why else \
+                "time going back" if "before" in why else "time jumping ahead"
+            stats["epochs_dropped"][k] = stats["epochs_dropped"].get(k, 0) + 1
+        stats["epochs_dropped_at"] = dropped[:5]
+    sel = np.flatnonzero(keep)
+    weeks, sows, leaps = [weeks[i] for i in sel], [sows[i] for i in sel], [leaps[i] for i in sel]
+    blocks, counts, offs = [blocks[i] for i in sel], [counts[i] for i in sel], [offs[i] for i in sel]
+    meas = np.frombuffer(b"".join(blocks), dtype=_RAWX_MEAS).copy()
+    nf, bpr, bcp, bdo = count_non_finite(meas)
+    if nf:
+        stats["non_finite"] = nf
+        first = int(np.argmax(bpr | bcp | bdo))
+        stats["non_finite_first_offset"] = int(np.repeat(np.array(offs), counts)[first])
+        meas["trkStat"] &= ~(bpr.astype(np.uint8) | (bcp.astype(np.uint8) << 1))
+        meas["doMes"][bdo] = np.nan
     epoch = np.repeat(np.arange(len(counts)), counts)
     return (np.array(weeks, dtype=np.int64), np.array(sows, dtype=float),
             np.array(leaps, dtype=np.int64), meas, epoch)
@@ -405,5 +433,8 @@ def read_ubx(path, screen: bool = True) -> UbxLog:
     stats["epochs"] = int(len(sow))
     od, std, lock, half, subh, trk = _build_obs(path, week, sow, meas, epoch, stats)
     pv = _decode_pvt([(o, p) for o, p, _ in pvt], [ref(k) for _, _, k in pvt], stats)
+    msg = warning_text(os.path.basename(str(path)), stats)
+    if msg:
+        warnings.warn(msg, UbxScreeningWarning, stacklevel=2)
     hdr = {"leap_seconds_rawx": int(leap[-1])}
     return UbxLog(od, std, lock, half, subh, trk, nav, pv, stats, str(path), hdr)
