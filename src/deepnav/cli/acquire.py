@@ -69,6 +69,9 @@ def run_acquire(recording: Path, fmt: str, fs: float, fif: float, out_dir: Path,
     directory not written by deepnav)."""
     from ..io.atomic import atomic_output_dir, check_output_dir
     check_output_dir(out_dir, force)
+    from .ranges import check_acquire_options
+    check_acquire_options(fs, fif, doppler_max_hz, p_fa, el_mask_deg, aided_window_hz, grid_radius_m,
+                          coherent_ms, noncoherent, long_ms)
     from ..signals.acquisition import BDS_B1I, GPS_CA, AcqConfig, acquire
     from ..signals.frontend import read_samples
 

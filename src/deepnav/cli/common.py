@@ -68,10 +68,19 @@ class OneLineErrors(TyperGroup):
             _usage_exit(e)
 
     def invoke(self, ctx):
+        import warnings
         try:
-            return super().invoke(ctx)
+            with warnings.catch_warnings():
+                warnings.showwarning = _warning_line   # a data remark: one 'warning:' line
+                return super().invoke(ctx)
         except _CLICK_ERRORS as e:
             _usage_exit(e)
+
+
+def _warning_line(message, category, filename, lineno, file=None, line=None):
+    """A Python warning as one lower-case ``warning:`` line on stderr (no source path, no
+    code line, no category name)."""
+    click.echo(f"warning: {' '.join(str(message).split())}", err=True)
 
 
 def _usage_exit(e):
@@ -143,3 +152,20 @@ def run_warnings(sc, rr, mode) -> list[str]:
     if bad:
         w.append(f"{_scenario_label(sc)}: solution and errors (solution.parquet, errors.parquet): {bad}")
     return w
+
+
+def check_sim_gnss(sc, sim) -> None:
+    """``simulate`` refuses what ``run`` refuses (issue 21 item 6): a scenario that would be
+    run coupled but whose receiver got no GNSS measurement. When ``[gnss] source`` is a
+    navigation file whose ephemerides cover none of the scenario's time, the error names
+    that file and both spans (as ``deepnav spp`` does); otherwise the scenario."""
+    import os
+    if len(sim.obs["sat"]) or sc.filter_mode == "none":
+        return
+    src = str(getattr(sc.gnss, "source", "") or "")
+    if src and src not in ("embedded", "groves") and os.path.isfile(src):
+        from ..gnss.nav_plausibility import check_coverage
+        t0, dur = sim.t0, float(sim.truth.t[-1])
+        check_coverage(sim.nav, [t0.week, t0.week], [t0.sow, t0.sow + dur], src,
+                       f"{_scenario_label(sc)} ([gnss] start)")
+    check_gnss_present(sc, sim, None)

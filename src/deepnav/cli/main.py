@@ -72,6 +72,8 @@ def simulate(scenario: Optional[str] = ScenarioArg, out: Path = OutOpt,
     with _progress() as prog:
         task = prog.add_task("simulate", total=3)
         sim = P.simulate(sc, seed)
+        from .common import check_sim_gnss
+        check_sim_gnss(sc, sim)                    # no GNSS measurement: exit 2, as `run`
         prog.advance(task)
         with atomic_output_dir(out, force=force) as d:
             write_parquet(truth_table(sim.truth), d / "truth.parquet")

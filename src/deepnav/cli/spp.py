@@ -121,6 +121,8 @@ def run_spp(obs_path: Path, nav_path: Path | None, out_dir: Path, el_mask_deg: f
     from ..io.atomic import atomic_output_dir, check_output_dir
     t_start = time.perf_counter()
     check_output_dir(out_dir, force)
+    from .ranges import check_spp_options
+    check_spp_options(el_mask_deg, p_fa)
     if freq not in ("auto", "single"):
         raise ValueError(f"--freq must be 'auto' or 'single', got {freq!r}")
     bad = set(systems) - set("GEC")

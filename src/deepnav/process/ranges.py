@@ -10,6 +10,11 @@ process-noise factors finite and ``>= 0``; correlation times and rates ``> 0``; 
 (``reduce_to``, ``outage.count``). Only keys given in the file are checked (the
 defaults satisfy the rules). A failure raises :class:`~deepnav.io.errors.InputError`
 naming the file and ``section.key``.
+
+Groups (:data:`GROUPS`, issue 21 item 7): keys that only mean something together are
+given all or none; a half-given group (``[outage]`` with ``start``, ``length`` and
+``period`` but no ``count`` used to be ignored: the run had no outage) is refused naming
+the file that set the group's first key and the missing key(s).
 """
 from __future__ import annotations
 
@@ -17,7 +22,7 @@ import math
 
 from ..io.errors import InputError
 
-__all__ = ["RANGES", "check_ranges"]
+__all__ = ["RANGES", "GROUPS", "check_ranges", "check_groups"]
 
 _INF = math.inf
 # (section, key) -> (lo, hi, lo_open, unit shown in the message)
@@ -76,9 +81,28 @@ RANGES: dict[tuple[str, str], tuple[float, float, bool, str]] = {
 }
 
 
+#: section -> keys given all together or not at all
+GROUPS: dict[str, tuple[str, ...]] = {
+    "outage": ("start", "length", "period", "count"),     # the window pattern
+}
+
+
+def check_groups(fname: str, sections: dict[str, dict], origins: dict | None = None) -> None:
+    """Every group of :data:`GROUPS` all given or all absent (see module doc)."""
+    for sec, keys in GROUPS.items():
+        d = sections.get(sec) or {}
+        given = [k for k in keys if k in d]
+        if given and len(given) < len(keys):
+            missing = [k for k in keys if k not in d]
+            raise InputError((origins or {}).get((sec, given[0]), fname), None, f"{sec}.{missing[0]}",
+                             f"[{sec}] gives {', '.join(given)} but not {', '.join(missing)}: the keys "
+                             f"{', '.join(keys)} go together (all or none)")
+
+
 def check_ranges(fname: str, sections: dict[str, dict], origins: dict | None = None) -> None:
     """``sections``: section name -> the converted keys given in the file; ``origins``
-    (section, key) -> the file that set the key when not ``fname`` (extends chain)."""
+    (section, key) -> the file that set the key when not ``fname`` (extends chain).
+    Then the groups (:func:`check_groups`)."""
     for sec, d in sections.items():
         for key, v in d.items():
             rule = RANGES.get((sec, key))
@@ -97,3 +121,4 @@ def check_ranges(fname: str, sections: dict[str, dict], origins: dict | None = N
                     raise InputError((origins or {}).get((sec, key), fname), None, f"{sec}.{key}",
                                      f"must be {sign}finite and in {'(' if lo_open else '['}{lo:g}, {hi:g}]{u} "
                                      f"(SI), got {v!r}")
+    check_groups(fname, sections, origins)
