@@ -21,6 +21,12 @@ a bias that is not finite or exceeds 1e-2 s (GPS af0 range), an epoch second
 outside [0, 61), a PRN outside its system's range. A record repeating a
 (satellite, epoch) is dropped when the bias is identical and refused when it
 conflicts (naming both lines).
+
+Coverage (issue 21 item 10): a file with no ``AS`` record after its header is a
+:class:`FormatError` (the SP3 reader refuses the same); a file whose last epoch holds
+fewer satellites than the epoch before it (a file cut inside its last epoch block: the
+satellites after the cut keep one sample fewer) gives one :class:`ClockFileWarning`
+naming the file, the last line and the count.
 """
 from __future__ import annotations
 
@@ -36,6 +42,10 @@ from .errors import FormatError
 from .sp3 import check_prn
 
 _MAX_BIAS_S = 1e-2
+
+
+class ClockFileWarning(UserWarning):
+    """A RINEX clock file that looks cut short (its last epoch incomplete)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -192,4 +202,28 @@ def read_clock_file(path) -> ClockFile:
             keep[same + 1] = False        # exact repeats: dropped
             a, w = a[keep], w[keep]
         clk[sat] = (w, a[:, 1], a[:, 2])
+    _check_coverage(path, clk, acc, len(lines))
     return ClockFile(clk, version, tsys, leap, str(path))
+
+
+def _check_coverage(path, clk, acc, n_lines) -> None:
+    """No satellite record: FormatError; the last epoch with fewer satellites than the
+    one before: one ClockFileWarning (module doc)."""
+    import os
+    import warnings
+    if not clk:
+        raise FormatError(path, n_lines, "AS record", "no satellite clock (AS) record after the header "
+                          "(header only or truncated)")
+    t = {s: v[0] * float(SECONDS_PER_WEEK) + v[1] for s, v in clk.items()}
+    epochs = np.unique(np.concatenate(list(t.values())))
+    if epochs.size < 2:
+        return
+    last = [s for s, v in t.items() if np.any(np.abs(v - epochs[-1]) < 1e-6)]
+    prev = [s for s, v in t.items() if np.any(np.abs(v - epochs[-2]) < 1e-6)]
+    missing = sorted(set(prev) - set(last))
+    if missing:
+        ln = max(int(r[3]) for rows in acc.values() for r in rows)
+        warnings.warn(f"{os.path.basename(str(path))}: line {ln}: the last epoch holds {len(last)} satellites, "
+                      f"the one before {len(prev)} ({', '.join(missing[:6])}{' ...' if len(missing) > 6 else ''} "
+                      f"missing): file truncated? those satellites end one sample early",
+                      ClockFileWarning, stacklevel=3)
