@@ -68,6 +68,7 @@ def test_tag_mutations(tmp_path, rel):
         dt = np.max(np.abs(fit(ticks) - clean(ticks)))
         assert dt < 1e-3, (name, dt)
         res["same"] += 1
+    print("tag mutants", res)
     assert res["refused"] and res["same"], res
 
 
@@ -106,6 +107,7 @@ def test_ubx_mutations(tmp_path, rel):
             m = np.isfinite(a)
             assert np.array_equal(a[m], r[m]), (name, s)
         n_ok += 1
+    print("ubx mutants accepted", n_ok, "refused", n_ref)
     assert n_ok, (n_ok, n_ref)
 
 
@@ -126,4 +128,5 @@ def test_compressed_mutations(tmp_path, rel, kind):
             n_ref += 1
             continue
         assert got == raw or got == b, name     # identical content, or not recognised as compressed
+    print(kind, "mutants refused", n_ref)
     assert n_ref, n_ref
