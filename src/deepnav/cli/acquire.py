@@ -29,15 +29,15 @@ import csv
 import json
 from pathlib import Path
 
-import numpy as np
 import typer
 
 __all__ = ["app", "run_acquire", "acquire_command"]
 
-app = typer.Typer(add_completion=False, help="Acquisition and coarse-time fix on IF sample files.")
+app = typer.Typer(add_completion=False, rich_markup_mode=None, help="Acquisition and coarse-time fix on IF sample files.")
 
 
 def _vec3(text: str, name: str) -> np.ndarray:
+    import numpy as np
     try:
         v = np.array([float(x) for x in text.split(",")])
     except ValueError:
@@ -67,6 +67,8 @@ def run_acquire(recording: Path, fmt: str, fs: float, fif: float, out_dir: Path,
     """Library entry of the command; returns a summary dict (see the module docstring).
     OUT follows :func:`deepnav.io.atomic.atomic_output_dir` (``force``: replace a
     directory not written by deepnav)."""
+    import numpy as np
+
     from ..io.atomic import atomic_output_dir, check_output_dir
     check_output_dir(out_dir, force)
     from ..signals.acquisition import BDS_B1I, GPS_CA, AcqConfig, acquire

@@ -8,33 +8,146 @@ import json
 
 import click
 import typer
-from rich.console import Console
 from typer.core import TyperGroup
 
 __all__ = ["err_console", "out_console", "literal_console", "progress", "write_json", "OneLineErrors", "usage_error_line"]
 
 
-def literal_console(**kw) -> Console:
+def literal_console(**kw):
     """A rich Console that prints text literally: no markup (``[gnss]``, ``run[1].toml``
     stay as written) and no highlighting (no colour codes inserted into numbers/paths)."""
+    from rich.console import Console
     return Console(markup=False, highlight=False, **kw)
 
 
-err_console = literal_console(stderr=True)
-out_console = literal_console(width=max(Console().width, 110))
+class _LazyConsole:
+    """A :func:`literal_console` made on first use: importing rich (~0.1 s) is left to the
+    commands that print with it, so ``deepnav --help`` and usage errors do not pay it."""
+
+    def __init__(self, make):
+        self._make, self._console = make, None
+
+    def real(self):
+        if self._console is None:
+            self._console = self._make()
+        return self._console
+
+    def __getattr__(self, name):
+        return getattr(self.real(), name)
+
+
+def _out():
+    from rich.console import Console
+    return literal_console(width=max(Console().width, 110))
+
+
+err_console = _LazyConsole(lambda: literal_console(stderr=True))
+out_console = _LazyConsole(_out)
 
 
 def progress():
     """A rich Progress on stderr: description, bar, done/total, elapsed, remaining."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
     return Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
-                    TimeElapsedColumn(), TimeRemainingColumn(), console=err_console, transient=False)
+                    TimeElapsedColumn(), TimeRemainingColumn(), console=err_console.real(), transient=False)
 
 
 def write_json(path, obj):
     """``obj`` as indented JSON at ``path``, atomically (numpy scalars as floats)."""
     from ..io.atomic import atomic_write_text
     atomic_write_text(path, json.dumps(obj, indent=2, default=float) + "\n")
+
+
+# ----------------------------------------------------------------------------- start-up
+_PLAIN = {}          # annotation -> converter, filled by _install_light_coercion
+
+
+def _light_runtime(desc):
+    """A coercion for a parameter of a plain scalar type (``str``, ``int``, ``float``,
+    ``Path`` or ``Optional`` of one) with no range, parser, callback-type or path
+    checks, or ``None`` (typer's own path is used)."""
+    import typing
+    from pathlib import Path
+    ann = desc.validation_annotation
+    args = [a for a in typing.get_args(ann) if a is not type(None)]
+    if typing.get_origin(ann) is typing.Union and len(args) == 1:
+        ann = args[0]
+    many = typing.get_origin(ann) is list and len(typing.get_args(ann)) == 1
+    if many:
+        ann = typing.get_args(ann)[0]
+    info = desc.parameter_info
+    if ann not in (str, int, float, bool, Path) or info.parser is not None or info.min is not None \
+            or info.max is not None or desc.file_annotation is not None:
+        return None
+    if ann is Path and (info.exists or not info.file_okay or not info.dir_okay or info.writable
+                        or not info.readable or info.resolve_path or info.allow_dash or info.path_type):
+        return None
+    return _PLAIN[(ann, many)](parameter_info=info, annotation=desc.annotation)
+
+
+def _install_light_coercion() -> None:
+    """typer 0.29 coerces every non-flag value through a pydantic ``TypeAdapter``, and
+    importing pydantic costs ~0.1 s on the first parsed option: more than the rest of a
+    usage error. For the plain scalar types of deepnav's options (``--runs 20``, ``-o
+    DIR``) the value is converted here, with the same ``'abc' is not a valid integer``
+    kind of message; any other annotation, and any typer without these internals, keeps
+    typer's own coercion."""
+    try:
+        from pathlib import Path
+
+        from typer import _coercion as co
+        from typer import core as tc
+        get = tc._TyperParameter.get_runtime_param
+        base, bad = co.RuntimeParam, co.BadParameter      # typer's vendored click error
+    except (ImportError, AttributeError):
+        return
+    if getattr(get, "_deepnav_light", False):
+        return
+
+    def conv(fn, label, many):
+        class _Plain(base):
+            def _coerce_value(self, value, param, ctx):
+                try:
+                    if many:
+                        return [fn(v) for v in ((value,) if isinstance(value, str) else value)]
+                    return fn(value)
+                except (TypeError, ValueError):
+                    raise bad(f"{value!r} is not a valid {label}.", ctx=ctx, param=param) from None
+        return _Plain
+
+    def _bool(v):
+        if isinstance(v, bool):
+            return v
+        t = str(v).strip().lower()
+        if t in ("1", "true", "t", "yes", "y", "on"):
+            return True
+        if t in ("0", "false", "f", "no", "n", "off"):
+            return False
+        raise ValueError(v)
+
+    def _float(v):
+        if isinstance(v, bool):
+            raise TypeError
+        return float(v)
+
+    def _int(v):
+        if isinstance(v, bool) or (isinstance(v, float) and not v.is_integer()):
+            raise TypeError
+        return int(v)
+    for many in (False, True):
+        _PLAIN.update({(str, many): conv(str, "string", many), (int, many): conv(_int, "integer", many),
+                       (float, many): conv(_float, "float", many), (bool, many): conv(_bool, "boolean", many),
+                       (Path, many): conv(Path, "path", many)})
+
+    def get_runtime_param(self):
+        if self._runtime_param is None:
+            self._runtime_param = _light_runtime(self.type_descriptor)
+        return self._runtime_param if self._runtime_param is not None else get(self)
+    get_runtime_param._deepnav_light = True
+    tc._TyperParameter.get_runtime_param = get_runtime_param
+
+
+_install_light_coercion()
 
 
 # typer >= 0.2x vendors click (typer._click): its usage errors derive from

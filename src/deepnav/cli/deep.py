@@ -29,7 +29,7 @@ import typer
 
 __all__ = ["app", "deep_command"]
 
-app = typer.Typer(add_completion=False, help="Deep coupling: aided tracking loops closed through the filter.")
+app = typer.Typer(add_completion=False, rich_markup_mode=None, help="Deep coupling: aided tracking loops closed through the filter.")
 
 
 _AGREE_FROM_S = 4.5        # agreement window start: after pull-in, wide initial loops, C/N0 settling

@@ -9,16 +9,17 @@ import time
 from pathlib import Path
 from typing import Optional
 
-import numpy as np
 import typer
-from rich.table import Table
 
 from .common import OneLineErrors  # usage errors: one line
 from .common import check_gnss_present, print_warnings, run_warnings  # exit 2 / exit 3 of `run`
 from .common import err_console, out_console  # noqa: F401  (literal consoles; tests read them here)
 from .errors import _check_scheduler, _out_ok, cli_errors, print_error  # noqa: F401
 
-app = typer.Typer(cls=OneLineErrors, add_completion=False, no_args_is_help=True,
+# numpy, rich and every computing module are imported inside the commands: `deepnav --help` and
+# usage errors load typer/click only (tests/cli/test_startup.py)
+app = typer.Typer(cls=OneLineErrors, add_completion=False, no_args_is_help=True, rich_markup_mode=None,
+                  pretty_exceptions_enable=False,
                   help="deepnav: INS/GNSS tight and deep coupling with online instrument-error estimation.")
 
 OutOpt = typer.Option(..., "-o", "--out", help="Output directory (created, or replaced if empty or written by "
@@ -38,6 +39,8 @@ def scenarios(keys: bool = typer.Option(False, "--keys", help="List every key of
                                                                  "configs (docs/config.md).")):
     """List the built-in scenario presets (and, with --keys, every configuration key:
     section, key, type, unit, default, range, meaning; one line each)."""
+    from rich.table import Table
+
     from ..scenarios.config import load_scenario, preset_names
     t = Table(title="scenario presets")
     t.add_column("preset")
@@ -90,6 +93,7 @@ def simulate(scenario: Optional[str] = ScenarioArg, out: Path = OutOpt,
 
 
 def _sim_summary(sim):
+    import numpy as np
     tr = sim.truth
     lat, lon, h = tr.geodetic()
     sats = np.asarray(sim.obs["sat"])
@@ -127,6 +131,7 @@ def _run_outputs(d: Path, rr, figures: bool = True):
 
 
 def _run_summary(rr) -> dict:
+    import numpy as np
     res, e = rr.result, rr.errors
     acc = res.accepted
     frac = float(acc.sum() / max(np.isfinite(res.innov).sum(), 1))
@@ -188,6 +193,7 @@ def _mc(sc, runs, workers, scheduler, mode=None, label="Monte Carlo"):
 
 
 def _mc_outputs(d: Path, mc, figures=True):
+    import numpy as np
     import pyarrow as pa
 
     from ..io.results import write_parquet
@@ -245,6 +251,8 @@ def _mc_outputs(d: Path, mc, figures=True):
 
 
 def _print_windows(rows, title):
+    from rich.table import Table
+
     from ..constants import ARCMIN
     t = Table(title=title)
     t.caption = ("each cell: rms over runs and epochs / 95th percentile over runs of the largest error / "
@@ -322,6 +330,7 @@ def montecarlo(scenario: Optional[str] = ScenarioArg, out: Path = OutOpt,
 
 # ----------------------------------------------------------------------------- paper
 def _claims_json(mc, single):
+    import numpy as np
     from ..analysis.claims import CLAIMS
     rows = []
     table = {c.key: (p95, med, s3, vals) for c, p95, med, s3, vals in mc.claim_table()} if mc else {}
@@ -340,6 +349,8 @@ def _claims_json(mc, single):
 
 
 def _print_claims(rows, title):
+    import numpy as np
+    from rich.table import Table
     t = Table(title=title)
     for c in ("claim", "bound", "single run", "MC p95", "MC median", "filter 3-sigma", "result"):
         t.add_column(c, justify="right" if c not in ("claim", "result") else "left")
@@ -457,6 +468,7 @@ def observability(scenario: Optional[str] = ScenarioArg, out: Path = OutOpt, for
         _write_csv(d / "observability.csv", obs)
         _write_csv(d / "claim_support.csv", sup)
         plot_observability(d / "observability.png", rr.result)
+    from rich.table import Table
     t = Table(title="sigma / prior sigma along the trajectory")
     cols = [k for k in obs[0] if k.startswith("ratio_at") or k.startswith("t_below")]
     t.add_column("state")
@@ -488,6 +500,7 @@ def compare(scenario: str = typer.Argument(..., help="Scenario with [[events.*]]
     with atomic_output_dir(out, force=force) as d:
         _write_json(d / "events.json", res)
         _write_csv(d / "events.csv", rows)
+    from rich.table import Table
     t = Table(title=f"{sc.name}: position error in the event windows")
     for c in ("variant", "window (s)", "kind", "updates", "err at start (m)", "max in window (m)",
               "growth (m)", "max err / 3-sigma", "30 s after (m)"):

@@ -27,7 +27,7 @@ import typer
 
 __all__ = ["app", "process_command"]
 
-app = typer.Typer(add_completion=False, help="Real-data INS/GNSS processing (tight, or loose from raw GNSS or a .pos).")
+app = typer.Typer(add_completion=False, rich_markup_mode=None, help="Real-data INS/GNSS processing (tight, or loose from raw GNSS or a .pos).")
 
 
 def _one_line(exc) -> str:

@@ -39,14 +39,13 @@ import os
 import time
 from pathlib import Path
 
-import numpy as np
 import typer
 
 from .common import OneLineErrors
 
 __all__ = ["app", "spp_command", "run_spp"]
 
-app = typer.Typer(cls=OneLineErrors, add_completion=False, help="Single-point positioning (WLS + RAIM) from RINEX files.")
+app = typer.Typer(cls=OneLineErrors, add_completion=False, rich_markup_mode=None, help="Single-point positioning (WLS + RAIM) from RINEX files.")
 
 
 def _is_ubx(path: Path) -> bool:
@@ -113,6 +112,8 @@ def run_spp(obs_path: Path, nav_path: Path | None, out_dir: Path, el_mask_deg: f
     ionosphere-free code over that many epochs (:mod:`deepnav.gnss.smoothing`). Raises FormatError / InputError / OSError / ValueError on bad input (nothing
     written). OUTDIR follows :func:`deepnav.io.atomic.atomic_output_dir` (replaced only
     if empty or written by deepnav, unless ``force``)."""
+    import numpy as np
+
     from ..constants import DEG
     from ..earth import dcm_en_enu, ecef_to_geodetic
     from ..gnss.spp import SppConfig, solve_spp_obs
@@ -241,6 +242,7 @@ def run_spp(obs_path: Path, nav_path: Path | None, out_dir: Path, el_mask_deg: f
 def _vs_pvt(sol, pvt: dict) -> dict:
     """Solution minus the receiver's NAV-PVT fix at the same time tags (local ENU of
     the PVT position): 3-D, horizontal and vertical rms over epochs with both."""
+    import numpy as np
     from ..earth import dcm_en_enu, ecef_to_geodetic
     from ..constants import SECONDS_PER_WEEK
     t_p = (np.asarray(pvt["week"]) - sol.week[0]) * float(SECONDS_PER_WEEK) + np.asarray(pvt["sow"], float)

@@ -1,0 +1,91 @@
+"""Start-up: ``deepnav --help`` and usage errors load the command line only.
+
+Each case runs in a fresh interpreter (a subprocess, as a user runs it) and lists the
+heavy packages present in ``sys.modules`` afterwards: none of numba, matplotlib, pandas,
+scipy, dask, pyarrow, numpy, rich or pydantic (typer 0.29 would import pydantic for the
+first parsed option; :func:`deepnav.cli.common._install_light_coercion` avoids it). The
+time is measured by ``benchmarks/bench_startup.py``, not here."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+from typing import List, Optional
+
+import pytest
+
+SRC = Path(__file__).resolve().parents[2] / "src"
+HEAVY = ("numba", "matplotlib", "pandas", "scipy", "dask", "pyarrow", "numpy", "rich", "pydantic")
+
+_PROBE = r"""
+import json, sys
+from deepnav.cli.main import app
+try:
+    app(sys.argv[1:], prog_name="deepnav")
+except SystemExit as e:
+    code = e.code
+heavy = sorted({m.split(".")[0] for m in sys.modules} & set(HEAVY))
+print(json.dumps({"code": code, "heavy": heavy}))
+"""
+
+
+def _probe(*args):
+    env = dict(os.environ, PYTHONPATH=str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    code = f"HEAVY = {HEAVY!r}\n" + _PROBE
+    r = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, env=env,
+                       timeout=60)
+    return json.loads(r.stdout.strip().splitlines()[-1]), r
+
+
+@pytest.mark.parametrize("args,code", [
+    (["--help"], 0),
+    (["spp", "--help"], 0),
+    (["process", "--help"], 0),
+    (["spp", "--bogus"], 2),                                   # unknown option
+    (["montecarlo", "--runs", "abc", "-o", "OUT"], 2),         # a value of the wrong type
+    (["spp", "obs.o", "-o", "OUT", "--el-mask", "x"], 2),
+    (["design", "-o", "OUT", "--pulses", "x"], 2),
+    (["nosuchcommand"], 2),
+])
+def test_help_and_usage_errors_import_no_heavy_module(args, code):
+    out, r = _probe(*args)
+    assert out["code"] == code, r.stderr
+    assert out["heavy"] == [], f"deepnav {' '.join(args)} imported {out['heavy']}"
+    if code == 2:
+        assert r.stderr.startswith("error: deepnav"), r.stderr
+
+
+def test_the_probe_sees_a_command_that_does_import():
+    """The probe can fail: a command that runs (here a usage error found only by the
+    command body, after its imports) does show numpy."""
+    out, r = _probe("spp", "missing.o", "-o", "OUT", "--systems", "Q")
+    assert out["code"] == 2, r.stderr
+    assert "numpy" in out["heavy"]
+
+
+def test_light_coercion_converts_like_typer():
+    """The fast conversion gives the annotated types (float option from '12', int, Path,
+    an Optional left None, a list of str) and typer's message for a bad value."""
+    import typer
+    from typer.testing import CliRunner
+
+    from deepnav.cli.common import OneLineErrors
+    app = typer.Typer(cls=OneLineErrors)
+    seen = {}
+
+    @app.command()
+    def c(p: Path = typer.Argument(...), x: float = typer.Option(1.0), n: int = typer.Option(2),
+          s: Optional[str] = typer.Option(None), t: List[str] = typer.Option([]), f: bool = typer.Option(False)):
+        seen.update(p=p, x=x, n=n, s=s, t=t, f=f)
+
+    @app.command()
+    def d():
+        pass
+    r = CliRunner().invoke(app, ["c", "a/b", "--x", "12", "--n", "3", "--t", "u", "--t", "v", "--f"])
+    assert r.exit_code == 0, r.output
+    assert seen == {"p": Path("a/b"), "x": 12.0, "n": 3, "s": None, "t": ["u", "v"], "f": True}
+    assert type(seen["x"]) is float and type(seen["n"]) is int
+    r = CliRunner().invoke(app, ["c", "a", "--n", "1.5"])
+    assert r.exit_code == 2 and "'1.5' is not a valid integer" in r.output
