@@ -75,8 +75,9 @@ def write_rinex2_obs(path: Path, week0: int, sow, sats, pr, dop, snr, approx) ->
         lines.append(head + sl[:36])
         for k in range(36, len(sl), 36):
             lines.append(" " * 32 + sl[k:k + 36])
-        for j in m:
-            lines.append(f"{pr[e, j]:14.3f}  {dop[e, j]:14.3f}  {snr[e, j]:14.3f}  ")
+        for j in m:      # a missing value is a blank field (RINEX), not 'nan'
+            lines.append("".join(f"{v:14.3f}  " if np.isfinite(v) else " " * 16
+                                 for v in (pr[e, j], dop[e, j], snr[e, j])))
         n += 1
     path.write_text("\n".join(lines) + "\n")
     return n

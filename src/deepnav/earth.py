@@ -26,7 +26,6 @@ At the ellipsoid surface this reproduces Somigliana's normal gravity (equator
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from .constants import (GAMMA_EQ, J2, J4, J6, OMEGA_E, SOMIGLIANA_K, WGS84_A, WGS84_B,
                         WGS84_E2, WGS84_GM, WGS84_F)
@@ -149,28 +148,6 @@ def gravitation(r):
     return g
 
 
-@njit(cache=True, fastmath=False)
-def gravitation_nb(x, y, z):
-    """Scalar numba version of :func:`gravitation` (same equation), for kernels."""
-    rn = np.sqrt(x * x + y * y + z * z)
-    u = z / rn
-    u2 = u * u
-    P2 = 1.5 * u2 - 0.5
-    dP2 = 3.0 * u
-    P4 = (35.0 * u2 * u2 - 30.0 * u2 + 3.0) / 8.0
-    dP4 = (140.0 * u2 * u - 60.0 * u) / 8.0
-    P6 = (231.0 * u2 ** 3 - 315.0 * u2 * u2 + 105.0 * u2 - 5.0) / 16.0
-    dP6 = (1386.0 * u2 * u2 * u - 1260.0 * u2 * u + 210.0 * u) / 16.0
-    ar = WGS84_A / rn
-    base = WGS84_GM / (rn * rn)
-    k2 = base * J2 * ar * ar
-    k4 = base * J4 * ar ** 4
-    k6 = base * J6 * ar ** 6
-    radial = -base + k2 * (3.0 * P2 + u * dP2) + k4 * (5.0 * P4 + u * dP4) + k6 * (7.0 * P6 + u * dP6)
-    axial = -(k2 * dP2 + k4 * dP4 + k6 * dP6)
-    return radial * x / rn, radial * y / rn, radial * z / rn + axial
-
-
 def gravity_ecef(r_e):
     """Gravity (gravitation + centrifugal) in ECEF: ``g_e = G(r_e) - w_ie x (w_ie x r_e)``.
 
@@ -181,3 +158,12 @@ def gravity_ecef(r_e):
     g[..., 0] += OMEGA_E ** 2 * r_e[..., 0]
     g[..., 1] += OMEGA_E ** 2 * r_e[..., 1]
     return g
+
+
+def __getattr__(name):
+    # the numba kernel lives in deepnav._earth_nb: importing numba (~0.2 s) is left to the
+    # kernels that call it, so `deepnav spp` and the readers do not pay it
+    if name == "gravitation_nb":
+        from ._earth_nb import gravitation_nb
+        return gravitation_nb
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -209,11 +209,15 @@ def test_cli_spp_writes_outputs(tmp_path):
                                  "-o", str(out)])
     assert r.exit_code == 0, r.output
     assert "3-D rms" in r.output
-    assert sorted(p.name for p in out.iterdir() if p.name != ".deepnav-output") == ["dop.png", "residuals.csv", "skyplot.png",
+    assert sorted(p.name for p in out.iterdir() if p.name != ".deepnav-output") == ["dop.svg", "residuals.csv", "skyplot.svg",
                                                      "spp.parquet", "spp.pos"]
     t = pq.read_table(out / "spp.parquet")
     assert t.num_rows == 120 and "pdop" in t.column_names
-    assert (out / "skyplot.png").read_bytes()[:4] == b"\x89PNG"
+    import xml.etree.ElementTree as ET
+    for name, kind in (("skyplot.svg", "path"), ("dop.svg", "path")):      # well-formed SVG with tracks
+        root = ET.parse(out / name).getroot()
+        assert root.tag.endswith("svg")
+        assert len([e for e in root.iter() if e.tag.endswith(kind) and e.get("d")]) >= 5
     assert [p.name for p in tmp_path.iterdir()] == ["out"]      # no temporaries left
     # the .pos file holds the same solutions (RTKLIB format, read back by our reader)
     from deepnav.io.reference import read_rtklib_pos

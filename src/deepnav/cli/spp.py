@@ -23,7 +23,8 @@ Writes into OUTDIR (created if needed):
   ENU sigmas from the WLS covariance, demo5 velocity columns when Doppler exists);
 * ``residuals.csv`` -- per satellite: epochs used, mean, std, rms and max |.| of the
   post-fit pseudorange residual (m), times excluded by RAIM;
-* ``skyplot.png``, ``dop.png`` (unless ``--no-plots``).
+* ``skyplot.svg``, ``dop.svg`` (unless ``--no-plots``; SVG written directly, no
+  matplotlib: :mod:`deepnav.plots.svg`).
 
 Everything is written into a temporary directory beside OUTDIR and moved into place
 at the end, so a failure leaves nothing behind; an existing OUTDIR is replaced only if
@@ -227,14 +228,14 @@ def run_spp(obs_path: Path, nav_path: Path | None, out_dir: Path, el_mask_deg: f
                 w.writerow([s, r.size] + [f"{v:.4f}" for v in stats] + [nex])
         t_rel = sol.sow - sol.sow[0]
         if plots:
-            from ..plots.gnss import dop_plot, skyplot
-            skyplot(tmp / "skyplot.png", sol.az, sol.el, sol.sats,
-                    title=f"Sky plot {obs.marker or os.path.basename(str(obs_path))}",
-                    el_mask_rad=cfg.el_mask)
-            dop_plot(tmp / "dop.png", t_rel, {"GDOP": sol.gdop, "PDOP": sol.pdop,
-                                              "HDOP": sol.hdop, "VDOP": sol.vdop,
-                                              "TDOP": sol.tdop}, n_sats=sol.n_used,
-                     t_label=f"time since first epoch [s] (GPS week {sol.week[0]})")
+            from ..plots.svg import dop_svg, skyplot_svg     # SVG without matplotlib: ~20 ms
+            skyplot_svg(tmp / "skyplot.svg", sol.az, sol.el, sol.sats,
+                        title=f"Sky plot {obs.marker or os.path.basename(str(obs_path))}",
+                        el_mask_rad=cfg.el_mask)
+            dop_svg(tmp / "dop.svg", t_rel, {"GDOP": sol.gdop, "PDOP": sol.pdop,
+                                             "HDOP": sol.hdop, "VDOP": sol.vdop,
+                                             "TDOP": sol.tdop}, n_sats=sol.n_used,
+                    t_label=f"time since first epoch [s] (GPS week {sol.week[0]})")
     summary["seconds"] = time.perf_counter() - t_start
     return summary
 
@@ -284,14 +285,14 @@ def spp_command(
     systems: str = typer.Option("GEC", "--systems", help="constellations: letters of G, E, C"),
     freq: str = typer.Option("auto", "--freq", help="auto: ionosphere-free where two "
                                                     "frequencies exist; single: one frequency"),
-    plots: bool = typer.Option(True, "--plots/--no-plots", help="write skyplot.png and dop.png"),
+    plots: bool = typer.Option(True, "--plots/--no-plots", help="write skyplot.svg and dop.svg"),
     force: bool = typer.Option(False, "--force", help="replace OUT even if it holds files not written by deepnav"),
     dcb: Path = typer.Option(None, "--dcb", help="CODE P1-C1 DCB file (P1C1yymm.DCB): GPS C1 "
                                                  "made P1-equivalent, C1 + c DCB"),
     smooth: int = typer.Option(0, "--smooth", help="carrier-smooth the ionosphere-free code "
                                                    "over N epochs (Hatch filter; 0 = off)"),
 ) -> None:
-    """Single-point positioning: spp.parquet, spp.pos, residuals.csv, skyplot.png, dop.png in OUT."""
+    """Single-point positioning: spp.parquet, spp.pos, residuals.csv, skyplot.svg, dop.svg in OUT."""
     from ..gnss.errors import FormatError
     from ..io.errors import InputError
     import warnings
@@ -340,7 +341,7 @@ def spp_command(
                      f"horizontal {p['rms_h_m']:.3f} m, vertical {p['rms_v_m']:.3f} m; mean "
                      f"E/N/U {e:+.2f} {n:+.2f} {u:+.2f} m, scatter about it horizontal "
                      f"{p['std_h_m']:.2f} m, vertical {p['std_v_m']:.2f} m")
-    names = "spp.parquet, spp.pos, residuals.csv" + (", skyplot.png, dop.png" if plots else "")
+    names = "spp.parquet, spp.pos, residuals.csv" + (", skyplot.svg, dop.svg" if plots else "")
     lines.append(f"wrote {out}/{names} ({s['seconds']:.2f} s)")
     typer.echo("\n".join(lines))
     from .common import print_warnings

@@ -79,10 +79,13 @@ the air would need ray tracing; the visibility mask removes them in practice).
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
-from scipy.special import erfc
 
 from ..constants import C_LIGHT, F_L1
+
+_erfc = np.vectorize(math.erfc, otypes=[float])   # scipy.special costs ~0.2 s to import
 
 __all__ = [
     "bds_klobuchar_delay_s", "iono_obliquity", "klobuchar_delay_s", "klobuchar_delay_m", "iono_fraction_above", "iono_delay_m",
@@ -172,7 +175,7 @@ def iono_fraction_above(h):
     ``1 - erfc(exp(-z/2)/sqrt 2)``, ``z = (h - 350 km)/70 km``; 0 above 1000 km."""
     h = np.asarray(h, dtype=float)
     z = (h - IONO_SHELL_M) / IONO_SCALE_M
-    below = erfc(np.exp(-0.5 * np.minimum(z, 50.0)) / np.sqrt(2.0))
+    below = _erfc(np.exp(-0.5 * np.minimum(z, 50.0)) / np.sqrt(2.0))
     return np.where(h >= IONO_ZERO_M, 0.0, 1.0 - below)
 
 

@@ -16,7 +16,7 @@ except that every epoch starts from ``x0`` instead of the previous epoch's solut
 from __future__ import annotations
 
 import numpy as np
-from scipy.stats import chi2
+from .chi2 import chi2_ppf
 
 from ..constants import C_LIGHT, DEG, F_B1I, F_L1, OMEGA_E
 from ..earth import dcm_en_enu, ecef_to_geodetic
@@ -231,7 +231,7 @@ def solve_batch(b: Batch, cfg, E: int, S: int, avail, x0, warm: bool = True):
     present = np.zeros((E, b.K), bool)
     sse = np.full(E, np.nan)
     thr = np.full(E, np.nan)
-    chi = chi2.ppf(1.0 - cfg.p_fa, np.arange(1, S + 2))
+    chi = chi2_ppf(1.0 - cfg.p_fa, np.arange(1, S + 2))
     todo = e_all[live]
     av = avail.copy()
     if warm and todo.size > 1:
