@@ -267,7 +267,7 @@ def test_process_gnss_dcb_key_applies_the_table(tmp_path):
     d = data_path("station-0759-2005-04-02")
     tab = _write(tmp_path, "G19                          -2.216     0.013\n")
     base = GnssSource(format="rinex", obs=str(d / "07590920.05o"), nav=str(d / "07590920.05n"),
-                      freq="auto", systems="G")
+                      freq="dual", systems="G")     # both reads ionosphere-free (auto: single without the table)
     _, _, sats, c0, _, _, _ = read_signal_obs(base)
     _, _, sats1, c1, _, _, info = read_signal_obs(dataclasses.replace(base, dcb=str(tab)))
     assert sats1 == sats and info["dcb"]["applied"] == ["G19"] and info["dcb"]["file"] == tab.name

@@ -226,7 +226,9 @@ def test_cli_spp_writes_outputs(tmp_path):
     np.testing.assert_allclose(ref.r_e, xyz, atol=2e-3)
     np.testing.assert_array_equal(ref.extra["Q"], 5)
     np.testing.assert_array_equal(ref.extra["ns"], t.column("n_used").to_numpy())
-    assert "ionosphere G: ionosphere-free where two frequencies" in r.output
+    # the default frequency policy on this C1/P2 station: single frequency, and it says why
+    assert "frequency: single (auto: two frequencies observed, but without a DCB table" in r.output
+    assert "ionosphere G: GPS Klobuchar" in r.output
 
 
 def test_cli_spp_bad_input_exit_2_nothing_written(tmp_path):

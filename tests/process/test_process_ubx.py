@@ -203,12 +203,16 @@ def test_ubx_config_keys(tmp_path):
     p.write_text(base)
     with pytest.raises(InputError, match="gnss.path"):
         load_process_config(p)
-    p.write_text(base + 'path = "x.ubx"\nfreq = "dual"\n')
+    p.write_text(base + 'path = "x.ubx"\nfreq = "triple"\n')
     with pytest.raises(InputError, match="gnss.freq"):
         load_process_config(p)
     p.write_text(base + 'path = "x.ubx"\nsystems = "GC"\nfreq = "auto"\ncn0_sigma = "0.2 m"\n')
     g = load_process_config(p).gnss
     assert (g.systems, g.freq, g.cn0_sigma, g.use_rcv_std) == ("GC", "auto", 0.2, True)
+    p.write_text(base + 'path = "x.ubx"\nfreq = "dual"\n')
+    assert load_process_config(p).gnss.freq == "dual"
+    p.write_text(base + 'path = "x.ubx"\n')
+    assert load_process_config(p).gnss.freq == "auto"          # the default: the policy of `deepnav spp`
 
 
 def _rtklib_rinex(ubx, d, ver):

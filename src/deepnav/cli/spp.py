@@ -2,9 +2,11 @@
 file (plain or compressed: .gz, .Z, Hatanaka .crx/.YYd) or a u-blox ``.ubx`` log.
 
 GPS, Galileo and BeiDou (``--systems``, default ``GEC``) with one receiver clock per
-system; ``--freq auto`` (default) forms the ionosphere-free code where a system's two
-frequencies are observed and falls back to the broadcast ionosphere model per
-satellite, ``--freq single`` uses one frequency everywhere. A ``.ubx`` log supplies
+system; ``--freq auto`` (default) chooses by :mod:`deepnav.gnss.freq_policy` (single
+frequency with the broadcast ionosphere unless a DCB table, carrier smoothing or a missing
+ionosphere model make the ionosphere-free combination better; the choice and why are on
+the summary), ``--freq single`` uses one frequency everywhere, ``--freq dual`` the
+ionosphere-free code where a system's two frequencies are observed. A ``.ubx`` log supplies
 its own ephemerides when NAV is omitted, and the summary compares the solution with
 the receiver's NAV-PVT fix.
 
@@ -123,15 +125,16 @@ def run_spp(obs_path: Path, nav_path: Path | None, out_dir: Path, el_mask_deg: f
     from ..io.atomic import atomic_output_dir, check_output_dir
     t_start = time.perf_counter()
     check_output_dir(out_dir, force)
-    if freq not in ("auto", "single"):
-        raise ValueError(f"--freq must be 'auto' or 'single', got {freq!r}")
+    from ..gnss.freq_policy import FREQ_CHOICES, resolve_freq
+    if freq not in FREQ_CHOICES:
+        raise ValueError(f"--freq must be 'auto', 'single' or 'dual', got {freq!r}")
     bad = set(systems) - set("GEC")
     if not systems or bad:
         raise ValueError(f"--systems: letters of G, E, C expected, got {systems!r}")
     if not 0 <= int(smooth_epochs) <= 10000:
         raise ValueError(f"--smooth: expected 0 (off) to 10000 epochs, got {smooth_epochs}")
-    if smooth_epochs and freq != "auto":
-        raise ValueError("--smooth smooths the ionosphere-free code: it needs --freq auto")
+    if smooth_epochs and freq == "single":
+        raise ValueError("--smooth smooths the ionosphere-free code: it needs --freq auto or dual")
     dcb = None
     if dcb_path is not None:
         from ..gnss.dcb import read_code_dcb
@@ -141,8 +144,9 @@ def run_spp(obs_path: Path, nav_path: Path | None, out_dir: Path, el_mask_deg: f
         raise ValueError(f"{os.path.basename(str(obs_path))}: no observation epochs")
     from ..gnss.nav_plausibility import check_coverage
     check_coverage(nav, obs.week, obs.sow, nav_path or obs_path, obs_path)
+    fc = resolve_freq(freq, obs, nav, systems, dcb=dcb is not None, smoothing=bool(smooth_epochs), std=std)
     cfg = SppConfig(el_mask=el_mask_deg * DEG, raim=raim, p_fa=p_fa, systems=systems,
-                    iono_free=(freq == "auto"), smooth_epochs=int(smooth_epochs))
+                    iono_free=fc.dual, smooth_epochs=int(smooth_epochs))
     sol = solve_spp_obs(obs, nav, cfg, std=std, dcb=dcb)
     if not sol.valid.any():
         raise ValueError(f"{os.path.basename(str(obs_path))}: no epoch solved (0 of {obs.n_epochs}: "
@@ -183,6 +187,7 @@ def run_spp(obs_path: Path, nav_path: Path | None, out_dir: Path, el_mask_deg: f
     # a solved epoch with NaN/inf coordinates: written, but exit 3 with a loud WARNING
     summary["warnings"] = [f"{os.path.basename(str(obs_path))}: solved epochs (spp.parquet): {bad} "
                            f"(GPS seconds of week)"] if bad else []
+    summary["freq"] = {"used": fc.name, "requested": freq, "reason": fc.reason}
     summary["iono"] = sol.meta.get("iono", {})
     summary["signals"] = sol.meta.get("signals", {})
     if dcb is not None:
@@ -283,8 +288,10 @@ def spp_command(
     raim: bool = typer.Option(True, "--raim/--no-raim", help="RAIM fault detection and exclusion"),
     p_fa: float = typer.Option(1e-3, "--pfa", help="RAIM false-alarm probability"),
     systems: str = typer.Option("GEC", "--systems", help="constellations: letters of G, E, C"),
-    freq: str = typer.Option("auto", "--freq", help="auto: ionosphere-free where two "
-                                                    "frequencies exist; single: one frequency"),
+    freq: str = typer.Option("auto", "--freq", help="auto: single frequency + broadcast ionosphere unless "
+                                                    "a DCB table, --smooth or no ionosphere model make the "
+                                                    "ionosphere-free code better (stated); single; dual: "
+                                                    "ionosphere-free where two frequencies exist"),
     plots: bool = typer.Option(True, "--plots/--no-plots", help="write skyplot.svg and dop.svg"),
     force: bool = typer.Option(False, "--force", help="replace OUT even if it holds files not written by deepnav"),
     dcb: Path = typer.Option(None, "--dcb", help="CODE P1-C1 DCB file (P1C1yymm.DCB): GPS C1 "
@@ -316,7 +323,8 @@ def spp_command(
     rc = s["raim_counts"]
     lines = [f"SPP {obs.name}: {s['solutions']}/{s['epochs']} epochs solved, mean PDOP {s['mean_pdop']:.2f}",
              f"RAIM: {rc['ok']} ok, {rc['excluded']} with exclusion, {rc['fail']} failed, "
-             f"{rc['untested']} untested, {rc['none']} without solution"]
+             f"{rc['untested']} untested, {rc['none']} without solution",
+             f"frequency: {s['freq']['used']} ({s['freq']['requested']}: {s['freq']['reason']})"]
     for k, v in s["iono"].items():
         n = s["signals"].get(k, {})
         lines.append(f"ionosphere {k}: {v} ({n.get('dual', 0)} dual-, {n.get('single', 0)} "

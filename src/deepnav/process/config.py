@@ -95,8 +95,9 @@ class GnssSource:
     ``format = 'ubx'``: a u-blox log (``path``; broadcast ephemerides decoded from the log,
     ``nav`` an optional extra RINEX navigation file merged with them). With it, and with
     RINEX 3 observations, every system of ``systems`` (letters of 'GEC') is used, one
-    signal per system (``freq = 'single'``) or the ionosphere-free pair where observed
-    (``freq = 'auto'``), the signal choice and group delays of the SPP
+    signal per system (``freq = 'single'``), the ionosphere-free pair where observed
+    (``'dual'``) or, by default, ``'auto'``: the choice of :mod:`deepnav.gnss.freq_policy`
+    (the same as ``deepnav spp``), the signal choice and group delays of the SPP
     (:mod:`deepnav.gnss.spp_signals`, :mod:`deepnav.process.gnss_input`); weights add
     ``cn0_sigma^2 10^((cn0_ref - C/N0)/10)`` (m^2, C/N0 in dB-Hz) and, with
     ``use_rcv_std``, the receiver-reported code / Doppler sigmas; ``iono_sigma`` (m,
@@ -127,7 +128,7 @@ class GnssSource:
     use_vel: bool = True
     vel_lag: float = 0.0
     systems: str = "GEC"
-    freq: str = "single"
+    freq: str = "auto"
     cn0_sigma: float = 0.3
     cn0_ref: float = 45.0
     use_rcv_std: bool = True
@@ -250,7 +251,7 @@ _SPEC = {
 }
 _CHOICES = {("imu", "format"): ("psins_mat", "psins_imu", "csv"), ("imu", "on_bad"): ("error", "bridge"),
             ("gnss", "format"): ("psins_mat", "rinex", "pos", "ubx"),
-            ("gnss", "freq"): ("single", "auto"), ("init", "mode"): ("auto", "static", "moving"),
+            ("gnss", "freq"): ("auto", "single", "dual"), ("init", "mode"): ("auto", "static", "moving"),
             ("init", "heading"): ("gnss", "gyrocompass", "search"), ("filter", "coupling"): ("tight", "loose"),
             ("filter", "layout"): ("bias17", "paper38", "nav9")}
 

@@ -6,8 +6,10 @@ observations, the log's own decoded ephemerides, NAV-PVT, receiver sigmas) or a 
 log's ephemerides (records appended, header ionosphere / time corrections of the log kept
 and the file's added where the log has none). The code measurement of every cell
 (epoch, satellite) is chosen by :func:`deepnav.gnss.spp_signals.select_code_obs`, the
-SPP's own signal table (one signal per system in preference order, ``freq = 'auto'``: the
-ionosphere-free pair where both are observed), for the systems of ``[gnss] systems``.
+SPP's own signal table (one signal per system in preference order, ``freq = 'dual'``: the
+ionosphere-free pair where both are observed; ``'auto'``, the default, chooses as ``deepnav
+spp`` does, :func:`deepnav.gnss.freq_policy.resolve_freq`, and ``info['freq']`` / ``info
+['freq_reason']`` say what and why), for the systems of ``[gnss] systems``.
 Pseudorange rate ``-lambda D`` with the wavelength of each signal (IF-combined with the
 code pair).
 
@@ -123,7 +125,9 @@ def read_signal_obs(src: GnssSource):
     from ..gnss.nav_plausibility import check_coverage
     # a navigation file of another day: the same error line as `deepnav spp`
     check_coverage(nav, obs.week, obs.sow, src.nav or src.path, src.obs or src.path)
-    dual = src.freq == "auto"
+    from ..gnss.freq_policy import resolve_freq
+    fc = resolve_freq(src.freq, obs, nav, src.systems, dcb=bool(src.dcb), std=std if src.use_rcv_std else None)
+    dual = fc.dual
     sats, code = select_code_obs(obs, src.systems, dual=dual, doppler_if=True,
                                  std=std if src.use_rcv_std else None)
     have = np.isfinite(code.pr).any(0)
@@ -141,7 +145,8 @@ def read_signal_obs(src: GnssSource):
     code = take_code(code, cols=cols)
     week0 = int(obs.week[0])
     sow = (obs.week - week0) * float(SECONDS_PER_WEEK) + obs.sow
-    info = {"format": what, "systems_requested": src.systems, "freq": src.freq,
+    info = {"format": what, "systems_requested": src.systems, "freq": fc.name,
+            "freq_reason": f"{src.freq}: {fc.reason}",
             "systems_observed": "".join(s for s in "GEC" if any(x[0] == s for x in sats)),
             "ephemerides": {s: int(np.sum(nav.system == s)) for s in "GEC"},
             "signals": code.counts(sats), "observed_without_ephemeris": no_eph}
@@ -162,10 +167,15 @@ class SignalPrep:
     rx_clock_s: np.ndarray | None = None
 
 
-def _spp_config(g: GnssSource, sys_present: str):
+def _dual(gnss) -> bool:
+    """The frequency treatment :func:`read_signal_obs` chose (``input_info['freq']``)."""
+    return (getattr(gnss, "input_info", None) or {}).get("freq") == "dual"
+
+
+def _spp_config(g: GnssSource, sys_present: str, dual: bool = False):
     from ..gnss.spp import SppConfig
     return SppConfig(el_mask=g.el_mask, iono=g.iono, tropo=g.tropo, prr_sigma_m_s=g.prr_sigma,
-                     systems=sys_present, iono_free=g.freq == "auto", doppler_if=True,
+                     systems=sys_present, iono_free=dual, doppler_if=True,
                      iono_sigma_zenith_m=g.iono_sigma, sigma_cn0_m=g.cn0_sigma, cn0_ref_dbhz=g.cn0_ref,
                      use_rcv_std=g.use_rcv_std)
 
@@ -177,7 +187,7 @@ def signal_spp(cfg, gnss, ge, dt_all):
     with ``prep = (pr_e, prr_e, tag_e, SignalPrep)`` (run.py's tuple)."""
     from ..gnss.spp import solve_spp
     systems = "".join(s for s in "GEC" if any(x[0] == s for x in gnss.sats))
-    scfg = _spp_config(cfg.gnss, systems)
+    scfg = _spp_config(cfg.gnss, systems, _dual(gnss))
     code = take_code(gnss.code, rows=ge)
     sow_e = gnss.sow[ge]
     pr_e = gnss.pr[ge] - np.where(np.isfinite(gnss.prr[ge]), gnss.prr[ge], 0.0) * dt_all[ge, None]
@@ -267,7 +277,7 @@ def signal_epochs(cfg, gnss, prep, use, k, t0, T, r_apx, info, t_epoch=None):
     ep = dataclasses.replace(ep, pr=np.where(ok, pr_c, 0.0), ok=ok)
     prs = np.sqrt(var)
     prrs = np.where(no_rate, 0.0, np.sqrt(rvar))
-    ion = {s: ("ionosphere-free where two frequencies, else " if g.freq == "auto" else "") + imod[s][1]
+    ion = {s: ("ionosphere-free where two frequencies, else " if _dual(gnss) else "") + imod[s][1]
            for s in imod}
     info.setdefault("gnss_input", dict(gnss.input_info or {}))["iono"] = ion
     info["gnss_input"]["group_delay_unknown_cells"] = int(unknown.sum())

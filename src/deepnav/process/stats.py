@@ -279,7 +279,7 @@ def summary_text(res: ProcessResult) -> str:
         L.append(summary_line(s["init"]["time_offset"]))
     gi = s["init"].get("gnss_input")
     if gi:                              # real receiver: systems, signals, ionosphere per system
-        L.append(f"  GNSS {gi.get('format')}: systems {gi.get('systems_observed')} ({gi.get('freq')} frequency); "
+        L.append(f"  GNSS {gi.get('format')}: systems {gi.get('systems_observed')} ({gi.get('freq')} frequency{', ' + gi['freq_reason'] if gi.get('freq_reason') else ''}); "
                  + "; ".join(f"{k}: {v}" for k, v in gi.get("iono", {}).items()))
     for k, lab in zip(("pr", "prr"), s.get("innovation_kinds", ("pr", "prr"))):
         d = s[f"innov_{k}"]
