@@ -8,6 +8,7 @@ $(BIN)/deepnav: pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
 	$(BIN)/pip install -q -e ".[test]"
+	$(BIN)/deepnav warmup    # numba kernels of `process` compiled into the cache now, not at the first run (~40-60 s)
 	touch $(BIN)/deepnav
 
 run: $(BIN)/deepnav

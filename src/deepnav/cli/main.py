@@ -522,6 +522,9 @@ def _register_subapps():
     from . import process as process_cli
     app.command("process", help="Process a real IMU log and raw GNSS observations (tight or loose).")(
         process_cli.process_cli)
+    from . import warmup as warmup_cli
+    app.command("warmup", help="Compile the numba kernels of `deepnav process` into numba's disk cache "
+                "(run by `make` after installing; ~40 s once).")(cli_errors(warmup_cli.warmup_cli))
     from . import design as design_cli
     app.command("design", help="Design the calibration manoeuvre (covariance-only search of a trajectory class).")(
         cli_errors(design_cli.design_cli))
