@@ -279,7 +279,7 @@ max_pos_sigma: pos input: fixes with a larger scaled 3-D sigma are skipped.
 use_vel: pos input: use the velocities too.
 vel_lag: pos input: the file's velocities describe the instant vel_lag before their tag.
 systems: constellations used (letters of GEC; ubx and RINEX 3).
-freq: one signal per system (single) or the ionosphere-free pair where observed (auto).
+freq: auto (default: the policy of deepnav spp, deepnav.gnss.freq_policy: single frequency unless a DCB table or a missing ionosphere model make the ionosphere-free pair better; the choice is on the summary), single, or dual (the ionosphere-free pair where observed).
 cn0_sigma: weight term cn0_sigma^2 10^((cn0_ref - C/N0)/10) (m^2).
 cn0_ref: reference C/N0 of the weight term (dB-Hz).
 use_rcv_std: add the receiver-reported code / Doppler sigmas.

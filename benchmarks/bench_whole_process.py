@@ -1,0 +1,149 @@
+"""Benchmark: deepnav as a user runs it -- whole processes, start-up included.
+
+Run: .venv/bin/python benchmarks/bench_whole_process.py [--rounds 7] [--cold]
+
+1. ``deepnav spp`` on the 24-h, 30-s station day of ``bench_spp.py`` (simulated there:
+   2880 epochs, GPS, RINEX 2.11; there is no such file in the shared data) with its
+   default options and figures, and with ``--no-plots``, against RTKLIB 2.4.3's
+   ``postpos`` (``pyrtklib``, single point, GPS, broadcast ionosphere, Saastamoinen,
+   10 deg) run the same way: a fresh ``python`` that imports pyrtklib, reads both files
+   and writes the .pos. Each command a subprocess, interleaved over ``--rounds``
+   rounds (load from other jobs hits every command alike); reported: the median and the
+   best of each, and the ratio of the medians RTKLIB / deepnav (target >= 1).
+2. Start-up: ``deepnav --help`` and a usage error (``deepnav spp --bogus``), same rounds
+   (target <= 0.15 s).
+3. ``--cold``: ``deepnav process examples/process_drive_0708.toml`` with numba's cache
+   removed (every ``*.nbi``/``*.nbc`` under ``src/``), then ``deepnav warmup`` (what
+   ``make`` runs after installing) and the first ``process`` after it, then warm runs.
+   Needs the shared drive-0708 data; removes and rebuilds this tree's numba cache.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+sys.path.insert(0, str(HERE))
+
+RTK = r"""
+import math, sys
+import pyrtklib as p
+obs, nav, out = sys.argv[1:4]
+popt = p.prcopt_default
+popt.mode = p.PMODE_SINGLE
+popt.navsys = p.SYS_GPS
+popt.ionoopt = p.IONOOPT_BRDC
+popt.tropopt = 1
+popt.elmin = 10.0 * math.pi / 180.0
+sopt = p.solopt_default
+sopt.posf = 0
+ret = p.postpos(p.gtime_t(), p.gtime_t(), 0.0, 0.0, popt, sopt, p.filopt_t(), [obs, nav], 2,
+                p.Arr1Dchar(out), "", "")
+sys.exit(ret)
+"""
+
+
+def _deepnav() -> list[str]:
+    exe = Path(sys.executable).with_name("deepnav")
+    return [str(exe)] if exe.exists() else [sys.executable, "-c", "from deepnav.cli.main import app; app()"]
+
+
+def _env():
+    return dict(os.environ, PYTHONPATH=str(ROOT / "src") + os.pathsep + os.environ.get("PYTHONPATH", ""))
+
+
+def timed(cmd, ok=(0,)) -> float:
+    t = time.perf_counter()
+    r = subprocess.run(cmd, capture_output=True, text=True, env=_env(), cwd=ROOT)
+    dt = time.perf_counter() - t
+    if r.returncode not in ok:
+        raise RuntimeError(f"{' '.join(map(str, cmd))}: exit {r.returncode}: {r.stderr[-400:]}")
+    return dt
+
+
+def spp_and_startup(rounds: int) -> dict:
+    import bench_spp
+    dn = _deepnav()
+    with tempfile.TemporaryDirectory() as td:
+        tmp = Path(td)
+        obs, nav, n_ep, _ = bench_spp.make_day(tmp)
+        jobs = {
+            "rtklib postpos": [sys.executable, "-c", RTK, str(obs), str(nav), str(tmp / "rtk.pos")],
+            "deepnav spp (defaults, figures)": dn + ["spp", str(obs), str(nav), "-o", str(tmp / "a")],
+            "deepnav spp --no-plots": dn + ["spp", str(obs), str(nav), "-o", str(tmp / "b"), "--no-plots"],
+            "deepnav --help": dn + ["--help"],
+            "deepnav spp --bogus (usage error)": dn + ["spp", "--bogus"],
+        }
+        ok = {"deepnav spp --bogus (usage error)": (2,)}
+        runs = {k: [] for k in jobs}
+        for k, c in jobs.items():                    # once untimed: file cache, .pyc
+            timed(c, ok.get(k, (0,)))
+        for _ in range(rounds):
+            for k, c in jobs.items():
+                runs[k].append(timed(c, ok.get(k, (0,))))
+    res = {"epochs": n_ep, "runs": runs, "median": {k: statistics.median(v) for k, v in runs.items()},
+           "best": {k: min(v) for k, v in runs.items()}}
+    m = res["median"]
+    res["ratio_figures"] = m["rtklib postpos"] / m["deepnav spp (defaults, figures)"]
+    res["ratio_no_plots"] = m["rtklib postpos"] / m["deepnav spp --no-plots"]
+    return res
+
+
+def _clear_cache() -> int:
+    n = 0
+    for p in (ROOT / "src").rglob("*"):
+        if p.suffix in (".nbi", ".nbc"):
+            p.unlink()
+            n += 1
+    return n
+
+
+def cold(rounds: int) -> dict | None:
+    cfg = ROOT / "examples" / "process_drive_0708.toml"
+    if not (ROOT.parent / "shared" / "data" / "drive-0708").exists():
+        print("skip --cold: ../shared/data/drive-0708 absent")
+        return None
+    dn = _deepnav()
+    with tempfile.TemporaryDirectory() as td:
+        out = lambda k: ["-o", str(Path(td) / f"o{k}")]          # noqa: E731
+        _clear_cache()
+        res = {"cold_process_s": timed(dn + ["process", str(cfg)] + out("c"), (0, 3))}
+        _clear_cache()
+        res["warmup_s"] = timed(dn + ["warmup"])
+        res["first_after_warmup_s"] = timed(dn + ["process", str(cfg)] + out("f"), (0, 3))
+        res["warm_s"] = [timed(dn + ["process", str(cfg)] + out(f"w{i}"), (0, 3)) for i in range(rounds)]
+    return res
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--rounds", type=int, default=7)
+    ap.add_argument("--cold", action="store_true")
+    a = ap.parse_args(argv)
+    la = lambda: "/".join(f"{v:.2f}" for v in os.getloadavg())      # noqa: E731
+    print(f"{os.cpu_count()} CPUs, load avg {la()}")
+    r = spp_and_startup(a.rounds)
+    print(f"station day: {r['epochs']} epochs; {a.rounds} interleaved rounds, whole processes")
+    for k, v in r["runs"].items():
+        print(f"  {k:<36s} median {r['median'][k]:6.3f} s  best {r['best'][k]:6.3f} s   "
+              f"({' '.join(f'{x:.2f}' for x in v)})")
+    print(f"ratio RTKLIB / deepnav (medians): {r['ratio_figures']:.2f} with the default figures, "
+          f"{r['ratio_no_plots']:.2f} with --no-plots; target >= 1")
+    if a.cold:
+        c = cold(3)
+        if c:
+            print(f"process drive-0708: cold (cache removed) {c['cold_process_s']:.1f} s; deepnav warmup "
+                  f"{c['warmup_s']:.1f} s; first run after it {c['first_after_warmup_s']:.1f} s; warm "
+                  f"{' '.join(f'{x:.1f}' for x in c['warm_s'])} s")
+    print(f"load avg at the end {la()}")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
