@@ -89,3 +89,13 @@ def test_light_coercion_converts_like_typer():
     assert type(seen["x"]) is float and type(seen["n"]) is int
     r = CliRunner().invoke(app, ["c", "a", "--n", "1.5"])
     assert r.exit_code == 2 and "'1.5' is not a valid integer" in r.output
+
+
+def test_warmup_job_runs_the_loose_pipeline(tmp_path):
+    """`deepnav warmup`'s synthetic job is a valid loose run (exit 0 or 3; a failure raises),
+    and its inputs are what the docstring says: 40 s at 100 Hz, .pos at 4 Hz."""
+    from deepnav.cli.warmup import _write_case, warmup
+    cfg = _write_case(tmp_path)
+    assert len((tmp_path / "imu.csv").read_text().splitlines()) == 4001
+    assert "coupling = \"loose\"" in cfg.read_text()
+    assert warmup() > 0
