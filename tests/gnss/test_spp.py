@@ -209,11 +209,15 @@ def test_cli_spp_writes_outputs(tmp_path):
                                  "-o", str(out)])
     assert r.exit_code == 0, r.output
     assert "3-D rms" in r.output
-    assert sorted(p.name for p in out.iterdir() if p.name != ".deepnav-output") == ["dop.png", "residuals.csv", "skyplot.png",
+    assert sorted(p.name for p in out.iterdir() if p.name != ".deepnav-output") == ["dop.svg", "residuals.csv", "skyplot.svg",
                                                      "spp.parquet", "spp.pos"]
     t = pq.read_table(out / "spp.parquet")
     assert t.num_rows == 120 and "pdop" in t.column_names
-    assert (out / "skyplot.png").read_bytes()[:4] == b"\x89PNG"
+    import xml.etree.ElementTree as ET
+    for name, kind in (("skyplot.svg", "path"), ("dop.svg", "path")):      # well-formed SVG with tracks
+        root = ET.parse(out / name).getroot()
+        assert root.tag.endswith("svg")
+        assert len([e for e in root.iter() if e.tag.endswith(kind) and e.get("d")]) >= 5
     assert [p.name for p in tmp_path.iterdir()] == ["out"]      # no temporaries left
     # the .pos file holds the same solutions (RTKLIB format, read back by our reader)
     from deepnav.io.reference import read_rtklib_pos
@@ -222,7 +226,9 @@ def test_cli_spp_writes_outputs(tmp_path):
     np.testing.assert_allclose(ref.r_e, xyz, atol=2e-3)
     np.testing.assert_array_equal(ref.extra["Q"], 5)
     np.testing.assert_array_equal(ref.extra["ns"], t.column("n_used").to_numpy())
-    assert "ionosphere G: ionosphere-free where two frequencies" in r.output
+    # the default frequency policy on this C1/P2 station: single frequency, and it says why
+    assert "frequency: single (auto: two frequencies observed, but without a DCB table" in r.output
+    assert "ionosphere G: GPS Klobuchar" in r.output
 
 
 def test_cli_spp_bad_input_exit_2_nothing_written(tmp_path):

@@ -2,9 +2,11 @@
 file (plain or compressed: .gz, .Z, Hatanaka .crx/.YYd) or a u-blox ``.ubx`` log.
 
 GPS, Galileo and BeiDou (``--systems``, default ``GEC``) with one receiver clock per
-system; ``--freq auto`` (default) forms the ionosphere-free code where a system's two
-frequencies are observed and falls back to the broadcast ionosphere model per
-satellite, ``--freq single`` uses one frequency everywhere. A ``.ubx`` log supplies
+system; ``--freq auto`` (default) chooses by :mod:`deepnav.gnss.freq_policy` (single
+frequency with the broadcast ionosphere unless a DCB table, carrier smoothing or a missing
+ionosphere model make the ionosphere-free combination better; the choice and why are on
+the summary), ``--freq single`` uses one frequency everywhere, ``--freq dual`` the
+ionosphere-free code where a system's two frequencies are observed. A ``.ubx`` log supplies
 its own ephemerides when NAV is omitted, and the summary compares the solution with
 the receiver's NAV-PVT fix.
 
@@ -23,7 +25,8 @@ Writes into OUTDIR (created if needed):
   ENU sigmas from the WLS covariance, demo5 velocity columns when Doppler exists);
 * ``residuals.csv`` -- per satellite: epochs used, mean, std, rms and max |.| of the
   post-fit pseudorange residual (m), times excluded by RAIM;
-* ``skyplot.png``, ``dop.png`` (unless ``--no-plots``).
+* ``skyplot.svg``, ``dop.svg`` (unless ``--no-plots``; SVG written directly, no
+  matplotlib: :mod:`deepnav.plots.svg`).
 
 Everything is written into a temporary directory beside OUTDIR and moved into place
 at the end, so a failure leaves nothing behind; an existing OUTDIR is replaced only if
@@ -39,14 +42,13 @@ import os
 import time
 from pathlib import Path
 
-import numpy as np
 import typer
 
 from .common import OneLineErrors
 
 __all__ = ["app", "spp_command", "run_spp"]
 
-app = typer.Typer(cls=OneLineErrors, add_completion=False, help="Single-point positioning (WLS + RAIM) from RINEX files.")
+app = typer.Typer(cls=OneLineErrors, add_completion=False, rich_markup_mode=None, help="Single-point positioning (WLS + RAIM) from RINEX files.")
 
 
 def _is_ubx(path: Path) -> bool:
@@ -113,6 +115,8 @@ def run_spp(obs_path: Path, nav_path: Path | None, out_dir: Path, el_mask_deg: f
     ionosphere-free code over that many epochs (:mod:`deepnav.gnss.smoothing`). Raises FormatError / InputError / OSError / ValueError on bad input (nothing
     written). OUTDIR follows :func:`deepnav.io.atomic.atomic_output_dir` (replaced only
     if empty or written by deepnav, unless ``force``)."""
+    import numpy as np
+
     from ..constants import DEG
     from ..earth import dcm_en_enu, ecef_to_geodetic
     from ..gnss.spp import SppConfig, solve_spp_obs
@@ -123,15 +127,16 @@ def run_spp(obs_path: Path, nav_path: Path | None, out_dir: Path, el_mask_deg: f
     check_output_dir(out_dir, force)
     from .ranges import check_spp_options
     check_spp_options(el_mask_deg, p_fa)
-    if freq not in ("auto", "single"):
-        raise ValueError(f"--freq must be 'auto' or 'single', got {freq!r}")
+    from ..gnss.freq_policy import FREQ_CHOICES, resolve_freq
+    if freq not in FREQ_CHOICES:
+        raise ValueError(f"--freq must be 'auto', 'single' or 'dual', got {freq!r}")
     bad = set(systems) - set("GEC")
     if not systems or bad:
         raise ValueError(f"--systems: letters of G, E, C expected, got {systems!r}")
     if not 0 <= int(smooth_epochs) <= 10000:
         raise ValueError(f"--smooth: expected 0 (off) to 10000 epochs, got {smooth_epochs}")
-    if smooth_epochs and freq != "auto":
-        raise ValueError("--smooth smooths the ionosphere-free code: it needs --freq auto")
+    if smooth_epochs and freq == "single":
+        raise ValueError("--smooth smooths the ionosphere-free code: it needs --freq auto or dual")
     dcb = None
     if dcb_path is not None:
         from ..gnss.dcb import read_code_dcb
@@ -141,8 +146,9 @@ def run_spp(obs_path: Path, nav_path: Path | None, out_dir: Path, el_mask_deg: f
         raise ValueError(f"{os.path.basename(str(obs_path))}: no observation epochs")
     from ..gnss.nav_plausibility import check_coverage
     check_coverage(nav, obs.week, obs.sow, nav_path or obs_path, obs_path)
+    fc = resolve_freq(freq, obs, nav, systems, dcb=dcb is not None, smoothing=bool(smooth_epochs), std=std)
     cfg = SppConfig(el_mask=el_mask_deg * DEG, raim=raim, p_fa=p_fa, systems=systems,
-                    iono_free=(freq == "auto"), smooth_epochs=int(smooth_epochs))
+                    iono_free=fc.dual, smooth_epochs=int(smooth_epochs))
     sol = solve_spp_obs(obs, nav, cfg, std=std, dcb=dcb)
     if not sol.valid.any():
         raise ValueError(f"{os.path.basename(str(obs_path))}: no epoch solved (0 of {obs.n_epochs}: "
@@ -183,6 +189,7 @@ def run_spp(obs_path: Path, nav_path: Path | None, out_dir: Path, el_mask_deg: f
     # a solved epoch with NaN/inf coordinates: written, but exit 3 with a loud WARNING
     summary["warnings"] = [f"{os.path.basename(str(obs_path))}: solved epochs (spp.parquet): {bad} "
                            f"(GPS seconds of week)"] if bad else []
+    summary["freq"] = {"used": fc.name, "requested": freq, "reason": fc.reason}
     summary["iono"] = sol.meta.get("iono", {})
     summary["signals"] = sol.meta.get("signals", {})
     if dcb is not None:
@@ -228,14 +235,14 @@ def run_spp(obs_path: Path, nav_path: Path | None, out_dir: Path, el_mask_deg: f
                 w.writerow([s, r.size] + [f"{v:.4f}" for v in stats] + [nex])
         t_rel = sol.sow - sol.sow[0]
         if plots:
-            from ..plots.gnss import dop_plot, skyplot
-            skyplot(tmp / "skyplot.png", sol.az, sol.el, sol.sats,
-                    title=f"Sky plot {obs.marker or os.path.basename(str(obs_path))}",
-                    el_mask_rad=cfg.el_mask)
-            dop_plot(tmp / "dop.png", t_rel, {"GDOP": sol.gdop, "PDOP": sol.pdop,
-                                              "HDOP": sol.hdop, "VDOP": sol.vdop,
-                                              "TDOP": sol.tdop}, n_sats=sol.n_used,
-                     t_label=f"time since first epoch [s] (GPS week {sol.week[0]})")
+            from ..plots.svg import dop_svg, skyplot_svg     # SVG without matplotlib: ~20 ms
+            skyplot_svg(tmp / "skyplot.svg", sol.az, sol.el, sol.sats,
+                        title=f"Sky plot {obs.marker or os.path.basename(str(obs_path))}",
+                        el_mask_rad=cfg.el_mask)
+            dop_svg(tmp / "dop.svg", t_rel, {"GDOP": sol.gdop, "PDOP": sol.pdop,
+                                             "HDOP": sol.hdop, "VDOP": sol.vdop,
+                                             "TDOP": sol.tdop}, n_sats=sol.n_used,
+                    t_label=f"time since first epoch [s] (GPS week {sol.week[0]})")
     summary["seconds"] = time.perf_counter() - t_start
     return summary
 
@@ -243,6 +250,7 @@ def run_spp(obs_path: Path, nav_path: Path | None, out_dir: Path, el_mask_deg: f
 def _vs_pvt(sol, pvt: dict) -> dict:
     """Solution minus the receiver's NAV-PVT fix at the same time tags (local ENU of
     the PVT position): 3-D, horizontal and vertical rms over epochs with both."""
+    import numpy as np
     from ..earth import dcm_en_enu, ecef_to_geodetic
     from ..constants import SECONDS_PER_WEEK
     t_p = (np.asarray(pvt["week"]) - sol.week[0]) * float(SECONDS_PER_WEEK) + np.asarray(pvt["sow"], float)
@@ -282,16 +290,18 @@ def spp_command(
     raim: bool = typer.Option(True, "--raim/--no-raim", help="RAIM fault detection and exclusion"),
     p_fa: float = typer.Option(1e-3, "--pfa", help="RAIM false-alarm probability"),
     systems: str = typer.Option("GEC", "--systems", help="constellations: letters of G, E, C"),
-    freq: str = typer.Option("auto", "--freq", help="auto: ionosphere-free where two "
-                                                    "frequencies exist; single: one frequency"),
-    plots: bool = typer.Option(True, "--plots/--no-plots", help="write skyplot.png and dop.png"),
+    freq: str = typer.Option("auto", "--freq", help="auto: single frequency + broadcast ionosphere unless "
+                                                    "a DCB table, --smooth or no ionosphere model make the "
+                                                    "ionosphere-free code better (stated); single; dual: "
+                                                    "ionosphere-free where two frequencies exist"),
+    plots: bool = typer.Option(True, "--plots/--no-plots", help="write skyplot.svg and dop.svg"),
     force: bool = typer.Option(False, "--force", help="replace OUT even if it holds files not written by deepnav"),
     dcb: Path = typer.Option(None, "--dcb", help="CODE P1-C1 DCB file (P1C1yymm.DCB): GPS C1 "
                                                  "made P1-equivalent, C1 + c DCB"),
     smooth: int = typer.Option(0, "--smooth", help="carrier-smooth the ionosphere-free code "
                                                    "over N epochs (Hatch filter; 0 = off)"),
 ) -> None:
-    """Single-point positioning: spp.parquet, spp.pos, residuals.csv, skyplot.png, dop.png in OUT."""
+    """Single-point positioning: spp.parquet, spp.pos, residuals.csv, skyplot.svg, dop.svg in OUT."""
     from ..gnss.errors import FormatError
     from ..io.errors import InputError
     import warnings
@@ -315,7 +325,8 @@ def spp_command(
     rc = s["raim_counts"]
     lines = [f"SPP {obs.name}: {s['solutions']}/{s['epochs']} epochs solved, mean PDOP {s['mean_pdop']:.2f}",
              f"RAIM: {rc['ok']} ok, {rc['excluded']} with exclusion, {rc['fail']} failed, "
-             f"{rc['untested']} untested, {rc['none']} without solution"]
+             f"{rc['untested']} untested, {rc['none']} without solution",
+             f"frequency: {s['freq']['used']} ({s['freq']['requested']}: {s['freq']['reason']})"]
     for k, v in s["iono"].items():
         n = s["signals"].get(k, {})
         lines.append(f"ionosphere {k}: {v} ({n.get('dual', 0)} dual-, {n.get('single', 0)} "
@@ -340,7 +351,7 @@ def spp_command(
                      f"horizontal {p['rms_h_m']:.3f} m, vertical {p['rms_v_m']:.3f} m; mean "
                      f"E/N/U {e:+.2f} {n:+.2f} {u:+.2f} m, scatter about it horizontal "
                      f"{p['std_h_m']:.2f} m, vertical {p['std_v_m']:.2f} m")
-    names = "spp.parquet, spp.pos, residuals.csv" + (", skyplot.png, dop.png" if plots else "")
+    names = "spp.parquet, spp.pos, residuals.csv" + (", skyplot.svg, dop.svg" if plots else "")
     lines.append(f"wrote {out}/{names} ({s['seconds']:.2f} s)")
     typer.echo("\n".join(lines))
     from .common import print_warnings
