@@ -252,36 +252,43 @@ lever_arm = [0, -0.05, 0]
 @pytest.mark.slow
 def test_noise_adaptation_says_when_it_failed(tmp_path):
     """Trial dg_flip2: drive-0708 with the IMU x and y axes both reversed (a rotation,
-    so not refused): every inflation up to x256 stays inconsistent; the summary said it
-    had been inflated 'to make the filter consistent'. Now it says STILL INCONSISTENT.
-    (Without outage windows the fixes hold the position; with them the run is 18 km off
-    and the never-worse check fires.)"""
+    so not refused): the summary used to say the noise had been inflated (x256) 'to make
+    the filter consistent'. Now the adaptation stops at its bounds (white noise x4, bias
+    instability x the grade's factor, measurement sigmas x5) and says STILL INCONSISTENT
+    (exit 3), naming the likely causes."""
     _need(DRIVE / "imu_1934.csv")
     from deepnav.process import load_process_config, process, summary_text
     toml = _drive_toml(tmp_path, extra_layout='axes = ["-x", "-y", "z"]', extra_gnss="use_vel = false",
                        extra_filter="nhc = true\ngate = 400", time_offset="-0.26 s", smoother=False)
     res = process(load_process_config(toml))
     na = res.stats["init"]["noise_adaptation"]
-    assert na["factor"] == 256.0 and na["consistent"] is False
+    assert na["white_factor"] <= 4.0 and na["consistent"] is False
     txt = summary_text(res)
     assert "STILL INCONSISTENT" in txt and "to make the filter consistent" not in txt
+    assert any(ln.startswith("WARNING: the filter is STILL INCONSISTENT") and "axes" in ln for ln in txt.splitlines())
 
 
 # ------------------------------------------------------------------ heading vs motion
 @pytest.mark.slow
 def test_drive_lagging_pos_velocity_heading_is_flagged(tmp_path):
-    """Trial drive_base: drive-0708 loose on its .pos with the defaults (use_vel = true,
-    no vel_lag): the positions track the RTK fixes to 0.06 m, but the .pos velocities lag
-    their positions by ~0.13 s and pull the heading: median sideslip of the smoothed
-    velocity in body axes -13.1 deg (-1.1 deg with use_vel = false or vel_lag = 0.13 s),
-    said by nothing. Now a warning line with the vel_lag hint."""
+    """Trial drive_base: drive-0708 loose on its .pos with use_vel = true: the .pos
+    velocities lag their positions by ~0.13 s and pull the heading (median sideslip of the
+    smoothed velocity in body axes -13.1 deg, said by nothing). Now, with ``vel_lag`` not
+    written, the measured lag is compensated and said on the summary line (sideslip about
+    1 deg); written as 0 by the user it is kept, and the warning with the vel_lag hint
+    says why the heading is off."""
     _need(DRIVE / "imu_1934.csv")
     from deepnav.process import load_process_config, process, summary_text
     res = process(load_process_config(_drive_toml(tmp_path)))
-    mc = res.stats["mounting_check"]
-    assert abs(mc["sideslip_median_deg"]) > 5.0
+    d = res.stats["init"]["time_offset"]
+    assert abs(d["vel_lag_applied_s"] - 0.13) < 0.05 and abs(res.config.gnss.vel_lag - d["vel_lag_applied_s"]) < 1e-12
+    assert abs(res.stats["mounting_check"]["sideslip_median_deg"]) < 3.0
+    assert "compensated: [gnss] vel_lag not set" in summary_text(res)
+    res0 = process(load_process_config(_drive_toml(tmp_path, extra_gnss="vel_lag = 0.0")))
+    assert res0.config.gnss.vel_lag == 0.0
+    assert abs(res0.stats["mounting_check"]["sideslip_median_deg"]) > 5.0
     assert any(ln.startswith("warning: the vehicle moves") and "vel_lag" in ln
-               for ln in summary_text(res).splitlines())
+               for ln in summary_text(res0).splitlines())
 
 
 def test_declared_rate_that_is_not_the_logs_is_noted(tmp_path):

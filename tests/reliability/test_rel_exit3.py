@@ -171,8 +171,8 @@ def test_process_still_inconsistent_exit3(tmp_path, rel, monkeypatch):
     cfg = _process_case(tmp_path, rel)
     out = tmp_path / "out"
     code, err, _ = _cli(["process", cfg, "-o", out])
-    warns = _assert_loud(code, err, out, "p.toml: the filter is still inconsistent after inflating "
-                         "the IMU noise x", "not trustworthy")
+    warns = _assert_loud(code, err, out, "p.toml: the filter is still inconsistent with the noise at its "
+                         "bounds", "not trustworthy")
     assert json.loads((out / "summary.json").read_text())["warnings"] == warns
 
 

@@ -118,7 +118,8 @@ class HeadingSearchResult:
     ``yaw0`` heading at the search start; ``C_nb`` (3,3) at hand-over; ``C_nb0`` at the
     start; ``x`` (8,) and ``P`` (8,8) of the dominant component; ``history``: per GNSS
     epoch ``t``, ``yaw`` (mixture mean of psi mapped to the body heading), ``sigma``,
-    ``n_alive``, ``w_max``."""
+    ``n_alive``, ``w_max``; and ``hyp_yaw`` (rad), ``hyp_w`` the surviving hypotheses'
+    body headings and normalized weights at the hand-over (or the last epoch)."""
 
     converged: bool
     k_handover: int
@@ -318,12 +319,16 @@ def search_heading(dtheta_b, dv_b, dt, i_epoch, v_ne, *, roll0: float = 0.0, pit
         hist["sigma"].append(s)
         hist["n_alive"].append(len(X))
         hist["w_max"].append(float(w.max()))
+        # the surviving hypotheses (heading of the body axes, weight) at this epoch
+        hyp = (np.asarray([wrap(float(x) + yaw_m[ie[k]]) for x in X[:, 2]]), w.copy())
         if hand is None and k >= cfg.min_epochs and s < cfg.handover_sigma:
             j = int(np.argmax(w))
             hand = (k, X[j].copy(), P[j].copy(), m, s)
             if stop_at_handover:
                 break
     H_ = {kk: np.asarray(v) for kk, v in hist.items()}
+    if len(H_["t"]):
+        H_["hyp_yaw"], H_["hyp_w"] = hyp        # at the hand-over (or the last epoch)
     if hand is None:
         j = int(np.argmax(np.exp(logw)))
         k = len(H_["t"]) - 1

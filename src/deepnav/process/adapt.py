@@ -147,7 +147,7 @@ def adapt_noise(forward, spec, meas, rec, ev, reinit, bi_max_factor: float = 3.0
     (:func:`_white_excess`) goes to the measurements first, a correlated one to the
     process model first (bias instability, then the white noise x2, x4), the other kind
     last. The first pass that is consistent without a divergence is kept; else the
-    consistent one with the fewest divergences (lowest stage on ties); else the least
+    consistent one (at most two re-starts) with the fewest divergences (lowest stage on ties); else the least
     inconsistent, and ``consistent = False`` (WARNING, exit 3). Returns (rec, ev, reinit,
     info)."""
     c0 = consistency(rec, ev)
@@ -174,7 +174,7 @@ def adapt_noise(forward, spec, meas, rec, ev, reinit, bi_max_factor: float = 3.0
         if _good(c):
             break
     good = [x for x in cands if _good(x[1])]
-    ok = [x for x in cands if not inconsistent(x[1])]
+    ok = [x for x in cands if not needs_adaptation(x[1])]
     if good:
         pick = good[0]
     elif ok:
@@ -185,7 +185,7 @@ def adapt_noise(forward, spec, meas, rec, ev, reinit, bi_max_factor: float = 3.0
     if rs:
         info["measurement_scale"] = summ
     info.update(stage=stage, bi_factor=b, white_factor=w, factor=w, r_scaled=rs, used=c,
-                consistent=bool(not inconsistent(c)))
+                consistent=bool(not needs_adaptation(c)))
     info["arw_used"], info["vrw_used"] = spec.arw * w, spec.vrw * w
     return rec, ev, reinit, info
 

@@ -377,6 +377,18 @@ def load_process_config(path) -> ProcessConfig:
     explicit = frozenset(f"{sec}.{k}" for sec, d in (("imu", imu), ("gnss", gn), ("init", init), ("filter", filt))
                          for k in d) | (frozenset({"imu.time_offset"}) if auto_off else frozenset())
     out_mode = _output_mode(at("run.output"), run.get("output", "imu"))
+    if run.get("reference_height") == "msl" and run.get("reference_undulation") is None \
+            and run.get("reference_offset", "none") != "estimate":
+        raise InputError(at("run.reference_height"), None, "run.reference_height",
+                         "'msl' needs the geoid height: set run.reference_undulation (m) or run.reference_offset = "
+                         "'estimate' (no geoid model ships with this Python; process.reference_frame)")
+    if run.get("reference_offset") == "estimate" and gn.get("format") == "pos":
+        raise InputError(at("run.reference_offset"), None, "run.reference_offset",
+                         "'estimate' needs a broadcast GNSS solution (raw GNSS input), not a .pos input")
+    if (run.get("reference_height") or run.get("reference_offset") or "reference_undulation" in run) \
+            and not run.get("reference"):
+        raise InputError(at("run.reference_height"), None, "run.reference", "required with reference_height / "
+                         "reference_offset / reference_undulation")
     return ProcessConfig(
         imu=ImuSource(layout=lay, **imu), gnss=GnssSource(**gn), init=InitConfig(**init),
         filter=FilterSettings(**filt), outage=OutageConfig(**out), reference=run.get("reference", ""), plots=run.get("plots", True),

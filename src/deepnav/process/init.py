@@ -36,6 +36,16 @@ def _static_rate(cfg: ProcessConfig, log, i_end, lat, h, ca):
     return w_s, t_s, spans, mean_rate_sigma(log.dtheta_b, log.dt, spans)
 
 
+def _hypotheses(res, top: int = 5) -> list:
+    """The heading search's surviving hypotheses at the hand-over, heaviest first:
+    ``[[heading deg, weight], ...]`` (at most ``top``; the summary shows them)."""
+    h = res.history
+    if "hyp_yaw" not in h:
+        return []
+    order = np.argsort(-h["hyp_w"])[:top]
+    return [[round(float(h["hyp_yaw"][i] / DEG), 2), round(float(h["hyp_w"][i]), 4)] for i in order]
+
+
 def _search_moving(cfg: ProcessConfig, log, T, spp, spp_i, usable, e0, lever):
     """``init.mode = 'moving'`` with ``heading = 'search'``: the search starts at the first
     epoch faster than ``min_speed`` (level attitude from the accelerometers over the next
@@ -75,6 +85,7 @@ def _search_moving(cfg: ProcessConfig, log, T, spp, spp_i, usable, e0, lever):
     p[15:18] = res.C_nb.T @ np.array([0.0, 0.0, res.x[3]])   # vertical gyro bias of the search
     info = {"mode": "moving", "heading_source": f"search (Gaussian sum, {hcfg.n_hyp} hypotheses, GNSS velocity)",
             "heading_deg": float(res.yaw / DEG), "sigma_heading_deg": float(res.sigma_yaw / DEG),
+            "search_hypotheses": _hypotheses(res),
             "search_start_s": float(i_s * T), "search_handover_s": float(res.i_handover * T + i_s * T),
             "search_epochs": int(res.k_handover + 1), "start_sow": float(log.t[i0]),
             "_att_sigma_ned": (cfg.init.att_sigma[0], cfg.init.att_sigma[1], float(res.sigma_yaw))}
@@ -124,6 +135,7 @@ def _search_heading(cfg: ProcessConfig, log, T, spp, spp_i, usable, i_end, lat, 
         yaw = res.yaw0
     info = {"heading_source": f"search (Gaussian sum, {hcfg.n_hyp} hypotheses, GNSS velocity)",
             "heading_deg": float(yaw / DEG), "sigma_heading_deg": float(res.sigma_yaw / DEG),
+            "search_hypotheses": _hypotheses(res),
             "search_handover_s": float(res.i_handover * T), "search_epochs": int(res.k_handover + 1),
             "static_spans_s": (spans * T).tolist(), "static_span_total_s": float(t_s),
             "_static_mean_sigma": s_w, "_att_sigma_ned": (cfg.init.att_sigma[0], cfg.init.att_sigma[1], float(res.sigma_yaw))}

@@ -70,18 +70,41 @@ def write_outputs(res: ProcessResult, out, overwrite: bool = False) -> list[str]
 
 
 
+def _pos_epochs(res, t, r, v, sig, q):
+    """The rows of a ``.pos`` file for ``[run] output`` (config doc): ``imu`` the filter's
+    epochs at their IMU sample times ``t`` (GPS s) as they are; ``gnss`` the same epochs
+    moved to the GNSS epochs' own time tags ``res.ep_tags`` (first order, ``r + v dt``;
+    ``dt`` is below one IMU interval); ``"<rate> Hz"`` a regular grid of that rate over the
+    run (multiples of the interval in GPS seconds), positions and velocities interpolated
+    linearly between the epochs, sigma and Q from the epoch before. Returns (t, r, v, sig, q)."""
+    mode = getattr(res.config, "output", "imu")
+    if mode == "gnss" and getattr(res, "ep_tags", None) is not None:
+        tg = np.asarray(res.ep_tags, float)
+        return tg, r + v * (tg - t)[:, None], v, sig, q
+    if mode.endswith("Hz"):
+        step = 1.0 / float(mode.split()[0])
+        tg = np.arange(np.ceil(t[0] / step - 1e-9), np.floor(t[-1] / step + 1e-9) + 1) * step
+        j = np.clip(np.searchsorted(t, tg, side="right") - 1, 0, t.size - 1)
+        ri = np.stack([np.interp(tg, t, r[:, i]) for i in range(3)], 1)
+        vi = np.stack([np.interp(tg, t, v[:, i]) for i in range(3)], 1)
+        return tg, ri, vi, sig[j], q[j]
+    return t, r, v, sig, q
+
+
 def _write_pos_files(res, tmp):
-    try:
-        from ..io.pos_writer import write_pos
-    except ImportError:                       # older checkout without the writer
-        return
+    """``solution.pos`` / ``smoothed.pos`` (write_outputs doc) at the epochs ``[run] output``
+    asks for (:func:`_pos_epochs`)."""
+    from ..io.pos_writer import write_pos
     rec = res.forward
     L = rec.layout
     lever = np.asarray(res.config.filter.lever_arm, float)
     sow = res.sow0 + rec.t_meas           # actual sample times (irregular logs: not k T)
     q = np.where(np.any(rec.accepted & np.isfinite(rec.innov), axis=(1, 2)), 1, 5)   # GNSS rows, not NHC
+    mode = getattr(res.config, "output", "imu")
+    where = {"imu": "at the IMU sample time of each GNSS epoch", "gnss": "at the GNSS epochs' own time tags"}.get(
+        mode, f"on a {mode} grid (interpolated between the GNSS epochs)")
     hdr = [f" deepnav process '{res.config.name}': antenna position (IMU + C_eb lever arm), "
-           "Q=1 GNSS update, Q=5 coasting"]
+           f"Q=1 GNSS update, Q=5 coasting; {where}"]
 
     def cov(sig):
         c = np.zeros((sig.shape[0], 3, 3))
@@ -89,10 +112,11 @@ def _write_pos_files(res, tmp):
             c[:, i, i] = sig[:, L.start("pos") + i] ** 2
         return c
     ra = rec.ep_r + np.einsum("kij,j->ki", rec.ep_C, lever)
-    write_pos(tmp / "solution.pos", res.week0, sow, ra, q=q, ns=0, cov_e=cov(rec.ep_sigma), v_e=rec.ep_v,
-              header_lines=hdr)
+    t_, r_, v_, s_, q_ = _pos_epochs(res, sow, ra, rec.ep_v, rec.ep_sigma, q)
+    write_pos(tmp / "solution.pos", res.week0, t_, r_, q=q_, ns=0, cov_e=cov(s_), v_e=v_, header_lines=hdr)
     if res.smoothed is not None:
         sm = res.smoothed
         rs = sm.r + np.einsum("kij,j->ki", sm.C_nb, lever)
-        write_pos(tmp / "smoothed.pos", res.week0, res.sow0 + sm.t, rs, q=q, ns=0, cov_e=cov(sm.sigma),
-                  v_e=sm.v, header_lines=hdr + [" RTS smoothed"])
+        t_, r_, v_, s_, q_ = _pos_epochs(res, res.sow0 + sm.t, rs, sm.v, sm.sigma, q)
+        write_pos(tmp / "smoothed.pos", res.week0, t_, r_, q=q_, ns=0, cov_e=cov(s_), v_e=v_,
+                  header_lines=hdr + [" RTS smoothed"])

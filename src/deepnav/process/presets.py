@@ -133,7 +133,8 @@ def infer_grade(dtheta_b, dv_b, dt) -> tuple[str, str]:
     ``ARW = sigma sqrt(dt)`` (axis median), and the magnitude of the mean rate there,
     ``|w_bar|`` (median over those windows: gyro bias + Earth rate + whatever motion is
     left). The grade is the best one whose preset ARW is at least 0.7 x the measured and
-    whose bias allowance, ``3 gyro_bias + Earth rate``, covers ``|w_bar|``: a sensor whose
+    whose bias allowance, ``2 gyro_bias + Earth rate`` (2 sigma: the quietest seconds also
+    carry noise and residual motion), covers ``|w_bar|``: a sensor whose
     quietest second still turns at 0.1 deg/s is not tactical whatever its noise (vibration,
     tremor and motion raise both figures, so the choice errs toward the rougher class, the
     safe side for the filter's model). Returns (grade, why)."""
@@ -151,7 +152,7 @@ def infer_grade(dtheta_b, dv_b, dt) -> tuple[str, str]:
     why = f"gyro noise floor {arw / _SQH:.3f} deg/sqrt(h), mean rate {wbar / DEG_PER_H:.0f} deg/h in the quietest seconds"
     for g in _GRADE_ORDER:
         p = GRADES[g]
-        if p.arw >= 0.7 * arw and 3 * p.gyro_bias + OMEGA_E >= wbar:
+        if p.arw >= 0.7 * arw and 2 * p.gyro_bias + OMEGA_E >= wbar:
             return g, why
     return "consumer", why
 

@@ -16,6 +16,8 @@ from ..estimation.integrity import (DivergenceMonitor, IntegrityConfig, _nis_bou
 
 __all__ = ["record_with_recovery", "smooth_segments"]
 
+ATT_FLOOR = math.radians(1.0)        # rad, attitude sigma floor at a re-start (each axis)
+
 
 def _shift_rec(rec, k0: int, t0: float, keep_ep, keep_out):
     """A :class:`~deepnav.estimation.smoother.RecordedPass` of a segment started at absolute
@@ -251,6 +253,11 @@ def record_with_recovery(dtheta_m, dv_m, T: float, init, cfg, spec, meas, P0, fi
         if "clock" in L and clk is not None:
             reset.append((L.clock, np.asarray(clk_sigma, float)))
         P_k = reinit_covariance(P_keep, reset)
+        # a re-start is a new start: the attitude carries at least the sigma of one
+        # (ATT_FLOOR per axis; what diverged may have been the attitude, e.g. across a hole
+        # in the IMU log, and a tactical-grade prior would never let it re-converge)
+        ia = np.arange(L.n)[L.att]
+        P_k[ia, ia] = np.maximum(P_k[ia, ia], ATT_FLOOR ** 2)
         events[-1]["good_epoch_t"] = None if g is None else float(tm[g])   # None: segment start
         events[-1]["good_epoch_k"] = None if g is None else int(kg + k0)
         t0 = float(t_full[kf]) if t_full is not None else kf * T

@@ -29,5 +29,6 @@ class ProcessResult:
     withheld: np.ndarray | None = None  # (K,) bool: epoch inside an outage window (no update)
     quality: np.ndarray | None = None   # (J,) int quality bits of the forward output rows (integrity.Quality)
     quality_smoothed: np.ndarray | None = None   # (K,) the same at the smoothed epochs
+    ep_tags: np.ndarray | None = None    # (K,) GPS s: the GNSS epoch's own time tag of each forward epoch
     reference_raw: object | None = None  # the reference as given (``reference`` is the declared one)
 

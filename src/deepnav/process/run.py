@@ -216,7 +216,7 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
                                                             None if pos_in else spp.r_e[okr])
     withheld = in_windows(tags[rows], windows)
     res = ProcessResult(cfg, T, sow0, gnss.week0, i0, rec, sm, spp, k, () if pos_in else gnss.sats, info, {}, ref,
-                        rows, withheld, qual, qual_sm, reference_raw=ref_raw)
+                        rows, withheld, qual, qual_sm, reference_raw=ref_raw, ep_tags=np.asarray(tags[rows], float))
     stats = compute_stats(res, use)
     return dataclasses.replace(res, stats=stats)
 

@@ -281,6 +281,11 @@ def summary_text(res: ProcessResult) -> str:
     L.append(f"deepnav process '{s['name']}': {s['epochs']} GNSS epochs over {s['duration_s']:.1f} s, "
              f"init {s['init'].get('mode')} (heading {s['init'].get('heading_deg', float('nan')):.2f} deg from "
              f"{s['init'].get('heading_source')})")
+    hy = s["init"].get("search_hypotheses")
+    if hy:
+        L.append(f"  heading search: hand-over after {s['init'].get('search_epochs')} GNSS epochs, sigma "
+                 f"{s['init'].get('sigma_heading_deg', float('nan')):.2f} deg; hypotheses (heading deg: weight) "
+                 + ", ".join(f"{y:+.1f}: {w:.3f}" for y, w in hy))
     if s["init"].get("presets"):
         from .presets import presets_line
         L.append(presets_line({**s["init"]["presets"], "clock_model": s["init"].get("clock_model")}))

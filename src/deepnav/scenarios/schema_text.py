@@ -217,7 +217,7 @@ platform: pedestrian, vehicle, aircraft or static: sets heading strategy, minimu
 reference_height: heights of the reference file: ellipsoidal, or msl (sea level: the geoid height is added, from reference_undulation or the built-in EGM96 model).
 reference_undulation: geoid height N of the reference's site (h = H + N); empty: the EGM96 model (process.reference_frame).
 reference_offset: none, or estimate: a constant datum offset between the reference and the broadcast GNSS (SPP) solution, estimated, reported and removed (both figures shown).
-output: epochs of solution.pos / solution.parquet: imu (every output row), gnss (the GNSS epochs), or '<rate> Hz'.
+output: epochs of solution.pos / smoothed.pos: imu (the IMU sample time of each GNSS epoch), gnss (the GNSS epochs' own time tags), or '<rate> Hz' (a regular grid, interpolated); the Parquet tables keep the filter's rows with their gps_sow.
 process imu
 grade: consumer, industrial, tactical or navigation: the documented 1-sigma error model (process.presets) for every error-model key not set; empty: inferred from the gyro noise floor of the log.
 format: IMU log format.
