@@ -42,7 +42,12 @@ epochs. Without one: if the filter and SPP errors are uncorrelated, ``rms3d(r_fi
 r_spp)^2 = e_f^2 + e_s^2``, so ``e_f <= e_s`` iff ``rms3d(r_filter - r_spp) <= sqrt(2) e_s``
 with ``e_s`` SPP's own scatter, ``sqrt(mean trace cov_spp)`` (its predicted 3-D error). (The
 filter uses the same measurements, so the errors are positively correlated and the test
-is then lenient; the reference form is the real check.)
+is then lenient; the reference form is the real check.) Single-point outliers: a fix
+farther from the filter than ``3 sqrt 2`` times its own predicted scatter is left out of
+the scatter form, at most 5 % of the epochs (counted in ``spp_outliers_left_out``); the
+reference form compares the filter and SPP after removing their common offset from the
+reference (the broadcast datum against an RTK base's, a sea-level height:
+:mod:`deepnav.process.stats`).
 """
 from __future__ import annotations
 
@@ -276,10 +281,20 @@ def spp_invariant(r_filter, r_spp, r_ref=None, cov_spp=None) -> dict:
     C = np.asarray(cov_spp, float)
     tr = np.trace(C, axis1=1, axis2=2)
     ok = np.isfinite(tr) & np.all(np.isfinite(rs), axis=1)
+    # single-point outliers: a fix farther from the filter than 3 x sqrt 2 its own predicted
+    # scatter is a bad fix the filter rightly ignored (station 0759's first fix: 19 m); at
+    # most the worst 5 % of the epochs are left out this way, so a filter that has left the
+    # fixes everywhere is still judged on all of them
+    dist = np.linalg.norm(rf - rs, axis=1)
+    far = ok & (dist > 3.0 * math.sqrt(2.0) * np.sqrt(np.where(np.isfinite(tr), tr, 0.0)))
+    n_drop = 0
+    if far.any() and far.sum() <= max(1, int(0.05 * ok.sum())) and ok.sum() >= 10:
+        n_drop = int(far.sum())
+        ok = ok & ~far
     es = float(math.sqrt(np.mean(tr[ok])))
     d = rms3d((rf - rs)[ok])
     return {"mode": "scatter", "filter_minus_spp_rms_m": d, "spp_scatter_m": es,
-            "bound": math.sqrt(2.0) * es, "ok": bool(d <= math.sqrt(2.0) * es)}
+            "bound": math.sqrt(2.0) * es, "ok": bool(d <= math.sqrt(2.0) * es), "spp_outliers_left_out": n_drop}
 
 
 # ----------------------------------------------------------------------------- recovery

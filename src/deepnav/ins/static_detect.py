@@ -224,8 +224,11 @@ def mean_rate_sigma(dtheta_b, dt, spans, window_s: float = 1.0) -> np.ndarray:
     estimate, from the data themselves: a hand-held device "at rest" turns slowly, and
     that rotation, not the white noise, limits the mean. Per span of length ``T_s`` the
     integrated rate minus its mean, ``theta(t) = sum (w_k - w_bar) dt_k``, is the attitude
-    wander about a constant-rate line; its bias error is bounded by ``2 rms(theta) / T_s``
-    (a wander of rms ``a`` over ``T_s`` moves the fitted slope by about that), and by the
+    wander about a constant-rate line; its bias error is taken as ``3 rms(theta) / T_s``
+    (a stationary wander of rms ``a`` leaves a bridge of rms ~1.29 a and a mean-rate error
+    of std ~1.41 a / T_s; the factor 3 also covers the draw-to-draw spread of ``rms(theta)``:
+    over 200 simulated hand wanders of 0.8 deg with 1.5-s correlation the error / sigma rms
+    is about 1, tests/process/test_presets.py), and by the
     spread of the ``window_s`` window means, ``std_w / sqrt(n_w)``; the larger of the two
     is taken per span and the spans are pooled by their lengths (inverse variance). For a
     white-noise-only record both are of order ``ARW / sqrt(T_s)``."""
@@ -240,7 +243,7 @@ def mean_rate_sigma(dtheta_b, dt, spans, window_s: float = 1.0) -> np.ndarray:
         Ts = float(tt.sum())
         wbar = d.sum(0) / Ts
         th = np.cumsum(d - wbar * tt[:, None], axis=0)
-        s1 = 2.0 * np.sqrt(np.mean(th ** 2, axis=0)) / Ts
+        s1 = 3.0 * np.sqrt(np.mean(th ** 2, axis=0)) / Ts
         W = max(2, int(round(window_s / float(np.median(tt)))))
         m = (b - a) // W
         if m >= 2:

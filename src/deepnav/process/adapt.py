@@ -1,8 +1,10 @@
 """Noise adaptation of a processing run that keeps coasting honest (``[filter] adapt_noise``).
 
 A forward pass is *broadly inconsistent* when more than 10 % of its GNSS rows are gated
-out or the robust standard deviation (1.4826 MAD) of all its normalized innovations
-``z = nu / sqrt(S)`` exceeds 3 (:func:`consistency`). A transient fault (a few diverged
+out, the robust standard deviation (1.4826 MAD) of all its normalized innovations
+``z = nu / sqrt(S)`` exceeds 3, or its coasts end beyond their covariance (the median
+over the coasts of the first update's NIS above its 1e-3 chi-square bound, :func:`coast_nis`)
+(:func:`consistency`). A transient fault (a few diverged
 seconds handled by the re-initialisation) moves neither. A consistent first pass is
 returned untouched (bit-identical).
 
@@ -41,9 +43,40 @@ R_MAX = 5.0          # sigma scale bound of the measurement stage
 WHITE_STEPS = (2.0, 4.0)
 
 
+COAST_MIN_S = 3.0        # a coast: this long without an accepted GNSS scalar
+COAST_P = 1e-3           # false-alarm probability of the per-coast NIS test
+
+
+def coast_nis(rec, min_s: float = COAST_MIN_S) -> float:
+    """Consistency of the coasts: for each span of at least ``min_s`` without an accepted
+    GNSS scalar (an outage window, a receiver gap), the epoch NIS of the first update after
+    it (``rec.nis``: ``nu^T S^-1 nu`` over its ``m`` accepted scalars with the full
+    innovation covariance, which carries the covariance grown over the coast; per-row
+    ``z^2`` would not do: the clock's grown variance masks a position error in every single
+    row) against its chi-square(m) bound at ``COAST_P``: ``r = NIS / chi2.ppf(1 - p, m)``.
+    Returns the median of ``r`` over the coasts (NaN if none): below 1 when the covariance
+    covers what the coasts did; a filter whose IMU model is too tight coasts metres beyond
+    its sigma (the walk with a 5 deg/h gyro prior: 29 m growth, ``r`` = 6)."""
+    from ..gnss.chi2 import chi2_ppf
+    nu = np.asarray(rec.innov, float)
+    S = np.asarray(rec.innov_var, float)
+    fin = np.isfinite(nu) & np.isfinite(S) & (S > 0)
+    upd = np.any(np.asarray(rec.accepted, bool) & fin, axis=(1, 2))
+    t = np.asarray(rec.t_meas, float)
+    nis, nm = np.asarray(rec.nis, float), np.asarray(rec.nmeas)
+    vals = []
+    last = None
+    for k in np.flatnonzero(upd):
+        if last is not None and t[k] - t[last] >= min_s and nm[k] > 0:
+            vals.append(float(nis[k] / chi2_ppf(1.0 - COAST_P, int(nm[k]))))
+        last = k
+    return float(np.median(vals)) if vals else float("nan")
+
+
 def consistency(rec, ev) -> dict:
     """Innovation consistency of a forward pass: divergence events, the fraction of GNSS
-    rows the gate rejected, and the std / robust std of all normalized innovations."""
+    rows the gate rejected, the std / robust std of all normalized innovations, and the
+    coasts' :func:`coast_nis`."""
     nu = np.asarray(rec.innov, dtype=float)
     S = np.asarray(rec.innov_var, dtype=float)
     have = np.isfinite(nu) & np.isfinite(S) & (S > 0)
@@ -53,12 +86,15 @@ def consistency(rec, ev) -> dict:
     return {"divergences": int(sum(e.get("kind") == "divergence" for e in ev)),
             "rejected_frac": float((n - acc.sum()) / n) if n else 0.0,
             "norm_std": float(np.std(z)) if n else 0.0,
-            "norm_robust_std": float(1.4826 * np.median(np.abs(z - np.median(z)))) if n else 0.0}
+            "norm_robust_std": float(1.4826 * np.median(np.abs(z - np.median(z)))) if n else 0.0,
+            "coast_nis": coast_nis(rec)}
 
 
 def inconsistent(c) -> bool:
-    """Broadly inconsistent (module doc)."""
-    return c["rejected_frac"] > 0.10 or c["norm_robust_std"] > 3.0
+    """Broadly inconsistent (module doc), or coasting beyond its covariance (the median
+    over the coasts of NIS / chi2 bound above 1)."""
+    cz = c.get("coast_nis", float("nan"))
+    return c["rejected_frac"] > 0.10 or c["norm_robust_std"] > 3.0 or (np.isfinite(cz) and cz > 1.0)
 
 
 def _good(c) -> bool:
@@ -197,11 +233,12 @@ def adaptation_lines(na: dict) -> list[str]:
         return []
     c0 = na["first_pass"]
     first = (f"first pass {c0['divergences']} divergence(s), {100 * c0['rejected_frac']:.1f} % of the GNSS rows gated "
-             f"out, normalized innovation robust std {c0['norm_robust_std']:.1f}")
+             f"out, normalized innovation robust std {c0['norm_robust_std']:.1f}, coast NIS / bound {c0.get('coast_nis', 0):.1f}")
     ms = na.get("measurement_scale") or {}
     mtxt = ", ".join(f"{k} x{a:g}-{b:g}" for k, (a, b) in ms.items()) or "none"
     u = na.get("used") or c0
-    now = f"; now {u['divergences']}, {100 * u['rejected_frac']:.1f} %, {u['norm_robust_std']:.1f}"
+    now = (f"; now {u['divergences']}, {100 * u['rejected_frac']:.1f} %, {u['norm_robust_std']:.1f}, "
+           f"{u.get('coast_nis', 0):.1f}")
     what = (f"excess {na.get('excess', '?')}: measurement sigmas scaled ({mtxt}), bias instability "
             f"x{na['bi_factor']:g}, white noise (ARW, VRW) x{na['white_factor']:g}")
     if na.get("consistent", True):
