@@ -48,7 +48,7 @@ def test_grade_table_is_the_documented_one():
     accelerometer 30 mg, scale factors 1 %, cross-axis 1 deg), and the classes are ordered."""
     c = GRADES["consumer"]
     assert math.isclose(c.gyro_bias, 0.3 * DEG) and math.isclose(c.accel_bias, 30 * MG)
-    assert c.gyro_sf == 0.01 and math.isclose(c.gyro_mis, 1 * DEG) and c.layout == "sf23"
+    assert c.gyro_sf == 0.01 and math.isclose(c.gyro_mis, 1 * DEG) and c.layout == "sf29"
     order = ["navigation", "tactical", "industrial", "consumer"]
     for f in ("gyro_bias", "accel_bias", "arw", "vrw", "gyro_bi"):
         vals = [getattr(GRADES[g], f) for g in order]

@@ -79,6 +79,8 @@ LAYOUT_PRESETS = {
     # + scale factors: a consumer gyro's 1 % scale factor turns every 360 deg of turning
     # into 3.6 deg of heading error (process grade presets)
     "sf23": ("pos", "vel", "att", "accel_bias", "accel_sf", "gyro_drift", "gyro_sf", "clock"),
+    # + gyro misalignments (cross-axis): a hand turns the device about every axis
+    "sf29": ("pos", "vel", "att", "accel_bias", "accel_sf", "gyro_drift", "gyro_sf", "gyro_mis", "clock"),
     "nav9": ("pos", "vel", "att", "clock"),
 }
 

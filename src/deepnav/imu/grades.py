@@ -140,4 +140,16 @@ IMU_GRADES: dict[str, ImuSpec] = {
         vrw=0.029 / 60.0, gyro_bi_sigma=5.1 * DEG_PER_H, gyro_bi_tau=100.0,
         accel_bi_sigma=0.07 * MG, accel_bi_tau=100.0,
     ),
+    # Consumer MEMS (phones, wearables, cheap boards; the class of the processing preset
+    # ``grade = "consumer"``, deepnav.process.presets): 1-sigma gyro bias 0.2 deg/s and
+    # accelerometer bias 20 mg (the 0.1-0.3 deg/s and 10-30 mg), scale factors
+    # 1 %, cross-axis 0.75 deg, ARW 0.35 deg/sqrt(h), VRW 0.12 m/s/sqrt(h), in-run bias
+    # instability 0.01 deg/s and 0.5 mg over 60 s (the middle of the ranges).
+    "consumer": ImuSpec(
+        accel_bias=3 * 20.0 * MG, accel_sf=3 * 0.01, accel_misalign=3 * 0.75 * np.pi / 180,
+        accel_k2=3 * 1e-4 / G0, gyro_drift=3 * 0.2 * np.pi / 180, gyro_sf=3 * 0.01,
+        gyro_misalign=3 * 0.75 * np.pi / 180, arw=0.35 * DEG_PER_SQRT_H,
+        vrw=0.12 / 60.0, gyro_bi_sigma=0.01 * np.pi / 180, gyro_bi_tau=60.0,
+        accel_bi_sigma=0.5 * MG, accel_bi_tau=60.0,
+    ),
 }

@@ -268,7 +268,7 @@ _CHOICES = {("run", "platform"): ("pedestrian", "vehicle", "aircraft", "static")
             ("gnss", "format"): ("psins_mat", "rinex", "pos", "ubx"),
             ("gnss", "freq"): ("auto", "single", "dual"), ("init", "mode"): ("auto", "static", "moving"),
             ("init", "heading"): ("gnss", "gyrocompass", "search"), ("filter", "coupling"): ("tight", "loose"),
-            ("filter", "layout"): ("bias17", "sf23", "paper38", "nav9")}
+            ("filter", "layout"): ("bias17", "sf23", "sf29", "paper38", "nav9")}
 
 
 def _convert(fname, base: Path, sec, key, value, spec):
@@ -379,12 +379,12 @@ def load_process_config(path) -> ProcessConfig:
     out_mode = _output_mode(at("run.output"), run.get("output", "imu"))
     if run.get("reference_height") == "msl" and run.get("reference_undulation") is None \
             and run.get("reference_offset", "none") != "estimate":
-        raise InputError(at("run.reference_height"), None, "run.reference_height",
-                         "'msl' needs the geoid height: set run.reference_undulation (m) or run.reference_offset = "
+        raise InputError(at("run.reference_height"), None, "run.reference_undulation",
+                         "required with reference_height = 'msl' (the geoid height, m), unless reference_offset = "
                          "'estimate' (no geoid model ships with this Python; process.reference_frame)")
     if run.get("reference_offset") == "estimate" and gn.get("format") == "pos":
-        raise InputError(at("run.reference_offset"), None, "run.reference_offset",
-                         "'estimate' needs a broadcast GNSS solution (raw GNSS input), not a .pos input")
+        raise InputError(at("gnss.format"), None, "gnss.format",
+                         "reference_offset = 'estimate' needs a broadcast GNSS solution (raw GNSS input), not 'pos'")
     if (run.get("reference_height") or run.get("reference_offset") or "reference_undulation" in run) \
             and not run.get("reference"):
         raise InputError(at("run.reference_height"), None, "run.reference", "required with reference_height / "

@@ -20,9 +20,11 @@ navigation   0.01 deg/h 0.05 mg     50 ppm    50 ppm    10 arcsec       0.002   
 ===========  =========  ==========  ========  ========  ==============  ==============  =========  =========  ======
 
 Correlation times of the bias instability: 100 s (consumer), 300 s (industrial), 600 s
-(tactical), 3600 s (navigation). State layout: ``sf23`` (biases and scale factors) for
-consumer and industrial sensors — a 1 % gyro scale factor turns every full turn of a
-walk into 3.6 deg of heading error —, ``bias17`` for tactical and navigation grades. Each grade also bounds the noise adaptation of
+(tactical), 3600 s (navigation). State layout: ``sf29`` (biases, scale factors and the
+gyro cross-axis terms) for consumer sensors — a 1 % gyro scale factor turns every full
+turn of a walk into 3.6 deg of heading error, and a hand turns the device about every
+axis, so 1 deg of cross-axis coupling leaks the other rates into the heading —, ``sf23``
+(biases and scale factors) for industrial, ``bias17`` for tactical and navigation grades. Each grade also bounds the noise adaptation of
 :mod:`deepnav.process.adapt` (``bi_max_factor``: the bias-instability sigmas may grow
 up to that factor; the white noise up to x4 without a WARNING).
 
@@ -81,7 +83,7 @@ class GradePreset:
 _SQH = DEG / 60.0                 # deg/sqrt(h) -> rad/sqrt(s)
 GRADES: dict[str, GradePreset] = {
     "consumer": GradePreset(0.3 * DEG, 30 * MG, 1e-2, 1e-2, 1.0 * DEG, 1.0 * DEG, 0.5 * _SQH, 0.2 / 60.0,
-                            36 * DEG_PER_H, 0.5 * MG, 100.0, 3.0, "sf23"),
+                            36 * DEG_PER_H, 0.5 * MG, 100.0, 3.0, "sf29"),
     "industrial": GradePreset(50 * DEG_PER_H, 5 * MG, 2e-3, 2e-3, 0.2 * DEG, 0.2 * DEG, 0.15 * _SQH, 0.05 / 60.0,
                               5 * DEG_PER_H, 0.05 * MG, 300.0, 3.0, "sf23"),
     "tactical": GradePreset(1 * DEG_PER_H, 1 * MG, 300 * PPM, 300 * PPM, 0.05 * DEG, 0.05 * DEG, 0.05 * _SQH,

@@ -8,7 +8,7 @@ preset it extends, ``extends = "paper"`` at the top, or the library defaults)::
                   format = "columns" (named header) | "groves" (Groves' headerless profile)
     [trajectory.ballistic]   fields of deepnav.trajectory.ballistic.BallisticParams
                              ([[trajectory.ballistic.stages]], pitch_steps, ...)
-    [imu]         grade = "paper" | "tactical" | "mems", then fields of ImuSpec: each
+    [imu]         grade = "paper" | "tactical" | "mems" | "consumer", then fields of ImuSpec: each
                   3-sigma one number or per axis (3; misalignments 6), fixed truth
                   values fixed_accel_bias / fixed_gyro_bias (3), fixed_accel_matrix /
                   fixed_gyro_matrix (3x3, S + M, e.g. ppm), gyro_g_sens (3x3, deg/h/g)
