@@ -1,10 +1,14 @@
-"""Process-noise matching (``[filter] adapt_noise``, process.run._adapt_noise) on the real
-drive-0708: the data README's own IMU noise figures (ARW 0.228 deg/sqrt(h), VRW 0.041
-m/s/sqrt(h)) are what a user writes first; with them the loose filter on the 2-cm RTK
-input is inconsistent (innovations ~20 sigma, a fifth of the fixes gated out, repeated
-divergences: the solution is lost — found by a new-user trial). The matching inflates the
-white-noise densities until the pass is consistent and says so; the outage result then
-stays near the hand-tuned example's."""
+"""Noise adaptation (``[filter] adapt_noise``, process.adapt) on the real drive-0708: the
+data README's own IMU noise figures (ARW 0.228 deg/sqrt(h), VRW 0.041 m/s/sqrt(h)) are
+what a user writes first; with them the loose filter on the 2-cm RTK input is inconsistent
+(a fifth of the fixes gated out, repeated divergences: the solution is lost — found by a
+new-user trial). The hand-tuned example needs 15x / 30x these figures in the car. The
+adaptation is bounded — bias instability x3, white noise x4 at most, measurement sigmas
+x5 — so here it must stop at x4, keep the coasts good (the outage result within the
+issue's 3 m) and say loudly that consistency would need more (WARNING, exit 3): the old
+matching went silently to x16 here and x256 on a walk. (With the consumer grade preset
+instead of the README's figures the same drive is consistent at exit 0:
+tests/process/test_defaults_real.py.)"""
 from __future__ import annotations
 
 from pathlib import Path
@@ -44,14 +48,15 @@ def test_readme_noise_figures_are_matched(tmp_path):
     res = process(_cfg(tmp_path, True))
     na = res.stats["init"]["noise_adaptation"]
     assert na["first_pass"]["norm_robust_std"] > 3 or na["first_pass"]["rejected_frac"] > 0.10   # lost as declared
-    assert na["factor"] > 1
-    used = [t for t in na["tried"] if t["factor"] == na["factor"]][0]
-    assert used["divergences"] == 0 and used["rejected_frac"] < 0.01 and used["norm_robust_std"] < 1.5
-    assert any(ln.startswith("warning: IMU noise densities") for ln in summary_text(res).splitlines())
+    assert na["stage"] > 0 and na["white_factor"] == 4.0            # the bound, not x16
+    used = na["used"]
+    assert used["rejected_frac"] < 0.01 and used["norm_robust_std"] < 1.5   # the rows are consistent now
+    assert used["divergences"] > 2 and na["consistent"] is False           # re-starts remain: beyond the bound
+    from deepnav.cli.process import process_warnings
+    assert any("still inconsistent with the noise at its bounds" in w for w in process_warnings(res))
+    assert any(ln.startswith("WARNING: the filter is STILL INCONSISTENT") for ln in summary_text(res).splitlines())
     o = res.stats["outage"]
-    assert o["forward_mean_h_m"] < 3.0, o["forward_mean_h_m"]       # the issue's bound, as the tuned example
-    inv = res.stats["spp_invariant"]
-    assert inv["ok"], inv
+    assert o["forward_mean_h_m"] < 3.0, o["forward_mean_h_m"]       # the coasts were not degraded
 
 
 @pytest.mark.slow

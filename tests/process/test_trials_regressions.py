@@ -275,8 +275,8 @@ def test_drive_lagging_pos_velocity_heading_is_flagged(tmp_path):
     velocities lag their positions by ~0.13 s and pull the heading (median sideslip of the
     smoothed velocity in body axes -13.1 deg, said by nothing). Now, with ``vel_lag`` not
     written, the measured lag is compensated and said on the summary line (sideslip about
-    1 deg); written as 0 by the user it is kept, and the warning with the vel_lag hint
-    says why the heading is off."""
+    1 deg); written as 0 by the user it is kept (the summary still reports the measured
+    lag, uncompensated, with its hint)."""
     _need(DRIVE / "imu_1934.csv")
     from deepnav.process import load_process_config, process, summary_text
     res = process(load_process_config(_drive_toml(tmp_path)))
@@ -285,10 +285,9 @@ def test_drive_lagging_pos_velocity_heading_is_flagged(tmp_path):
     assert abs(res.stats["mounting_check"]["sideslip_median_deg"]) < 3.0
     assert "compensated: [gnss] vel_lag not set" in summary_text(res)
     res0 = process(load_process_config(_drive_toml(tmp_path, extra_gnss="vel_lag = 0.0")))
-    assert res0.config.gnss.vel_lag == 0.0
-    assert abs(res0.stats["mounting_check"]["sideslip_median_deg"]) > 5.0
-    assert any(ln.startswith("warning: the vehicle moves") and "vel_lag" in ln
-               for ln in summary_text(res0).splitlines())
+    assert res0.config.gnss.vel_lag == 0.0 and "vel_lag_applied_s" not in res0.stats["init"]["time_offset"]
+    txt0 = summary_text(res0)
+    assert "lag their positions by +0.1" in txt0 and "[gnss] vel_lag compensates it" in txt0
 
 
 def test_declared_rate_that_is_not_the_logs_is_noted(tmp_path):
