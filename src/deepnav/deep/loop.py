@@ -11,6 +11,7 @@ import numpy as np
 from numba import njit
 
 from ..constants import C_LIGHT
+from ..estimation._slots import CLK_HI, CLK_LO
 from ..estimation.engine import FilterSession, GnssEpochs
 from ..estimation.federated import FederatedSession
 from ..tracking import _kernels as kn
@@ -318,7 +319,8 @@ class _ClosedLoop:
         for g in range(self.G):
             self.cache.geometry_into(tj, self.navs[g], dvl, self.dt, self.geo_s[g], self.geo_3[g])
         geo_s = self.geo_s
-        clk_g = np.array([[nv[10], nv[11]] for nv in self.navs]) if self.G > 1 else self.navs[0][10:12][None]
+        clk_g = (np.array([[nv[CLK_LO], nv[CLK_LO + 1]] for nv in self.navs]) if self.G > 1
+                 else self.navs[0][CLK_LO:CLK_HI][None])
         self.dts_g = geo_s[:, :, 3] - geo_s[:, :, 5]                          # (G, S) s
         self.pr_pg = geo_s[:, :, 0] + clk_g[:, :1] - C_LIGHT * self.dts_g
         self.prr_pg = geo_s[:, :, 1] + clk_g[:, 1:] - C_LIGHT * geo_s[:, :, 4]

@@ -16,6 +16,7 @@ from ..frames import ecef_to_eci
 from ..gnss.observables import ReceiverTrack, SatelliteCache, simulate_observables
 from ..gnss.rxclock import Oscillator
 from ..gnss.visibility import VISIBLE, VisibilityConfig
+from ..estimation._slots import Q_HI, Q_LO, R_HI, R_LO, V_HI, V_LO
 from ..ins._kernels import quat_to_dcm_nb
 
 # ----------------------------------------------------------------------------- signal truth
@@ -200,14 +201,14 @@ def _predict_nb(pos, vel, clk_t, drift_t, tgd_t, ok_t, t_first, step, t, nav_s, 
                 r0_e, C_il, C_li, out_s, out3):
     """Compiled :meth:`InertialSatCache.geometry` for the receiver state of the filter.
 
-    nav_s: the FilterSession state vector (q_lb scalar-first [0:4], v [4:7], r [7:10]);
+    nav_s: the FilterSession state vector (estimation._slots: q_lb scalar-first Q, v V, r R);
     receiver acceleration ``a = C_lb dv_last/dt + C_li g(r0 + C_il r)``. Outputs per
     satellite: out_s (S, 7) = rho, rr, acc, clk, drift, tgd, valid; out3 (S, 3, 3) =
     r_s, v_s, a_s."""
     C = np.empty((3, 3))
-    quat_to_dcm_nb(nav_s[0:4], C)
-    v = nav_s[4:7]
-    r = nav_s[7:10]
+    quat_to_dcm_nb(nav_s[Q_LO:Q_HI], C)
+    v = nav_s[V_LO:V_HI]
+    r = nav_s[R_LO:R_HI]
     ri = np.empty(3)
     for a_ in range(3):
         ri[a_] = r0_e[a_] + C_il[a_, 0] * r[0] + C_il[a_, 1] * r[1] + C_il[a_, 2] * r[2]

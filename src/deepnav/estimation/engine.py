@@ -46,6 +46,9 @@ from ..frames import W_IE_E, LaunchFrame
 from ..imu.grades import ImuSpec
 from ..imu.model import PARAM_NAMES
 from . import _kernels as K
+from . import _slots as S
+from ._bundles import (Constraints, EpochOut, FilterState, Geometry, ImuInput, MeasBatch, Outputs, Recording,
+                       StateIndex, Tuning)
 from .error_model import sparsity_pattern
 from .constraints import N_SLOTS
 from .layout import SYSTEMS, StateLayout, system_of
@@ -317,8 +320,8 @@ def sample_intervals(dt, N: int, T: float):
 def _with_constraints(arrs, cons, lo: int, hi: int, cfg):
     """Merge constraint epochs into the kernel arrays of a batch: the epoch list becomes
     the union of both index sets; rows added for constraint-only epochs carry no
-    measurement (ok False, sigmas 0, whitening 0). Returns (arrays, c_kind (K,))."""
-    midx = arrs[1]
+    measurement (ok False, sigmas 0, whitening 0). Returns (MeasBatch, c_kind (K,))."""
+    midx = arrs.idx
     if cons is None or np.asarray(cons.idx).size == 0:
         return arrs, np.zeros(midx.size, np.int64)
     if cfg.frame != "e":
@@ -328,55 +331,60 @@ def _with_constraints(arrs, cons, lo: int, hi: int, cfg):
         raise ValueError(f"constraint epochs: IMU sample indices must be in [{lo}, {hi}]")
     u = np.union1d(midx, cidx)
     if u.size == midx.size:
-        out = list(arrs)
+        out = arrs
     else:
         pm = np.searchsorted(u, midx)
-        out = list(arrs)
-        out[1] = u
-        for j in (2, 3, 4, 5, 6, 7, 8, 9, 10, 12):
-            a = arrs[j]
+        per_epoch = {}
+        for f in ("sat_pos", "sat_vel", "pr", "prr", "pr_sig", "prr_sig", "ok", "loose_z", "loose_sig", "sys_idx"):
+            a = getattr(arrs, f)
             b = np.zeros((u.size,) + a.shape[1:], dtype=a.dtype)
             b[pm] = a
-            out[j] = b
+            per_epoch[f] = b
+        out = arrs._replace(idx=u, **per_epoch)
     ck = np.zeros(u.size, np.int64)
     ck[np.searchsorted(u, cidx)] = np.asarray(cons.kind, dtype=np.int64)
-    return tuple(out), ck
+    return out, ck
 
 
-def _meas_arrays(meas, cfg, L, N_hint=None, diag_loose=False):
-    """Kernel arrays (mode, midx, sp, sv, pr, prr, prs, prrs, ok, lz, ls, M) of a batch.
-    ``diag_loose``: loose fixes given by per-component sigmas go to the kernel's diagonal
-    mode 3 (the recording pass), otherwise they are whitened (mode 2)."""
+def _meas_arrays(meas, cfg, L, N_hint=None, diag_loose=False) -> MeasBatch:
+    """The kernel's :class:`._bundles.MeasBatch` of a batch of epochs (None, GnssEpochs
+    or LooseEpochs). ``diag_loose``: loose fixes given by per-component sigmas go to the
+    kernel's diagonal mode 3 (the recording pass), otherwise they are whitened (mode 2)."""
     if meas is None:
-        Kn, M = 0, 1
+        M = 1
         z3 = np.zeros((0, M, 3))
         z2 = np.zeros((0, M))
-        return (0, np.zeros(0, np.int64), z3, z3, z2, z2, z2, z2, np.zeros((0, M), np.bool_),
-                np.zeros((0, 6)), np.zeros((0, 6, 6)), M, np.zeros((0, M), np.int64))
+        return MeasBatch(mode=0, idx=np.zeros(0, np.int64), sat_pos=z3, sat_vel=z3, pr=z2, prr=z2, pr_sig=z2,
+                         prr_sig=z2, ok=np.zeros((0, M), np.bool_), loose_z=np.zeros((0, 6)),
+                         loose_sig=np.zeros((0, 6, 6)), M=M, sys_idx=np.zeros((0, M), np.int64))
     if isinstance(meas, GnssEpochs):
         if "clock" not in L:
             raise ValueError("tight coupling needs the 'clock' block in the state layout")
         Kn, M = meas.idx.size, meas.sat_pos.shape[1]
-        sp, sv = np.ascontiguousarray(meas.sat_pos, float), np.ascontiguousarray(meas.sat_vel, float)
-        pr, prr = np.ascontiguousarray(meas.pr, float), np.ascontiguousarray(meas.prr, float)
-        prs = np.ascontiguousarray(np.where(cfg.use_pr, meas.pr_sigma, 0.0), dtype=float)
-        prrs = np.ascontiguousarray(np.where(cfg.use_prr, meas.prr_sigma, 0.0), dtype=float)
-        ok = np.ascontiguousarray(meas.ok & np.isfinite(meas.pr) & np.isfinite(meas.prr), dtype=np.bool_)
-        return (1, np.ascontiguousarray(meas.idx, dtype=np.int64), sp, sv, pr, prr, prs, prrs, ok,
-                np.zeros((Kn, 6)), np.zeros((Kn, 6, 6)), M, meas.system_index())
+        return MeasBatch(
+            mode=1, idx=np.ascontiguousarray(meas.idx, dtype=np.int64),
+            sat_pos=np.ascontiguousarray(meas.sat_pos, float), sat_vel=np.ascontiguousarray(meas.sat_vel, float),
+            pr=np.ascontiguousarray(meas.pr, float), prr=np.ascontiguousarray(meas.prr, float),
+            pr_sig=np.ascontiguousarray(np.where(cfg.use_pr, meas.pr_sigma, 0.0), dtype=float),
+            prr_sig=np.ascontiguousarray(np.where(cfg.use_prr, meas.prr_sigma, 0.0), dtype=float),
+            ok=np.ascontiguousarray(meas.ok & np.isfinite(meas.pr) & np.isfinite(meas.prr), dtype=np.bool_),
+            loose_z=np.zeros((Kn, 6)), loose_sig=np.zeros((Kn, 6, 6)), M=M, sys_idx=meas.system_index())
     Kn, M = meas.idx.size, 3
     z3 = np.zeros((Kn, M, 3))
     z2 = np.zeros((Kn, M))
     if diag_loose and meas.cov is None:
-        sd = np.zeros((Kn, 6, 6))
-        s = np.asarray(meas.sigma, dtype=float)
+        mode = 3
+        ls = np.zeros((Kn, 6, 6))
+        sg = np.asarray(meas.sigma, dtype=float)
         for i in range(6):
-            sd[:, i, i] = s[:, i]
-        return (3, np.ascontiguousarray(meas.idx, dtype=np.int64), z3, z3, z2, z2, z2, z2,
-                np.zeros((Kn, M), np.bool_), np.ascontiguousarray(meas.z, float), sd, M, np.zeros((Kn, M), np.int64))
-    return (2, np.ascontiguousarray(meas.idx, dtype=np.int64), z3, z3, z2, z2, z2, z2, np.zeros((Kn, M), np.bool_),
-            np.ascontiguousarray(meas.z, float), np.ascontiguousarray(meas.whitening(), float), M,
-            np.zeros((Kn, M), np.int64))
+            ls[:, i, i] = sg[:, i]
+    else:
+        mode = 2
+        ls = np.ascontiguousarray(meas.whitening(), float)
+    return MeasBatch(mode=mode, idx=np.ascontiguousarray(meas.idx, dtype=np.int64), sat_pos=z3, sat_vel=z3, pr=z2,
+                     prr=z2, pr_sig=z2, prr_sig=z2, ok=np.zeros((Kn, M), np.bool_),
+                     loose_z=np.ascontiguousarray(meas.z, float), loose_sig=ls, M=M,
+                     sys_idx=np.zeros((Kn, M), np.int64))
 
 
 class FilterSession:
@@ -417,23 +425,24 @@ class FilterSession:
         if cfg.frame == "l":
             if frame is None:
                 raise ValueError("run_filter: the launch frame is needed for frame 'l'")
-            self.geo = (0, np.ascontiguousarray(frame.r0_e), np.ascontiguousarray(frame.C_il),
-                        np.ascontiguousarray(frame.r0_l), np.zeros(3))
+            self.geo = Geometry(frame_id=0, r0_i=np.ascontiguousarray(frame.r0_e),
+                                C_il=np.ascontiguousarray(frame.C_il), r0_n=np.ascontiguousarray(frame.r0_l),
+                                w_ie_n=np.zeros(3))
         else:
-            self.geo = (1, np.zeros(3), np.eye(3), np.zeros(3), W_IE_E.copy())
+            self.geo = Geometry(frame_id=1, r0_i=np.zeros(3), C_il=np.eye(3), r0_n=np.zeros(3), w_ie_n=W_IE_E.copy())
         self.P = initial_covariance(cfg, spec) if P0 is None else np.array(P0, dtype=float)
         self.x = np.zeros(L.n)
         self.qpsd, self.q2 = process_noise(cfg, spec)
         self.ptr, self.cols = sparsity_pattern(L, cfg.frame)
-        self.nav_s = np.zeros(69)
-        self.nav_s[0:4] = dcm_to_quat(init.C_nb)
-        self.nav_s[4:7] = init.v
-        self.nav_s[7:10] = init.r
-        self.nav_s[10:12] = (init.cdt, init.cddt)
-        self.nav_s[12:39] = init.p
-        self.nav_s[55:60] = np.asarray(init.isb, dtype=float).reshape(5)
-        self.nav_s[60:69] = np.asarray(init.gsens, dtype=float).reshape(9)
-        self.cnt_s = np.zeros(4, dtype=np.int64)
+        self.nav_s = np.zeros(S.NAV_SIZE)
+        self.nav_s[S.Q_LO:S.Q_HI] = dcm_to_quat(init.C_nb)
+        self.nav_s[S.V_LO:S.V_HI] = init.v
+        self.nav_s[S.R_LO:S.R_HI] = init.r
+        self.nav_s[S.CLK_LO:S.CLK_HI] = (init.cdt, init.cddt)
+        self.nav_s[S.P_LO:S.P_HI] = init.p
+        self.nav_s[S.ISB_LO:S.ISB_HI] = np.asarray(init.isb, dtype=float).reshape(5)
+        self.nav_s[S.GG_LO:S.GG_HI] = np.asarray(init.gsens, dtype=float).reshape(9)
+        self.cnt_s = np.zeros(S.CNT_SIZE, dtype=np.int64)
         self.k = -1                               # last IMU sample processed
         n = L.n
         self.out_q, self.out_v, self.out_r = np.empty((J, 4)), np.empty((J, 3)), np.empty((J, 3))
@@ -452,23 +461,46 @@ class FilterSession:
     # current nominal state (after the last advance)
     @property
     def C_nb(self):
-        return quat_to_dcm(self.nav_s[0:4])
+        return quat_to_dcm(self.nav_s[S.Q_LO:S.Q_HI])
 
     @property
     def v(self):
-        return self.nav_s[4:7].copy()
+        return self.nav_s[S.V_LO:S.V_HI].copy()
 
     @property
     def r(self):
-        return self.nav_s[7:10].copy()
+        return self.nav_s[S.R_LO:S.R_HI].copy()
 
     @property
     def clock(self):
-        return self.nav_s[10:12].copy()
+        return self.nav_s[S.CLK_LO:S.CLK_HI].copy()
 
     @property
     def compensation(self):
-        return self.nav_s[12:39].copy()
+        return self.nav_s[S.P_LO:S.P_HI].copy()
+
+    # the kernel's named bundles (:mod:`._bundles`) of this session; built per call, so a
+    # driver may swap an array (federated.py scales qpsd) between two calls
+    def _imu_input(self) -> ImuInput:
+        return ImuInput(dth_m=self.dth, dv_m=self.dv, T=self.T, dts=self.dts, cov_steps=self.cov_steps)
+
+    def _state(self) -> FilterState:
+        return FilterState(nav_s=self.nav_s, cnt_s=self.cnt_s, P=self.P, x=self.x, Phi=self.Phi)
+
+    def _state_index(self) -> StateIndex:
+        L = self.L
+        return StateIndex(pidx=L.instrument_index, ipos=L.start("pos"), ivel=L.start("vel"), iatt=L.start("att"),
+                          iclk=L.start("clock"), isb_s=L.isb_index, ptr=self.ptr, cols=self.cols)
+
+    def _tuning(self) -> Tuning:
+        cfg = self.cfg
+        return Tuning(qpsd=self.qpsd, clk_q2=self.q2, gate=float(cfg.gate), huber_k=float(cfg.huber_k),
+                      closed_loop=bool(cfg.closed_loop), lever_b=self.lever_b, record=self.record)
+
+    def _outputs(self) -> Outputs:
+        return Outputs(idx=self.out_idx, q=self.out_q, v=self.out_v, r=self.out_r, clk=self.out_clk, p=self.out_p,
+                       isb=self.out_isb, g=self.out_g, x=self.out_x, sig=self.out_sig, pidx=self.pout_idx,
+                       P=self.out_P)
 
     def advance(self, k_end: int, meas=None, constraints=None):
         """Process IMU samples ``self.k + 1 .. k_end`` and the epochs of ``meas`` and of
@@ -480,43 +512,36 @@ class FilterSession:
         if not (self.k < k_end <= self.N):
             raise ValueError(f"advance: k_end must be in ({self.k}, {self.N}], got {k_end}")
         arrs = _meas_arrays(meas, cfg, L, diag_loose=self.record)
-        midx = arrs[1]
+        midx = arrs.idx
         lo = max(self.k, 0) + 1
         if midx.size and (np.any(np.diff(midx) <= 0) or midx[0] < lo or midx[-1] > k_end):
             raise ValueError(f"measurement epochs: IMU sample indices must be strictly increasing in [{lo}, {k_end}]")
-        arrs, ckind = _with_constraints(arrs, constraints, lo, k_end, cfg)
-        (mode, midx, sp, sv, pr, prr, prs, prrs, ok, lz, ls, M, sysi) = arrs
+        mb, ckind = _with_constraints(arrs, constraints, lo, k_end, cfg)
+        midx, M = mb.idx, mb.M
         Kn = midx.size
-        c_res, c_var = np.full((Kn, N_SLOTS), np.nan), np.full((Kn, N_SLOTS), np.nan)
-        c_acc = np.zeros((Kn, N_SLOTS), dtype=np.bool_)
-        c_sig = np.array([cfg.zupt_sigma, cfg.zaru_sigma, cfg.nhc_sigma], dtype=float)
+        cons = Constraints(kind=ckind, sig=np.array([cfg.zupt_sigma, cfg.zaru_sigma, cfg.nhc_sigma], dtype=float),
+                           res=np.full((Kn, N_SLOTS), np.nan), var=np.full((Kn, N_SLOTS), np.nan),
+                           acc=np.zeros((Kn, N_SLOTS), dtype=np.bool_))
         n = L.n
-        innov, innov_s = np.full((Kn, M, 2), np.nan), np.full((Kn, M, 2), np.nan)
-        accepted = np.zeros((Kn, M, 2), dtype=np.bool_)
-        nis, nmeas = np.zeros(Kn), np.zeros(Kn, dtype=np.int64)
+        ep = EpochOut(innov=np.full((Kn, M, 2), np.nan), innov_s=np.full((Kn, M, 2), np.nan),
+                      accepted=np.zeros((Kn, M, 2), dtype=np.bool_), nis=np.zeros(Kn),
+                      nmeas=np.zeros(Kn, dtype=np.int64))
         Kr = Kn if self.record else 0
-        rec = (np.empty((Kr, n, n)), np.empty((Kr, n, n)), np.empty((Kr, n, n)), np.empty((Kr, n)),
-               np.empty((Kr, 4)), np.empty((Kr, 3)), np.empty((Kr, 3)), np.empty((Kr, 2)), np.empty((Kr, 27)),
-               np.empty((Kr, 5)))
-        fid, r0_i, C_il, r0_n, w_ie_n = self.geo
-        K.run_filter(fid, self.dth, self.dv, self.T, self.dts, self.cov_steps, r0_i, C_il, r0_n, w_ie_n,
-                     self.nav_s, self.cnt_s, self.P, self.x, self.qpsd, self.q2,
-                     L.instrument_index, L.start("pos"), L.start("vel"), L.start("att"), L.start("clock"),
-                     self.ptr, self.cols, midx, mode, sp, sv, pr, prr, prs, prrs, ok, sysi, L.isb_index,
-                     ckind, c_sig, c_res, c_var, c_acc, lz, ls,
-                     float(cfg.gate), float(cfg.huber_k), bool(cfg.closed_loop), self.lever_b, self.out_idx, self.out_q, self.out_v,
-                     self.out_r, self.out_clk, self.out_p, self.out_isb, self.out_g, self.out_x, self.out_sig, innov, innov_s,
-                     accepted, nis,
-                     nmeas, self.pout_idx, self.out_P, self.record, self.Phi, *rec, self.k + 1, k_end)
+        rec = Recording(Pm=np.empty((Kr, n, n)), Pp=np.empty((Kr, n, n)), Phi=np.empty((Kr, n, n)),
+                        dx=np.empty((Kr, n)), q=np.empty((Kr, 4)), v=np.empty((Kr, 3)), r=np.empty((Kr, 3)),
+                        clk=np.empty((Kr, 2)), p=np.empty((Kr, 27)), isb=np.empty((Kr, 5)))
+        K.run_filter(self.geo, self._imu_input(), self._state(), self._state_index(), self._tuning(), mb, cons, ep,
+                     self._outputs(), rec, self.k + 1, k_end)
         self.k = k_end
-        self._batches.append((midx, innov, innov_s, accepted, nis, nmeas, ckind, c_res, c_var, c_acc)
-                             + (rec if self.record else ()))
+        innov, innov_s, accepted, nis, nmeas = ep
+        self._batches.append((midx, innov, innov_s, accepted, nis, nmeas, ckind, cons.res, cons.var, cons.acc)
+                             + (tuple(rec) if self.record else ()))
         return innov, innov_s, accepted, nis, nmeas
 
     def result(self) -> FilterResult:
         L, cfg = self.L, self.cfg
-        J = int(self.cnt_s[1])
-        Jp = int(self.cnt_s[2])
+        J = int(self.cnt_s[S.C_OUT])
+        Jp = int(self.cnt_s[S.C_POUT])
         sl = slice(0, J)
         out_r, out_v, out_clk = self.out_r[sl].copy(), self.out_v[sl].copy(), self.out_clk[sl].copy()
         out_x = self.out_x[sl].copy()

@@ -50,6 +50,7 @@ import numpy as np
 
 from ..attitude import quat_conj, quat_mult, quat_to_rotvec
 from . import _kernels as K
+from . import _slots as S
 from .engine import FilterConfig, FilterResult, FilterSession, GnssEpochs, NavInit
 
 __all__ = ["FederatedSession", "nav_difference", "apply_difference", "fuse_information"]
@@ -58,14 +59,14 @@ __all__ = ["FederatedSession", "nav_difference", "apply_difference", "fuse_infor
 def nav_difference(L, nav_ref: np.ndarray, nav_g: np.ndarray) -> np.ndarray:
     """Error-state vector dx (L.n,) with ``nav_g = nav_ref (+) dx`` (module doc)."""
     dx = np.zeros(L.n)
-    dx[L.pos] = nav_ref[7:10] - nav_g[7:10]
-    dx[L.vel] = nav_ref[4:7] - nav_g[4:7]
-    dx[L.att] = quat_to_rotvec(quat_mult(nav_g[0:4], quat_conj(nav_ref[0:4])))
+    dx[L.pos] = nav_ref[S.R_LO:S.R_HI] - nav_g[S.R_LO:S.R_HI]
+    dx[L.vel] = nav_ref[S.V_LO:S.V_HI] - nav_g[S.V_LO:S.V_HI]
+    dx[L.att] = quat_to_rotvec(quat_mult(nav_g[S.Q_LO:S.Q_HI], quat_conj(nav_ref[S.Q_LO:S.Q_HI])))
     for k, s in enumerate(L.param_index):
         if s >= 0:
-            dx[s] = nav_g[12 + k] - nav_ref[12 + k]
+            dx[s] = nav_g[S.P_LO + k] - nav_ref[S.P_LO + k]
     if "clock" in L:
-        dx[L.clock] = nav_g[10:12] - nav_ref[10:12]
+        dx[L.clock] = nav_g[S.CLK_LO:S.CLK_HI] - nav_ref[S.CLK_LO:S.CLK_HI]
     return dx
 
 
@@ -73,7 +74,8 @@ def apply_difference(L, nav: np.ndarray, dx: np.ndarray) -> None:
     """``nav <- nav (+) dx`` in place (the engine's feedback kernel)."""
     x = np.array(dx, dtype=float)
     iclk = L.start("clock") if "clock" in L else -1
-    K.apply_feedback(nav[0:4], nav[4:7], nav[7:10], nav[10:12], nav[12:39], x, L.param_index,
+    K.apply_feedback(nav[S.Q_LO:S.Q_HI], nav[S.V_LO:S.V_HI], nav[S.R_LO:S.R_HI], nav[S.CLK_LO:S.CLK_HI],
+                     nav[S.P_LO:S.P_HI], x, L.param_index,
                      L.start("pos"), L.start("vel"), L.start("att"), iclk)
 
 
@@ -171,15 +173,15 @@ class FederatedSession:
         m.P[:] = Pf
         self.n_fusions += 1
         # the output row of this sample (written by the master's advance) gets the fused values
-        jo = int(m.cnt_s[1]) - 1
+        jo = int(m.cnt_s[S.C_OUT]) - 1
         if jo >= 0 and m.out_idx[jo] == m.k:
-            m.out_q[jo] = m.nav_s[0:4]
-            m.out_v[jo] = m.nav_s[4:7]
-            m.out_r[jo] = m.nav_s[7:10]
-            m.out_clk[jo] = m.nav_s[10:12]
-            m.out_p[jo] = m.nav_s[12:39]
+            m.out_q[jo] = m.nav_s[S.Q_LO:S.Q_HI]
+            m.out_v[jo] = m.nav_s[S.V_LO:S.V_HI]
+            m.out_r[jo] = m.nav_s[S.R_LO:S.R_HI]
+            m.out_clk[jo] = m.nav_s[S.CLK_LO:S.CLK_HI]
+            m.out_p[jo] = m.nav_s[S.P_LO:S.P_HI]
             m.out_sig[jo] = np.sqrt(np.maximum(np.diag(Pf), 0.0))
-        jp = int(m.cnt_s[2]) - 1
+        jp = int(m.cnt_s[S.C_POUT]) - 1
         if jp >= 0 and m.pout_idx[jp] == m.k:
             m.out_P[jp] = Pf
         if self.reset:
