@@ -1,9 +1,13 @@
-"""Compiled steps of the engine loop (private): the nominal step, the covariance
-propagation, the feedback and the stores; the measurement rows and the epoch update are
-in :mod:`._epoch`, the loop in :mod:`._kernels`. Every step works on the named bundles
-of :mod:`._bundles` and the slots of :mod:`._slots`; each is inlined into the loop
-(``inline='always'``: no call overhead, the same floating-point operations in the same
-order as the single-function loop they were cut from)."""
+"""Compiled steps of the engine loop (private): the scratch and measured-state subspace
+(``make_work``), the nominal step, the covariance propagation, the feedback and the
+stores; the measurement rows are in :mod:`._epoch`, the loop in :mod:`._kernels`.
+
+The loop unpacks its named bundles (:mod:`._bundles`) and the views of the nominal-state
+slots (:mod:`._slots`) once, then calls the steps with plain arrays: arrays passed to a
+compiled function are borrowed (no reference counting per call), which keeps the cut
+loop as fast as the single function it was cut from. Each step does the same
+floating-point operations in the same order as that function (the golden tests hold
+the outputs bit-identical)."""
 from __future__ import annotations
 
 from collections import namedtuple
@@ -12,9 +16,6 @@ import numpy as np
 from numba import njit
 
 from ..ins._kernels import comp_mats, compensate_nb, mech_step, quat_to_dcm_nb
-from ._slots import (C_STARTED, CLK_HI, CLK_LO, DTHP_HI, DTHP_LO, DVP_HI, DVP_LO, FACC_HI, FACC_LO, GG_HI, GG_LO,
-                     ISB_HI, ISB_LO, P_HI, P_LO, Q_HI, Q_LO, R_HI, R_LO, V_HI, V_LO, WACC_HI, WACC_LO, WLAST_HI,
-                     WLAST_LO)
 from ._update_kernels import apply_feedback, phi_step, propagate_cov
 from .error_model import build_F_nb
 
@@ -29,7 +30,7 @@ bias state, ``isb_col (5,)``, -1: none); ``aidx_l`` the 6 pos/vel columns of the
 narrow loose rows ``Hl``; ``igg`` first G_g state (-1: no gyro_g_sens block)."""
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def make_work(n, M, ix, tun):
     """Allocate the scratch (``Work``) for n states and M measurement columns."""
     has_lever = tun.lever_b[0] != 0.0 or tun.lever_b[1] != 0.0 or tun.lever_b[2] != 0.0
@@ -70,89 +71,59 @@ def make_work(n, M, ix, tun):
 
 
 @njit(cache=True, inline="always")
-def nominal_step(k, geo, imu, st, w):
-    """IMU interval ``k-1 -> k`` (k >= 1) of the nominal: compensation (with G_g_hat when
-    the block is present: ``dtheta_m - G_g_hat dv_c``), strapdown step in the nav frame,
-    clock ``cdt += cddt T_k``, and the accumulation of the compensated increments
-    (``nav_s`` slots WACC, FACC) for the next covariance epoch. Returns ``T_k`` s."""
-    nav_s, cnt_s = st.nav_s, st.cnt_s
-    q = nav_s[Q_LO:Q_HI]
-    v = nav_s[V_LO:V_HI]
-    r = nav_s[R_LO:R_HI]
-    clk = nav_s[CLK_LO:CLK_HI]
-    p = nav_s[P_LO:P_HI]
-    dth_p = nav_s[DTHP_LO:DTHP_HI]
-    dv_p = nav_s[DVP_LO:DVP_HI]
-    w_acc = nav_s[WACC_LO:WACC_HI]
-    f_acc = nav_s[FACC_LO:FACC_HI]
-    Gh = nav_s[GG_LO:GG_HI]
-    dth_m, dv_m = imu.dth_m, imu.dv_m
-    Tk = imu.T if imu.dts.shape[0] == 0 else imu.dts[k - 1]
-    dth, dv, dth_g, dv_g = w.dth, w.dv, w.dth_g, w.dv_g
-    if w.igg >= 0:
+def nominal_step(k, frame_id, r0_i, C_il, dth_m, dv_m, Tk, first, Ag, Aa, igg, q, v, r, clk, p, dth_p, dv_p,
+                 w_acc, f_acc, Gh, work, dth, dv, dth_g, dv_g):
+    """IMU interval ``k-1 -> k`` (k >= 1, length ``Tk`` s) of the nominal: compensation
+    (with G_g_hat when ``igg >= 0``: ``dtheta_m - G_g_hat dv_c``), strapdown step in the
+    nav frame (``first``: no previous increments for coning/sculling), clock
+    ``cdt += cddt Tk``, and the accumulation of the compensated increments (slots WACC,
+    FACC: rad, m/s) for the next covariance epoch."""
+    if igg >= 0:
         # g-dependent gyro bias: dtheta_m - G_g_hat dv_c, then the usual compensation
-        compensate_nb(dth_m[k - 1], dv_m[k - 1], Tk, w.Ag, p[15:18], w.Aa, p[0:3], p[12:15], dth_g, dv_g)
+        compensate_nb(dth_m[k - 1], dv_m[k - 1], Tk, Ag, p[15:18], Aa, p[0:3], p[12:15], dth_g, dv_g)
         for i in range(3):
             dth_g[i] = dth_m[k - 1, i] - (Gh[3 * i] * dv_g[0] + Gh[3 * i + 1] * dv_g[1]
                                           + Gh[3 * i + 2] * dv_g[2])
-        mech_step(geo.frame_id, dth_g, dv_m[k - 1], Tk, w.Ag, p[15:18], w.Aa, p[0:3], p[12:15],
-                  cnt_s[C_STARTED] == 0, q, v, r, dth_p, dv_p, geo.r0_i, geo.C_il, w.work, dth, dv)
+        mech_step(frame_id, dth_g, dv_m[k - 1], Tk, Ag, p[15:18], Aa, p[0:3], p[12:15],
+                  first, q, v, r, dth_p, dv_p, r0_i, C_il, work, dth, dv)
     else:
-        mech_step(geo.frame_id, dth_m[k - 1], dv_m[k - 1], Tk, w.Ag, p[15:18], w.Aa, p[0:3], p[12:15],
-                  cnt_s[C_STARTED] == 0, q, v, r, dth_p, dv_p, geo.r0_i, geo.C_il, w.work, dth, dv)
-    cnt_s[C_STARTED] = 1
+        mech_step(frame_id, dth_m[k - 1], dv_m[k - 1], Tk, Ag, p[15:18], Aa, p[0:3], p[12:15],
+                  first, q, v, r, dth_p, dv_p, r0_i, C_il, work, dth, dv)
     clk[0] += clk[1] * Tk
     for i in range(3):
         f_acc[i] += dv[i]
         w_acc[i] += dth[i]
-    return Tk
 
 
 @njit(cache=True, inline="always")
-def covariance_step(geo, imu, st, ix, tun, s_acc, t_acc, w):
-    """Covariance epoch after ``s_acc`` samples of total duration ``t_acc`` s: mean specific
-    force and rate over the interval ``Tc`` (WACC, FACC -> WLAST), F at the nominal,
-    ``P <- P + Tc (F P + P F^T) + Tc^2 F P F^T + Q Tc`` (in ``nsub`` equal steps across a
-    bridged gap), the clock's exact two-state noise, Phi (recording) and, in open loop,
-    ``x <- (I + F Ts) x``. Returns ``Tc`` s."""
-    nav_s, P, x = st.nav_s, st.P, st.x
+def covariance_step(Tc, nsub, frame_id, r0_n, w_ie_n, q, r, w_acc, f_acc, w_last, P, x, Phi, pidx, ipos, ivel,
+                    iatt, iclk, ptr, cols, qpsd, clk_q2, record, closed_loop, F, FP, tmp, qd, C, r_c):
+    """Covariance epoch over ``Tc`` s since the last one: mean specific force and rate
+    (WACC, FACC divided by Tc; WLAST keeps the rate, rad/s), F at the nominal,
+    ``P <- P + Ts (F P + P F^T) + Ts^2 F P F^T + Q Ts`` in ``nsub`` equal steps ``Ts``
+    (more than one across a bridged gap), the clock's exact two-state noise, Phi
+    (``record``) and, in open loop, ``x <- (I + F Ts) x``."""
     n = P.shape[0]
-    T, cov_steps = imu.T, imu.cov_steps
-    uniform = imu.dts.shape[0] == 0
-    q = nav_s[Q_LO:Q_HI]
-    r = nav_s[R_LO:R_HI]
-    w_acc = nav_s[WACC_LO:WACC_HI]
-    f_acc = nav_s[FACC_LO:FACC_HI]
-    w_last = nav_s[WLAST_LO:WLAST_HI]
-    F, qd, C, r_c = w.F, w.qd, w.C, w.r_c
-    ptr, cols, iclk = ix.ptr, ix.cols, ix.iclk
-    clk_q2 = tun.clk_q2
-    Tc = s_acc * T if uniform else t_acc
     for i in range(3):
         f_acc[i] /= Tc
         w_acc[i] /= Tc
         w_last[i] = w_acc[i]
     quat_to_dcm_nb(q, C)
     for i in range(3):
-        r_c[i] = geo.r0_n[i] + r[i]
-    build_F_nb(geo.frame_id, C, f_acc, w_acc, r_c, geo.w_ie_n, ix.pidx, ix.ipos, ix.ivel, ix.iatt, iclk, F)
-    # an interval longer than the schedule (a bridged gap) is propagated in nsub
-    # equal steps of at most cov_steps T with the same F (I + F Tc is first order)
-    nsub = 1
-    if not uniform and Tc > 1.5 * cov_steps * T:
-        nsub = int(np.ceil(Tc / (cov_steps * T)))
+        r_c[i] = r0_n[i] + r[i]
+    build_F_nb(frame_id, C, f_acc, w_acc, r_c, w_ie_n, pidx, ipos, ivel, iatt, iclk, F)
     Ts = Tc / nsub
     for i in range(n):
-        qd[i] = tun.qpsd[i] * Ts
+        qd[i] = qpsd[i] * Ts
     for _sub in range(nsub):
-        propagate_cov(P, F, ptr, cols, Ts, qd, w.FP, w.tmp)
-        if tun.record:
-            phi_step(st.Phi, F, ptr, cols, Ts, w.tmp)
+        propagate_cov(P, F, ptr, cols, Ts, qd, FP, tmp)
+        if record:
+            phi_step(Phi, F, ptr, cols, Ts, tmp)
         if iclk >= 0:
             P[iclk, iclk] += clk_q2 * Ts ** 3 / 3.0
             P[iclk, iclk + 1] += clk_q2 * Ts ** 2 / 2.0
             P[iclk + 1, iclk] += clk_q2 * Ts ** 2 / 2.0
-        if not tun.closed_loop:
+        if not closed_loop:
             # propagate the (non-reset) error state: x <- (I + F Ts) x
             xn = x.copy()
             for i in range(n):
@@ -163,40 +134,34 @@ def covariance_step(geo, imu, st, ix, tun, s_acc, t_acc, w):
             x[:] = xn
     f_acc[:] = 0.0
     w_acc[:] = 0.0
-    return Tc
 
 
 @njit(cache=True, inline="always")
-def feedback_step(st, ix, w):
-    """Closed-loop feedback of the posterior error state into the nominal (ISB, G_g_hat,
-    then ``apply_feedback``: r -= dr, v -= dv, attitude, p_hat += eps, clock; x <- 0) and
-    the compensation matrices of the new p_hat."""
-    nav_s, x = st.nav_s, st.x
-    isb = nav_s[ISB_LO:ISB_HI]
-    Gh = nav_s[GG_LO:GG_HI]
-    p = nav_s[P_LO:P_HI]
+def feedback_step(q, v, r, clk, p, isb, Gh, x, pidx, ipos, ivel, iatt, iclk, isb_s, igg, Ag, Aa):
+    """Closed-loop feedback of the posterior error state into the nominal: ISB (m),
+    G_g_hat, then ``apply_feedback`` (r -= dr, v -= dv, attitude, p_hat += eps, clock;
+    x <- 0) and the compensation matrices of the new p_hat."""
     for s_ in range(5):
-        if ix.isb_s[s_] >= 0:
-            isb[s_] += x[ix.isb_s[s_]]
-    if w.igg >= 0:
+        if isb_s[s_] >= 0:
+            isb[s_] += x[isb_s[s_]]
+    if igg >= 0:
         for i in range(9):
-            Gh[i] += x[w.igg + i]
-    apply_feedback(nav_s[Q_LO:Q_HI], nav_s[V_LO:V_HI], nav_s[R_LO:R_HI], nav_s[CLK_LO:CLK_HI], p, x, ix.pidx,
-                   ix.ipos, ix.ivel, ix.iatt, ix.iclk)
-    comp_mats(p, w.Ag, w.Aa)
+            Gh[i] += x[igg + i]
+    apply_feedback(q, v, r, clk, p, x, pidx, ipos, ivel, iatt, iclk)
+    comp_mats(p, Ag, Aa)
 
 
 @njit(cache=True, inline="always")
-def record_nominal(km, st, rec):
-    """Smoother record of epoch ``km``: the corrected nominal; restarts Phi at I."""
-    nav_s, Phi = st.nav_s, st.Phi
+def record_nominal(km, q, v, r, clk, p, isb, Phi, rec):
+    """Smoother record (``Recording``) of epoch ``km``: the corrected nominal; restarts
+    the transition product Phi at I."""
     n = Phi.shape[0]
-    rec.q[km] = nav_s[Q_LO:Q_HI]
-    rec.v[km] = nav_s[V_LO:V_HI]
-    rec.r[km] = nav_s[R_LO:R_HI]
-    rec.clk[km] = nav_s[CLK_LO:CLK_HI]
-    rec.p[km] = nav_s[P_LO:P_HI]
-    rec.isb[km] = nav_s[ISB_LO:ISB_HI]
+    rec.q[km] = q
+    rec.v[km] = v
+    rec.r[km] = r
+    rec.clk[km] = clk
+    rec.p[km] = p
+    rec.isb[km] = isb
     # restart the transition product from this posterior
     for i in range(n):
         for j in range(n):
@@ -204,17 +169,18 @@ def record_nominal(km, st, rec):
 
 
 @njit(cache=True, inline="always")
-def store_output(jo, st, out):
-    """Output row ``jo``: the nominal, the error state and the 1-sigma of P."""
-    nav_s, P = st.nav_s, st.P
+def store_output(jo, q, v, r, clk, p, isb, Gh, x, P, out):
+    """Output row ``jo`` of ``out`` (``Outputs``): the nominal, the error state and the
+    1-sigma of P."""
     n = P.shape[0]
-    out.q[jo] = nav_s[Q_LO:Q_HI]
-    out.v[jo] = nav_s[V_LO:V_HI]
-    out.r[jo] = nav_s[R_LO:R_HI]
-    out.clk[jo] = nav_s[CLK_LO:CLK_HI]
-    out.p[jo] = nav_s[P_LO:P_HI]
-    out.isb[jo] = nav_s[ISB_LO:ISB_HI]
-    out.g[jo] = nav_s[GG_LO:GG_HI]
-    out.x[jo] = st.x
+    out.q[jo] = q
+    out.v[jo] = v
+    out.r[jo] = r
+    out.clk[jo] = clk
+    out.p[jo] = p
+    out.isb[jo] = isb
+    out.g[jo] = Gh
+    out.x[jo] = x
+    sig = out.sig
     for i in range(n):
-        out.sig[jo, i] = np.sqrt(max(P[i, i], 0.0))
+        sig[jo, i] = np.sqrt(max(P[i, i], 0.0))

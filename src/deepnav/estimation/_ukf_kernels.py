@@ -1,13 +1,21 @@
 """Compiled error-state unscented filter (private). The equations are in
 :mod:`deepnav.estimation.ukf`; this file only implements them. The strapdown steps,
 the compensation and the pseudorange model are the same compiled functions the EKF
-uses (``ins._kernels``, ``measurements.tight_predict_nb``)."""
+uses (``ins._kernels``, ``measurements.tight_predict_nb``), and the loop reuses the
+EKF's nominal step, innovation store and output store (``_steps``, ``_epoch``) on the
+same named bundles (``_bundles``)."""
 from __future__ import annotations
+
+from collections import namedtuple
 
 import numpy as np
 from numba import njit
 
 from ..ins._kernels import comp_mats, compensate_nb, mech_step, quat_left_rotvec
+from ._epoch import store_innovations
+from ._slots import (C_STARTED, CLK_HI, CLK_LO, DTHP_HI, DTHP_LO, DVP_HI, DVP_LO, FACC_HI, FACC_LO, GG_HI, GG_LO,
+                     ISB_HI, ISB_LO, P_HI, P_LO, Q_HI, Q_LO, R_HI, R_LO, V_HI, V_LO, WACC_HI, WACC_LO)
+from ._steps import make_work, nominal_step, store_output
 from .measurements import tight_predict_nb
 
 
@@ -218,234 +226,237 @@ def ut_update(P, S, gam, Wm0, Wc0, Wi, Z, nu, Rd, m, gate, dx, res_out, s_out, o
 
 
 # ----------------------------------------------------------------------------- the loop
+UkfWork = namedtuple("UkfWork", ("S", "Rw", "Lw", "dsc", "qs", "vs", "rs", "cs", "ps", "Ags", "Aas", "dthp_s",
+                                 "dvp_s", "X", "Xc", "dxs", "xbar", "Z", "nu_b", "R_b", "res_b", "s_b", "ok_b",
+                                 "slot", "Pxz", "Pzz", "Lz", "zbar", "rr", "vv", "stats"))
+UkfWork.__doc__ = """Scratch of the UKF loop: the 2n sigma states (``qs, vs, rs, cs, ps`` and their
+compensation), their errors ``X``, the measurement sigma points ``Z`` and the batch
+rows; ``stats`` (4,) out: square roots, of those with jitter, largest jitter, blocks."""
+
+UtWeights = namedtuple("UtWeights", ("gam", "Wm0", "Wc0", "Wi"))
+
+
 @njit(cache=True)
-def run_ukf(frame_id, dth_m, dv_m, T, cov_steps, r0_i, C_il,
-            q0, v0, r0, clk0, p0, P0, qpsd, clk_q2,
-            pidx, ipos, ivel, iatt, iclk,
-            meas_idx, mode, sat_pos, sat_vel, pr, prr, pr_sig, prr_sig, ch_ok, gate,
-            gam, Wm0, Wc0, Wi,
-            out_idx, out_q, out_v, out_r, out_clk, out_p, out_x, out_sig,
-            innov, innov_s, accepted, nis, nmeas, pout_idx, out_P, stats):
-    """The UKF loop over IMU samples; see ukf.py for the algorithm. ``stats`` (4,) out:
+def make_ukf_work(n, M, stats):
+    ns = 2 * n
+    mmax = 2 * M
+    return UkfWork(np.zeros((n, n)), np.zeros((n, n)), np.zeros((n, n)), np.zeros(n),
+                   np.empty((ns, 4)), np.empty((ns, 3)), np.empty((ns, 3)), np.empty((ns, 2)), np.empty((ns, 27)),
+                   np.empty((ns, 3, 3)), np.empty((ns, 3, 3)), np.empty((ns, 3)), np.empty((ns, 3)),
+                   np.empty((ns, n)), np.empty((ns, n)), np.empty(n), np.empty(n),
+                   np.empty((ns + 1, mmax)), np.empty(mmax), np.empty(mmax), np.empty(mmax), np.empty(mmax),
+                   np.zeros(mmax, dtype=np.bool_), np.empty(mmax, dtype=np.int64), np.empty((n, mmax)),
+                   np.empty((mmax, mmax)), np.zeros((mmax, mmax)), np.empty(mmax), np.empty(3), np.empty(3), stats)
+
+
+@njit(cache=True)
+def _sqrt_counted(P, u):
+    jt = sqrt_cov(P, u.S, u.Rw, u.Lw, u.dsc)
+    u.stats[0] += 1
+    if jt > 0.0:
+        u.stats[1] += 1
+        u.stats[2] = max(u.stats[2], jt)
+
+
+@njit(cache=True)
+def ukf_draw(k, imu, st, ix, ut, w, u):
+    """Draw the 2n sigma states about the nominal (x = 0 after the reset), each with its
+    compensation, and the previous compensated increments (coning/sculling) of the
+    nominal and of every sigma state, each with its own p."""
+    nav_s, P = st.nav_s, st.P
+    n = P.shape[0]
+    q, v, r = nav_s[Q_LO:Q_HI], nav_s[V_LO:V_HI], nav_s[R_LO:R_HI]
+    clk, p = nav_s[CLK_LO:CLK_HI], nav_s[P_LO:P_HI]
+    T, dth_m, dv_m = imu.T, imu.dth_m, imu.dv_m
+    _sqrt_counted(P, u)
+    u.stats[3] += 1
+    for j in range(n):
+        for sgn in range(2):
+            i = j + sgn * n
+            f = ut.gam if sgn == 0 else -ut.gam
+            for a in range(n):
+                u.dxs[a] = f * u.S[a, j]
+            perturb(q, v, r, clk, p, u.dxs, ix.pidx, ix.ipos, ix.ivel, ix.iatt, ix.iclk,
+                    u.qs[i], u.vs[i], u.rs[i], u.cs[i], u.ps[i])
+            comp_mats(u.ps[i], u.Ags[i], u.Aas[i])
+    kp = k - 2 if k >= 2 else 0
+    ps = u.ps
+    for i in range(2 * n):
+        compensate_nb(dth_m[kp], dv_m[kp], T, u.Ags[i], ps[i, 15:18], u.Aas[i], ps[i, 0:3],
+                      ps[i, 12:15], u.dthp_s[i], u.dvp_s[i])
+    compensate_nb(dth_m[kp], dv_m[kp], T, w.Ag, p[15:18], w.Aa, p[0:3], p[12:15], nav_s[DTHP_LO:DTHP_HI],
+                  nav_s[DVP_LO:DVP_HI])
+
+
+@njit(cache=True)
+def ukf_sigma_step(k, geo, imu, w, u):
+    """IMU interval ``k-1 -> k`` of every sigma state through the full mechanization."""
+    T, dth_m, dv_m = imu.T, imu.dth_m, imu.dv_m
+    ps = u.ps
+    for i in range(ps.shape[0]):
+        mech_step(geo.frame_id, dth_m[k - 1], dv_m[k - 1], T, u.Ags[i], ps[i, 15:18], u.Aas[i], ps[i, 0:3],
+                  ps[i, 12:15], k == 1, u.qs[i], u.vs[i], u.rs[i], u.dthp_s[i], u.dvp_s[i], geo.r0_i, geo.C_il,
+                  w.work, w.dth, w.dv)
+        u.cs[i, 0] += u.cs[i, 1] * T
+
+
+@njit(cache=True)
+def ukf_covariance_step(st, ix, tun, ut, Tc, w, u):
+    """Back to error space after ``Tc`` s: errors X_i of the nominal w.r.t. each sigma
+    state, the weighted mean and covariance, the process noise, then the closed-loop
+    feedback of the predicted mean into the nominal (reset)."""
+    nav_s, P = st.nav_s, st.P
+    n = P.shape[0]
+    q, v, r = nav_s[Q_LO:Q_HI], nav_s[V_LO:V_HI], nav_s[R_LO:R_HI]
+    clk, p = nav_s[CLK_LO:CLK_HI], nav_s[P_LO:P_HI]
+    X, Xc, xbar, Wi, iclk = u.X, u.Xc, u.xbar, ut.Wi, ix.iclk
+    ns = 2 * n
+    for i in range(ns):
+        error_of(q, v, r, clk, p, u.qs[i], u.vs[i], u.rs[i], u.cs[i], u.ps[i], ix.pidx, ix.ipos, ix.ivel,
+                 ix.iatt, iclk, X[i])
+    for a in range(n):
+        t = 0.0
+        for i in range(ns):
+            t += X[i, a]
+        xbar[a] = Wi * t          # the nominal (point 0) has error 0
+    for i in range(ns):
+        for a in range(n):
+            Xc[i, a] = X[i, a] - xbar[a]
+    XtX = np.dot(Xc.T, Xc)        # BLAS; the sum of outer products
+    for a in range(n):
+        for b in range(a, n):
+            t = ut.Wc0 * xbar[a] * xbar[b] + Wi * 0.5 * (XtX[a, b] + XtX[b, a])
+            P[a, b] = t
+            P[b, a] = t
+        P[a, a] += tun.qpsd[a] * Tc
+    if iclk >= 0:
+        P[iclk, iclk] += tun.clk_q2 * Tc ** 3 / 3.0
+        P[iclk, iclk + 1] += tun.clk_q2 * Tc ** 2 / 2.0
+        P[iclk + 1, iclk] += tun.clk_q2 * Tc ** 2 / 2.0
+    # closed loop: feed the predicted mean back into the nominal, reset
+    perturb(q, v, r, clk, p, xbar, ix.pidx, ix.ipos, ix.ivel, ix.iatt, iclk, q, v, r, clk, p)
+    comp_mats(p, w.Ag, w.Aa)
+
+
+@njit(cache=True)
+def ukf_measurement_sigma_points(km, st, ix, ut, meas, w, u):
+    """Rows of tight epoch ``km`` (pr, prr per usable channel) and their values at the
+    2n+1 measurement sigma points about the (reset) nominal into ``u.Z``. Returns mm."""
+    nav_s = st.nav_s
+    n = st.P.shape[0]
+    r, v = nav_s[R_LO:R_HI], nav_s[V_LO:V_HI]
+    S, Z, slot, rr, vv, M = u.S, u.Z, u.slot, u.rr, u.vv, meas.M
+    ipos, ivel, iclk, gam = ix.ipos, ix.ivel, ix.iclk, ut.gam
+    _sqrt_counted(st.P, u)
+    mm = 0
+    for m in range(M):
+        if not meas.ok[km, m]:
+            continue
+        if meas.pr_sig[km, m] > 0.0:
+            u.nu_b[mm] = meas.pr[km, m]
+            u.R_b[mm] = meas.pr_sig[km, m] ** 2
+            slot[mm] = m
+            mm += 1
+        if meas.prr_sig[km, m] > 0.0:
+            u.nu_b[mm] = meas.prr[km, m]
+            u.R_b[mm] = meas.prr_sig[km, m] ** 2
+            slot[mm] = M + m
+            mm += 1
+    for i in range(2 * n + 1):
+        # the measurement depends on r, v and the clock of the sample state
+        c0 = nav_s[CLK_LO]
+        c1 = nav_s[CLK_LO + 1]
+        if i == 0:
+            for a in range(3):
+                rr[a] = r[a]
+                vv[a] = v[a]
+        else:
+            j = (i - 1) % n
+            f = gam if i <= n else -gam
+            for a in range(3):
+                rr[a] = r[a] - f * S[ipos + a, j]
+                vv[a] = v[a] - f * S[ivel + a, j]
+            c0 += f * S[iclk, j]
+            c1 += f * S[iclk + 1, j]
+        a = 0
+        while a < mm:
+            ch = slot[a] % M
+            rho, rdot = tight_predict_nb(rr, vv, c0, c1, meas.sat_pos[km, ch], meas.sat_vel[km, ch], w.u, w.hr)
+            Z[i, a] = rho if slot[a] < M else rdot
+            if a + 1 < mm and slot[a + 1] == M + ch:     # the same channel's rate
+                Z[i, a + 1] = rdot
+                a += 1
+            a += 1
+    return mm
+
+
+@njit(cache=True)
+def run_ukf(geo, imu, st, ix, tun, ut, meas, ep, out, stats):
+    """The UKF loop over IMU samples ``0..N``; see ukf.py for the algorithm. The same
+    bundles as the EKF's ``_kernels.run_filter`` (:mod:`._bundles`; ``ut`` the
+    ``UtWeights``) and its nominal step and stores (:mod:`._steps`); ``stats`` (4,) out:
     number of covariance square roots, of those needing jitter, largest jitter, number of
-    sigma-point propagation blocks."""
-    n = P0.shape[0]
-    N = dth_m.shape[0]
-    K = meas_idx.shape[0]
-    M = sat_pos.shape[1]
-    ns = 2 * n                      # perturbed points (the nominal is point 0)
-    q = q0.copy()
-    v = v0.copy()
-    r = r0.copy()
-    clk = clk0.copy()
-    p = p0.copy()
-    P = P0.copy()
+    sigma-point propagation blocks. Not supported (refused by ukf.run_ukf): irregular
+    ``imu.dts``, a lever arm, constraints, inter-system-bias and G_g states, loose
+    measurements, open loop, Huber weighting."""
+    nav_s, P, x = st.nav_s, st.P, st.x
+    n = P.shape[0]
+    N = imu.dth_m.shape[0]
+    K = meas.idx.shape[0]
+    M = meas.M
+    T, cov_steps = imu.T, imu.cov_steps
     for i in range(n):
         for j in range(i + 1, n):
             a = 0.5 * (P[i, j] + P[j, i])
             P[i, j] = a
             P[j, i] = a
-    x = np.zeros(n)
-    S = np.zeros((n, n))
-    Rw = np.zeros((n, n))
-    Lw = np.zeros((n, n))
-    dsc = np.zeros(n)
-    # sigma-point states
-    qs = np.empty((ns, 4))
-    vs = np.empty((ns, 3))
-    rs = np.empty((ns, 3))
-    cs = np.empty((ns, 2))
-    ps = np.empty((ns, 27))
-    Ags = np.empty((ns, 3, 3))
-    Aas = np.empty((ns, 3, 3))
-    dthp_s = np.empty((ns, 3))
-    dvp_s = np.empty((ns, 3))
-    X = np.empty((ns, n))
-    Xc = np.empty((ns, n))
-    dxs = np.empty(n)
-    xbar = np.empty(n)
-    work = np.empty((4, 3))
-    dth = np.empty(3)
-    dv = np.empty(3)
-    dth_p = np.zeros(3)
-    dv_p = np.zeros(3)
-    Ag = np.eye(3)
-    Aa = np.eye(3)
-    comp_mats(p, Ag, Aa)
-    # measurement work
-    mmax = 2 * M
-    Z = np.empty((ns + 1, mmax))
-    nu_b = np.empty(mmax)
-    R_b = np.empty(mmax)
-    res_b = np.empty(mmax)
-    s_b = np.empty(mmax)
-    ok_b = np.zeros(mmax, dtype=np.bool_)
-    slot = np.empty(mmax, dtype=np.int64)
-    Pxz = np.empty((n, mmax))
-    Pzz = np.empty((mmax, mmax))
-    Lz = np.zeros((mmax, mmax))
-    zbar = np.empty(mmax)
-    u = np.empty(3)
-    hr = np.empty(3)
-    rr = np.empty(3)
-    vv = np.empty(3)
+    w = make_work(n, M, ix, tun)
+    u = make_ukf_work(n, M, stats)
+    comp_mats(nav_s[P_LO:P_HI], w.Ag, w.Aa)
+    q, v, r, clk = nav_s[Q_LO:Q_HI], nav_s[V_LO:V_HI], nav_s[R_LO:R_HI], nav_s[CLK_LO:CLK_HI]
+    p, isb, Gh = nav_s[P_LO:P_HI], nav_s[ISB_LO:ISB_HI], nav_s[GG_LO:GG_HI]
+    dth_p, dv_p = nav_s[DTHP_LO:DTHP_HI], nav_s[DVP_LO:DVP_HI]
+    w_acc, f_acc = nav_s[WACC_LO:WACC_HI], nav_s[FACC_LO:FACC_HI]
+    cnt_s = st.cnt_s
     s_acc = 0
     km = 0
     jo = 0
     jp = 0
-    npout = pout_idx.shape[0]
-    nout = out_idx.shape[0]
-    n_sqrt = 0
-    n_jit = 0
-    max_jit = 0.0
-    n_blocks = 0
-
+    npout = out.pidx.shape[0]
+    nout = out.idx.shape[0]
     for k in range(N + 1):
         if k > 0:
             if s_acc == 0:
-                # --- draw the sigma points about the nominal (x = 0 after the reset)
-                jt = sqrt_cov(P, S, Rw, Lw, dsc)
-                n_sqrt += 1
-                if jt > 0.0:
-                    n_jit += 1
-                    max_jit = max(max_jit, jt)
-                n_blocks += 1
-                for j in range(n):
-                    for sgn in range(2):
-                        i = j + sgn * n
-                        f = gam if sgn == 0 else -gam
-                        for a in range(n):
-                            dxs[a] = f * S[a, j]
-                        perturb(q, v, r, clk, p, dxs, pidx, ipos, ivel, iatt, iclk,
-                                qs[i], vs[i], rs[i], cs[i], ps[i])
-                        comp_mats(ps[i], Ags[i], Aas[i])
-                # previous (compensated) increments for coning/sculling, each with its own p
-                kp = k - 2 if k >= 2 else 0
-                for i in range(ns):
-                    compensate_nb(dth_m[kp], dv_m[kp], T, Ags[i], ps[i, 15:18], Aas[i], ps[i, 0:3],
-                                  ps[i, 12:15], dthp_s[i], dvp_s[i])
-                compensate_nb(dth_m[kp], dv_m[kp], T, Ag, p[15:18], Aa, p[0:3], p[12:15], dth_p, dv_p)
-            # --- nominal
-            mech_step(frame_id, dth_m[k - 1], dv_m[k - 1], T, Ag, p[15:18], Aa, p[0:3], p[12:15], k == 1,
-                      q, v, r, dth_p, dv_p, r0_i, C_il, work, dth, dv)
-            clk[0] += clk[1] * T
-            # --- sigma points through the full mechanization, each with its compensation
-            for i in range(ns):
-                mech_step(frame_id, dth_m[k - 1], dv_m[k - 1], T, Ags[i], ps[i, 15:18], Aas[i], ps[i, 0:3],
-                          ps[i, 12:15], k == 1, qs[i], vs[i], rs[i], dthp_s[i], dvp_s[i], r0_i, C_il, work,
-                          dth, dv)
-                cs[i, 0] += cs[i, 1] * T
+                ukf_draw(k, imu, st, ix, ut, w, u)
+            nominal_step(k, geo.frame_id, geo.r0_i, geo.C_il, imu.dth_m, imu.dv_m, T, cnt_s[C_STARTED] == 0, w.Ag,
+                         w.Aa, -1, q, v, r, clk, p, dth_p, dv_p, w_acc, f_acc, Gh, w.work, w.dth, w.dv, w.dth_g,
+                         w.dv_g)
+            cnt_s[C_STARTED] = 1
+            ukf_sigma_step(k, geo, imu, w, u)
             s_acc += 1
-        has_meas = km < K and meas_idx[km] == k
-        has_out = jo < nout and out_idx[jo] == k
+        has_meas = km < K and meas.idx[km] == k
+        has_out = jo < nout and out.idx[jo] == k
         # covariance epochs on their own grid (k = j cov_steps) and at measurements; an
         # output row off the grid records the nominal state and the last covariance
         if s_acc > 0 and (s_acc >= cov_steps or has_meas or k % cov_steps == 0):
-            # --- back to error space: X_i = error of the nominal w.r.t. sigma state i
-            Tc = s_acc * T
-            for i in range(ns):
-                error_of(q, v, r, clk, p, qs[i], vs[i], rs[i], cs[i], ps[i], pidx, ipos, ivel, iatt,
-                         iclk, X[i])
-            for a in range(n):
-                t = 0.0
-                for i in range(ns):
-                    t += X[i, a]
-                xbar[a] = Wi * t          # the nominal (point 0) has error 0
-            for i in range(ns):
-                for a in range(n):
-                    Xc[i, a] = X[i, a] - xbar[a]
-            XtX = np.dot(Xc.T, Xc)        # BLAS; the sum of outer products
-            for a in range(n):
-                for b in range(a, n):
-                    t = Wc0 * xbar[a] * xbar[b] + Wi * 0.5 * (XtX[a, b] + XtX[b, a])
-                    P[a, b] = t
-                    P[b, a] = t
-                P[a, a] += qpsd[a] * Tc
-            if iclk >= 0:
-                P[iclk, iclk] += clk_q2 * Tc ** 3 / 3.0
-                P[iclk, iclk + 1] += clk_q2 * Tc ** 2 / 2.0
-                P[iclk + 1, iclk] += clk_q2 * Tc ** 2 / 2.0
-            # closed loop: feed the predicted mean back into the nominal, reset
-            perturb(q, v, r, clk, p, xbar, pidx, ipos, ivel, iatt, iclk, q, v, r, clk, p)
-            comp_mats(p, Ag, Aa)
+            ukf_covariance_step(st, ix, tun, ut, s_acc * T, w, u)
             s_acc = 0
-        if has_meas and mode == 1:
-            # --- measurement sigma points about the (reset) nominal
-            jt = sqrt_cov(P, S, Rw, Lw, dsc)
-            n_sqrt += 1
-            if jt > 0.0:
-                n_jit += 1
-                max_jit = max(max_jit, jt)
-            mm = 0
-            for m in range(M):
-                if not ch_ok[km, m]:
-                    continue
-                if pr_sig[km, m] > 0.0:
-                    nu_b[mm] = pr[km, m]
-                    R_b[mm] = pr_sig[km, m] ** 2
-                    slot[mm] = m
-                    mm += 1
-                if prr_sig[km, m] > 0.0:
-                    nu_b[mm] = prr[km, m]
-                    R_b[mm] = prr_sig[km, m] ** 2
-                    slot[mm] = M + m
-                    mm += 1
-            for i in range(ns + 1):
-                # the measurement depends on r, v and the clock of the sample state
-                c0 = clk[0]
-                c1 = clk[1]
-                if i == 0:
-                    for a in range(3):
-                        rr[a] = r[a]
-                        vv[a] = v[a]
-                else:
-                    j = (i - 1) % n
-                    f = gam if i <= n else -gam
-                    for a in range(3):
-                        rr[a] = r[a] - f * S[ipos + a, j]
-                        vv[a] = v[a] - f * S[ivel + a, j]
-                    c0 += f * S[iclk, j]
-                    c1 += f * S[iclk + 1, j]
-                a = 0
-                while a < mm:
-                    ch = slot[a] % M
-                    rho, rdot = tight_predict_nb(rr, vv, c0, c1, sat_pos[km, ch], sat_vel[km, ch], u, hr)
-                    Z[i, a] = rho if slot[a] < M else rdot
-                    if a + 1 < mm and slot[a + 1] == M + ch:     # the same channel's rate
-                        Z[i, a + 1] = rdot
-                        a += 1
-                    a += 1
-            nis_k, cnt = ut_update(P, S, gam, Wm0, Wc0, Wi, Z, nu_b, R_b, mm, gate, x,
-                                   res_b, s_b, ok_b, Pxz, Pzz, Lz, zbar)
-            for a in range(mm):
-                ch = slot[a] % M
-                kind = slot[a] // M
-                innov[km, ch, kind] = res_b[a]
-                innov_s[km, ch, kind] = s_b[a]
-                accepted[km, ch, kind] = ok_b[a]
-            nis[km] = nis_k
-            nmeas[km] = cnt
+        if has_meas and meas.mode == 1:
+            mm = ukf_measurement_sigma_points(km, st, ix, ut, meas, w, u)
+            nis_k, cnt = ut_update(P, u.S, ut.gam, ut.Wm0, ut.Wc0, ut.Wi, u.Z, u.nu_b, u.R_b, mm, tun.gate, x,
+                                   u.res_b, u.s_b, u.ok_b, u.Pxz, u.Pzz, u.Lz, u.zbar)
+            store_innovations(km, mm, M, u.slot, u.res_b, u.s_b, u.ok_b, ep.innov, ep.innov_s, ep.accepted)
+            ep.nis[km] = nis_k
+            ep.nmeas[km] = cnt
             if cnt > 0:
-                perturb(q, v, r, clk, p, x, pidx, ipos, ivel, iatt, iclk, q, v, r, clk, p)
-                comp_mats(p, Ag, Aa)
+                perturb(q, v, r, clk, p, x, ix.pidx, ix.ipos, ix.ivel, ix.iatt, ix.iclk, q, v, r, clk, p)
+                comp_mats(p, w.Ag, w.Aa)
                 x[:] = 0.0
         if has_meas:
             km += 1
         if has_out:
-            out_q[jo] = q
-            out_v[jo] = v
-            out_r[jo] = r
-            out_clk[jo] = clk
-            out_p[jo] = p
-            out_x[jo] = x
-            for i in range(n):
-                out_sig[jo, i] = np.sqrt(max(P[i, i], 0.0))
+            store_output(jo, q, v, r, clk, p, isb, Gh, x, P, out)
             jo += 1
-        if jp < npout and pout_idx[jp] == k:
-            out_P[jp] = P
+        if jp < npout and out.pidx[jp] == k:
+            out.P[jp] = P
             jp += 1
-    stats[0] = n_sqrt
-    stats[1] = n_jit
-    stats[2] = max_jit
-    stats[3] = n_blocks
-    return P

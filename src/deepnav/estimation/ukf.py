@@ -92,8 +92,8 @@ from ..attitude import dcm_to_quat, quat_to_dcm
 from ..frames import LaunchFrame
 from ..imu.grades import ImuSpec
 from . import _ukf_kernels as UK
-from .engine import (FilterConfig, FilterResult, GnssEpochs, NavInit, history_steps, initial_covariance,
-                     output_steps, process_noise)
+from ._bundles import EpochOut
+from .engine import FilterConfig, FilterResult, FilterSession, GnssEpochs, NavInit, _meas_arrays
 
 __all__ = ["UkfConfig", "UkfStats", "ut_weights", "run_ukf", "perturb_state", "state_error",
            ]
@@ -165,9 +165,14 @@ def state_error(layout, nominal: NavInit, state: NavInit) -> np.ndarray:
 
 def run_ukf(frame: LaunchFrame | None, dtheta_m, dv_m, T: float, init: NavInit, cfg: FilterConfig,
             spec: ImuSpec | None, meas: GnssEpochs | None, P0: np.ndarray | None = None,
-            p_rate_hz: float = 1.0, ukf: UkfConfig = UkfConfig(), return_stats: bool = False):
-    """The unscented twin of :func:`deepnav.estimation.engine.run_filter` (same arguments,
-    same :class:`FilterResult`). ``return_stats`` also returns a :class:`UkfStats`."""
+            p_rate_hz: float = 1.0, ukf: UkfConfig = UkfConfig(), return_stats: bool = False, *,
+            dt=None, lever_b=None, constraints=None):
+    """The unscented twin of :func:`deepnav.estimation.engine.run_filter` (its positional
+    arguments, the same :class:`FilterResult`; the same compiled nominal step and stores).
+    ``return_stats`` also returns a :class:`UkfStats`. What the EKF engine has and the UKF
+    has not is refused by name (ValueError): ``dt`` (irregular sampling), ``lever_b``,
+    ``constraints``, inter-system-bias blocks (``isb_*``) and a non-zero ``init.isb``, the
+    ``gyro_g_sens`` block, loose measurements, open loop, Huber weighting."""
     L = cfg.layout
     if not cfg.closed_loop:
         raise ValueError("run_ukf: only the closed-loop filter is implemented (cfg.closed_loop=False)")
@@ -176,70 +181,48 @@ def run_ukf(frame: LaunchFrame | None, dtheta_m, dv_m, T: float, init: NavInit, 
     if "gyro_g_sens" in L:
         raise ValueError("run_ukf: the state block 'gyro_g_sens' (g-dependent gyro bias) is not implemented in "
                          "the UKF (its sigma points carry the 27 instrument parameters only); use the EKF engine")
+    if dt is not None:
+        raise ValueError("run_ukf: 'dt' (irregular sample intervals) is not implemented in the UKF: every "
+                         "interval is the nominal T; use the EKF engine")
+    if lever_b is not None and np.any(np.asarray(lever_b, float) != 0.0):
+        raise ValueError("run_ukf: 'lever_b' (IMU-to-antenna lever arm) is not implemented in the UKF; "
+                         "use the EKF engine")
+    if constraints is not None:
+        raise ValueError("run_ukf: 'constraints' (ZUPT, ZARU, NHC) are not implemented in the UKF; "
+                         "use the EKF engine")
+    isb_blocks = [b for b in L.blocks if b.startswith("isb_")]
+    if isb_blocks:
+        raise ValueError(f"run_ukf: the inter-system-bias blocks {isb_blocks} are not implemented in the UKF "
+                         "(its pseudoranges carry no per-system bias); use the EKF engine")
+    if np.any(np.asarray(init.isb, float) != 0.0):
+        raise ValueError("run_ukf: a non-zero 'init.isb' (nominal inter-system biases) is not implemented in "
+                         "the UKF; use the EKF engine")
     if meas is not None and not isinstance(meas, GnssEpochs):
         raise ValueError(f"run_ukf: tight coupling only (GnssEpochs or None), got {type(meas).__name__}")
-    dtheta_m = np.ascontiguousarray(dtheta_m, dtype=float)
-    dv_m = np.ascontiguousarray(dv_m, dtype=float)
-    N = dtheta_m.shape[0]
-    cov_steps = max(1, int(round(1.0 / (cfg.cov_rate_hz * T))))
-    out_steps = output_steps(cfg, T, cov_steps)
-    out_idx = np.arange(0, N + 1, out_steps, dtype=np.int64)
-    J = out_idx.size
-    if cfg.frame == "l":
-        if frame is None:
-            raise ValueError("run_ukf: the launch frame is needed for frame 'l'")
-        r0_i, C_il, fid = np.ascontiguousarray(frame.r0_e), np.ascontiguousarray(frame.C_il), 0
-    else:
-        r0_i, C_il, fid = np.zeros(3), np.eye(3), 1
-    P0 = initial_covariance(cfg, spec) if P0 is None else np.array(P0, dtype=float)
-    qpsd, q2 = process_noise(cfg, spec)
-    n = L.n
-    iclk = L.start("clock")
-    if meas is None:
-        mode, Kn, M = 0, 0, 1
-        sp = sv = np.zeros((0, 1, 3))
-        pr = prr = prs = prrs = np.zeros((0, 1))
-        ok = np.zeros((0, 1), dtype=np.bool_)
-        midx = np.zeros(0, dtype=np.int64)
-    else:
-        if iclk < 0:
-            raise ValueError("tight coupling needs the 'clock' block in the state layout")
-        mode, Kn, M = 1, meas.idx.size, meas.sat_pos.shape[1]
-        sp, sv = np.ascontiguousarray(meas.sat_pos, float), np.ascontiguousarray(meas.sat_vel, float)
-        pr, prr = np.ascontiguousarray(meas.pr, float), np.ascontiguousarray(meas.prr, float)
-        prs = np.ascontiguousarray(np.where(cfg.use_pr, meas.pr_sigma, 0.0), dtype=float)
-        prrs = np.ascontiguousarray(np.where(cfg.use_prr, meas.prr_sigma, 0.0), dtype=float)
-        ok = np.ascontiguousarray(meas.ok & np.isfinite(meas.pr) & np.isfinite(meas.prr), dtype=np.bool_)
-        midx = np.ascontiguousarray(meas.idx, dtype=np.int64)
+    if cfg.frame == "l" and frame is None:
+        raise ValueError("run_ukf: the launch frame is needed for frame 'l'")
+    ses = FilterSession(frame, dtheta_m, dv_m, T, init, cfg, spec, P0, p_rate_hz)
+    N, n = ses.N, L.n
+    if meas is not None and "clock" not in L:
+        raise ValueError("tight coupling needs the 'clock' block in the state layout")
+    mb = _meas_arrays(meas, cfg, L)
+    midx, Kn, M = mb.idx, mb.idx.size, mb.M
     if midx.size and (np.any(np.diff(midx) <= 0) or midx[0] < 1 or midx[-1] > N):
         raise ValueError("measurement epochs: IMU sample indices must be strictly increasing in [1, N]")
-    gam, Wm0, Wc0, Wi = ut_weights(n, ukf)
-    out_q, out_v, out_r = np.empty((J, 4)), np.empty((J, 3)), np.empty((J, 3))
-    out_clk, out_p = np.empty((J, 2)), np.empty((J, 27))
-    out_x, out_sig = np.empty((J, n)), np.empty((J, n))
-    innov, innov_s = np.full((Kn, M, 2), np.nan), np.full((Kn, M, 2), np.nan)
-    accepted = np.zeros((Kn, M, 2), dtype=np.bool_)
-    nis, nmeas = np.zeros(Kn), np.zeros(Kn, dtype=np.int64)
-    p_step = history_steps(cov_steps, out_steps, p_rate_hz, T)
-    pout_idx = np.arange(0, N + 1, p_step, dtype=np.int64)
-    out_P = np.empty((pout_idx.size, n, n))
+    ut = UK.UtWeights(*ut_weights(n, ukf))
+    ep = EpochOut(innov=np.full((Kn, M, 2), np.nan), innov_s=np.full((Kn, M, 2), np.nan),
+                  accepted=np.zeros((Kn, M, 2), dtype=np.bool_), nis=np.zeros(Kn),
+                  nmeas=np.zeros(Kn, dtype=np.int64))
     stats = np.zeros(4)
     t0, c0 = time.perf_counter(), time.process_time()
-    Pf = UK.run_ukf(
-        fid, dtheta_m, dv_m, float(T), cov_steps, r0_i, C_il,
-        _quat(init.C_nb), np.asarray(init.v, float).copy(), np.asarray(init.r, float).copy(),
-        np.array([init.cdt, init.cddt], float), np.asarray(init.p, float).copy(), P0, qpsd, float(q2),
-        L.param_index, L.start("pos"), L.start("vel"), L.start("att"), iclk,
-        midx, mode, sp, sv, pr, prr, prs, prrs, ok, float(cfg.gate),
-        gam, Wm0, Wc0, Wi,
-        out_idx, out_q, out_v, out_r, out_clk, out_p, out_x, out_sig,
-        innov, innov_s, accepted, nis, nmeas, pout_idx, out_P, stats)
+    UK.run_ukf(ses.geo, ses._imu_input(), ses._state(), ses._state_index(), ses._tuning(), ut, mb, ep,
+               ses._outputs(), stats)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-    res = FilterResult(L, cfg.frame, True, out_idx, out_idx * T, quat_to_dcm(out_q), out_v, out_r, out_clk,
-                       out_p, out_x, out_sig, midx, innov, innov_s, accepted, nis, nmeas, Pf,
-                       pout_idx, out_P)
+    oi, pi = ses.out_idx, ses.pout_idx
+    res = FilterResult(layout=L, frame=cfg.frame, closed_loop=True, out_idx=oi, t=oi * T,
+                       C_nb=quat_to_dcm(ses.out_q), v=ses.out_v, r=ses.out_r, clk=ses.out_clk, params=ses.out_p,
+                       x=ses.out_x, sigma=ses.out_sig, meas_idx=midx, innov=ep.innov, innov_var=ep.innov_s,
+                       accepted=ep.accepted, nis=ep.nis, nmeas=ep.nmeas, P_final=ses.P, P_idx=pi, P_hist=ses.out_P)
     if return_stats:
         return res, UkfStats(int(stats[0]), int(stats[1]), float(stats[2]), int(stats[3]), wall, cpu)
     return res
-
-
