@@ -245,3 +245,32 @@ def test_monte_carlo_errors_consistent_with_ukf_sigma():
     # the test has power: 0.6 x sigma (NEES x 2.8) is rejected at some time
     lo, hi = chi2.ppf([0.0005, 0.9995], N * 9) / N
     assert np.any(np.mean(stats["nav_small"], axis=0) > hi)
+
+
+@pytest.mark.parametrize("kw, match", [
+    ({"dt": "ones"}, "'dt'"), ({"lever_b": (0.0, 0.0, 1.0)}, "'lever_b'"), ({"constraints": "cons"}, "'constraints'"),
+    ({"layout": "isb"}, "isb_C"), ({"init_isb": True}, "init.isb")])
+def test_refuses_what_the_ekf_has_and_the_ukf_has_not_by_name(paper40, kw, match):
+    """The UKF loop has no per-sample intervals, lever arm, constraints or inter-system
+    biases: each is refused by name instead of being ignored."""
+    from deepnav.estimation.constraints import ConstraintEpochs
+    sc, (sim, ep, args) = paper40
+    a = list(args)
+    extra = {}
+    if "dt" in kw:
+        extra["dt"] = np.full(a[1].shape[0], a[3])
+    if "lever_b" in kw:
+        extra["lever_b"] = kw["lever_b"]
+    if "constraints" in kw:
+        extra["constraints"] = ConstraintEpochs(np.array([5]), np.array([1]))
+    if "layout" in kw:
+        a[5] = dataclasses.replace(a[5], layout=StateLayout(a[5].layout.blocks + ("isb_C",)))
+    if "init_isb" in kw:
+        a[4] = dataclasses.replace(a[4], isb=np.array([0.0, 0.0, 5.0, 0.0, 0.0]))
+    with pytest.raises(ValueError, match=match):
+        run_ukf(*a, ep, **extra)
+    # a zero lever arm is no lever arm
+    if "lever_b" in kw:
+        n = int(round(0.5 / a[3]))
+        short = (a[0], a[1][:n], a[2][:n]) + tuple(a[3:])
+        assert run_ukf(*short, None, lever_b=(0.0, 0.0, 0.0)).r.shape[0] > 1
