@@ -71,7 +71,7 @@ def _epoch_inputs(j, tj, cs, active, pp, rp, ap, code_pad, phase_pad, lw, s_star
 
 
 # ----------------------------------------------------------------------------- the engine
-@dataclass
+@dataclass(kw_only=True)
 class DeepResult:
     """Output of :func:`run_deep`. Histories per output epoch t (E,) and channel (E, nch):
     ``sat`` (index into ``sats``, -1 free), ``dphi_cyc`` true carrier-phase error (signal
@@ -584,9 +584,11 @@ def run_deep(sim: DeepSim, cfg: DeepConfig = DeepConfig(), seed=None, filter_cfg
              "fusions": int(getattr(lp.ses, "n_fusions", 0)),
              "aided_narrow_starts": lp.n_aided_starts, "wide_starts": lp.n_wide_starts,
              "adr_measurements": lp.n_adr}
-    return DeepResult(cfg, lp.tb.sats, t, h["sat"], h["dphi"], h["lock"], h["used"], h["cn0"], h["pre"], h["prre"],
-                      lp.n_reacq, lp.n_slips, kept, res, errors, wall, stats, h["df"],
-                      h["adr_err"] if lp.vpll else None, h["adr_sig"] if lp.vpll else None)
+    return DeepResult(config=cfg, sats=lp.tb.sats, t=t, sat=h["sat"], dphi_cyc=h["dphi"], lock=h["lock"],
+                      used=h["used"], cn0_est=h["cn0"], pr_err_m=h["pre"], prr_err_m_s=h["prre"],
+                      n_reacq=lp.n_reacq, n_slips=lp.n_slips, lock_kept=kept, filter_result=res, errors=errors,
+                      wall_s=wall, stats=stats, df_hz=h["df"], adr_err_m_s=h["adr_err"] if lp.vpll else None,
+                      adr_sigma_m_s=h["adr_sig"] if lp.vpll else None)
 
 
 def _counted(vis, j, s, settle_ep, guard, j0=0) -> bool:

@@ -209,7 +209,7 @@ class LooseEpochs:
         return W
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class FilterResult:
     layout: StateLayout
     frame: str
@@ -593,10 +593,13 @@ class FilterSession:
             innov_s = innov_s.reshape(0, Mmax, 2)
             accepted = accepted.reshape(0, Mmax, 2).astype(bool)
         oi = self.out_idx[sl]
-        return FilterResult(L, cfg.frame, cfg.closed_loop, oi, self.t_samples[oi], C, out_v, out_r, out_clk,
-                            params, out_x, self.out_sig[sl].copy(), midx, innov, innov_s, accepted, nis, nmeas,
-                            self.P.copy(), self.pout_idx[:Jp], self.out_P[:Jp].copy(), self.t_samples[midx], isb,
-                            *cons, None if gs is None else gs.reshape(-1, 3, 3))
+        return FilterResult(layout=L, frame=cfg.frame, closed_loop=cfg.closed_loop, out_idx=oi, t=self.t_samples[oi],
+                            C_nb=C, v=out_v, r=out_r, clk=out_clk, params=params, x=out_x,
+                            sigma=self.out_sig[sl].copy(), meas_idx=midx, innov=innov, innov_var=innov_s,
+                            accepted=accepted, nis=nis, nmeas=nmeas, P_final=self.P.copy(),
+                            P_idx=self.pout_idx[:Jp], P_hist=self.out_P[:Jp].copy(), meas_t=self.t_samples[midx],
+                            isb=isb, cons_kind=cons[0], cons_res=cons[1], cons_var=cons[2], cons_acc=cons[3],
+                            gsens=None if gs is None else gs.reshape(-1, 3, 3))
 
 
 def run_filter(frame: LaunchFrame | None, dtheta_m, dv_m, T: float, init: NavInit, cfg: FilterConfig,

@@ -72,7 +72,7 @@ from .layout import StateLayout
 __all__ = ["RecordedPass", "SmoothedResult", "run_recording_filter", "rts_smooth"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class RecordedPass:
     """Forward pass with its record (module doc). Output-rate arrays (J rows at the
     covariance rate, ``out_idx`` IMU sample index, ``t = out_idx T``): ``C_nb (J,3,3)``,
@@ -139,7 +139,7 @@ class RecordedPass:
         return np.sqrt(np.maximum(np.diagonal(self.Pp, axis1=1, axis2=2), 0.0))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class SmoothedResult:
     """Smoothed solution at the K measurement epochs (``idx`` IMU sample index,
     ``t = idx T`` s): ``C_nb (K,3,3)``, ``v, r (K,3)`` (nav frame), ``clk (K,2)`` (m, m/s),
@@ -198,10 +198,13 @@ def run_recording_filter(frame: LaunchFrame | None, dtheta_m, dv_m, T: float, in
     res = ses.result()
     b = ses._batches[0]
     Pm, Pp, Phi, dx, q, v, r, clk, p, isb = b[10:20]
-    return RecordedPass(res.layout, res.frame, float(T), res.out_idx, res.t, res.C_nb, res.v, res.r, res.clk,
-                        res.params, res.sigma, res.meas_idx, res.innov, res.innov_var, res.accepted, res.nis,
-                        res.nmeas, Pm, Pp, Phi, dx, quat_to_dcm(q), v, r, clk, p, res.P_final, ses.lever_b,
-                        ses.t_samples, isb, res.isb, res.cons_kind, res.cons_res, res.cons_var, res.cons_acc)
+    return RecordedPass(layout=res.layout, frame=res.frame, T=float(T), out_idx=res.out_idx, t=res.t, C_nb=res.C_nb,
+                        v=res.v, r=res.r, clk=res.clk, params=res.params, sigma=res.sigma, meas_idx=res.meas_idx,
+                        innov=res.innov, innov_var=res.innov_var, accepted=res.accepted, nis=res.nis,
+                        nmeas=res.nmeas, Pm=Pm, Pp=Pp, Phi=Phi, dx=dx, ep_C=quat_to_dcm(q), ep_v=v, ep_r=r,
+                        ep_clk=clk, ep_params=p, P_final=res.P_final, lever_b=ses.lever_b, t_samples=ses.t_samples,
+                        ep_isb=isb, isb=res.isb, cons_kind=res.cons_kind, cons_res=res.cons_res,
+                        cons_var=res.cons_var, cons_acc=res.cons_acc)
 
 
 def _solve_spd(S, B):
@@ -247,5 +250,5 @@ def rts_smooth(rec: RecordedPass) -> SmoothedResult:
             if s >= 0:
                 isb[:, k] += d[:, s]
     sig = np.sqrt(np.maximum(np.diagonal(Ps, axis1=1, axis2=2), 0.0))
-    return SmoothedResult(L, rec.frame, rec.meas_idx.copy(), rec.t_meas, C, v, r, clk, params,
-                          d, Ps, sig, isb)
+    return SmoothedResult(layout=L, frame=rec.frame, idx=rec.meas_idx.copy(), t=rec.t_meas, C_nb=C, v=v, r=r,
+                          clk=clk, params=params, d=d, P=Ps, sigma=sig, isb=isb)

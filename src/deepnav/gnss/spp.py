@@ -126,7 +126,7 @@ class SppConfig:
     smooth_epochs: int = 0
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class SppSolution:
     """Per-epoch solutions (E epochs, S satellites).
 
@@ -454,10 +454,11 @@ def solve_spp(week0: int, sow_rcv, sats, pr, nav, cfg: SppConfig = SppConfig(), 
     if code is not None:
         meta["signals"] = code.counts(sats)
     ref_sys = np.array([systems[k] if o else "" for k, o in zip(ref, ok)])
-    return SppSolution(np.full(E, week0, np.int64), sow_rcv, x[:, :3], clk, v_e, drift,
-                       n_used, dop[0], dop[1], dop[2], dop[3], dop[4], r["sse"], r["thr"],
-                       status, resid, resid_r, el_all, az_all, use, excl, sats, cov_x,
-                       cov_v, meta, clk_sys, ref_sys)
+    return SppSolution(week=np.full(E, week0, np.int64), sow=sow_rcv, r_e=x[:, :3], clk_m=clk, v_e=v_e,
+                       clk_drift_m_s=drift, n_used=n_used, gdop=dop[0], pdop=dop[1], hdop=dop[2], vdop=dop[3],
+                       tdop=dop[4], sse=r["sse"], threshold=r["thr"], raim=status, residual_m=resid,
+                       residual_rate_m_s=resid_r, el=el_all, az=az_all, used=use, excluded=excl, sats=sats,
+                       cov_x=cov_x, cov_v=cov_v, meta=meta, clk_sys_m=clk_sys, ref_sys=ref_sys)
 
 
 def solve_spp_obs(obs, nav, cfg: SppConfig = SppConfig(), std: dict | None = None,

@@ -10,7 +10,7 @@ from .config import ProcessConfig
 __all__ = ["ProcessResult"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class ProcessResult:
     config: ProcessConfig
     T: float

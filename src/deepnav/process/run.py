@@ -182,8 +182,9 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
         _require_file(cfg.reference, "run.reference")
         ref = read_rtklib_pos(cfg.reference)
     withheld = in_windows(tags[rows], windows)
-    res = ProcessResult(cfg, T, sow0, gnss.week0, i0, rec, sm, spp, k, () if pos_in else gnss.sats, info, {}, ref,
-                        rows, withheld, qual, qual_sm)
+    res = ProcessResult(config=cfg, T=T, sow0=sow0, week0=gnss.week0, i0=i0, forward=rec, smoothed=sm, spp=spp,
+                        spp_k=k, sats=() if pos_in else gnss.sats, init_info=info, stats={}, reference=ref,
+                        ep_rows=rows, withheld=withheld, quality=qual, quality_smoothed=qual_sm)
     stats = compute_stats(res, use)
     return dataclasses.replace(res, stats=stats)
 

@@ -456,8 +456,10 @@ def _build(doc: dict, where: str, base_dir: Path, origins: dict | None = None) -
     _only(mc, {"runs", "workers"}, at("montecarlo"))
     runs = _coerce(mc.get("runs", 20), 0, None, "runs", at("montecarlo"))
     workers = _coerce(mc.get("workers", 2), 0, None, "workers", at("montecarlo"))
-    out = Scenario(name, desc, seed, duration, kind, rate, bal, tuple(segs), tfile, grade, spec, gsetup,
-                   mode, fcfg, tuple(outages), tuple(few), runs, workers, where, tfmt, tuning)
+    out = Scenario(name=name, description=desc, seed=seed, duration=duration, trajectory_kind=kind, imu_rate=rate,
+                   ballistic=bal, segments=tuple(segs), trajectory_file=tfile, imu_grade=grade, imu=spec,
+                   gnss=gsetup, filter_mode=mode, filter=fcfg, outages=tuple(outages), few_satellites=tuple(few),
+                   mc_runs=runs, mc_workers=workers, source=where, trajectory_format=tfmt, tuning=tuning)
     from .ranges import check_ranges
     check_ranges(out, where, origins)
     return out

@@ -140,7 +140,7 @@ class GnssSetup:
     errors: object = None          # deepnav.gnss.observables.GnssErrorConfig
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Scenario:
     name: str
     description: str
