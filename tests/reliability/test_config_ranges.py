@@ -122,12 +122,19 @@ def test_extends_chain_keeps_the_preset_settings(tmp_path):
 
 
 def test_extends_cycle_and_missing_file(tmp_path):
+    """The loader names the cycle as the reason, with the chain of files; the assertions
+    are on the reason (after ``key 'extends': ``), never on a bare word, which pytest's
+    temporary folder (named after this test) would contain."""
     (tmp_path / "a.toml").write_text('extends = "b.toml"\n')
     (tmp_path / "b.toml").write_text('extends = "a.toml"\n')
-    with pytest.raises(ScenarioError, match="cycle"):
+    with pytest.raises(ScenarioError) as ei:
         load_scenario(tmp_path / "a.toml")
+    fa, fb = (str((tmp_path / n).resolve()) for n in ("a.toml", "b.toml"))
+    assert str(ei.value) == f"{fb}: key 'extends': cycle ({fa} -> {fb} -> {fa})"
     (tmp_path / "self.toml").write_text('extends = "self.toml"\n')
-    _refused(["run", tmp_path / "self.toml"], tmp_path, "self.toml", "'extends'", "cycle")
+    fs = str((tmp_path / "self.toml").resolve())
+    line = _refused(["run", tmp_path / "self.toml"], tmp_path, "self.toml")
+    assert line.endswith(f"key 'extends': cycle ({fs} -> {fs})"), line
     (tmp_path / "m.toml").write_text('extends = "gone.toml"\n')
     _refused(["run", tmp_path / "m.toml"], tmp_path, "m.toml", "'extends'", "gone.toml")
     (tmp_path / "p.toml").write_text('extends = "nope"\n')
