@@ -88,8 +88,3 @@ class GpsTime:
 def bdt_to_gpst(week_bdt: int, sow_bdt: float) -> GpsTime:
     """BDT (BDT week, seconds of BDT week) -> GPST."""
     return GpsTime(week_bdt + BDT_WEEK_OFFSET, sow_bdt + GPS_BDT_OFFSET_S)
-
-
-def gpst_to_bdt(t: GpsTime) -> tuple[int, float]:
-    b = t - GPS_BDT_OFFSET_S
-    return b.week - BDT_WEEK_OFFSET, b.sow

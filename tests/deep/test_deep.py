@@ -18,7 +18,7 @@ from deepnav.tracking.channel import (
     run_channels,
     truth_from_range,
 )
-from deepnav.tracking.vector import FastBank, FederatedFilter, centralized_update
+from deepnav.tracking.vector import FastBank
 
 
 @pytest.fixture(scope="module")
@@ -232,37 +232,6 @@ def test_weak_signal_loses_lock(sim12):
     assert not r.lock_kept
     r2 = deep.run_deep(sim12, deep.DeepConfig(mode="aided", js_db=60.0, stop_on_loss=True), seed=1)
     assert not r2.lock_kept
-
-
-def test_federated_equals_centralized():
-    rng = np.random.default_rng(3)
-    n, N = 4, 3
-    F = np.eye(n) + 0.1 * np.diag(np.ones(n - 1), 1)
-    Q = np.diag([1e-3, 2e-3, 1e-3, 5e-4])
-    P0 = np.eye(n)
-    x0 = np.zeros(n)
-    fed = FederatedFilter(x0, P0, F, Q, beta=[0.5, 0.3, 0.2], reset=True)
-    nr = FederatedFilter(x0, P0, F, Q, beta=[0.5, 0.3, 0.2], reset=False)
-    x, P = x0.copy(), P0.copy()
-    for k in range(30):
-        meas = []
-        Hs, zs, Rs = [], [], []
-        for i in range(N):
-            H = rng.standard_normal((1, n))
-            z = rng.standard_normal(1)
-            R = np.array([[0.5 + i]])
-            meas.append((H, z, R))
-            Hs.append(H); zs.append(z); Rs.append(R)
-        x = F @ x
-        P = F @ P @ F.T + Q
-        from scipy.linalg import block_diag
-        x, P = centralized_update(x, P, np.vstack(Hs), np.concatenate(zs), block_diag(*Rs))
-        xm, Pm = fed.step(meas)
-        xn, _ = nr.step(meas)
-    assert np.allclose(xm, x, atol=1e-9) and np.allclose(Pm, P, atol=1e-9)
-    assert not np.allclose(xn, x, atol=1e-6)
-    with pytest.raises(ValueError):
-        FederatedFilter(x0, P0, F, Q, beta=[0.5, 0.6])
 
 
 def test_federated_deep_loop_fused_every_epoch_matches_centralized(sim12):

@@ -44,15 +44,7 @@ from numba import njit
 from ..constants import WGS84_GM
 from .layout import StateLayout
 
-__all__ = ["build_F_nb", "build_F", "sparsity_pattern", "gravity_gradient"]
-
-
-def gravity_gradient(r_c):
-    """Point-mass gravity gradient (3,3) 1/s^2 at ``r_c`` (m, from the Earth's centre)."""
-    r_c = np.asarray(r_c, dtype=float)
-    rn = np.linalg.norm(r_c)
-    u = r_c / rn
-    return WGS84_GM / rn ** 3 * (3.0 * np.outer(u, u) - np.eye(3))
+__all__ = ["build_F_nb", "build_F", "sparsity_pattern"]
 
 
 @njit(cache=True)

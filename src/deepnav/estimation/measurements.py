@@ -44,7 +44,7 @@ from ..constants import C_LIGHT
 
 from .layout import StateLayout
 
-__all__ = ["NavPoint", "tight_predict_nb", "tight_predict_k_nb", "TightModel", "LooseModel"]
+__all__ = ["NavPoint", "tight_predict_nb", "tight_predict_k_nb", "TightModel"]
 
 
 @dataclass(frozen=True)
@@ -122,19 +122,4 @@ class TightModel:
         z = np.concatenate([p[0] for p in parts])
         H = np.vstack([p[1] for p in parts])
         R = np.diag(np.concatenate([p[2] for p in parts]) ** 2)
-        return z, H, R
-
-
-@dataclass(frozen=True)
-class LooseModel:
-    """Position and velocity fixes from the receiver's single-point solution."""
-
-    def predict(self, nav: NavPoint, pos_sigma, vel_sigma, layout: StateLayout):
-        n = layout.n
-        H = np.zeros((6, n))
-        ip, iv = layout.start("pos"), layout.start("vel")
-        H[0:3, ip:ip + 3] = -np.eye(3)
-        H[3:6, iv:iv + 3] = -np.eye(3)
-        z = np.concatenate([nav.r, nav.v])
-        R = np.diag(np.concatenate([np.broadcast_to(pos_sigma, (3,)), np.broadcast_to(vel_sigma, (3,))]) ** 2)
         return z, H, R

@@ -38,7 +38,7 @@ import numpy as np
 from ..constants import C_LIGHT
 
 __all__ = ["Oscillator", "TCXO", "OCXO", "RUBIDIUM", "ReceiverClockConfig",
-           "clock_transition", "clock_process_noise", "simulate_clock"]
+           "clock_process_noise", "simulate_clock"]
 
 
 @dataclass(frozen=True)
@@ -77,11 +77,6 @@ class ReceiverClockConfig:
     drift0: float = 2.0e-8
     random_initial: bool = False   # if True, bias0/drift0 are 1-sigma of a random start
     enabled: bool = True
-
-
-def clock_transition(dt: float) -> np.ndarray:
-    """Phi (2,2) of the two-state clock over dt (s)."""
-    return np.array([[1.0, dt], [0.0, 1.0]])
 
 
 def clock_process_noise(osc: Oscillator, dt: float, metres: bool = False) -> np.ndarray:

@@ -46,7 +46,7 @@ import numpy as np
 
 from ..constants import C_LIGHT, F_B1I, F_L1, F_L2, F_L5
 
-__all__ = ["SIGNALS", "PAIRS", "UNKNOWN_GD_PAIRS", "SINGLE", "signal_id", "default_signal",
+__all__ = ["SIGNALS", "PAIRS", "UNKNOWN_GD_PAIRS", "SINGLE", "signal_id",
            "group_delay_s", "CodeObs", "select_code_obs"]
 
 F_E5B = 1207.14e6
@@ -81,13 +81,6 @@ SINGLE = {"G": ("L1", "L2", "L5"), "E": ("E1", "E5a", "E5b"), "C": ("B1I", "B3I"
 
 def signal_id(system: str, band: str) -> int:
     return _ID[(system, band)]
-
-
-def default_signal(sat: str) -> int:
-    """The legacy single-frequency signal of a satellite: GPS L1, Galileo E1, BeiDou B1I
-    (-1 for other systems)."""
-    b = {"G": "L1", "E": "E1", "C": "B1I"}.get(sat[0])
-    return -1 if b is None else _ID[(sat[0], b)]
 
 
 def group_delay_s(sig, nav, rec):

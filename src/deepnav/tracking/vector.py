@@ -1,6 +1,6 @@
-"""Vector tracking and federated fusion, plus a low-overhead channel bank for closed loops.
+"""Vector tracking and a low-overhead channel bank for closed loops.
 
-Three pieces, used by the deep-coupling engine :mod:`deepnav.deep`:
+Pieces used by the deep-coupling engine :mod:`deepnav.deep`:
 
 1. :class:`FastBank` -- the compiled multi-channel kernel of :mod:`deepnav.tracking.channel`
    called directly with parameters packed once and measurement sigmas taken from a table
@@ -23,21 +23,9 @@ Three pieces, used by the deep-coupling engine :mod:`deepnav.deep`:
    or a first-order phase-only feedback with the phase as an accumulated-delta-range rate
    to the filter, the vector PLL (``mode='vector_pll'``, :mod:`deepnav.deep.adr`).
 
-3. :func:`federated_fusion` / :class:`FederatedFilter` -- Carlson's federated filter
-   algebra (information sharing): N local filters share a common state x; the master
-   estimate is the information-weighted sum
-
-       P_m^-1 = sum_i P_i^-1,     x_m = P_m sum_i P_i^-1 x_i
-
-   and the reset with information-sharing factors beta_i (sum beta_i = 1) gives
-   ``x_i <- x_m``, ``P_i <- P_m / beta_i``, ``Q_i = Q / beta_i``. With a reset after every
-   measurement step this reproduces the centralized Kalman filter exactly for a linear
-   model (tested); without resets (``beta`` = no-reset mode) it is the fault-tolerant
-   form, sub-optimal. In :mod:`deepnav.deep` the per-channel pre-filters are the scalar
-   tracking loops and the master is the 38-state navigation filter (a cascaded
-   architecture); the information-sharing reset of the master into per-channel
-   navigation-state filters is implemented here on linear models only, not inside the
-   38-state engine (documented as missing).
+3. Federated fusion (Carlson's information sharing) is not here: the deep-coupling
+   engine fuses local 38-state navigation filters with
+   :class:`deepnav.estimation.federated.FederatedSession` (``filter='federated'``).
 """
 from __future__ import annotations
 
@@ -57,9 +45,6 @@ from deepnav.tracking.channel import (
 
 __all__ = [
     "FastBank",
-    "FederatedFilter",
-    "centralized_update",
-    "federated_fusion",
     "vdll_pr_sigma_m",
 ]
 
@@ -188,68 +173,3 @@ class FastBank:
         return BankOutput(float(o[0, kn.O_T]), o[:, kn.O_PR].copy(), o[:, kn.O_PRR].copy(),
                           o[:, kn.O_CN0].copy(), o[:, kn.O_LOCK] > 0.5, o[:, kn.O_ECODE].copy(),
                           o[:, kn.O_EPH].copy(), prs, prrs, o[:, kn.O_EFREQ].copy())
-
-
-# ----------------------------------------------------------------- federated filter algebra
-def centralized_update(x, P, H, z, R):
-    """Linear Kalman update of (x (n,), P (n,n)) with z (m,) = H x + v, v ~ N(0, R (m,m))."""
-    S = H @ P @ H.T + R
-    K = np.linalg.solve(S, H @ P).T
-    x = x + K @ (z - H @ x)
-    I_KH = np.eye(P.shape[0]) - K @ H
-    P = I_KH @ P @ I_KH.T + K @ R @ K.T
-    return x, 0.5 * (P + P.T)
-
-
-def federated_fusion(xs, Ps):
-    """Master estimate from local estimates (Carlson): P_m = (sum P_i^-1)^-1,
-    x_m = P_m sum P_i^-1 x_i. ``xs`` (N, n), ``Ps`` (N, n, n). Returns (x_m, P_m)."""
-    info = np.zeros_like(Ps[0])
-    iv = np.zeros_like(xs[0])
-    for x, P in zip(xs, Ps):
-        Pi = np.linalg.inv(P)
-        info += Pi
-        iv += Pi @ x
-    Pm = np.linalg.inv(info)
-    return Pm @ iv, 0.5 * (Pm + Pm.T)
-
-
-class FederatedFilter:
-    """Carlson's federated filter on a linear model x_{k+1} = F x_k + w, w ~ N(0, Q).
-
-    N local filters, local filter i processes the measurements of sensor i
-    (``z_i = H_i x + v_i``). Information sharing: each local filter starts a cycle with
-    ``P_i = P_m / beta_i`` and uses ``Q_i = Q / beta_i``; after the local updates the
-    master fuses them (:func:`federated_fusion`) and, if ``reset``, resets all locals to
-    the master (``x_i = x_m``). With ``reset=True`` and a fusion every step this equals
-    the centralized filter (the information form adds exactly).
-    """
-
-    def __init__(self, x0, P0, F, Q, beta, reset: bool = True):
-        self.F, self.Q = np.asarray(F, float), np.asarray(Q, float)
-        self.beta = np.asarray(beta, float)
-        if abs(self.beta.sum() - 1.0) > 1e-9 or np.any(self.beta <= 0):
-            raise ValueError("FederatedFilter: information-sharing factors must be > 0 and sum to 1")
-        self.reset = reset
-        N = self.beta.size
-        self.xm, self.Pm = np.asarray(x0, float).copy(), np.asarray(P0, float).copy()
-        self.xs = np.repeat(self.xm[None], N, 0)
-        self.Ps = np.stack([self.Pm / b for b in self.beta])
-
-    def step(self, meas):
-        """Propagate, update local i with ``meas[i] = (H_i, z_i, R_i)`` (or None), fuse,
-        reset. Returns the master (x_m, P_m)."""
-        F = self.F
-        for i, b in enumerate(self.beta):
-            self.xs[i] = F @ self.xs[i]
-            self.Ps[i] = F @ self.Ps[i] @ F.T + self.Q / b
-            if meas[i] is not None:
-                H, z, R = meas[i]
-                self.xs[i], self.Ps[i] = centralized_update(self.xs[i], self.Ps[i], np.atleast_2d(H),
-                                                            np.atleast_1d(z), np.atleast_2d(R))
-        self.xm, self.Pm = federated_fusion(self.xs, self.Ps)
-        if self.reset:
-            for i, b in enumerate(self.beta):
-                self.xs[i] = self.xm
-                self.Ps[i] = self.Pm / b
-        return self.xm.copy(), self.Pm.copy()
