@@ -131,7 +131,8 @@ def record_with_recovery(dtheta_m, dv_m, T: float, init, cfg, spec, meas, P0, fi
     * position ``r = r_ant - C_eb l_b`` (``C_eb`` the diverged filter's attitude at
       ``kf``), velocity ``v = v_ant`` (the rotation term ``C (w x l)`` neglected), or,
       without a fix velocity, the difference of the previous fix and this one over their
-      interval if at most ``max_vel_dt`` s (sigma ``max(vel_sigma, sqrt 2 pos_sigma / dt)``),
+      interval (the actual sample times: across a bridged gap of the log, not a sample
+      count times ``T``) if at most ``max_vel_dt`` s (sigma ``max(vel_sigma, sqrt 2 pos_sigma / dt)``),
       else the diverged filter's (sigma ``vel_sigma``);
     * the instrument compensation, the inter-system biases and the covariance of the
       attitude and instrument blocks from the *last good epoch* (:func:`_last_good_epoch`:
@@ -224,13 +225,14 @@ def record_with_recovery(dtheta_m, dv_m, T: float, init, cfg, spec, meas, P0, fi
         if "gyro_drift" in L:
             sb = np.sqrt(np.maximum(np.diagonal(P_keep)[L.slices["gyro_drift"]], 0.0))
             ia = np.arange(L.n)[L.att]
-            P_keep[ia, ia] += (float(np.max(sb)) * (kf - k0 - kg) * T) ** 2
+            P_keep[ia, ia] += (float(np.max(sb)) * (t_full[kf] - t_full[k0 + kg])) ** 2
         r_new = fr[f] - C @ lever
         vel_sig = config.vel_sigma
+        # s from the previous fix, at the actual sample times (a bridged gap is not (kf - k) T)
+        dtf = float(t_full[kf] - t_full[fk[f - 1]]) if f > 0 else math.inf
         if np.all(np.isfinite(fv[f])):
             v_new = fv[f].copy()
-        elif f > 0 and (kf - fk[f - 1]) * T <= max_vel_dt:
-            dtf = (kf - fk[f - 1]) * T
+        elif dtf <= max_vel_dt:
             v_new = (fr[f] - fr[f - 1]) / dtf
             vel_sig = max(vel_sig, math.sqrt(2.0) * config.pos_sigma / dtf)
         else:
@@ -240,10 +242,10 @@ def record_with_recovery(dtheta_m, dv_m, T: float, init, cfg, spec, meas, P0, fi
         if clk is not None and not math.isfinite(clk[1]):
             # no rates: the drift from the previous fix's clock (same rule as the velocity)
             prev = None
-            if f > 0 and (kf - fk[f - 1]) * T <= max_vel_dt and np.any(meas.idx == fk[f - 1]):
+            if dtf <= max_vel_dt and np.any(meas.idx == fk[f - 1]):
                 prev = _restart_clock(meas, int(np.flatnonzero(meas.idx == fk[f - 1])[0]), fr[f - 1], v_new,
                                       math.nan)
-            cd = (clk[0] - prev[0]) / ((kf - fk[f - 1]) * T) if prev is not None else float(rec.ep_clk[e, 1])
+            cd = (clk[0] - prev[0]) / dtf if prev is not None else float(rec.ep_clk[e, 1])
             clk = (clk[0], cd)
         cdt, cddt = clk if clk is not None else (float(rec.ep_clk[e, 0]), float(rec.ep_clk[e, 1]))
         init_k = NavInit(C.copy(), v_new, r_new, cdt, cddt, p_keep, isb=isb_keep)
@@ -253,7 +255,7 @@ def record_with_recovery(dtheta_m, dv_m, T: float, init, cfg, spec, meas, P0, fi
         P_k = reinit_covariance(P_keep, reset)
         events[-1]["good_epoch_t"] = None if g is None else float(tm[g])   # None: segment start
         events[-1]["good_epoch_k"] = None if g is None else int(kg + k0)
-        t0 = float(t_full[kf]) if t_full is not None else kf * T
+        t0 = float(t_full[kf])
         k0 = kf
         reinit.append(kf)
     out = parts[0] if len(parts) == 1 else _concat_recs(parts, t_full)
