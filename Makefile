@@ -2,7 +2,7 @@ PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 
-.PHONY: run test bench bench-pyins clean
+.PHONY: run test lint bench bench-pyins clean
 
 $(BIN)/deepnav: pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -15,6 +15,11 @@ run: $(BIN)/deepnav
 
 test: $(BIN)/deepnav
 	$(BIN)/python -m pytest -q -n 2 || [ $$? -eq 5 ]
+
+# pyflakes + import order ([tool.ruff] in pyproject.toml) on the paths already clean
+LINT_PATHS := src/deepnav/estimation src/deepnav/deep tests/estimation tests/deep
+lint: $(BIN)/deepnav
+	$(BIN)/ruff check $(LINT_PATHS)
 
 bench: $(BIN)/deepnav
 	$(BIN)/python benchmarks/run_all.py

@@ -3,13 +3,11 @@ measurement, ZARU observing the gyro bias of a static IMU, and NHC bounding the 
 growth of a car in a GNSS outage."""
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 
 from deepnav.attitude import rotvec_to_dcm
-from deepnav.estimation.constraints import NHC, ZARU, ZUPT, ConstraintEpochs, nhc_row, zaru_row, zupt_row
+from deepnav.estimation.constraints import NHC, ZUPT, ConstraintEpochs, nhc_row, zaru_row, zupt_row
 from deepnav.estimation.engine import FilterConfig, NavInit, run_filter
 from deepnav.estimation.layout import StateLayout
 from deepnav.frames import W_IE_E
@@ -104,8 +102,8 @@ def test_zupt_zaru_static_imu_observes_the_gyro_bias():
     one)."""
     from deepnav.constants import DEG_PER_H
     from deepnav.earth import dcm_en_ned, geodetic_to_ecef
-    from deepnav.ins.strapdown import earth_fixed_increments
     from deepnav.imu.grades import ImuSpec
+    from deepnav.ins.strapdown import earth_fixed_increments
     T = 0.01
     n = 6000
     lat, lon = np.radians(45.0), np.radians(10.0)

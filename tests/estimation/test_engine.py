@@ -143,6 +143,7 @@ def test_bad_measurement_indices_rejected(ballistic):
 def test_chunked_session_equals_single_run(ballistic, rng, synthetic_gnss):
     """Driving the engine epoch by epoch (as deep coupling does) gives the same result."""
     import dataclasses as dc
+
     from deepnav.estimation.engine import FilterSession
     tr = ballistic
     n = 2000

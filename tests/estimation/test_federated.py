@@ -4,9 +4,8 @@ import numpy as np
 import pytest
 
 from deepnav.attitude import rotvec_to_dcm
-from deepnav.estimation.engine import FilterConfig, FilterSession, NavInit, run_filter
-from deepnav.estimation.federated import (FederatedSession, apply_difference, fuse_information,
-                                          nav_difference)
+from deepnav.estimation.engine import FilterConfig, NavInit, run_filter
+from deepnav.estimation.federated import FederatedSession, apply_difference, fuse_information, nav_difference
 from deepnav.imu import IMU_GRADES, draw_errors, simulate_imu
 
 

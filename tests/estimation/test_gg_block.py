@@ -21,10 +21,10 @@ from deepnav.attitude import dcm_to_rotvec, rotvec_to_dcm
 from deepnav.estimation.engine import FilterConfig, NavInit, run_filter
 from deepnav.estimation.error_model import build_F, sparsity_pattern
 from deepnav.estimation.layout import BLOCKS, LAYOUT_PRESETS, StateLayout
+from deepnav.frames import W_IE_E
 from deepnav.imu import apply_errors
 from deepnav.imu.model import ImuErrors
 from deepnav.ins import strapdown_e, strapdown_l
-from deepnav.frames import W_IE_E
 
 DPHG = np.pi / 180 / 3600 / 9.80665          # 1 deg/h/g in rad/s per m/s^2
 G_GROVES = np.array([[90, -110, -60], [-50, 190, -160], [30, 110, -130]]) * DPHG
@@ -376,6 +376,7 @@ def test_groves_demo7_with_the_block_stays_his():
     import sys
     sys.path.insert(0, str(root / "tests" / "scenarios"))
     from test_groves_demo7 import EXAMPLE, GROVES_ATT, GROVES_VEL, ned_rms
+
     from deepnav.scenarios.config import load_scenario
     sc = load_scenario(EXAMPLE)
     Lg = StateLayout(("pos", "vel", "att", "accel_bias", "gyro_drift", "gyro_g_sens", "clock"))

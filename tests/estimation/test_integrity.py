@@ -6,8 +6,16 @@ import numpy as np
 import pytest
 from scipy.stats import binom
 
-from deepnav.estimation.integrity import (DivergenceMonitor, IntegrityConfig, Quality, monitor_epochs,
-                                          quality_flags, reinit_covariance, rms3d, spp_invariant)
+from deepnav.estimation.integrity import (
+    DivergenceMonitor,
+    IntegrityConfig,
+    Quality,
+    monitor_epochs,
+    quality_flags,
+    reinit_covariance,
+    rms3d,
+    spp_invariant,
+)
 
 
 def test_nis_false_alarm_rate_is_p_nis():

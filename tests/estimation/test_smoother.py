@@ -18,7 +18,7 @@ import pytest
 from deepnav import pipeline as pl
 from deepnav.attitude import dcm_to_rotvec
 from deepnav.estimation.engine import run_filter
-from deepnav.estimation.smoother import run_recording_filter, rts_smooth
+from deepnav.estimation.smoother import rts_smooth, run_recording_filter
 from deepnav.scenarios.config import load_scenario
 
 DUR = 60.0

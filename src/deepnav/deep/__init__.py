@@ -189,7 +189,8 @@ synchronisation assumed, not simulated, as above).
 from __future__ import annotations
 
 from .config import FILTERS, MODES, NO_SIGNAL_DBHZ, VERDICTS, DeepConfig, loop_config
-from .loop import DeepResult, _counted, run_deep
+from .loop import DeepResult, run_deep
+from .loop import _counted as _counted  # re-exported for the tests
 from .simulation import (
     OCXO_LOW_NOISE,
     DeepSim,
@@ -201,10 +202,6 @@ from .simulation import (
 )
 from .studies import (
     THRESHOLD_VARIANTS,
-    _fresh,
-    _kept,
-    _seeds,
-    _sims,
     dynamics_study,
     federated_study,
     gsensitivity_study,
@@ -216,6 +213,10 @@ from .studies import (
     variant_config,
     variant_kw,
 )
+from .studies import _fresh as _fresh  # re-exported for the tests (seed helpers)
+from .studies import _kept as _kept
+from .studies import _seeds as _seeds
+from .studies import _sims as _sims
 
 __all__ = [
     "FILTERS",

@@ -12,12 +12,13 @@ from numba import njit
 
 from ..constants import C_LIGHT, G0
 from ..earth import gravitation_nb
+from ..estimation._slots import Q_HI, Q_LO, R_HI, R_LO, V_HI, V_LO
 from ..frames import ecef_to_eci
 from ..gnss.observables import ReceiverTrack, SatelliteCache, simulate_observables
 from ..gnss.rxclock import Oscillator
 from ..gnss.visibility import VISIBLE, VisibilityConfig
-from ..estimation._slots import Q_HI, Q_LO, R_HI, R_LO, V_HI, V_LO
 from ..ins._kernels import quat_to_dcm_nb
+
 
 # ----------------------------------------------------------------------------- signal truth
 @dataclass(frozen=True)

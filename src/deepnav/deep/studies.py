@@ -12,6 +12,7 @@ from .config import MODES, DeepConfig
 from .loop import run_deep
 from .simulation import simulate_deep
 
+
 def _seeds(base: int, n: int):
     return np.random.SeedSequence(int(base)).spawn(int(n))
 

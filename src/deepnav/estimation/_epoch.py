@@ -11,7 +11,7 @@ from __future__ import annotations
 from numba import njit
 
 from ..ins._kernels import quat_to_dcm_nb
-from ._update_kernels import batch_update, joseph_scalar, lever_att_row
+from ._update_kernels import joseph_scalar, lever_att_row
 from .constraints import nhc_row, zaru_row, zupt_row
 from .measurements import tight_predict_k_nb
 

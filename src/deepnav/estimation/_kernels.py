@@ -12,16 +12,68 @@ import numpy as np
 from numba import njit
 
 from ..ins._kernels import comp_mats
-from ._bundles import (Constraints, EpochOut, FilterState, Geometry, ImuInput, MeasBatch,  # noqa: F401 (re-exported)
-                       Outputs, Recording, StateIndex, Tuning)
-from ._epoch import (antenna_point, constraint_updates, loose_diag_rows, loose_whitened_antenna_rows,
-                     loose_whitened_rows, store_innovations, tight_rows)
-from ._slots import (C_OUT, C_POUT, C_SACC, C_STARTED, CLK_HI, CLK_LO, DTHP_HI, DTHP_LO, DVP_HI, DVP_LO, FACC_HI,
-                     FACC_LO, GG_HI, GG_LO, ISB_HI, ISB_LO, P_HI, P_LO, Q_HI, Q_LO, R_HI, R_LO, TACC, V_HI, V_LO,
-                     WACC_HI, WACC_LO, WLAST_HI, WLAST_LO)
+from ._bundles import (  # noqa: F401 (re-exported)
+    Constraints,
+    EpochOut,
+    FilterState,
+    Geometry,
+    ImuInput,
+    MeasBatch,
+    Outputs,
+    Recording,
+    StateIndex,
+    Tuning,
+)
+from ._epoch import (
+    antenna_point,
+    constraint_updates,
+    loose_diag_rows,
+    loose_whitened_antenna_rows,
+    loose_whitened_rows,
+    store_innovations,
+    tight_rows,
+)
+from ._slots import (
+    C_OUT,
+    C_POUT,
+    C_SACC,
+    C_STARTED,
+    CLK_HI,
+    CLK_LO,
+    DTHP_HI,
+    DTHP_LO,
+    DVP_HI,
+    DVP_LO,
+    FACC_HI,
+    FACC_LO,
+    GG_HI,
+    GG_LO,
+    ISB_HI,
+    ISB_LO,
+    P_HI,
+    P_LO,
+    Q_HI,
+    Q_LO,
+    R_HI,
+    R_LO,
+    TACC,
+    V_HI,
+    V_LO,
+    WACC_HI,
+    WACC_LO,
+    WLAST_HI,
+    WLAST_LO,
+)
 from ._steps import covariance_step, feedback_step, make_work, nominal_step, record_nominal, store_output
-from ._update_kernels import (_inv_small, apply_feedback, batch_update, joseph_scalar,  # noqa: F401 (re-exported)
-                              lever_att_row, phi_step, propagate_cov)
+from ._update_kernels import (  # noqa: F401 (re-exported)
+    _inv_small,
+    apply_feedback,
+    batch_update,
+    joseph_scalar,
+    lever_att_row,
+    phi_step,
+    propagate_cov,
+)
 
 
 @njit(cache=True)

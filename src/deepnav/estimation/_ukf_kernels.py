@@ -13,8 +13,31 @@ from numba import njit
 
 from ..ins._kernels import comp_mats, compensate_nb, mech_step, quat_left_rotvec
 from ._epoch import store_innovations
-from ._slots import (C_STARTED, CLK_HI, CLK_LO, DTHP_HI, DTHP_LO, DVP_HI, DVP_LO, FACC_HI, FACC_LO, GG_HI, GG_LO,
-                     ISB_HI, ISB_LO, P_HI, P_LO, Q_HI, Q_LO, R_HI, R_LO, V_HI, V_LO, WACC_HI, WACC_LO)
+from ._slots import (
+    C_STARTED,
+    CLK_HI,
+    CLK_LO,
+    DTHP_HI,
+    DTHP_LO,
+    DVP_HI,
+    DVP_LO,
+    FACC_HI,
+    FACC_LO,
+    GG_HI,
+    GG_LO,
+    ISB_HI,
+    ISB_LO,
+    P_HI,
+    P_LO,
+    Q_HI,
+    Q_LO,
+    R_HI,
+    R_LO,
+    V_HI,
+    V_LO,
+    WACC_HI,
+    WACC_LO,
+)
 from ._steps import make_work, nominal_step, store_output
 from .measurements import tight_predict_nb
 

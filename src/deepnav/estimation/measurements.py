@@ -41,7 +41,6 @@ import numpy as np
 from numba import njit
 
 from ..constants import C_LIGHT
-
 from .layout import StateLayout
 
 __all__ = ["NavPoint", "tight_predict_nb", "tight_predict_k_nb", "TightModel"]

@@ -29,9 +29,9 @@ GNSS_HZ = 5.0
 def make_inputs() -> dict:
     """Input arrays of every case (a flat dict of arrays, stored in the golden file)."""
     from deepnav import pipeline as pl
+    from deepnav.attitude import rotvec_to_dcm
     from deepnav.earth import dcm_en_ned, geodetic_to_ecef
     from deepnav.ins.strapdown import earth_fixed_increments
-    from deepnav.attitude import rotvec_to_dcm
     from deepnav.scenarios.config import load_scenario
     inp = {}
     sc = load_scenario("paper")
@@ -127,7 +127,7 @@ def run_cases(inp) -> dict:
     from deepnav.estimation.constraints import ConstraintEpochs
     from deepnav.estimation.engine import FilterConfig, FilterSession, LooseEpochs, NavInit, run_filter
     from deepnav.estimation.layout import StateLayout
-    from deepnav.estimation.smoother import run_recording_filter, rts_smooth
+    from deepnav.estimation.smoother import rts_smooth, run_recording_filter
     from deepnav.estimation.ukf import run_ukf
     spec = _spec(inp)
     fr, T, dth, dv = _frame(inp, "g"), float(inp["g_T"]), inp["g_dth"], inp["g_dv"]
