@@ -28,8 +28,11 @@ def _with_constraints(arrs, cons, lo: int, hi: int, cfg):
     else:
         pm = np.searchsorted(u, midx)
         per_epoch = {}
-        for f in ("sat_pos", "sat_vel", "pr", "prr", "pr_sig", "prr_sig", "ok", "loose_z", "loose_sig", "sys_idx"):
+        # every per-epoch array of the batch (all but idx), by name: a new kind's arrays too
+        for f in arrs._fields:
             a = getattr(arrs, f)
+            if f == "idx" or not isinstance(a, np.ndarray):
+                continue
             b = np.zeros((u.size,) + a.shape[1:], dtype=a.dtype)
             b[pm] = a
             per_epoch[f] = b
