@@ -47,3 +47,15 @@ def test_slots_tile_the_vector():
     assert np.array_equal(cover, np.arange(S.NAV_SIZE))
     assert [b - a for a, b in blocks] == [4, 3, 3, 2, 27, 3, 3, 3, 3, 3, 1, 5, 9]
     assert sorted((S.C_SACC, S.C_OUT, S.C_POUT, S.C_STARTED)) == list(range(S.CNT_SIZE))
+
+
+def test_kernel_signatures_are_named_bundles():
+    """run_filter / run_ukf take a handful of named tuples, not dozens of positional arrays."""
+    import inspect
+
+    from deepnav.estimation import _kernels as K
+    from deepnav.estimation import _ukf_kernels as UK
+    for f in (K.run_filter, UK.run_ukf):
+        assert len(inspect.signature(f.py_func).parameters) <= 30, f
+    assert list(inspect.signature(K.run_filter.py_func).parameters) == [
+        "geo", "imu", "st", "ix", "tun", "meas", "cons", "ep", "out", "rec", "k_start", "k_end"]
