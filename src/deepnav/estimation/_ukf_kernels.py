@@ -291,22 +291,23 @@ def ukf_draw(k, imu, st, ix, ut, w, u):
     q, v, r = nav_s[Q_LO:Q_HI], nav_s[V_LO:V_HI], nav_s[R_LO:R_HI]
     clk, p = nav_s[CLK_LO:CLK_HI], nav_s[P_LO:P_HI]
     T, dth_m, dv_m = imu.T, imu.dth_m, imu.dv_m
+    qs, vs, rs, cs, ps, Ags, Aas, dthp_s, dvp_s = u.qs, u.vs, u.rs, u.cs, u.ps, u.Ags, u.Aas, u.dthp_s, u.dvp_s
+    dxs, S, gam = u.dxs, u.S, ut.gam
+    pidx, ipos, ivel, iatt, iclk = ix.pidx, ix.ipos, ix.ivel, ix.iatt, ix.iclk
     _sqrt_counted(P, u)
     u.stats[3] += 1
     for j in range(n):
         for sgn in range(2):
             i = j + sgn * n
-            f = ut.gam if sgn == 0 else -ut.gam
+            f = gam if sgn == 0 else -gam
             for a in range(n):
-                u.dxs[a] = f * u.S[a, j]
-            perturb(q, v, r, clk, p, u.dxs, ix.pidx, ix.ipos, ix.ivel, ix.iatt, ix.iclk,
-                    u.qs[i], u.vs[i], u.rs[i], u.cs[i], u.ps[i])
-            comp_mats(u.ps[i], u.Ags[i], u.Aas[i])
+                dxs[a] = f * S[a, j]
+            perturb(q, v, r, clk, p, dxs, pidx, ipos, ivel, iatt, iclk, qs[i], vs[i], rs[i], cs[i], ps[i])
+            comp_mats(ps[i], Ags[i], Aas[i])
     kp = k - 2 if k >= 2 else 0
-    ps = u.ps
     for i in range(2 * n):
-        compensate_nb(dth_m[kp], dv_m[kp], T, u.Ags[i], ps[i, 15:18], u.Aas[i], ps[i, 0:3],
-                      ps[i, 12:15], u.dthp_s[i], u.dvp_s[i])
+        compensate_nb(dth_m[kp], dv_m[kp], T, Ags[i], ps[i, 15:18], Aas[i], ps[i, 0:3],
+                      ps[i, 12:15], dthp_s[i], dvp_s[i])
     compensate_nb(dth_m[kp], dv_m[kp], T, w.Ag, p[15:18], w.Aa, p[0:3], p[12:15], nav_s[DTHP_LO:DTHP_HI],
                   nav_s[DVP_LO:DVP_HI])
 
@@ -315,12 +316,12 @@ def ukf_draw(k, imu, st, ix, ut, w, u):
 def ukf_sigma_step(k, geo, imu, w, u):
     """IMU interval ``k-1 -> k`` of every sigma state through the full mechanization."""
     T, dth_m, dv_m = imu.T, imu.dth_m, imu.dv_m
-    ps = u.ps
+    qs, vs, rs, cs, ps, Ags, Aas, dthp_s, dvp_s = u.qs, u.vs, u.rs, u.cs, u.ps, u.Ags, u.Aas, u.dthp_s, u.dvp_s
+    frame_id, r0_i, C_il, work, dth, dv = geo.frame_id, geo.r0_i, geo.C_il, w.work, w.dth, w.dv
     for i in range(ps.shape[0]):
-        mech_step(geo.frame_id, dth_m[k - 1], dv_m[k - 1], T, u.Ags[i], ps[i, 15:18], u.Aas[i], ps[i, 0:3],
-                  ps[i, 12:15], k == 1, u.qs[i], u.vs[i], u.rs[i], u.dthp_s[i], u.dvp_s[i], geo.r0_i, geo.C_il,
-                  w.work, w.dth, w.dv)
-        u.cs[i, 0] += u.cs[i, 1] * T
+        mech_step(frame_id, dth_m[k - 1], dv_m[k - 1], T, Ags[i], ps[i, 15:18], Aas[i], ps[i, 0:3],
+                  ps[i, 12:15], k == 1, qs[i], vs[i], rs[i], dthp_s[i], dvp_s[i], r0_i, C_il, work, dth, dv)
+        cs[i, 0] += cs[i, 1] * T
 
 
 @njit(cache=True)
@@ -334,9 +335,10 @@ def ukf_covariance_step(st, ix, tun, ut, Tc, w, u):
     clk, p = nav_s[CLK_LO:CLK_HI], nav_s[P_LO:P_HI]
     X, Xc, xbar, Wi, iclk = u.X, u.Xc, u.xbar, ut.Wi, ix.iclk
     ns = 2 * n
+    qs, vs, rs, cs, ps = u.qs, u.vs, u.rs, u.cs, u.ps
+    pidx, ipos, ivel, iatt = ix.pidx, ix.ipos, ix.ivel, ix.iatt
     for i in range(ns):
-        error_of(q, v, r, clk, p, u.qs[i], u.vs[i], u.rs[i], u.cs[i], u.ps[i], ix.pidx, ix.ipos, ix.ivel,
-                 ix.iatt, iclk, X[i])
+        error_of(q, v, r, clk, p, qs[i], vs[i], rs[i], cs[i], ps[i], pidx, ipos, ivel, iatt, iclk, X[i])
     for a in range(n):
         t = 0.0
         for i in range(ns):
@@ -346,18 +348,19 @@ def ukf_covariance_step(st, ix, tun, ut, Tc, w, u):
         for a in range(n):
             Xc[i, a] = X[i, a] - xbar[a]
     XtX = np.dot(Xc.T, Xc)        # BLAS; the sum of outer products
+    Wc0, qpsd = ut.Wc0, tun.qpsd
     for a in range(n):
         for b in range(a, n):
-            t = ut.Wc0 * xbar[a] * xbar[b] + Wi * 0.5 * (XtX[a, b] + XtX[b, a])
+            t = Wc0 * xbar[a] * xbar[b] + Wi * 0.5 * (XtX[a, b] + XtX[b, a])
             P[a, b] = t
             P[b, a] = t
-        P[a, a] += tun.qpsd[a] * Tc
+        P[a, a] += qpsd[a] * Tc
     if iclk >= 0:
         P[iclk, iclk] += tun.clk_q2 * Tc ** 3 / 3.0
         P[iclk, iclk + 1] += tun.clk_q2 * Tc ** 2 / 2.0
         P[iclk + 1, iclk] += tun.clk_q2 * Tc ** 2 / 2.0
     # closed loop: feed the predicted mean back into the nominal, reset
-    perturb(q, v, r, clk, p, xbar, ix.pidx, ix.ipos, ix.ivel, ix.iatt, iclk, q, v, r, clk, p)
+    perturb(q, v, r, clk, p, xbar, pidx, ipos, ivel, iatt, iclk, q, v, r, clk, p)
     comp_mats(p, w.Ag, w.Aa)
 
 
@@ -369,20 +372,22 @@ def ukf_measurement_sigma_points(km, st, ix, ut, meas, w, u):
     n = st.P.shape[0]
     r, v = nav_s[R_LO:R_HI], nav_s[V_LO:V_HI]
     S, Z, slot, rr, vv, M = u.S, u.Z, u.slot, u.rr, u.vv, meas.M
+    ok, pr, prr, pr_sig, prr_sig, nu_b, R_b = meas.ok, meas.pr, meas.prr, meas.pr_sig, meas.prr_sig, u.nu_b, u.R_b
+    sat_pos, sat_vel, wu, whr = meas.sat_pos, meas.sat_vel, w.u, w.hr
     ipos, ivel, iclk, gam = ix.ipos, ix.ivel, ix.iclk, ut.gam
     _sqrt_counted(st.P, u)
     mm = 0
     for m in range(M):
-        if not meas.ok[km, m]:
+        if not ok[km, m]:
             continue
-        if meas.pr_sig[km, m] > 0.0:
-            u.nu_b[mm] = meas.pr[km, m]
-            u.R_b[mm] = meas.pr_sig[km, m] ** 2
+        if pr_sig[km, m] > 0.0:
+            nu_b[mm] = pr[km, m]
+            R_b[mm] = pr_sig[km, m] ** 2
             slot[mm] = m
             mm += 1
-        if meas.prr_sig[km, m] > 0.0:
-            u.nu_b[mm] = meas.prr[km, m]
-            u.R_b[mm] = meas.prr_sig[km, m] ** 2
+        if prr_sig[km, m] > 0.0:
+            nu_b[mm] = prr[km, m]
+            R_b[mm] = prr_sig[km, m] ** 2
             slot[mm] = M + m
             mm += 1
     for i in range(2 * n + 1):
@@ -404,7 +409,7 @@ def ukf_measurement_sigma_points(km, st, ix, ut, meas, w, u):
         a = 0
         while a < mm:
             ch = slot[a] % M
-            rho, rdot = tight_predict_nb(rr, vv, c0, c1, meas.sat_pos[km, ch], meas.sat_vel[km, ch], w.u, w.hr)
+            rho, rdot = tight_predict_nb(rr, vv, c0, c1, sat_pos[km, ch], sat_vel[km, ch], wu, whr)
             Z[i, a] = rho if slot[a] < M else rdot
             if a + 1 < mm and slot[a + 1] == M + ch:     # the same channel's rate
                 Z[i, a + 1] = rdot
