@@ -17,8 +17,8 @@ run: $(BIN)/deepnav
 test: $(BIN)/deepnav
 	$(BIN)/python -m pytest -q -n 2 || [ $$? -eq 5 ]
 
-# pyflakes + import order ([tool.ruff] in pyproject.toml) on the paths already clean
-LINT_PATHS := src/deepnav/estimation src/deepnav/deep tests/estimation tests/deep
+# pyflakes + import order ([tool.ruff] in pyproject.toml) on the whole tree
+LINT_PATHS := src tests benchmarks examples
 lint: $(BIN)/deepnav
 	$(BIN)/ruff check $(LINT_PATHS)
 

@@ -26,9 +26,15 @@ from pathlib import Path
 import numpy as np
 
 from deepnav.gnss.constellation import default_constellation
-from deepnav.gnss.observables import (GnssErrorConfig, ReceiverTrack, SatelliteCache,
-                                      predict_epoch_l, predict_geometry_l, simulate_observables,
-                                      write_observations_parquet)
+from deepnav.gnss.observables import (
+    GnssErrorConfig,
+    ReceiverTrack,
+    SatelliteCache,
+    predict_epoch_l,
+    predict_geometry_l,
+    simulate_observables,
+    write_observations_parquet,
+)
 from deepnav.time import GpsTime
 from deepnav.trajectory.ballistic import ballistic_truth
 

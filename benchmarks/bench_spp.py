@@ -85,7 +85,7 @@ def write_rinex2_obs(path: Path, week0: int, sow, sats, pr, dop, snr, approx) ->
 
 def make_day(tmp: Path):
     """Simulate the day and write it; returns (obs path, nav path, truth position)."""
-    from deepnav.constants import DEG, F_L1, C_LIGHT
+    from deepnav.constants import C_LIGHT, DEG, F_L1
     from deepnav.earth import ecef_to_geodetic
     from deepnav.frames import LaunchFrame
     from deepnav.gnss.observables import GnssErrorConfig, ReceiverTrack, simulate_observables

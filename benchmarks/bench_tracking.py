@@ -11,8 +11,13 @@ import time
 
 import numpy as np
 
-from deepnav.tracking.channel import (LoopConfig, aiding_from_range, init_state_from_truth,
-                                      run_channels, truth_from_range)
+from deepnav.tracking.channel import (
+    LoopConfig,
+    aiding_from_range,
+    init_state_from_truth,
+    run_channels,
+    truth_from_range,
+)
 
 
 def main(duration_s: float = 800.0, nch: int = 12, chunk_s: float = 20.0) -> None:

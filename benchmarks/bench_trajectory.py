@@ -30,7 +30,7 @@ def main():
     print(f"  peak {m['peak_g']:.2f} g, apogee {m['apogee_m'] / 1e3:.1f} km, burnout "
           f"{m['burnout_time']:.1f} s, max jerk {m['max_jerk']:.1f} m/s^3")
     try:
-        from deepnav.trajectory import segment_truth, aircraft_demo_segments
+        from deepnav.trajectory import aircraft_demo_segments, segment_truth
     except ImportError:
         return
     segs, start = aircraft_demo_segments()

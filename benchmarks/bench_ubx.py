@@ -42,10 +42,11 @@ def main(repeat: int = 5) -> None:
     if not UBX.exists():
         print(f"data absent: {UBX}")
         return
-    from deepnav.gnss.ubx import read_ubx
     import pyrtklib as p
-    from pyubx2 import NMEA_PROTOCOL, UBX_PROTOCOL, UBXReader
     from _rtklib_ubx import rtklib_decode
+    from pyubx2 import NMEA_PROTOCOL, UBX_PROTOCOL, UBXReader
+
+    from deepnav.gnss.ubx import read_ubx
 
     def ours():
         read_ubx(UBX)

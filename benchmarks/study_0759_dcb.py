@@ -267,6 +267,7 @@ def compare_table(name, vals, ok_sats, obs, nav, R, m, b_if, nf_if, td: Path) ->
     CODE file, read back with :func:`deepnav.gnss.dcb.read_code_dcb` and applied: IF and
     L1 SPP, IF offsets after."""
     from scipy.stats import t as student_t
+
     from deepnav.constants import C_LIGHT
     from deepnav.gnss.dcb import apply_p1c1, read_code_dcb
     sats, a1 = obs.sats, R["a1"]

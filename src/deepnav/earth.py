@@ -27,12 +27,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .constants import (GAMMA_EQ, J2, J4, J6, OMEGA_E, SOMIGLIANA_K, WGS84_A, WGS84_B,
-                        WGS84_E2, WGS84_GM, WGS84_F)
+from .constants import GAMMA_EQ, J2, J4, J6, OMEGA_E, SOMIGLIANA_K, WGS84_A, WGS84_B, WGS84_E2, WGS84_F, WGS84_GM
 
 __all__ = [
     "geodetic_to_ecef", "ecef_to_geodetic", "dcm_en_ned", "dcm_en_enu", "normal_gravity",
-    "gravitation", "gravity_ecef", "gravitation_nb", "radii_of_curvature",
+    "gravitation", "gravity_ecef", "gravitation_nb", "radii_of_curvature",  # noqa: F822 (module __getattr__)
 ]
 
 

@@ -90,6 +90,7 @@ def test_nees_of_gaussian_samples_matches_chi2():
 
 def test_claim_metric_is_windowed_max_and_bounds_are_si():
     from types import SimpleNamespace
+
     from deepnav.constants import ARCMIN
     from deepnav.estimation.layout import StateLayout
     L = StateLayout.preset("paper38")

@@ -1,12 +1,29 @@
 import numpy as np
 import pytest
 
-from deepnav.attitude import (dcm_lb_from_euler, dcm_nb_from_euler, dcm_to_quat, dcm_to_rotvec,
-                              euler_from_dcm_lb, euler_from_dcm_nb, quat_mult, quat_to_dcm,
-                              rotvec_to_dcm, rotvec_to_quat, skew)
+from deepnav.attitude import (
+    dcm_lb_from_euler,
+    dcm_nb_from_euler,
+    dcm_to_quat,
+    dcm_to_rotvec,
+    euler_from_dcm_lb,
+    euler_from_dcm_nb,
+    quat_mult,
+    quat_to_dcm,
+    rotvec_to_dcm,
+    rotvec_to_quat,
+    skew,
+)
 from deepnav.constants import DEG, OMEGA_E
-from deepnav.earth import (dcm_en_ned, ecef_to_geodetic, geodetic_to_ecef, gravitation, gravitation_nb,
-                           gravity_ecef, normal_gravity)
+from deepnav.earth import (
+    dcm_en_ned,
+    ecef_to_geodetic,
+    geodetic_to_ecef,
+    gravitation,
+    gravitation_nb,
+    gravity_ecef,
+    normal_gravity,
+)
 from deepnav.frames import LaunchFrame, ecef_to_eci, eci_to_ecef
 from deepnav.time import GpsTime, bdt_to_gpst
 

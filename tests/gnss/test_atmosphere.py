@@ -8,9 +8,16 @@ import numpy as np
 import pytest
 
 from deepnav.constants import F_L1, F_L2
-from deepnav.gnss.atmosphere import (iono_delay_m, iono_fraction_above, klobuchar_delay_m,
-                                     klobuchar_delay_s, niell_mapping, saastamoinen_zenith,
-                                     standard_atmosphere, tropo_delay_m)
+from deepnav.gnss.atmosphere import (
+    iono_delay_m,
+    iono_fraction_above,
+    klobuchar_delay_m,
+    klobuchar_delay_s,
+    niell_mapping,
+    saastamoinen_zenith,
+    standard_atmosphere,
+    tropo_delay_m,
+)
 
 ALPHA = (1.118e-08, 1.490e-08, -5.960e-08, -5.960e-08)   # station 0759 header, 2005-04-02
 BETA = (8.806e+04, 1.638e+04, -1.966e+05, -1.311e+05)

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from deepnav.constants import (OMEGA_E_BDS, OMEGA_E_GPS, WGS84_A, WGS84_E2)
+from deepnav.constants import OMEGA_E_BDS, OMEGA_E_GPS, WGS84_A, WGS84_E2
 from deepnav.gnss.constellation import GPS_SLOTS, default_constellation
 
 WEEK, SOW = 2300, 200000.0

@@ -124,6 +124,7 @@ def test_apply_needs_a_p1c1_section(tmp_path):
 # ------------------------------------------------------------------ closed form, real file
 def _station():
     import warnings
+
     from deepnav.gnss.rinex_nav import read_rinex_nav
     from deepnav.gnss.rinex_obs import read_rinex_obs
     d = data_path("station-0759-2005-04-02")
@@ -194,9 +195,9 @@ def test_cli_spp_dcb_applied_and_bad_file_is_one_error_line(tmp_path):
     """``deepnav spp --dcb``: the summary names the table and the satellites it lacks;
     the solution equals the library's with the same table; a damaged table is one
     ``error:`` line naming file and line, exit 2, nothing written."""
+    import pyarrow.parquet as pq
     from typer.testing import CliRunner
 
-    import pyarrow.parquet as pq
     from deepnav.cli.spp import app
     from deepnav.gnss.spp import SppConfig, solve_spp_obs
     d = data_path("station-0759-2005-04-02")
@@ -261,9 +262,9 @@ def test_process_gnss_dcb_key_applies_the_table(tmp_path):
     """``[gnss] dcb = FILE`` in a processing config: the signal reader applies the table
     (closed form: an ionosphere-free cell moves by a1 c DCB, a single-frequency cell by
     c DCB); a dcb key with a format without C/A code is refused naming gnss.dcb."""
+    from deepnav.io.errors import InputError
     from deepnav.process.config import GnssSource, load_process_config
     from deepnav.process.gnss_input import read_signal_obs
-    from deepnav.io.errors import InputError
     d = data_path("station-0759-2005-04-02")
     tab = _write(tmp_path, "G19                          -2.216     0.013\n")
     base = GnssSource(format="rinex", obs=str(d / "07590920.05o"), nav=str(d / "07590920.05n"),

@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 from deepnav.constants import C_LIGHT, OMEGA_E_GPS
+from deepnav.gnss.clock_file import read_clock_file
 from deepnav.gnss.ephemeris import NavigationData, screen_neighbours
 from deepnav.gnss.errors import EphemerisScreeningWarning
 from deepnav.gnss.rinex_nav import read_rinex_nav
 from deepnav.gnss.sp3 import read_sp3
-from deepnav.gnss.clock_file import read_clock_file
 
 ROOT = Path(__file__).resolve().parents[2]
 DATA = Path(os.environ.get("DEEPNAV_SHARED_DATA", ROOT.parent / "shared" / "data"))

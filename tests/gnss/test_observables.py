@@ -14,15 +14,28 @@ from deepnav.constants import C_LIGHT, DEG, OMEGA_E
 from deepnav.earth import ecef_to_geodetic, geodetic_to_ecef
 from deepnav.frames import LaunchFrame, ecef_to_eci
 from deepnav.gnss.constellation import default_constellation
-from deepnav.gnss.linkbudget import (LinkBudgetConfig, antenna_gain_dbi, cn0_dbhz,
-                                     free_space_loss_db, reference_range_m)
-from deepnav.gnss.observables import (GnssErrorConfig, OBS_COLUMNS, ReceiverTrack,
-                                      measurement_indices, predict_geometry_ecef,
-                                      predict_geometry_l, simulate_observables,
-                                      solve_transmit_eci, write_observations_parquet)
+from deepnav.gnss.linkbudget import LinkBudgetConfig, antenna_gain_dbi, cn0_dbhz, free_space_loss_db, reference_range_m
+from deepnav.gnss.observables import (
+    OBS_COLUMNS,
+    GnssErrorConfig,
+    ReceiverTrack,
+    measurement_indices,
+    predict_geometry_ecef,
+    predict_geometry_l,
+    simulate_observables,
+    solve_transmit_eci,
+    write_observations_parquet,
+)
 from deepnav.gnss.rxclock import OCXO, TCXO, ReceiverClockConfig, clock_process_noise, simulate_clock
-from deepnav.gnss.visibility import (ABOVE_MASK, CLEAR_OF_EARTH, IN_ANTENNA_FOV, VISIBLE,
-                                     VisibilityConfig, grazing_height, visibility_flags)
+from deepnav.gnss.visibility import (
+    ABOVE_MASK,
+    CLEAR_OF_EARTH,
+    IN_ANTENNA_FOV,
+    VISIBLE,
+    VisibilityConfig,
+    grazing_height,
+    visibility_flags,
+)
 from deepnav.time import GpsTime
 
 ROOT = Path(__file__).resolve().parents[2]

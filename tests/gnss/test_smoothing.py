@@ -98,14 +98,14 @@ def test_cli_spp_smooth_option(tmp_path):
     """``deepnav spp --smooth N``: the summary names the smoothing, the solution equals the
     library's ``SppConfig(smooth_epochs=N)``; a negative N or ``--freq single`` with
     smoothing is one ``error:`` line, exit 2, nothing written."""
+    import pyarrow.parquet as pq
     from typer.testing import CliRunner
 
-    import pyarrow.parquet as pq
     from deepnav.cli.spp import app
     from deepnav.gnss.spp import SppConfig, solve_spp_obs
 
-    from .test_dcb import _station
     from ..conftest import data_path
+    from .test_dcb import _station
     d = data_path("station-0759-2005-04-02")
     args = [str(d / "07590920.05o"), str(d / "07590920.05n"), "--systems", "G", "--no-plots"]
     out = tmp_path / "out"

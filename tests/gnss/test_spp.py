@@ -16,8 +16,17 @@ from deepnav.frames import LaunchFrame
 from deepnav.gnss.constellation import default_constellation
 from deepnav.gnss.observables import GnssErrorConfig, ReceiverTrack, simulate_observables
 from deepnav.gnss.rxclock import ReceiverClockConfig
-from deepnav.gnss.spp import (RAIM_EXCLUDED, RAIM_OK, SppConfig, dops, epochs_from_table,
-                              pseudorange_model, range_rate_model, solve_spp, solve_spp_obs)
+from deepnav.gnss.spp import (
+    RAIM_EXCLUDED,
+    RAIM_OK,
+    SppConfig,
+    dops,
+    epochs_from_table,
+    pseudorange_model,
+    range_rate_model,
+    solve_spp,
+    solve_spp_obs,
+)
 from deepnav.gnss.visibility import VisibilityConfig
 from deepnav.time import GpsTime
 

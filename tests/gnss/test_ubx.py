@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from deepnav.constants import C_LIGHT, OMEGA_E, F_L1, F_L5, F_L2
+from deepnav.constants import C_LIGHT, F_L1, F_L2, F_L5, OMEGA_E
 from deepnav.gnss.errors import FormatError
 from deepnav.gnss.ubx import SIGNALS, read_ubx
 
@@ -71,6 +71,7 @@ def test_layouts_equal_pyubx2_full_parse():
     """Every field of the numpy/struct layouts equals pyubx2's own parse (a sample
     of 1 in 8 RAWX and PVT messages, all fields, all measurements)."""
     from pyubx2 import UBX_PROTOCOL, UBXReader
+
     from deepnav.gnss import ubx as U
     _need()
     log = read_ubx(UBX)
@@ -294,8 +295,8 @@ F_B3I = 1268.52e6
 
 
 def _bds_klobuchar_b3i(log, sat, el, az, lat, lon):
-    from deepnav.gnss.atmosphere import bds_klobuchar_delay_s
     from deepnav.constants import F_B1I
+    from deepnav.gnss.atmosphere import bds_klobuchar_delay_s
     a, b = log.nav.iono["BDSA"], log.nav.iono["BDSB"]
     t_bdt = log.obs.sow - 14.0
     return C_LIGHT * bds_klobuchar_delay_s(a, b, lat, lon, az, el, t_bdt) * (F_B1I / F_B3I) ** 2

@@ -8,9 +8,8 @@ import pytest
 from deepnav.attitude import dcm_nb_from_euler, rotvec_to_dcm
 from deepnav.constants import DEG, DEG_PER_H, MICRO_G, OMEGA_E
 from deepnav.earth import normal_gravity
+from deepnav.ins.alignment import FineAlignmentConfig, coarse_align, coarse_align_log, fine_align, free_inertial
 from deepnav.io.imu_readers import ImuLog
-from deepnav.ins.alignment import (FineAlignmentConfig, coarse_align, coarse_align_log,
-                                   fine_align, free_inertial)
 
 LASER = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "psins-lasergyro-static" / "lasergyro.imu"
 LAT, LON, H = 34.246 * DEG, 108.91 * DEG, 380.0

@@ -11,9 +11,9 @@ from deepnav.constants import DEG, OMEGA_E
 from deepnav.earth import dcm_en_ned
 from deepnav.imu import draw_errors, simulate_imu
 from deepnav.imu.grades import IMU_GRADES
-from deepnav.io.errors import InputError
 from deepnav.ins.alignment import coarse_align
 from deepnav.ins.heading_align import HeadingSearchConfig, search_heading, wrap, yaw_free_sums
+from deepnav.io.errors import InputError
 from deepnav.trajectory.segments import Accelerate, Straight, Turn, segment_truth
 
 SPEC = IMU_GRADES["mems"]

@@ -8,9 +8,15 @@ from scipy.stats import binom
 
 from deepnav.constants import DEG, DEG_PER_H, OMEGA_E
 from deepnav.earth import normal_gravity
+from deepnav.ins.static_detect import (
+    StaticDetectorConfig,
+    detect_static,
+    noise_floor,
+    span_means,
+    spans_of,
+    window_statistic,
+)
 from deepnav.io.errors import InputError
-from deepnav.ins.static_detect import (StaticDetectorConfig, detect_static, noise_floor, span_means,
-                                       spans_of, window_statistic)
 
 from ..conftest import data_path
 

@@ -7,8 +7,15 @@ import time
 
 import pytest
 
-from deepnav.io.atomic import (MARKER, OutputError, atomic_output_dir, atomic_write, atomic_write_bytes,
-                               atomic_write_text, check_output_dir)
+from deepnav.io.atomic import (
+    MARKER,
+    OutputError,
+    atomic_output_dir,
+    atomic_write,
+    atomic_write_bytes,
+    atomic_write_text,
+    check_output_dir,
+)
 from deepnav.io.errors import InputError
 
 

@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 import scipy.io
 
+from deepnav.attitude import dcm_nb_from_euler
 from deepnav.constants import ARCSEC, C_LIGHT, DEG, F_L1
 from deepnav.earth import normal_gravity
 from deepnav.io.errors import InputError
 from deepnav.io.psins import EPHS_COLUMNS, psins_att_to_dcm_nb, read_psins_imu, read_psins_tc_mat
-from deepnav.attitude import dcm_nb_from_euler
 
 DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
 LASER = DATA / "psins-lasergyro-static" / "lasergyro.imu"

@@ -46,7 +46,6 @@ def pos_text(kind="llh", timefmt="cal", tsys="GPST", vel=False, n=5):
     lines = [_HEAD + f"%  {tsys:<22s}{cols}"]
     r = geodetic_to_ecef(lat, lon, h)
     for i in k:
-        sec = i + (15 if tsys == "UTC" else 0)  # same instants in UTC are 15 s earlier on the clock
         if timefmt == "cal":
             tt = f"2010/07/01 00:00:{i:02d}.000" if tsys == "GPST" else f"2010/06/30 23:59:{45 + i:02d}.000"
         else:

@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 
 from deepnav.io.errors import InputError
-from deepnav.io.timetag import (GPST_UNIX_OFFSET, fit_tick_to_gpst, line_receive_times, read_tag,
-                                stamp_stream_lines)
+from deepnav.io.timetag import GPST_UNIX_OFFSET, fit_tick_to_gpst, line_receive_times, read_tag, stamp_stream_lines
 
 DRIVE = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "drive-0708"
 

@@ -69,6 +69,7 @@ def test_drive_0708_outages(drive):
 
 def test_drive_0708_outputs(drive, tmp_path):
     import pyarrow.parquet as pq
+
     from deepnav.io.reference import read_rtklib_pos
     out = tmp_path / "out"
     files = write_outputs(drive, out)

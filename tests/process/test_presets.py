@@ -13,8 +13,7 @@ import pytest
 from deepnav.constants import C_LIGHT, DEG, DEG_PER_H, MG
 from deepnav.io.errors import InputError
 from deepnav.process import load_process_config
-from deepnav.process.presets import (GRADES, PLATFORMS, apply_presets, clock_model_from_spp, infer_grade,
-                                     infer_platform)
+from deepnav.process.presets import GRADES, PLATFORMS, apply_presets, clock_model_from_spp, infer_grade, infer_platform
 
 BASE = """
 [run]

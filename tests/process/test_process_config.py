@@ -98,6 +98,7 @@ def test_negative_outage_count_names_its_own_key(tmp_path):
     """``[outage] count = -1`` is refused naming ``outage.count`` (the pattern check used
     to run first and name ``outage.length``)."""
     import pytest as _pt
+
     from deepnav.io.errors import InputError
     from deepnav.process import load_process_config
     p = tmp_path / "p.toml"

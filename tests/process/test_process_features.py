@@ -278,8 +278,8 @@ def test_loose_on_rinex_without_doppler(tmp_path):
 def test_outage_errors_closed_form(static_pos_case):
     """Shift the forward solution by a known ENU vector: the window-end error is that vector
     (horizontal norm, vertical), independently of the filter."""
-    from deepnav.process.outage import outage_stats
     from deepnav.process.geometry import _enu_of
+    from deepnav.process.outage import outage_stats
     res, _ = static_pos_case
     C = _enu_of(res.forward.r[0])
     shift = C @ np.array([3.0, -4.0, 0.5])                     # E, N, U -> ECEF

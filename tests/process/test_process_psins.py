@@ -48,7 +48,7 @@ def test_static_start_and_time_alignment(run_all):
     assert info["max_abs_time_offset_s"] <= 0.0025       # GNSS epochs on IMU samples (200 Hz)
     assert run_all.forward.meas_idx.size >= 130
     # heading from the back-propagated course agrees with the track once moving
-    from deepnav.process import _course
+    from deepnav.process.geometry import _course
     rec = run_all.forward
     crs, spd = _course(rec.ep_v, rec.ep_r)
     from deepnav.attitude import euler_from_dcm_nb

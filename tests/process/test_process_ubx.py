@@ -169,7 +169,7 @@ def test_not_a_ubx_log_one_error_line(tmp_path, capsys):
     imu.write_text("t,gx,gy,gz,ax,ay,az\n" + "".join(f"{408700 + 0.01 * i:.2f},0,0,0,0,0,-1\n"
                                                        for i in range(50)))
     cfg = tmp_path / "p.toml"
-    cfg.write_text(f"""
+    cfg.write_text("""
 [run]
 plots = false
 [imu]

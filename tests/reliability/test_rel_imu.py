@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from deepnav.io.errors import InputError
-from deepnav.io.imu_readers import ImuLayout, ImuQualityWarning, read_imu_csv
+from deepnav.io.imu_readers import ImuQualityWarning, read_imu_csv
 
 N_LINES = 6000
 K = 3000                       # 0-based data row mutated (line K + 1)

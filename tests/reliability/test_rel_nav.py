@@ -279,4 +279,4 @@ def test_rinex3_record_dropped(tmp_path, rel, case, sys_, off, k, text, field):
     assert len(nav) == 45 and len(nav.rejected) == 1
     ln_, sat, fld, _ = nav.rejected[0]
     assert (ln_, sat[0], fld) == (i + 1, sys_, field), nav.rejected[0]
-    assert any(f"1 of 46 ephemeris records dropped" in str(x.message) for x in w)
+    assert any("1 of 46 ephemeris records dropped" in str(x.message) for x in w)

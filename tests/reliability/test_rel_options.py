@@ -74,7 +74,7 @@ systems = "G"
 @pytest.mark.parametrize("missing", ["count", "start"])
 def test_outage_pattern_incomplete_refused(tmp_path, rel, capsys, missing):
     from deepnav.cli.process import process_command
-    obs, nav = rel.need(rel.STATION / "07590920.05o"), rel.need(rel.STATION / "07590920.05n")
+    rel.need(rel.STATION / "07590920.05o"), rel.need(rel.STATION / "07590920.05n")   # skip without the data
     from .test_rel_imu import _process_case
     cfg = _process_case(tmp_path, rel, "bridge", 100)
     keys = {"start": '"518500 s"', "length": '"10 s"', "period": '"40 s"', "count": "3"}

@@ -80,6 +80,7 @@ def test_process_gap_bridged_and_reported(tmp_path, rel):
     """Under ``on_bad = "bridge"`` a 1-s gap is bridged, reported with its line, and the
     filter (each sample over its own interval) still ends at SPP level at the survey."""
     import warnings
+
     from deepnav.process import load_process_config, process
     cfg = _process_case(tmp_path, rel, "bridge", 0)
     lines = (tmp_path / "imu.csv").read_text().splitlines()
@@ -88,7 +89,7 @@ def test_process_gap_bridged_and_reported(tmp_path, rel):
     lines[1] = ",".join(f)
     lines = lines[:ROW + 1] + lines[ROW + 1 + 50:]               # 1 s of samples missing
     (tmp_path / "imu.csv").write_text("\n".join(lines) + "\n")
-    with warnings.catch_warnings(record=True) as w:
+    with warnings.catch_warnings(record=True):
         warnings.simplefilter("always")
         res = process(load_process_config(cfg))
     issues = res.stats["init"]["imu_issues"]

@@ -75,7 +75,7 @@ def solutions(out: Path) -> dict:
 def clean(tmp_path_factory):
     from types import SimpleNamespace
 
-    from .conftest import need, DATA
+    from .conftest import DATA, need
     p = need((DATA / "ubx-2025-08-28" / "gnss_1730.ubx").resolve())
     out = tmp_path_factory.mktemp("ubx_clean") / "out"
     code, err, _ = spp(p, out)

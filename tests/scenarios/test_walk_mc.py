@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from deepnav import pipeline as P
-from deepnav.analysis.montecarlo import run_seed
 from deepnav.analysis.consistency import chi2_bounds, error_state, nees
+from deepnav.analysis.montecarlo import run_seed
 from deepnav.estimation.integrity import IntegrityConfig, monitor_epochs, spp_invariant
 from deepnav.gnss.preprocess import dense_epochs
 from deepnav.gnss.spp import SppConfig, solve_spp

@@ -3,12 +3,11 @@ acquisition, Dopplers against the broadcast-ephemeris prediction, coarse-time fi
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 from typer.testing import CliRunner
-
-from pathlib import Path
 
 DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
 

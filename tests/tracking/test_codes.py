@@ -2,8 +2,7 @@
 import numpy as np
 import pytest
 
-from deepnav.tracking.codes import (_lfsr, bds_b1i_code, circular_correlation, first_chips_octal,
-                                    gps_ca_code)
+from deepnav.tracking.codes import _lfsr, bds_b1i_code, circular_correlation, first_chips_octal, gps_ca_code
 
 # IS-GPS-200 Table 3-Ia, "First 10 Chips C/A" (octal)
 ICD_FIRST10 = {1: 0o1440, 2: 0o1620, 3: 0o1710, 4: 0o1744, 5: 0o1133, 6: 0o1455, 7: 0o1131,

@@ -2,8 +2,7 @@
 import numpy as np
 import pytest
 
-from deepnav.tracking.correlator import (correlate, epl_noise_correlation, jammed_cn0_dbhz,
-                                         nav_bits)
+from deepnav.tracking.correlator import correlate, epl_noise_correlation, jammed_cn0_dbhz, nav_bits
 
 
 @pytest.mark.parametrize("d", [1.0, 0.5, 0.1])
@@ -54,8 +53,7 @@ def test_nav_bits_bit_aligned():
 
 
 def test_bandlimited_correlation_limits_and_known_loss():
-    from deepnav.tracking.correlator import (bandlimited_autocorrelation,
-                                             bandlimited_autocorrelation_slope)
+    from deepnav.tracking.correlator import bandlimited_autocorrelation, bandlimited_autocorrelation_slope
     x = np.linspace(-1.5, 1.5, 61)
     # wide band -> ideal triangle
     np.testing.assert_allclose(bandlimited_autocorrelation(x, 400.0),

@@ -2,8 +2,14 @@
 import numpy as np
 
 from deepnav.tracking import _kernels as kn
-from deepnav.tracking.channel import (ChannelBank, LoopConfig, aiding_from_range, init_state_from_truth,
-                                      run_channels, truth_from_range)
+from deepnav.tracking.channel import (
+    ChannelBank,
+    LoopConfig,
+    aiding_from_range,
+    init_state_from_truth,
+    run_channels,
+    truth_from_range,
+)
 from deepnav.tracking.reference import run_reference
 
 

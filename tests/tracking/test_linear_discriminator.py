@@ -5,8 +5,13 @@ import numpy as np
 from deepnav.tracking import _kernels as kn
 from deepnav.tracking import discriminators as dsc
 from deepnav.tracking import theory
-from deepnav.tracking.channel import (LoopConfig, aiding_from_range, init_state_from_truth, run_channels,
-                                      truth_from_range)
+from deepnav.tracking.channel import (
+    LoopConfig,
+    aiding_from_range,
+    init_state_from_truth,
+    run_channels,
+    truth_from_range,
+)
 from deepnav.tracking.reference import run_reference
 
 from .conftest import aided_ramp

@@ -5,8 +5,13 @@ import pytest
 from deepnav.constants import C_LIGHT, F_L1, G0
 from deepnav.tracking import _kernels as kn
 from deepnav.tracking import theory
-from deepnav.tracking.channel import (LoopConfig, aiding_from_range, init_state_from_truth,
-                                      run_channels, truth_from_range)
+from deepnav.tracking.channel import (
+    LoopConfig,
+    aiding_from_range,
+    init_state_from_truth,
+    run_channels,
+    truth_from_range,
+)
 from deepnav.tracking.loopfilters import pll_gains
 
 LAM = C_LIGHT / F_L1

@@ -114,8 +114,7 @@ def test_power_detector_window_design():
     decision (else the longest): checked against the closed-form miss probability on both
     sides. The vector mode's design point (12 dB-Hz at T = 10 ms) is not met even at 8 s
     (3.7 % per decision), so it gets the longest window."""
-    from deepnav.tracking.detectors import (power_detector_pmiss, power_detector_threshold_dbhz,
-                                            power_detector_window_s)
+    from deepnav.tracking.detectors import power_detector_pmiss, power_detector_threshold_dbhz, power_detector_window_s
 
     def pmiss(T, w, c):
         return float(power_detector_pmiss(T, w, power_detector_threshold_dbhz(T, w, 1e-3 * w), c))

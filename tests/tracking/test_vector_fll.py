@@ -6,8 +6,15 @@ import pytest
 
 from deepnav.constants import C_LIGHT
 from deepnav.tracking import _kernels as kn
-from deepnav.tracking.channel import (LoopConfig, aiding_from_range, init_state_from_truth, measurement_sigmas,
-                                      run_channels, truth_from_range, vfll_freq_sigma_hz)
+from deepnav.tracking.channel import (
+    LoopConfig,
+    aiding_from_range,
+    init_state_from_truth,
+    measurement_sigmas,
+    run_channels,
+    truth_from_range,
+    vfll_freq_sigma_hz,
+)
 from deepnav.tracking.reference import run_reference
 
 F_L1 = 1575.42e6

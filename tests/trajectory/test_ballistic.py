@@ -11,8 +11,6 @@ from deepnav.trajectory import AngleStep, BallisticParams, Stage, Truth, ballist
 from deepnav.trajectory import ballistic as B
 
 
-
-
 @pytest.fixture(scope="module")
 def truth():
     return ballistic_truth()

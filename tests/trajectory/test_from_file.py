@@ -4,8 +4,16 @@ import pytest
 
 from deepnav.attitude import dcm_to_rotvec
 from deepnav.constants import DEG
-from deepnav.trajectory import (Accelerate, Climb, Straight, TrajectoryFileError, Turn,
-                                segment_truth, truth_from_file, write_trajectory)
+from deepnav.trajectory import (
+    Accelerate,
+    Climb,
+    Straight,
+    TrajectoryFileError,
+    Turn,
+    segment_truth,
+    truth_from_file,
+    write_trajectory,
+)
 
 START = (34.0 * DEG, 108.0 * DEG, 500.0, 30.0 * DEG)
 HEADER = "t,lat_deg,lon_deg,h_m,roll_deg,pitch_deg,yaw_deg\n"

@@ -7,11 +7,8 @@ from deepnav.attitude import euler_from_dcm_nb
 from deepnav.constants import DEG, G0, OMEGA_E
 from deepnav.earth import dcm_en_ned, normal_gravity
 from deepnav.frames import dcm_ei
-from deepnav.trajectory import (Accelerate, Climb, Maneuver, Straight, Turn, Truth,
-                                ground_demo_segments, segment_truth)
+from deepnav.trajectory import Accelerate, Climb, Maneuver, Straight, Truth, Turn, ground_demo_segments, segment_truth
 from deepnav.trajectory import segments as S
-
-
 
 START = (34.0 * DEG, 108.0 * DEG, 500.0, 30.0 * DEG)
 

@@ -28,15 +28,14 @@ then ``scipy.optimize.minimize`` (Powell, bounded) from its best point.
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..constants import G0
-from ..gnss.visibility import VISIBLE, VisibilityConfig, elevation_azimuth, visibility_flags
 from ..earth import ecef_to_geodetic
+from ..gnss.visibility import VISIBLE, VisibilityConfig, elevation_azimuth, visibility_flags
 from ..trajectory.ballistic_class import ExcitationClass, coast_min_height, fast_flight
 from .covariance_only import Geometry, Linearization, covariance_flight
 
@@ -210,8 +209,8 @@ def run_design(prob: DesignProblem, popsize: int = 6, maxiter: int = 12, local_m
     de = differential_evolution(f, [(0.0, 1.0)] * d, popsize=popsize, maxiter=maxiter, seed=seed,
                                 polish=False, init=init, tol=1e-3, mutation=(0.5, 1.0), recombination=0.7)
     n_global = len(prob.history)
-    loc = minimize(f, de.x, method="Powell", bounds=[(0.0, 1.0)] * d,
-                   options={"maxfev": local_maxfev, "xtol": 1e-3, "ftol": 1e-4})
+    minimize(f, de.x, method="Powell", bounds=[(0.0, 1.0)] * d,
+             options={"maxfev": local_maxfev, "xtol": 1e-3, "ftol": 1e-4})   # evaluations land in prob.history
     # the best evaluated candidate (Powell stopped by maxfev may return a worse point)
     z = min(prob.history, key=lambda h: h["objective"])["z"]
     params = prob.cls.params(z)

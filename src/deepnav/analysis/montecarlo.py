@@ -89,6 +89,7 @@ def run_one(sc, seed: int, index: int = 0, mode: str | None = None, with_claims:
     """One run of the int seed ``seed`` (what ``deepnav run --seed`` does), summarized.
     ``with_claims`` None: :func:`claims_apply` decides."""
     import time
+
     from .. import pipeline as P
     t0 = time.perf_counter()
     seed = int(seed)
@@ -262,7 +263,8 @@ def run_montecarlo(sc, runs: int, workers: int = 2, scheduler: str | None = None
                 progress(k + 1, len(tasks))
     else:
         import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor, as_completed as fut_done
+        from concurrent.futures import ProcessPoolExecutor
+        from concurrent.futures import as_completed as fut_done
         # fork (Linux) starts workers instantly with the compiled kernels already loaded;
         # elsewhere spawn (workers load numba's on-disk cache)
         ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")

@@ -28,8 +28,12 @@ from __future__ import annotations
 import csv
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
+
+if TYPE_CHECKING:                  # annotations only: numpy is imported by the command
+    import numpy as np
 
 __all__ = ["app", "run_acquire", "acquire_command"]
 

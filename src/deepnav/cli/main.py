@@ -11,9 +11,14 @@ from typing import Optional
 
 import typer
 
-from .common import OneLineErrors  # usage errors: one line
-from .common import check_gnss_present, print_warnings, run_warnings  # exit 2 / exit 3 of `run`
-from .common import err_console, out_console  # noqa: F401  (literal consoles; tests read them here)
+from .common import (  # exit 2 / exit 3 of `run`  # noqa: F401  (literal consoles; tests read them here)
+    OneLineErrors,  # usage errors: one line
+    check_gnss_present,
+    err_console,
+    out_console,
+    print_warnings,
+    run_warnings,
+)
 from .errors import _check_scheduler, _out_ok, cli_errors, print_error  # noqa: F401
 
 # numpy, rich and every computing module are imported inside the commands: `deepnav --help` and
@@ -333,6 +338,7 @@ def montecarlo(scenario: Optional[str] = ScenarioArg, out: Path = OutOpt,
 # ----------------------------------------------------------------------------- paper
 def _claims_json(mc, single):
     import numpy as np
+
     from ..analysis.claims import CLAIMS
     rows = []
     table = {c.key: (p95, med, s3, vals) for c, p95, med, s3, vals in mc.claim_table()} if mc else {}
@@ -437,6 +443,7 @@ def paper(out: Path = OutOpt, runs: int = typer.Option(20, help="Monte Carlo run
 def _write_csv(path, rows):
     import csv
     import io
+
     from ..io.atomic import atomic_write_text
     if not rows:
         atomic_write_text(path, "")

@@ -120,9 +120,8 @@ def run_spp(obs_path: Path, nav_path: Path | None, out_dir: Path, el_mask_deg: f
     from ..constants import DEG
     from ..earth import dcm_en_enu, ecef_to_geodetic
     from ..gnss.spp import SppConfig, solve_spp_obs
-    from ..io.pos_writer import Q_SINGLE, write_pos
-
     from ..io.atomic import atomic_output_dir, check_output_dir
+    from ..io.pos_writer import Q_SINGLE, write_pos
     t_start = time.perf_counter()
     check_output_dir(out_dir, force)
     from .ranges import check_spp_options
@@ -235,7 +234,7 @@ def run_spp(obs_path: Path, nav_path: Path | None, out_dir: Path, el_mask_deg: f
                 w.writerow([s, r.size] + [f"{v:.4f}" for v in stats] + [nex])
         t_rel = sol.sow - sol.sow[0]
         if plots:
-            from ..plots.svg import dop_svg, skyplot_svg     # SVG without matplotlib: ~20 ms
+            from ..plots.svg import dop_svg, skyplot_svg  # SVG without matplotlib: ~20 ms
             skyplot_svg(tmp / "skyplot.svg", sol.az, sol.el, sol.sats,
                         title=f"Sky plot {obs.marker or os.path.basename(str(obs_path))}",
                         el_mask_rad=cfg.el_mask)
@@ -251,8 +250,9 @@ def _vs_pvt(sol, pvt: dict) -> dict:
     """Solution minus the receiver's NAV-PVT fix at the same time tags (local ENU of
     the PVT position): 3-D, horizontal and vertical rms over epochs with both."""
     import numpy as np
-    from ..earth import dcm_en_enu, ecef_to_geodetic
+
     from ..constants import SECONDS_PER_WEEK
+    from ..earth import dcm_en_enu, ecef_to_geodetic
     t_p = (np.asarray(pvt["week"]) - sol.week[0]) * float(SECONDS_PER_WEEK) + np.asarray(pvt["sow"], float)
     r_p = np.asarray(pvt["r_e"], float)
     good = np.all(np.isfinite(r_p), 1)
@@ -302,9 +302,10 @@ def spp_command(
                                                    "over N epochs (Hatch filter; 0 = off)"),
 ) -> None:
     """Single-point positioning: spp.parquet, spp.pos, residuals.csv, skyplot.svg, dop.svg in OUT."""
+    import warnings
+
     from ..gnss.errors import FormatError
     from ..io.errors import InputError
-    import warnings
 
     def _one_line(message, category, filename, lineno, file=None, line=None):
         # a data warning (e.g. an ephemeris record screened out) is one stderr line, not

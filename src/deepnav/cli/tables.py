@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import json
 
-
 from ..attitude import dcm_to_quat
 
 

@@ -40,7 +40,13 @@ import datetime as _dt
 import math
 
 from ..constants import (
-    GM_BDS, GM_GPS, GPS_BDT_OFFSET_S, OMEGA_E_BDS, OMEGA_E_GPS, SECONDS_PER_WEEK, WGS84_A,
+    GM_BDS,
+    GM_GPS,
+    GPS_BDT_OFFSET_S,
+    OMEGA_E_BDS,
+    OMEGA_E_GPS,
+    SECONDS_PER_WEEK,
+    WGS84_A,
 )
 from ..time import GpsTime
 from .ephemeris import NavigationData

@@ -56,8 +56,17 @@ from typing import Mapping
 import numpy as np
 
 from ..constants import (
-    C_LIGHT, F_REL_BDS, F_REL_GAL, F_REL_GPS, GM_BDS, GM_GAL, GM_GPS,
-    OMEGA_E_BDS, OMEGA_E_GAL, OMEGA_E_GPS, SECONDS_PER_WEEK,
+    C_LIGHT,
+    F_REL_BDS,
+    F_REL_GAL,
+    F_REL_GPS,
+    GM_BDS,
+    GM_GAL,
+    GM_GPS,
+    OMEGA_E_BDS,
+    OMEGA_E_GAL,
+    OMEGA_E_GPS,
+    SECONDS_PER_WEEK,
 )
 from .errors import EphemerisScreeningWarning
 

@@ -117,6 +117,7 @@ def check_record(rec: dict, toc_week: int | None = None) -> tuple[str, str] | No
 
 def _gpst_text(t_abs: float) -> str:
     import datetime as _dt
+
     from ..time import GPS_EPOCH
     return (GPS_EPOCH + _dt.timedelta(seconds=float(t_abs))).strftime("%Y-%m-%d %H:%M:%S")
 

@@ -36,10 +36,21 @@ from ..time import GpsTime
 from . import atmosphere as atm
 from .linkbudget import LinkBudgetConfig, cn0_dbhz
 from .rxclock import ReceiverClockConfig, simulate_clock
-from .sat_geometry import (TAU_NOMINAL_S, PreciseSource, ReceiverTrack, SatelliteCache,  # noqa: F401
-                           SatelliteSource, SatGeometry, TransmitSolution, los_geometry,
-                           predict_epoch_l, predict_geometry_ecef, predict_geometry_l,
-                           solve_transmit_ecef, solve_transmit_eci)
+from .sat_geometry import (  # noqa: F401
+    TAU_NOMINAL_S,
+    PreciseSource,
+    ReceiverTrack,
+    SatelliteCache,
+    SatelliteSource,
+    SatGeometry,
+    TransmitSolution,
+    los_geometry,
+    predict_epoch_l,
+    predict_geometry_ecef,
+    predict_geometry_l,
+    solve_transmit_ecef,
+    solve_transmit_eci,
+)
 from .visibility import VISIBLE, VisibilityConfig, elevation_azimuth, off_boresight, visibility_flags
 
 __all__ = [

@@ -352,7 +352,7 @@ class _Reader:
             fit = v["fit interval"]
             # fit interval in hours; 0 = 4 h; a value of 1 is the ICD fit-interval flag (> 4 h)
             rec["fit_interval_s"] = (fit if fit >= 4.0 else (6.0 if fit == 1.0 else 4.0)) * 3600.0
-            week_field, week_name = v["GPS week"], "GPS week"
+            week_field = v["GPS week"]
             toc_week, toc_sow = _gps_seconds(toc_dt)
             toe_sow = v["toe"]
         elif s == "E":
@@ -369,7 +369,7 @@ class _Reader:
             rec.update(nav_type=mtype, tgd=tgd, tgd2=v["BGD E5a/E1"] if e5b else np.nan,
                        health=v["SV health"], iode=v["IODnav"], iodc=-1,
                        accuracy_m=v["SISA"], fit_interval_s=DEFAULT_FIT_S["E"])
-            week_field, week_name = v["GAL week"], "GAL week"
+            week_field = v["GAL week"]
             toc_week, toc_sow = _gps_seconds(toc_dt)  # GST = GPST
             toe_sow = v["toe"]
         else:  # BeiDou: epoch and toe in BDT
@@ -378,7 +378,7 @@ class _Reader:
             rec.update(nav_type=mtype, tgd=v["TGD1 B1/B3"], tgd2=v["TGD2 B2/B3"],
                        health=v["SatH1"], iode=v["AODE"], iodc=v["AODC"],
                        accuracy_m=v["SV accuracy"], fit_interval_s=DEFAULT_FIT_S["C"])
-            week_field, week_name = v["BDT week"] + BDT_WEEK_OFFSET, "BDT week"
+            week_field = v["BDT week"] + BDT_WEEK_OFFSET
             toc_week, toc_sow = _gps_seconds(toc_dt + _dt.timedelta(seconds=GPS_BDT_OFFSET_S))
             toe_sow = v["toe"] + GPS_BDT_OFFSET_S
         rec["week"] = week_field
@@ -423,7 +423,6 @@ def read_rinex_nav(path, screen: bool = True) -> NavigationData:
     major = int(version)
     recs = []
     dropped = []
-    n_other = 0
     for lineno, s, mtype, block in rd.records(lines, end, version, system):
         try:
             recs.append(rd.parse_record(lineno, s, mtype, block, major))

@@ -73,9 +73,21 @@ from ..constants import C_LIGHT, DEG, F_L1, OMEGA_E, SECONDS_PER_WEEK
 from ..earth import dcm_en_enu, ecef_to_geodetic
 from ..time import GpsTime
 from . import spp_signals as sig
-from .spp_batch import (IONO_BDS_KLOB, IONO_GPS_KLOB, IONO_INFLATE, IONO_NONE, NO_SOLUTION,
-                        RAIM_EXCLUDED, RAIM_FAIL, RAIM_OK, RAIM_UNTESTED, Batch, dops_batch,
-                        solve_batch, velocity_batch)
+from .spp_batch import (
+    IONO_BDS_KLOB,
+    IONO_GPS_KLOB,
+    IONO_INFLATE,
+    IONO_NONE,
+    NO_SOLUTION,
+    RAIM_EXCLUDED,
+    RAIM_FAIL,
+    RAIM_OK,
+    RAIM_UNTESTED,
+    Batch,
+    dops_batch,
+    solve_batch,
+    velocity_batch,
+)
 
 __all__ = ["SppConfig", "SppSolution", "pseudorange_model", "range_rate_model", "dops",
            "solve_spp", "solve_spp_obs", "epochs_from_table", "satellite_states_at_transmit",
@@ -482,6 +494,7 @@ def solve_spp_obs(obs, nav, cfg: SppConfig = SppConfig(), std: dict | None = Non
     n_smooth = None
     if smooth:
         import dataclasses
+
         from .smoothing import hatch_smooth
         dual = code.sig2 >= 0
         ps, n_smooth = hatch_smooth(sow, np.where(dual, code.pr, np.nan), code.phase,

@@ -16,11 +16,11 @@ except that every epoch starts from ``x0`` instead of the previous epoch's solut
 from __future__ import annotations
 
 import numpy as np
-from .chi2 import chi2_ppf
 
 from ..constants import C_LIGHT, DEG, F_B1I, F_L1, OMEGA_E
 from ..earth import dcm_en_enu, ecef_to_geodetic
 from . import atmosphere as atm
+from .chi2 import chi2_ppf
 
 __all__ = ["RAIM_OK", "RAIM_EXCLUDED", "RAIM_FAIL", "RAIM_UNTESTED", "NO_SOLUTION",
            "IONO_NONE", "IONO_GPS_KLOB", "IONO_BDS_KLOB", "IONO_INFLATE", "Batch", "solve_batch"]

@@ -66,8 +66,20 @@ import numpy as np
 from numba import njit
 
 from ..attitude import euler_from_dcm_nb, rotvec_to_dcm, skew
-from ..constants import (DEG, DEG_PER_H, DEG_PER_SQRT_H, GAMMA_EQ, MICRO_G, OMEGA_E,
-                         SOMIGLIANA_K, WGS84_A, WGS84_B, WGS84_E2, WGS84_F, WGS84_GM)
+from ..constants import (
+    DEG,
+    DEG_PER_H,
+    DEG_PER_SQRT_H,
+    GAMMA_EQ,
+    MICRO_G,
+    OMEGA_E,
+    SOMIGLIANA_K,
+    WGS84_A,
+    WGS84_B,
+    WGS84_E2,
+    WGS84_F,
+    WGS84_GM,
+)
 from ..earth import normal_gravity, radii_of_curvature
 
 __all__ = ["CoarseAlignment", "coarse_align", "coarse_align_log", "FineAlignmentConfig",

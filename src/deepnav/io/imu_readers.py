@@ -77,9 +77,8 @@ import numpy as np
 
 from ..constants import ARCSEC, DEG, DEG_PER_H, G0, MG
 from .errors import InputError
+from .imu_screening import PHYSICAL_LIMITS, SPIKE_FLOOR, SPIKE_N_SIGMA, ImuQualityWarning, bridge_channels, spikes
 from .table import read_table
-from .imu_screening import (PHYSICAL_LIMITS, SPIKE_FLOOR, SPIKE_N_SIGMA, ImuQualityWarning,
-                            bridge_channels, spikes)
 
 __all__ = [
     "ImuLayout", "ImuLog", "QualityIssue", "QualityReport", "read_imu_csv",

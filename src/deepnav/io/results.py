@@ -39,6 +39,7 @@ def write_parquet(table, path) -> None:
 
 def solution_table(res, t_offset: float = 0.0):
     import pyarrow as pa
+
     from ..attitude import euler_from_dcm_lb, euler_from_dcm_nb
     cols = {"t_s": res.t + t_offset}
     for i, a in enumerate("xyz"):

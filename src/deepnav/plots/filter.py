@@ -3,7 +3,6 @@ and of a Monte Carlo campaign. Errors are estimate minus truth; envelopes are +-
 of the filter's own covariance."""
 from __future__ import annotations
 
-
 import numpy as np
 
 from ..constants import ARCMIN

@@ -6,11 +6,11 @@ file in the target directory and moved into place with ``os.replace``.
 """
 from __future__ import annotations
 
-from .common import save_png
-
 import os
 
 import numpy as np
+
+from .common import save_png
 
 __all__ = ["skyplot", "dop_plot", "save_figure_atomic"]
 

@@ -13,14 +13,13 @@ turning of the thrust with the body), by central differences on the grid.
 """
 from __future__ import annotations
 
-from .common import save_png
-
 from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
 
 from ..constants import DEG, G0
+from .common import save_png
 
 __all__ = ["specific_force_jerk", "plot_acceleration", "plot_jerk", "plot_altitude",
            "plot_ground_track", "plot_trajectory_overview"]

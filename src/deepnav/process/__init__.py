@@ -78,12 +78,10 @@ Package layout (modules follow the data's path; imports only downward):
 from __future__ import annotations
 
 from .config import FilterSettings, GnssSource, ImuSource, InitConfig, ProcessConfig, load_process_config
-from .geometry import _course, _enu_of
-from .init import _initialize
 from .loading import GnssData, align_epochs, load_gnss, load_imu, nav_from_psins_eph
 from .output import write_outputs
 from .result import ProcessResult
-from .run import _sigmas, process
+from .run import process
 from .stats import compute_stats, spp_comparison_table, summary_text
 
 __all__ = ["ImuSource", "GnssSource", "InitConfig", "FilterSettings", "ProcessConfig",

@@ -372,7 +372,7 @@ def load_process_config(path) -> ProcessConfig:
         raise InputError(at("outage.length"), None, "outage.length", "a window pattern needs length > 0 and period >= length")
     if (lay is not None and lay.time_scale == "tag") and not imu.get("tag"):
         imu["tag"] = imu["path"] + ".tag"
-    from .ranges import check_ranges        # value ranges (sigmas > 0, counts >= 1, ...)
+    from .ranges import check_ranges  # value ranges (sigmas > 0, counts >= 1, ...)
     check_ranges(fname, {"run": run, "imu": imu, "gnss": gn, "init": init, "filter": filt, "outage": out}, origins)
     explicit = frozenset(f"{sec}.{k}" for sec, d in (("imu", imu), ("gnss", gn), ("init", init), ("filter", filt))
                          for k in d) | (frozenset({"imu.time_offset"}) if auto_off else frozenset())

@@ -133,6 +133,7 @@ def load_imu(src: ImuSource, week0: int | None = None, leap_s: int | None = None
             t = t - GPST_UNIX_OFFSET
         elif scale == "utc_unix":
             import datetime as _dt
+
             from ..time import leap_seconds
             if leap_s is None:
                 leap_s = leap_seconds(_dt.datetime(1970, 1, 1) + _dt.timedelta(seconds=float(t[0])))

@@ -34,6 +34,7 @@ def write_outputs(res: ProcessResult, out, overwrite: bool = False) -> list[str]
     ``init.integrity.events`` says when and why). Smoothed rows: the same bits at the
     epochs; the smoother never runs across a re-initialisation."""
     import pyarrow as pa
+
     from ..io.atomic import atomic_output_dir, atomic_write_text
     from ..io.results import innovations_table, solution_table, write_parquet
     rec = res.forward

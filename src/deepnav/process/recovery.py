@@ -11,8 +11,14 @@ import math
 
 import numpy as np
 
-from ..estimation.integrity import (DivergenceMonitor, IntegrityConfig, _nis_bound, _take_epochs, epoch_stats,
-                                    reinit_covariance)
+from ..estimation.integrity import (
+    DivergenceMonitor,
+    IntegrityConfig,
+    _nis_bound,
+    _take_epochs,
+    epoch_stats,
+    reinit_covariance,
+)
 
 __all__ = ["record_with_recovery", "smooth_segments"]
 
@@ -161,6 +167,7 @@ def record_with_recovery(dtheta_m, dv_m, T: float, init, cfg, spec, meas, P0, fi
     divergence / re-init events (dicts, time order, ``t`` s since the run start at the
     actual sample times, ``k`` the engine sample index) and the re-start samples. Without a divergence ``rec`` is the plain pass itself."""
     import dataclasses
+
     from ..estimation.engine import NavInit
     from ..estimation.smoother import run_recording_filter
     fk, fr, fv = (np.asarray(a) for a in fixes)
@@ -171,7 +178,6 @@ def record_with_recovery(dtheta_m, dv_m, T: float, init, cfg, spec, meas, P0, fi
     dts = None if dt is None else np.asarray(dt, float)
     lever = np.asarray(lever_b, float)
     L = cfg.layout
-    N = dth.shape[0]
     k0, init_k, P_k, t0 = 0, init, P0, 0.0
     parts, events, reinit = [], [], []
     t_full = None

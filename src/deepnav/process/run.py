@@ -79,7 +79,7 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
     if realign:                                                # an estimate applied: align again
         i_all, dt_all, inside, ge, spp, prep = _align(cfg, log, gnss, T, pos_in)
     load_info.update(off_info)
-    from .presets import resolve_presets       # platform and grade: the config's, else inferred
+    from .presets import resolve_presets  # platform and grade: the config's, else inferred
     cfg, load_info["presets"] = resolve_presets(cfg, log, spp)
     if not pos_in and "filter.clk_hm2" not in cfg.explicit and getattr(spp, "clk_drift_m_s", None) is not None:
         # the receiver's oscillator from its own single-point clock drift (process.presets)

@@ -49,8 +49,17 @@ from importlib import resources
 from pathlib import Path
 
 from .loader import SCENARIO, ScenarioError, Where, check_keys, convert, load_document
-from .model import (CHOICES, G_SENS_UNITS, KEY_UNITS, MATRIX_KEYS, TUNING_KEYS, EventWindow, FilterTuning,
-                    GnssSetup, Scenario)
+from .model import (
+    CHOICES,
+    G_SENS_UNITS,
+    KEY_UNITS,
+    MATRIX_KEYS,
+    TUNING_KEYS,
+    EventWindow,
+    FilterTuning,
+    GnssSetup,
+    Scenario,
+)
 
 __all__ = ["ScenarioError", "Scenario", "FilterTuning", "EventWindow", "GnssSetup", "load_scenario", "preset_names",
            "KEY_UNITS", "TUNING_KEYS", "MATRIX_KEYS", "G_SENS_UNITS", "CHOICES"]

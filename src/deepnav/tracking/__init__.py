@@ -12,9 +12,18 @@ discrete-loop noise gains), ``channel`` (configuration, truth/aiding inputs, the
 multi-channel run, measurements), ``reference`` (the plain-Python channel the kernel is tested
 against), ``demo`` (aided vs unaided).
 """
-from deepnav.tracking.channel import (Aiding, ChannelBank, LoopConfig, SignalTruth, TrackingOutput,
-                                      aiding_from_range, init_state, init_state_from_truth,
-                                      run_channels, truth_from_range)
+from deepnav.tracking.channel import (
+                                      Aiding,
+                                      ChannelBank,
+                                      LoopConfig,
+                                      SignalTruth,
+                                      TrackingOutput,
+                                      aiding_from_range,
+                                      init_state,
+                                      init_state_from_truth,
+                                      run_channels,
+                                      truth_from_range,
+)
 
 __all__ = ["Aiding", "ChannelBank", "LoopConfig", "SignalTruth", "TrackingOutput", "aiding_from_range",
            "init_state", "init_state_from_truth", "run_channels", "truth_from_range"]

@@ -80,9 +80,12 @@ from scipy.stats import norm
 from deepnav.constants import C_LIGHT, CA_CHIP_RATE, F_L1
 from deepnav.tracking import _kernels as kn
 from deepnav.tracking import theory
-from deepnav.tracking.correlator import (bandlimited_autocorrelation,
-                                         bandlimited_autocorrelation_slope, correlation_table,
-                                         epl_noise_cholesky)
+from deepnav.tracking.correlator import (
+    bandlimited_autocorrelation,
+    bandlimited_autocorrelation_slope,
+    correlation_table,
+    epl_noise_cholesky,
+)
 from deepnav.tracking.loopfilters import dll_gains, fll_gains, pll_gains
 
 _DLL_KINDS = {"emlp_norm": 0, "emlp_power": 1, "dot": 2}

@@ -26,8 +26,14 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from deepnav.constants import C_LIGHT, G0
-from deepnav.tracking.channel import (Aiding, LoopConfig, aiding_from_range, init_state_from_truth,
-                                      run_channels, truth_from_range)
+from deepnav.tracking.channel import (
+    Aiding,
+    LoopConfig,
+    aiding_from_range,
+    init_state_from_truth,
+    run_channels,
+    truth_from_range,
+)
 
 
 @dataclass(frozen=True)

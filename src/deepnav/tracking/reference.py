@@ -12,11 +12,9 @@ import numpy as np
 
 from deepnav.tracking import _kernels as kn
 from deepnav.tracking import discriminators as dsc
+from deepnav.tracking.channel import Aiding, LoopConfig, SignalTruth, _as_configs, _zeros_aiding, dll_gain_constant
+from deepnav.tracking.correlator import bandlimited_autocorrelation, correlation_table, epl_noise_cholesky
 from deepnav.tracking.detectors import pld_threshold
-from deepnav.tracking.channel import (Aiding, LoopConfig, SignalTruth, _as_configs, _zeros_aiding,
-                                      dll_gain_constant)
-from deepnav.tracking.correlator import (bandlimited_autocorrelation, correlation_table,
-                                         epl_noise_cholesky)
 from deepnav.tracking.loopfilters import CarrierLoopFilter, CodeLoopFilter
 
 __all__ = ["ReferenceChannel", "run_reference"]

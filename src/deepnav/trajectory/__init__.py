@@ -10,12 +10,19 @@ launch-inertial frame ``l`` plus the exact IMU increments per interval, see
   :class:`Climb`, :class:`Maneuver`): aircraft and ground-vehicle profiles.
 * :func:`truth_from_file` / :func:`write_trajectory`: a user's CSV or Parquet time series.
 """
-from .base import Truth
 from .ballistic import AngleStep, BallisticParams, Stage, ballistic_truth, stage_times
-from .from_file import (TrajectoryFileError, read_trajectory_table, truth_from_file,
-                        truth_from_table, write_trajectory)
-from .segments import (Accelerate, Climb, Maneuver, Straight, Turn, aircraft_demo_segments,
-                       ground_demo_segments, segment_truth)
+from .base import Truth
+from .from_file import TrajectoryFileError, read_trajectory_table, truth_from_file, truth_from_table, write_trajectory
+from .segments import (
+                        Accelerate,
+                        Climb,
+                        Maneuver,
+                        Straight,
+                        Turn,
+                        aircraft_demo_segments,
+                        ground_demo_segments,
+                        segment_truth,
+)
 
 __all__ = [
     "Truth",

@@ -72,8 +72,7 @@ from ..attitude import dcm_lb_from_euler
 from ..constants import DEG, G0
 from ..earth import gravitation_nb
 from ..frames import LaunchFrame
-from ._quadrature import (cosine_step, euler_lb_rates_to_w_b, integrate_intervals,
-                          raised_cosine)
+from ._quadrature import cosine_step, euler_lb_rates_to_w_b, integrate_intervals, raised_cosine
 from .base import Truth
 
 __all__ = ["Stage", "AngleStep", "BallisticParams", "ballistic_truth", "stage_times"]

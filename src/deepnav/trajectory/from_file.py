@@ -58,8 +58,7 @@ from scipy.interpolate import UnivariateSpline
 
 from ..attitude import dcm_nb_from_euler, euler_from_dcm_nb
 from ..constants import DEG, OMEGA_E
-from ..earth import (dcm_en_enu, dcm_en_ned, ecef_to_geodetic, geodetic_to_ecef, gravitation,
-                     radii_of_curvature)
+from ..earth import dcm_en_enu, dcm_en_ned, ecef_to_geodetic, geodetic_to_ecef, gravitation, radii_of_curvature
 from ..frames import LaunchFrame, dcm_ei
 from ._quadrature import euler_lb_rates_to_w_b, integrate_intervals
 from .base import Truth
