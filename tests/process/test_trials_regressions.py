@@ -170,7 +170,12 @@ def test_psins_3s_imu_hole_while_moving_stays_with_spp(tmp_path):
     """Trial ps_gap3: 3 s of the PSINS vehicle's increments removed while it drives
     (95-98 s). Before: the lost increments were a 3-s free fall (44 m of gravity), one
     divergence, filter - SPP 36.3 m rms against the bound 10.1 m (VIOLATED). Now the
-    gap-ending sample's rate is held over the hole: the check holds, no divergence."""
+    gap-ending sample's rate is held over the hole: the check holds, no divergence. With the
+    grade inferred from the data (industrial: its low noise), the held rate once made the
+    filter reject the fixes after the hole (a declared divergence 8 s later): the motion
+    inside a hole is unknown, so the pass now re-starts at the first fix after it (an
+    ``imu_gap`` re-start, not a divergence), the instrument estimates of the last epoch
+    before the hole kept."""
     _need(PSINS)
     from deepnav.process import load_process_config, process
     mat = _psins_copy(tmp_path, "gap.mat", lambda imu: imu[~((imu[:, 6] > 95.0) & (imu[:, 6] < 98.0))])
@@ -179,7 +184,10 @@ def test_psins_3s_imu_hole_while_moving_stays_with_spp(tmp_path):
     inv = res.stats["spp_invariant"]
     assert inv["ok"], inv
     assert inv["filter_minus_spp_rms_m"] < 2.0       # all-sample run: 0.59 m
-    assert res.stats["init"]["integrity"]["n_divergence"] == 0
+    ig = res.stats["init"]["integrity"]
+    assert ig["n_divergence"] == 0
+    holes = [e for e in ig["events"] if e["kind"] == "hole"]
+    assert len(holes) == 1 and abs(holes[0]["firing_since"] - 95.0) < 0.1 and ig["n_reinit"] == 1
 
 
 def test_psins_10pct_rows_dropped_keeps_every_epoch(tmp_path):

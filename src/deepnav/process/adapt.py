@@ -47,7 +47,7 @@ COAST_MIN_S = 3.0        # a coast: this long without an accepted GNSS scalar
 COAST_P = 1e-3           # false-alarm probability of the per-coast NIS test
 
 
-def coast_nis(rec, min_s: float = COAST_MIN_S) -> float:
+def coast_nis(rec, min_s: float = COAST_MIN_S, restarts=()) -> float:
     """Consistency of the coasts: for each span of at least ``min_s`` without an accepted
     GNSS scalar (an outage window, a receiver gap), the epoch NIS of the first update after
     it (``rec.nis``: ``nu^T S^-1 nu`` over its ``m`` accepted scalars with the full
@@ -56,7 +56,9 @@ def coast_nis(rec, min_s: float = COAST_MIN_S) -> float:
     row) against its chi-square(m) bound at ``COAST_P``: ``r = NIS / chi2.ppf(1 - p, m)``.
     Returns the median of ``r`` over the coasts (NaN if none): below 1 when the covariance
     covers what the coasts did; a filter whose IMU model is too tight coasts metres beyond
-    its sigma (the walk with a 5 deg/h gyro prior: 29 m growth, ``r`` = 6)."""
+    its sigma (the walk with a 5 deg/h gyro prior: 29 m growth, ``r`` = 6). A coast that
+    ends at a re-start (``restarts``: engine sample indices; an IMU hole, a divergence)
+    is not judged: the re-start reset the covariance."""
     from ..gnss.chi2 import chi2_ppf
     nu = np.asarray(rec.innov, float)
     S = np.asarray(rec.innov_var, float)
@@ -64,10 +66,13 @@ def coast_nis(rec, min_s: float = COAST_MIN_S) -> float:
     upd = np.any(np.asarray(rec.accepted, bool) & fin, axis=(1, 2))
     t = np.asarray(rec.t_meas, float)
     nis, nm = np.asarray(rec.nis, float), np.asarray(rec.nmeas)
+    mi = np.asarray(rec.meas_idx)
+    rs = np.asarray(sorted(restarts), np.int64)
     vals = []
     last = None
     for k in np.flatnonzero(upd):
-        if last is not None and t[k] - t[last] >= min_s and nm[k] > 0:
+        if last is not None and t[k] - t[last] >= min_s and nm[k] > 0 \
+                and not np.any((rs > mi[last]) & (rs <= mi[k])):
             vals.append(float(nis[k] / chi2_ppf(1.0 - COAST_P, int(nm[k]))))
         last = k
     return float(np.median(vals)) if vals else float("nan")
@@ -87,7 +92,7 @@ def consistency(rec, ev) -> dict:
             "rejected_frac": float((n - acc.sum()) / n) if n else 0.0,
             "norm_std": float(np.std(z)) if n else 0.0,
             "norm_robust_std": float(1.4826 * np.median(np.abs(z - np.median(z)))) if n else 0.0,
-            "coast_nis": coast_nis(rec)}
+            "coast_nis": coast_nis(rec, restarts=[e["k"] for e in ev if e.get("kind") == "reinit"])}
 
 
 def inconsistent(c) -> bool:

@@ -14,6 +14,7 @@ import numpy as np
 from ..estimation.integrity import (
     DivergenceMonitor,
     IntegrityConfig,
+    IntegrityEvent,
     _nis_bound,
     _take_epochs,
     epoch_stats,
@@ -124,7 +125,7 @@ def _last_good_epoch(t, nis, na, nr, t_fire, config: IntegrityConfig):
 
 def record_with_recovery(dtheta_m, dv_m, T: float, init, cfg, spec, meas, P0, fixes, *, lever_b=(0.0, 0.0, 0.0),
                          dt=None, constraints=None, config: IntegrityConfig = IntegrityConfig(),
-                         clk_sigma=(30.0, 1.0), max_reinit: int = 5, max_vel_dt: float = 60.0):
+                         clk_sigma=(30.0, 1.0), max_reinit: int = 5, max_vel_dt: float = 60.0, holes=()):
     """The recording forward pass (:func:`~deepnav.estimation.smoother.run_recording_filter`,
     frame ``e``) under a :class:`DivergenceMonitor`, re-started at a divergence.
 
@@ -201,6 +202,16 @@ def record_with_recovery(dtheta_m, dv_m, T: float, init, cfg, spec, meas, P0, fi
             if ev is not None:
                 div = ev
                 break
+        # a hole in the IMU log (bridged with the last rate) ends before the monitor fired:
+        # the motion inside it is unknown, so the pass re-starts at the first fix after it
+        # as after a divergence (the last good epoch before the hole keeps the instruments)
+        hole = [h for h in holes if h[1] > k0 + 1 and (div is None or h[1] <= div.k)]
+        if hole:
+            ka, kb = hole[0]
+            t_a = float(rec.t_samples[ka - k0]) + t0 if ka - k0 < rec.t_samples.size else float(tm[-1])
+            t_b = float(rec.t_samples[min(kb - k0, rec.t_samples.size - 1)]) + t0
+            div = IntegrityEvent(t_b, "hole", "imu_gap", int(kb),
+                                 {"firing_since": t_a, "note": f"IMU log hole of {t_b - t_a:.2f} s bridged"})
         nxt = np.flatnonzero(fk >= div.k) if div is not None else np.zeros(0, np.int64)
         if div is not None:
             events.append(div.as_dict())

@@ -165,7 +165,7 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
             return record_with_recovery(dth, dvb, T, init, fcfg, spec_, meas_, P0,
                                         _restart_fixes(spp, k, eu, wh, rows), lever_b=lever, dt=dts,
                                         constraints=kw.get("constraints"), config=_integrity_config(meas_, T),
-                                        clk_sigma=tuple(ic.clk_sigma))
+                                        clk_sigma=tuple(ic.clk_sigma), holes=_imu_holes(dts))
         rec_ = run_recording_filter(None, dth, dvb, T, init, fcfg, spec_, meas_, P0=P0, lever_b=lever, dt=dts, **kw)
         return rec_, [], np.zeros(0, np.int64)
 
@@ -246,6 +246,22 @@ def _align(cfg, log, gnss, T, pos_in):
     else:
         spp, prep = _raw_spp(cfg, gnss, ge, dt_all)
     return i_all, dt_all, inside, ge, spp, prep
+
+
+HOLE_MIN_S = 0.5     # an IMU interval this long (and 5 nominal ones) is a hole of unknown motion
+
+
+def _imu_holes(dts) -> list:
+    """Holes of the IMU log bridged by the reader (``dts`` (N,) s, the engine's sample
+    intervals; sample ``j`` is engine sample ``j + 1``): intervals longer than
+    ``HOLE_MIN_S`` and 5 median intervals. Returns ``[(k_before, k_after), ...]`` engine
+    sample indices (the hole lies between them), for the re-start of
+    :func:`deepnav.process.recovery.record_with_recovery`."""
+    d = np.asarray(dts, float)
+    if d.size < 3:
+        return []
+    j = np.flatnonzero((d > HOLE_MIN_S) & (d > 5.0 * float(np.median(d))))
+    return [(int(i), int(i) + 1) for i in j]
 
 
 def _integrity_config(meas, T):

@@ -342,6 +342,10 @@ def summary_text(res: ProcessResult) -> str:
                 kept = f"of the last good epoch t={good:.3f} s" if good is not None else "of the segment start"
                 L.append(f"    re-initialised at t={e['t']:.3f} s from the single-point fix (instrument estimates "
                          f"{kept} kept)")
+            elif e["kind"] == "hole":
+                good = e.get("good_epoch_t")
+                L.append(f"    IMU log hole {e['firing_since']:.3f}-{e['t']:.3f} s (bridged with the last rate; the "
+                         f"motion inside it is unknown): re-started at the next fix")
             else:
                 good = e.get("good_epoch_t")
                 L.append(f"    divergence declared at t={e['t']:.3f} s, reason {e['reason']} (window: accepted "
