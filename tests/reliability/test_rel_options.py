@@ -83,3 +83,22 @@ def test_outage_pattern_incomplete_refused(tmp_path, rel, capsys, missing):
     code = process_command(cfg, tmp_path / "out")
     err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
     rel.assert_refused(code, err, tmp_path / "out", cfg.name, f"outage.{missing}", "go together")
+
+
+@pytest.mark.parametrize("opt,val,word", [("--g-max", "nan", "finite"), ("--g-max", "0.5", "exceed 1 g0"),
+                                          ("--jerk-max", "-5", "> 0"), ("--pulses", "0", "[1, 8]"),
+                                          ("--dt", "inf", "finite"), ("--popsize", "0", "integer")])
+def test_design_option_ranges_name_the_option(tmp_path, rel, opt, val, word):
+    """``deepnav design`` blamed a bad option on an internal class (``error:
+    ExcitationClass: need g_max > min_liftoff_g > 1``); now the option is named, before
+    any work, exit 2, nothing written."""
+    from typer.testing import CliRunner
+
+    from deepnav.cli.main import app
+    out = tmp_path / "out"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = CliRunner().invoke(app, ["design", "-o", str(out), opt, val])
+    err = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    rel.assert_refused(r.exit_code, err, out, f"error: {opt}:", word)
+    assert "ExcitationClass" not in err[0]

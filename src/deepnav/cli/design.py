@@ -125,6 +125,8 @@ def design_cli(scenario: Optional[str] = typer.Argument(None, help="Scenario TOM
     from .common import out_console
     from .common import progress as _progress
     from .common import write_json as _write_json
+    from .ranges import check_design_options
+    check_design_options(pulses, g_max, jerk_max, t_powered_max, dt, popsize, maxiter, local_maxfev)
     sc = load_scenario(scenario)
     check_output_dir(out, force)
     if sc.trajectory_kind != "ballistic":

@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["check_probability", "check_el_mask", "check_spp_options", "check_positive", "check_acquire_options"]
+__all__ = ["check_probability", "check_el_mask", "check_spp_options", "check_positive", "check_acquire_options",
+           "check_design_options"]
 
 
 def _finite(name: str, v) -> float:
@@ -67,3 +68,26 @@ def check_acquire_options(fs, fif, doppler_max_hz, p_fa, el_mask_deg, aided_wind
     for name, n in (("--coherent", coherent_ms), ("--noncoherent", noncoherent), ("--long-ms", long_ms)):
         if int(n) < 1:
             raise ValueError(f"{name}: expected an integer >= 1, got {n!r}")
+
+
+def check_count(name: str, v, lo: int, hi: int) -> int:
+    """An integer option in ``[lo, hi]``."""
+    x = _finite(name, v)
+    if x != int(x) or not lo <= x <= hi:
+        raise ValueError(f"{name}: expected an integer in [{lo}, {hi}], got {v!r}")
+    return int(x)
+
+
+def check_design_options(pulses, g_max, jerk_max, t_powered_max, dt, popsize, maxiter, local_maxfev) -> None:
+    """``deepnav design``: ``--pulses`` 1..8, ``--g-max`` finite and > 1 g0 (a launch needs
+    more than one g), ``--jerk-max``, ``--t-powered-max``, ``--dt`` finite and > 0, the search
+    sizes >= 1 (``--local-maxfev`` >= 0: 0 skips the polish)."""
+    check_count("--pulses", pulses, 1, 8)
+    if _finite("--g-max", g_max) <= 1.0:
+        raise ValueError(f"--g-max: the peak specific force must exceed 1 g0 (a launch), got {g_max!r}")
+    check_positive("--jerk-max", jerk_max)
+    check_positive("--t-powered-max", t_powered_max)
+    check_positive("--dt", dt)
+    check_count("--popsize", popsize, 1, 10000)
+    check_count("--maxiter", maxiter, 1, 100000)
+    check_count("--local-maxfev", local_maxfev, 0, 10 ** 7)
