@@ -147,9 +147,17 @@ def test_clock_model_from_a_drift_ramp():
 
 
 def test_reference_declared_msl_needs_the_geoid(tmp_path):
+    """msl with a .pos input that is not the reference: nothing to estimate the geoid
+    height from, so reference_undulation is required (with raw GNSS it is estimated)."""
     (tmp_path / "r.pos").write_text("")
+    (tmp_path / "in.pos").write_text("")
+    posin = BASE.replace('format = "rinex"\nobs = "x.o"\nnav = "x.n"', 'format = "pos"\npath = "in.pos"')
+    p = tmp_path / "q.toml"
+    p.write_text(posin.format(run='reference = "r.pos"\nreference_height = "msl"', imu="", init="",
+                              filt='coupling = "loose"'))
     with pytest.raises(InputError, match="reference_undulation"):
-        _cfg(tmp_path, run='reference = "r.pos"\nreference_height = "msl"')
+        load_process_config(p)
+    assert _cfg(tmp_path, run='reference = "r.pos"\nreference_height = "msl"').reference_height == "msl"
     cfg = _cfg(tmp_path, run='reference = "r.pos"\nreference_height = "msl"\nreference_undulation = "-21.4 m"')
     assert cfg.reference_undulation == -21.4
     with pytest.raises(InputError, match="run.output"):
@@ -181,6 +189,16 @@ def test_reference_heights_and_datum_offset():
     rng = np.random.default_rng(2)
     Cq = _enu_of(ref.r_e)
     fixes = ref.r_e + np.einsum("kij,kj->ki", Cq, off + rng.normal(0, 0.5, (t.size, 3)))
+
+    # msl without a given undulation: estimated from broadcast fixes at the ellipsoidal heights
+    rng0 = np.random.default_rng(5)
+    fix_e = geodetic_to_ecef(lat, lon, H - 21.4 + rng0.normal(0, 1.0, t.size))
+
+    class C3(C):
+        reference_undulation = None
+    r3, info3 = declare_reference(C3, ref, t, fix_e)
+    assert info3["undulation_estimated"] and abs(info3["undulation_m"] + 21.4) < 0.3
+    np.testing.assert_allclose(ecef_to_geodetic(r3.r_e)[2], H + info3["undulation_m"], atol=1e-6)
 
     class C2(C):
         reference_height, reference_undulation, reference_offset = "ellipsoidal", None, "estimate"

@@ -378,10 +378,10 @@ def load_process_config(path) -> ProcessConfig:
                          for k in d) | (frozenset({"imu.time_offset"}) if auto_off else frozenset())
     out_mode = _output_mode(at("run.output"), run.get("output", "imu"))
     if run.get("reference_height") == "msl" and run.get("reference_undulation") is None \
-            and run.get("reference_offset", "none") != "estimate":
+            and gn.get("format") == "pos" and not _same_file(run.get("reference", ""), gn.get("path", "")):
         raise InputError(at("run.reference_height"), None, "run.reference_undulation",
-                         "required with reference_height = 'msl' (the geoid height, m), unless reference_offset = "
-                         "'estimate' (no geoid model ships with this Python; process.reference_frame)")
+                         "required with reference_height = 'msl' and a .pos GNSS input (the geoid height, m, cannot "
+                         "be estimated without a broadcast solution; process.reference_frame)")
     if run.get("reference_offset") == "estimate" and gn.get("format") == "pos":
         raise InputError(at("gnss.format"), None, "gnss.format",
                          "reference_offset = 'estimate' needs a broadcast GNSS solution (raw GNSS input), not 'pos'")
@@ -396,6 +396,14 @@ def load_process_config(path) -> ProcessConfig:
         explicit=explicit, reference_height=run.get("reference_height", "ellipsoidal"),
         reference_undulation=run.get("reference_undulation"), reference_offset=run.get("reference_offset", "none"),
         output=out_mode)
+
+
+def _same_file(a: str, b: str) -> bool:
+    import os
+    try:
+        return bool(a) and bool(b) and os.path.samefile(a, b)
+    except OSError:
+        return False
 
 
 def _output_mode(fname, value: str) -> str:

@@ -214,8 +214,8 @@ name: run name (outputs, summary).
 plots: write the figures.
 reference: RTKLIB .pos reference trajectory (optional; needed for the outage evaluation).
 platform: pedestrian, vehicle, aircraft or static: sets heading strategy, minimum speeds and constraints for every key not set (process.presets); empty: inferred from the GNSS speed profile and said on the summary line.
-reference_height: heights of the reference file: ellipsoidal, or msl (sea level: the geoid height is added, from reference_undulation or the built-in EGM96 model).
-reference_undulation: geoid height N of the reference's site (h = H + N); empty: the EGM96 model (process.reference_frame).
+reference_height: heights of the reference file: ellipsoidal, or msl (sea level: the geoid height is added, given by reference_undulation or estimated from the broadcast fixes; process.reference_frame).
+reference_undulation: geoid height N of the reference's site (h = H + N); empty: estimated from the data (median height of the broadcast fixes above the reference).
 reference_offset: none, or estimate: a constant datum offset between the reference and the broadcast GNSS (SPP) solution, estimated, reported and removed (both figures shown).
 output: epochs of solution.pos / smoothed.pos: imu (the IMU sample time of each GNSS epoch), gnss (the GNSS epochs' own time tags), or '<rate> Hz' (a regular grid, interpolated); the Parquet tables keep the filter's rows with their gps_sow.
 process imu
