@@ -23,7 +23,10 @@ to the process model first:
    accelerometer biases x ``bi_max_factor`` of the sensor grade (:mod:`deepnav.process.presets`),
    the only growth allowed without a warning besides step 3's first factor.
 3. **Process noise, white**: ARW and VRW x2, then x4 — the bound. Still inconsistent at
-   x4: the least inconsistent pass is kept and the run ends with ``WARNING`` (exit 3),
+   x4: the least inconsistent pass is kept and the run ends with ``WARNING`` (exit 3)
+   (:func:`trustworthy`: rows inconsistent, more than two re-starts, or coasts more than
+   ``COAST_LOUD`` = 3 times beyond their bound; coasts 1-3 times beyond it are a
+   lower-case remark, the outage figures then less certain than their sigmas say),
    not a silent fix: the cause is elsewhere (units, axes, mounting, time offset, a
    timing fault of the log).
 
@@ -176,6 +179,18 @@ def _white_excess(rec, lag_max: float = 0.5) -> bool:
 MAX_DIVERGENCES = 2      # more re-starts than this in one pass: a broad problem, not a transient fault
 
 
+COAST_LOUD = 3.0         # coasts this far beyond their bound (median NIS / bound) after the adaptation: WARNING
+
+
+def trustworthy(c) -> bool:
+    """What the final verdict asks of the kept pass: the rows consistent (at most 10 %
+    gated, robust std <= 3), at most two re-starts, and coasts not grossly beyond their
+    covariance (median NIS / bound <= ``COAST_LOUD``; between 1 and that: a remark)."""
+    cz = c.get("coast_nis", float("nan"))
+    rows_ok = c["rejected_frac"] <= 0.10 and c["norm_robust_std"] <= 3.0 and c["divergences"] <= MAX_DIVERGENCES
+    return rows_ok and not (np.isfinite(cz) and cz > COAST_LOUD)
+
+
 def needs_adaptation(c) -> bool:
     """Broadly inconsistent, or repeatedly diverging (a transient fault handled by one or
     two re-starts does not call for other noise)."""
@@ -215,7 +230,7 @@ def adapt_noise(forward, spec, meas, rec, ev, reinit, bi_max_factor: float = 3.0
         if _good(c):
             break
     good = [x for x in cands if _good(x[1])]
-    ok = [x for x in cands if not needs_adaptation(x[1])]
+    ok = [x for x in cands if not needs_adaptation(x[1])] or [x for x in cands if trustworthy(x[1])]
     if good:
         pick = good[0]
     elif ok:
@@ -226,7 +241,8 @@ def adapt_noise(forward, spec, meas, rec, ev, reinit, bi_max_factor: float = 3.0
     if rs:
         info["measurement_scale"] = summ
     info.update(stage=stage, bi_factor=b, white_factor=w, factor=w, r_scaled=rs, used=c,
-                consistent=bool(not needs_adaptation(c)))
+                consistent=bool(trustworthy(c)),
+                coasts_beyond=bool(np.isfinite(c.get("coast_nis", np.nan)) and c["coast_nis"] > 1.0))
     info["arw_used"], info["vrw_used"] = spec.arw * w, spec.vrw * w
     return rec, ev, reinit, info
 
@@ -247,8 +263,13 @@ def adaptation_lines(na: dict) -> list[str]:
     what = (f"excess {na.get('excess', '?')}: measurement sigmas scaled ({mtxt}), bias instability "
             f"x{na['bi_factor']:g}, white noise (ARW, VRW) x{na['white_factor']:g}")
     if na.get("consistent", True):
-        return [f"warning: noise adapted to make the filter consistent: {what} ({first}{now}; "
-                f"[filter] adapt_noise = false keeps the declared noise)"]
+        out = [f"warning: noise adapted to make the filter consistent: {what} ({first}{now}; "
+               f"[filter] adapt_noise = false keeps the declared noise)"]
+        if na.get("coasts_beyond"):
+            out.append(f"warning: the coasts still end beyond their covariance (median NIS / bound "
+                       f"{u.get('coast_nis', 0):.1f} > 1): the IMU error model (grade, biases) may be too tight "
+                       f"for this installation; outage figures are less certain than their sigmas say")
+        return out
     return [f"WARNING: the filter is STILL INCONSISTENT with the noise at its bounds ({what}; {first}{now}): "
             f"consistency would need more than x{WHITE_STEPS[-1]:g} on the IMU white noise, which would degrade "
             f"every coast; the result is not trustworthy: check the IMU units, axes, mounting, grade, time offset, "
