@@ -17,8 +17,9 @@ follows, else one byte after its start; bytes belonging to no frame are counted 
 ``stats['nmea']``); an incomplete last frame is ``stats['truncated_tail_bytes']``.
 A checksum-valid RXM-RAWX epoch whose time does not move forward (repeated, going
 back, a lone epoch ahead of its successors) is dropped and counted with its byte
-offset, and a non-finite measurement flagged valid is blanked and counted
-(:mod:`deepnav.gnss.ubx_screen`; one ``UbxScreeningWarning``).
+offset, a non-finite measurement flagged valid and a carrier phase beyond 1e10 cycles
+are blanked and counted, and a lock time contradicting the epoch times restarts the
+phase arc and is counted (:mod:`deepnav.gnss.ubx_screen`; one ``UbxScreeningWarning``).
 A file holding no valid UBX frame, or no RXM-RAWX epoch, raises
 :class:`~deepnav.gnss.errors.FormatError` naming the file and the byte offset.
 
@@ -28,8 +29,8 @@ rounded); satellites ``'G05' 'E11' 'C23' 'R07' 'J02' 'S31'`` (SBAS PRN - 100);
 codes RINEX 3 per signal (table :data:`SIGNALS`): ``C`` pseudorange m (NaN unless
 trkStat prValid), ``L`` carrier phase cycles (NaN unless cpValid), ``D`` Doppler Hz,
 ``S`` C/N0 dB-Hz. ``lli`` of ``L`` codes: bit 0 loss of lock (lock time 0 or
-decreased since the previous epoch of that signal, or the sub-half-cycle flag
-changed), bit 1 half-cycle ambiguity unresolved (trkStat halfCyc = 0); ``ssi`` the
+decreased since the previous epoch of that signal, inconsistent with the epoch times,
+or the sub-half-cycle flag changed), bit 1 half-cycle ambiguity unresolved (trkStat halfCyc = 0); ``ssi`` the
 RINEX 3 signal strength ``clip(floor(cno/6), 1, 9)``. GLONASS with an unknown slot
 (svId 255) is dropped and counted. The receiver's own accuracies are in ``std``
 (u-blox encodings: prStdev ``0.01*2^n`` m, cpStdev ``0.004*n`` cycles, doStdev
@@ -51,7 +52,14 @@ from ..earth import dcm_en_ned, geodetic_to_ecef
 from .errors import FormatError
 from .navmsg import NavDecoder
 from .rinex_obs import ObsData
-from .ubx_screen import UbxScreeningWarning, count_non_finite, screen_epochs, warning_text
+from .ubx_screen import (
+    UbxScreeningWarning,
+    count_non_finite,
+    lock_time_inconsistent,
+    phase_out_of_range,
+    screen_epochs,
+    warning_text,
+)
 
 __all__ = ["UbxLog", "read_ubx", "SIGNALS"]
 
@@ -256,6 +264,11 @@ def _decode_rawx(payloads, stats):
         stats["non_finite_first_offset"] = int(np.repeat(np.array(offs), counts)[first])
         meas["trkStat"] &= ~(bpr.astype(np.uint8) | (bcp.astype(np.uint8) << 1))
         meas["doMes"][bdo] = np.nan
+    bad_cp = phase_out_of_range(meas)
+    if bad_cp.any():
+        stats["phase_out_of_range"] = int(bad_cp.sum())
+        stats["phase_out_of_range_offset"] = int(np.repeat(np.array(offs), counts)[np.argmax(bad_cp)])
+        meas["trkStat"][bad_cp] &= np.uint8(0xFD)
     epoch = np.repeat(np.arange(len(counts)), counts)
     return (np.array(weeks, dtype=np.int64), np.array(sows, dtype=float),
             np.array(leaps, dtype=np.int64), meas, epoch)
@@ -285,6 +298,7 @@ def _build_obs(path, week, sow, meas, epoch, stats):
     lock, half, subh, trk = {}, {}, {}, {}
     types: dict[str, list] = {}
     ts = meas["trkStat"]
+    t_ms = ((week - week[0]) * 604800.0 + (sow - sow[0])) * 1e3 if E else np.zeros(0)
     ssi_v = np.clip(meas["cno"] // 6, 1, 9).astype(np.int8)
     for code in sorted(set(sig.tolist()), key=lambda c: (c[0], c)):
         m = sig == code
@@ -318,7 +332,15 @@ def _build_obs(path, week, sow, meas, epoch, stats):
         prev = np.vstack([np.full((1, S), -1), prev[:-1]])
         lk_prev = np.where(prev >= 0, np.take_along_axis(lk, np.maximum(prev, 0), 0), np.nan)
         sh_prev = np.where(prev >= 0, np.take_along_axis(sh, np.maximum(prev, 0), 0), -1)
-        slip = present & ((lk == 0) | (lk < lk_prev) | ((prev >= 0) & (sh != sh_prev)))
+        t_prev = np.where(prev >= 0, t_ms[np.maximum(prev, 0)], np.nan)
+        bad_lk = present & lock_time_inconsistent(lk, lk_prev, t_ms[:, None] - t_prev)
+        if bad_lk.any():
+            e0, s0 = np.argwhere(bad_lk)[0]
+            if not stats.get("lock_time_inconsistent"):
+                stats["lock_time_inconsistent_at"] = f"{sow[e0]:.3f}"
+                stats["lock_time_inconsistent_sig"] = f"{usat[s0]} L{code}"
+            stats["lock_time_inconsistent"] = stats.get("lock_time_inconsistent", 0) + int(bad_lk.sum())
+        slip = present & ((lk == 0) | (lk < lk_prev) | bad_lk | ((prev >= 0) & (sh != sh_prev)))
         lli_l = np.where(present, slip.astype(np.int8) | ((hc == 0) * 2).astype(np.int8), -1)
         ss = grid(ssi_v[m], -1, np.int8)
         for t in "CLDS":
