@@ -78,7 +78,7 @@ def test_epoch_before_time_of_first_obs_refused(tmp_path, rel):
     _refused(tmp_path, rel, lines, idx[0] + 1, "epoch", "TIME OF FIRST OBS")
 
 
-@pytest.mark.parametrize("version", ["3.99", "2.12", "1.00", "4.00"])
+@pytest.mark.parametrize("version", ["3.99", "2.12", "1.00", "4.10"])
 def test_unsupported_version_refused(tmp_path, rel, version):
     lines = rel.lines_of(rel.STATION / OBS)
     lines[0] = version.rjust(9) + lines[0][9:]

@@ -1,4 +1,4 @@
-"""RINEX observation reader: versions 2.10/2.11 and 3.0x.
+"""RINEX observation reader: versions 2.10/2.11, 3.0x and 4.00-4.02.
 
 Result (:class:`ObsData`): epochs (receiver time tags converted to GPST, integer
 week + float seconds of week), epoch flags, the receiver clock offset if written,
@@ -23,7 +23,14 @@ repeated time tag is dropped (its records ignored) with one
 :class:`ObservationWarning` giving the count and the first line; epochs outside
 ``TIME OF FIRST OBS`` / ``TIME OF LAST OBS`` (when the header gives them, 1 s
 tolerance) are a FormatError, and so is an observation value written as ``nan`` or
-``inf``.
+``inf``, and a loss-of-lock indicator (LLI, column 15 of a field) that is neither blank
+nor a digit 0-7 (RINEX 2/3/4 define bits 0-2 only: 0 loss of lock / cycle slip
+possible, 1 half-cycle ambiguity (RINEX 2: opposite wavelength factor), 2 BOC
+tracking / anti-spoofing).
+
+Carrier phase ``L`` is in cycles, as written: RINEX 3.05 section 5.2 defines it with
+the sign of the range (it grows as the range grows), so ``lambda (L_k - L_{k-1})``
+follows ``-lambda D dt`` (:mod:`deepnav.gnss.cycle_slips` checks this on data).
 """
 from __future__ import annotations
 
@@ -41,8 +48,9 @@ from .errors import FormatError
 
 __all__ = ["ObsData", "ObservationWarning", "read_rinex_obs", "SUPPORTED_VERSIONS"]
 
-#: RINEX observation versions read (2.0x/2.1x and 3.00-3.05)
-SUPPORTED_VERSIONS = (2.0, 2.01, 2.1, 2.11, 3.0, 3.01, 3.02, 3.03, 3.04, 3.05)
+#: RINEX observation versions read (2.0x/2.1x, 3.00-3.05, 4.00-4.02: the version 4
+#: observation body and the header records read here are those of 3.05)
+SUPPORTED_VERSIONS = (2.0, 2.01, 2.1, 2.11, 3.0, 3.01, 3.02, 3.03, 3.04, 3.05, 4.0, 4.01, 4.02)
 
 
 class ObservationWarning(UserWarning):
@@ -226,7 +234,13 @@ def _bulk_parse(texts, nt: int, path, linenos, codes):
     def digit(col):
         c = u[:, :, col].astype(np.int16) - 48
         return np.where((c >= 0) & (c <= 9), c, -1).astype(np.int8)
-    return vals, digit(14), digit(15)
+    lli = digit(14)
+    bad = (lli > 7) | ((lli < 0) & (u[:, :, 14] != 32))
+    if bad.any():
+        r, c = (int(v[0]) for v in np.nonzero(bad))
+        raise FormatError(path, int(linenos[r]), codes[c], f"loss-of-lock indicator "
+                          f"{chr(u[r, c, 14])!r} is not blank or 0-7")
+    return vals, lli, digit(15)
 
 
 class _Builder:
@@ -317,7 +331,7 @@ def _header(lines, path):
         raise FormatError(path, 1, "file type", f"not an observation file (type {ftype!r})")
     if not any(abs(version - v) < 1e-6 for v in SUPPORTED_VERSIONS):
         raise FormatError(path, 1, "version", f"unsupported RINEX version {first[0:9].strip()}; "
-                          "expected 2.00-2.11 or 3.00-3.05")
+                          "expected 2.00-2.11, 3.00-3.05 or 4.00-4.02")
     file_sys = first[40:41].strip() or "G"
     hdr = {"marker": "", "approx": np.full(3, np.nan), "interval": None, "types": {},
            "tsys": {"G": "GPS", "R": "GLO", "E": "GAL", "C": "BDT", "J": "GPS"}.get(file_sys, "GPS")}
