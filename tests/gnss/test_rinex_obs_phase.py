@@ -9,6 +9,7 @@ import pytest
 from deepnav.gnss.errors import FormatError
 from deepnav.gnss.rinex_obs import read_rinex_obs
 
+
 def _h(text: str, label: str) -> str:
     return f"{text:<60}{label}"
 
