@@ -197,15 +197,18 @@ def needs_adaptation(c) -> bool:
     return inconsistent(c) or c["divergences"] > MAX_DIVERGENCES
 
 
-def adapt_noise(forward, spec, meas, rec, ev, reinit, bi_max_factor: float = 3.0):
+def adapt_noise(forward, spec, meas, rec, ev, reinit, bi_max_factor: float = 3.0, locked=frozenset()):
     """The stages of the module doc. ``forward(spec, meas) -> (rec, events, reinit)`` runs
     one forward pass. The order of the stages follows the first pass: a *white* excess
     (:func:`_white_excess`) goes to the measurements first, a correlated one to the
     process model first (bias instability, then the white noise x2, x4), the other kind
     last. The first pass that is consistent without a divergence is kept; else the
     consistent one (at most two re-starts) with the fewest divergences (lowest stage on ties); else the least
-    inconsistent, and ``consistent = False`` (WARNING, exit 3). Returns (rec, ev, reinit,
-    info)."""
+    inconsistent, and ``consistent = False`` (WARNING, exit 3). ``locked``: the kinds the
+    config wrote itself ("white": ``[imu] arw``/``vrw``; "bi": ``gyro_bi``/``accel_bi``;
+    "meas": the GNSS sigma keys): adapting one of them overrides a user's setting, so it is
+    listed in ``overridden`` and said with WARNING (exit 3), never silently. Returns (rec,
+    ev, reinit, info)."""
     c0 = consistency(rec, ev)
     info = {"first_pass": c0, "tried": [], "stage": 0, "bi_factor": 1.0, "white_factor": 1.0, "r_scaled": False,
             "factor": 1.0, "consistent": True}
@@ -219,6 +222,7 @@ def adapt_noise(forward, spec, meas, rec, ev, reinit, bi_max_factor: float = 3.0
     proc = [(False, fb, 1.0), (False, fb, 2.0), (False, fb, 4.0)]
     meas_first = [(True, 1.0, 1.0), (True, fb, 1.0), (True, fb, 2.0), (True, fb, 4.0)]
     order = meas_first if white else proc + [(True, fb, 4.0)]
+    info["locked"] = sorted(locked)
     cands = [(0, c0, rec, ev, reinit, False, 1.0, 1.0)]
     for stage, (rs, b, w) in enumerate(order, start=1):
         sp = dataclasses.replace(spec, gyro_bi_sigma=spec.gyro_bi_sigma * b, accel_bi_sigma=spec.accel_bi_sigma * b,
@@ -240,6 +244,8 @@ def adapt_noise(forward, spec, meas, rec, ev, reinit, bi_max_factor: float = 3.0
     stage, c, rec, ev, reinit, rs, b, w = pick
     if rs:
         info["measurement_scale"] = summ
+    changed = {"white": w > 1.0, "bi": b > 1.0, "meas": bool(rs)}
+    info["overridden"] = [k for k in sorted(locked) if changed[k]]     # the config's own keys changed: loud
     info.update(stage=stage, bi_factor=b, white_factor=w, factor=w, r_scaled=rs, used=c,
                 consistent=bool(trustworthy(c)),
                 coasts_beyond=bool(np.isfinite(c.get("coast_nis", np.nan)) and c["coast_nis"] > 1.0))
@@ -262,9 +268,12 @@ def adaptation_lines(na: dict) -> list[str]:
            f"{u.get('coast_nis', 0):.1f}")
     what = (f"excess {na.get('excess', '?')}: measurement sigmas scaled ({mtxt}), bias instability "
             f"x{na['bi_factor']:g}, white noise (ARW, VRW) x{na['white_factor']:g}")
+    names = {"white": "[imu] arw/vrw", "bi": "[imu] gyro_bi/accel_bi", "meas": "[gnss] sigmas"}
+    over = [names[k] for k in na.get("overridden", [])]
     if na.get("consistent", True):
-        out = [f"warning: noise adapted to make the filter consistent: {what} ({first}{now}; "
-               f"[filter] adapt_noise = false keeps the declared noise)"]
+        head = (f"WARNING: noise adapted over the config's own {', '.join(over)} to make the filter consistent"
+                if over else "warning: noise adapted to make the filter consistent")
+        out = [f"{head}: {what} ({first}{now}; [filter] adapt_noise = false keeps the declared noise)"]
         if na.get("coasts_beyond"):
             out.append(f"warning: the coasts still end beyond their covariance (median NIS / bound "
                        f"{u.get('coast_nis', 0):.1f} > 1): the IMU error model (grade, biases) may be too tight "
