@@ -2,6 +2,7 @@
 (static levelling + GNSS/gyrocompass heading, or a moving start); see the package doc."""
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -11,7 +12,26 @@ from ..ins.static_detect import mean_rate_sigma
 from .config import ProcessConfig
 from .geometry import _course
 
-__all__ = ["_initialize"]
+__all__ = ["InitResult", "initialize"]
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class InitResult:
+    """What the initialisation hands to the filter set-up (:func:`initialize`): the first
+    IMU sample used ``i0`` (0-based), attitude ``C_eb`` (body FRD -> ECEF), velocity
+    ``v_e`` (m/s) and IMU position ``r_imu`` (ECEF, m), the 27 instrument parameters ``p``
+    (the gyro bias of a static start), the prior sigmas the data justify — ``gyro_sigma``
+    (3,) rad/s of the static-mean gyro bias, ``att_sigma_ned`` roll, pitch, heading rad of
+    a heading search (None: the config's) — and ``info``, what the summary reports."""
+
+    i0: int
+    C_eb: np.ndarray
+    v_e: np.ndarray
+    r_imu: np.ndarray
+    p: np.ndarray
+    info: dict
+    gyro_sigma: np.ndarray | None = None
+    att_sigma_ned: tuple | None = None
 
 
 def _static_rate(cfg: ProcessConfig, log, i_end, lat, h, ca):
@@ -142,8 +162,18 @@ def _search_heading(cfg: ProcessConfig, log, T, spp, spp_i, usable, i_end, lat, 
     return yaw, bg, info
 
 
+def initialize(cfg: ProcessConfig, log, T, spp, spp_i, spp_ok, lever) -> InitResult:
+    """The initial state (module doc) as an :class:`InitResult`."""
+    i0, C_eb, v_e, r_imu, p, info = _initialize(cfg, log, T, spp, spp_i, spp_ok, lever)
+    info.pop("_static_mean_sigma", None)
+    return InitResult(i0=i0, C_eb=C_eb, v_e=v_e, r_imu=r_imu, p=p, gyro_sigma=info.pop("_gyro_sigma", None),
+                      att_sigma_ned=info.pop("_att_sigma_ned", None), info=info)
+
+
 def _initialize(cfg: ProcessConfig, log, T, spp, spp_i, spp_ok, lever):
-    """Returns (i0, C_nb_e, v_e, r_e, p (27,), info)."""
+    """Returns (i0, C_nb_e, v_e, r_e, p (27,), info); the values for :class:`InitResult`'s
+    typed fields travel in ``info`` under ``_``-keys between the helpers of this module
+    only (:func:`initialize` takes them out)."""
     from ..attitude import dcm_nb_from_euler, euler_from_dcm_nb
     from ..earth import dcm_en_ned, ecef_to_geodetic
     from ..ins.alignment import FineAlignmentConfig, coarse_align_log, fine_align, strapdown_ned

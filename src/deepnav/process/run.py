@@ -8,7 +8,7 @@ import numpy as np
 
 from ..io.errors import InputError
 from .config import ProcessConfig
-from .init import _initialize
+from .init import initialize
 from .loading import FixSolution, GnssData, _require_file, align_epochs, load_gnss, load_imu, load_pos_fixes
 from .result import ProcessResult
 from .stats import compute_stats
@@ -91,8 +91,8 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
     spp_i = i_all[ge]
     # fixes inside outage windows are withheld from the initialisation too
     tags = gnss.sow[ge]                            # the GNSS epochs' own time tags (windows refer to them)
-    i0, C_eb0, v0, r0, p0, info = _initialize(cfg, log, T, spp, spp_i,
-                                              ~in_windows(tags, cfg.outage.all_windows()), lever)
+    ini = initialize(cfg, log, T, spp, spp_i, ~in_windows(tags, cfg.outage.all_windows()), lever)
+    i0, C_eb0, v0, r0, p0, info = ini.i0, ini.C_eb, ini.v_e, ini.r_imu, ini.p, ini.info
     info.update(load_info)
     qr = getattr(log, "quality", None)
     if qr is not None:
@@ -122,13 +122,13 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
                         zaru_sigma=cfg.filter.zaru_sigma)
     spec = cfg.imu.spec(log.rate_hz)
     P0 = initial_covariance(fcfg, spec)
-    sg = info.pop("_gyro_sigma", None)
+    sg = ini.gyro_sigma
     if sg is not None and "gyro_drift" in fl and ic.static_bias_prior:
         # the static mean measured the gyro bias: its prior sigma replaces the spec's
         i = fl.start("gyro_drift")
         for a in range(3):
             P0[i + a, i + a] = min(P0[i + a, i + a], max(sg[a], 1e-7) ** 2)
-    att_ned = info.pop("_att_sigma_ned", None)
+    att_ned = ini.att_sigma_ned
     if att_ned is not None:            # heading search: roll, pitch, heading prior sigmas (NED) -> ECEF phi
         from ..earth import dcm_en_ned, ecef_to_geodetic
         C = dcm_en_ned(*ecef_to_geodetic(r0)[:2])
@@ -140,10 +140,11 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
     if pos_in:
         meas, rows = _pos_measurements(spp, k, eu, wh)
         cdt = cddt = 0.0
+        isb0 = np.zeros(5)
     else:
-        meas, rows, cdt, cddt = _raw_measurements(cfg, gnss, spp, prep, k, use, eu, wh, T, sow0, log, r0, C_eb0, v0,
+        meas, rows, cdt, cddt, isb0 = _raw_measurements(cfg, gnss, spp, prep, k, use, eu, wh, T, sow0, log, r0, C_eb0, v0,
                                                   lever, info)
-    init = NavInit(C_eb0, v0, r0, cdt, cddt, p0, isb=info.pop("_isb0", np.zeros(5)))
+    init = NavInit(C_eb0, v0, r0, cdt, cddt, p0, isb=isb0)
     dth = log.dtheta_b[i0:]
     dvb = log.dv_b[i0:]
     # each sample integrated over its own interval (the engine's dt keyword; T stays the nominal)
@@ -320,7 +321,9 @@ def _raw_spp(cfg, gnss, ge, dt_all):
 
 def _raw_measurements(cfg, gnss, spp, prep, k, use, eu, wh, T, sow0, log, r0, C_eb0, v0, lever, info):
     """Tight epochs (pseudorange + rate) or loose epochs from the SPP fixes; the initial
-    clock. Returns ``(meas, rows, cdt, cddt)``; ``rows`` the SPP row of each epoch."""
+    clock. Returns ``(meas, rows, cdt, cddt, isb0)``; ``rows`` the SPP row of each epoch,
+    ``isb0`` (5,) m the initial inter-system biases (from the SPP's system clocks; zeros for
+    the single-system path)."""
     from ..estimation.engine import LooseEpochs
     from ..gnss.preprocess import prepare_tight
     from ..time import GpsTime
@@ -338,10 +341,11 @@ def _raw_measurements(cfg, gnss, spp, prep, k, use, eu, wh, T, sow0, log, r0, C_
     # a missing rate (no Doppler) must not drop the pseudorange: fill it, and give it a zero
     # sigma below (the kernel skips rows whose sigma is 0)
     no_rate = ~np.isfinite(prr_e[use])
+    isb0 = np.zeros(5)
     if getattr(gnss, "code", None) is not None:      # signal-aware corrections and weights (gnss_input)
         from .gnss_input import isb_from_spp, signal_epochs
         ep, prs, prrs, el = signal_epochs(cfg, gnss, prep, use, k[use], t0, T, r_apx, info, tag_e[use] - sow0)
-        info["_isb0"] = isb_from_spp(spp, np.flatnonzero(use))
+        isb0 = isb_from_spp(spp, np.flatnonzero(use))
         okm = ep.ok & ~(np.isfinite(el) & (el < cfg.gnss.el_mask))
     else:
         ep = prepare_tight(gnss.week0, tag_e[use], k[use], gnss.sats, pr_e[use], np.where(no_rate, 0.0, prr_e[use]),
@@ -393,7 +397,7 @@ def _raw_measurements(cfg, gnss, spp, prep, k, use, eu, wh, T, sow0, log, r0, C_
     okm_w = ep.ok.copy()
     okm_w[wh] = False                                  # outage windows: no update
     if cfg.filter.coupling == "tight":
-        return dataclasses.replace(ep, ok=okm_w), eu, cdt, cddt
+        return dataclasses.replace(ep, ok=okm_w), eu, cdt, cddt, isb0
     # loose from the SPP fixes: position always (when valid), velocity only with Doppler
     sv = spp.valid[use] & np.all(np.isfinite(spp.r_e[use]), 1)
     hv = np.all(np.isfinite(spp.v_e[use]), 1)
@@ -409,7 +413,7 @@ def _raw_measurements(cfg, gnss, spp, prep, k, use, eu, wh, T, sow0, log, r0, C_
     if not keep.any():
         raise ValueError("loose coupling: no single-point fix to use")
     return (LooseEpochs(ep.idx[keep], np.ascontiguousarray(z[keep]), np.ascontiguousarray(np.nan_to_num(sig[keep]))),
-            eu[keep], cdt, cddt)
+            eu[keep], cdt, cddt, isb0)
 
 
 def _keep_epochs(obj, sel):
