@@ -80,7 +80,7 @@ _BAD = FLAG_LLI | FLAG_HALF | FLAG_GAP | FLAG_DOPPLER | FLAG_GF
 class TdcpResult:
     """Per epoch pair (k-1, k), P pairs: ``t`` (P,) GPST s of week of epoch k (week of the
     first epoch), ``dt`` (P,) s, ``dr`` (P,3) ECEF m (NaN unsolved), ``dclk`` (P,) c d(dt_r)
-    m, ``rate`` (P,) |dr|/dt m/s, ``rms`` (P,) weighted-free residual rms m, ``sats``
+    m, ``rate`` (P,) |dr|/dt m/s, ``rms`` (P,) unweighted residual rms m, ``sats``
     (P tuples) used, ``excluded`` [(t, sat, normalized residual)] by RAIM, ``slipped``
     [(t, sat)] left out for a slip flag."""
 
