@@ -37,15 +37,20 @@ class InitResult:
 def _static_rate(cfg: ProcessConfig, log, i_end, lat, h, ca):
     """Mean rate (3,) rad/s over the *static* spans of samples ``0:i_end``
     (:func:`deepnav.ins.static_detect.detect_static`, 1-s windows, per-sample sigmas the
-    larger of the declared densities and the window's vibration floor), their total time
+    larger of the declared densities and the window's vibration floor — the declared ones
+    alone for a pedestrian), their total time
     (s) and the spans (K,2); the whole window when none (then the spans are ``[[0, i_end]]``)."""
     from ..earth import normal_gravity
     from ..ins.static_detect import StaticDetectorConfig, detect_static, noise_floor, span_means
     im = cfg.imu
     r = math.sqrt(float(log.rate_hz))
     # per-sample sigmas: the declared densities, or the platform's vibration floor (lower
-    # quartile of the 1-s window deviations of the static window) when that is larger
+    # quartile of the 1-s window deviations of the static window) when that is larger; a
+    # pedestrian has no engine: its floor would be the hand's tremor, and a span is static
+    # only if the statistics say so at the grade's own noise
     fa, fg = noise_floor(log.dtheta_b[:i_end], log.dv_b[:i_end], log.dt[:i_end], quantile=0.25)
+    if getattr(cfg, "platform", "") == "pedestrian":
+        fa, fg = np.zeros(3), np.zeros(3)
     dcfg = StaticDetectorConfig(accel_sigma=np.maximum(im.vrw * r, fa), gyro_sigma=np.maximum(im.arw * r, fg),
                                 g=float(normal_gravity(lat, h)), g_tol=3 * im.accel_bias + 0.05,
                                 rate_tol=3 * im.gyro_bias + OMEGA_E)
