@@ -10,6 +10,9 @@ import numpy as np
 
 from ..io.errors import InputError
 from .config import GnssSource, ImuSource
+from .geometry import _enu_of
+from .gnss_input import read_signal_obs, take_code
+from .imu_check import check_imu_units
 
 __all__ = ["GnssData", "nav_from_psins_eph", "load_imu", "load_gnss", "align_epochs", "FixSolution",
            "load_pos_fixes"]
@@ -109,7 +112,6 @@ def load_imu(src: ImuSource, week0: int | None = None, leap_s: int | None = None
         log = read_imu_csv(src.path, src.layout, on_bad=src.on_bad, body="frd")
     if len(log) < 10:
         raise InputError(src.path, None, None, f"only {len(log)} IMU samples")
-    from .imu_check import check_imu_units
     if src.unit_check:
         info["imu_units_check"] = check_imu_units(log, src)     # a unit mistake is an InputError
     else:
@@ -174,7 +176,6 @@ def load_gnss(src: GnssSource) -> GnssData:
     (systems of ``[gnss] systems``, one signal or an ionosphere-free pair per cell)."""
     sig = None
     if src.format in ("ubx", "rinex"):
-        from .gnss_input import read_signal_obs
         if src.format == "rinex":
             _require_file(src.obs, "gnss.obs")
             _require_file(src.nav, "gnss.nav")
@@ -204,7 +205,6 @@ def load_gnss(src: GnssSource) -> GnssData:
         m = np.array([s not in src.exclude for s in g.sats], bool)
         ch = {}
         if g.code is not None:
-            from .gnss_input import take_code
             ch["code"] = take_code(g.code, cols=np.flatnonzero(m))
         g = dataclasses.replace(g, sats=tuple(np.array(g.sats)[m]), pr=g.pr[:, m], prr=g.prr[:, m], **ch)
     return g
@@ -273,7 +273,6 @@ def load_pos_fixes(src: GnssSource) -> FixSolution:
     of the file dropped: RTKLIB writes them signed-sqrt, and the loose update takes
     uncorrelated components)."""
     from ..io.reference import read_rtklib_pos
-    from .geometry import _enu_of
     _require_file(src.path, "gnss.path")
     ref = read_rtklib_pos(src.path)
     ex = ref.extra

@@ -34,6 +34,7 @@ import dataclasses
 import numpy as np
 
 from ..io.errors import InputError
+from .geometry import _enu_of
 
 __all__ = ["declare_reference"]
 
@@ -47,7 +48,6 @@ def _with_heights(ref, h):
 def _offset(ref, sow, r_spp):
     """Median ENU offset (3,) m of the fixes ``r_spp`` (K,3) at GPS seconds ``sow`` against
     the reference (interpolated), its 1-sigma (3,) and the number of fixes."""
-    from .geometry import _enu_of
     ok = np.all(np.isfinite(r_spp), 1) & (sow >= ref.t[0]) & (sow <= ref.t[-1])
     if ok.sum() < 5:
         return None, None, int(ok.sum())
@@ -90,7 +90,6 @@ def declare_reference(cfg, ref, spp_sow=None, spp_r=None):
         if spp_sow is None:
             raise InputError(src, None, "run.reference_offset", "'estimate' needs a broadcast GNSS solution "
                              "(raw GNSS input), not a .pos input")
-        from .geometry import _enu_of
         off, sig, n = _offset(ref, np.asarray(spp_sow, float), np.asarray(spp_r, float))
         if off is None:
             raise InputError(src, None, "run.reference_offset", f"only {n} single-point fixes overlap the reference "

@@ -7,11 +7,18 @@ import dataclasses
 import numpy as np
 
 from ..io.errors import InputError
+from .adapt import adapt_noise
 from .config import ProcessConfig
+from .constraints import constraint_epochs
+from .gnss_input import isb_from_spp, isb_layout, signal_epochs, signal_spp
 from .init import initialize
 from .loading import FixSolution, GnssData, _require_file, align_epochs, load_gnss, load_imu, load_pos_fixes
+from .presets import GRADES, clock_model_from_spp, resolve_presets
+from .recovery import record_with_recovery, smooth_segments
+from .reference_frame import declare_reference
 from .result import ProcessResult
 from .stats import compute_stats
+from .time_offset import process_time_offset
 
 __all__ = ["process"]
 
@@ -63,7 +70,6 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
         raise InputError(cfg.imu.path, None, "imu.week", f"week {cfg.imu.week} differs from the GNSS week {gnss.week0}")
     # --- time alignment (GPS sow of week0); the IMU-GNSS time offset estimated from the data
     i_all, dt_all, inside, ge, spp, prep = _align(cfg, log, gnss, T, pos_in)
-    from .time_offset import process_time_offset
     log, off_info = process_time_offset(cfg, log, gnss, spp, ge, pos_in)
     realign = bool(off_info["time_offset"]["applied_s"])
     lag = off_info["time_offset"].get("pos_velocity_lag_s")
@@ -79,11 +85,9 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
     if realign:                                                # an estimate applied: align again
         i_all, dt_all, inside, ge, spp, prep = _align(cfg, log, gnss, T, pos_in)
     load_info.update(off_info)
-    from .presets import resolve_presets  # platform and grade: the config's, else inferred
     cfg, load_info["presets"] = resolve_presets(cfg, log, spp)
     if not pos_in and "filter.clk_hm2" not in cfg.explicit and getattr(spp, "clk_drift_m_s", None) is not None:
         # the receiver's oscillator from its own single-point clock drift (process.presets)
-        from .presets import clock_model_from_spp
         ok = spp.valid
         h, a = clock_model_from_spp(spp.sow[ok], spp.clk_drift_m_s[ok], cfg.filter.clk_hm2)
         load_info["clock_model"] = {"clk_hm2": h, "drift_rate_rms_m_s2": a, "default_clk_hm2": cfg.filter.clk_hm2}
@@ -110,7 +114,6 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
     sow0 = float(log.t[i0] - T)
     fl = StateLayout.preset(cfg.filter.layout)
     if getattr(gnss, "code", None) is not None:      # real receiver, several systems: isb_X blocks
-        from .gnss_input import isb_layout
         fl = isb_layout(fl, gnss.sats)
     ic = cfg.init
     fcfg = FilterConfig(layout=fl, frame="e", closed_loop=True, use_pr=cfg.gnss.use_pr, use_prr=cfg.gnss.use_prr,
@@ -151,14 +154,12 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
     dts = np.ascontiguousarray(log.dt[i0:], dtype=float)
     kw = {}
     from ..earth import ecef_to_geodetic as _geo
-    from .constraints import constraint_epochs
     lat0, _, h0 = _geo(r0)
     cons, cinfo = constraint_epochs(cfg, log, i0, T, lat0, h0)
     if cons is not None:
         kw["constraints"] = cons
         info.update(cinfo)
     from ..estimation.integrity import integrity_summary, quality_flags
-    from .recovery import record_with_recovery, smooth_segments
     def forward(spec_, meas_=meas):
         if cfg.filter.recover:
             # divergence monitor on the forward pass; re-start from the next usable fix (instrument
@@ -172,8 +173,6 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
 
     rec, ev, reinit = forward(spec)
     if cfg.filter.adapt_noise:
-        from .adapt import adapt_noise
-        from .presets import GRADES
         bi_max = GRADES[cfg.grade].bi_max_factor if cfg.grade in GRADES else 3.0
         ex = cfg.explicit
         locked = {k for k, keys in (("white", ("imu.arw", "imu.vrw")), ("bi", ("imu.gyro_bi", "imu.accel_bi")),
@@ -214,7 +213,6 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
     ref = ref_raw = None
     if cfg.reference:
         from ..io.reference import read_rtklib_pos
-        from .reference_frame import declare_reference
         _require_file(cfg.reference, "run.reference")
         ref_raw = read_rtklib_pos(cfg.reference)
         okr = spp.valid & ~in_windows(spp.sow, windows)
@@ -306,7 +304,6 @@ def _pos_measurements(fx, k, eu, wh):
 def _raw_spp(cfg, gnss, ge, dt_all):
     from ..gnss.spp import SppConfig, solve_spp
     if getattr(gnss, "code", None) is not None:      # u-blox / RINEX 3: the signals' own SPP
-        from .gnss_input import signal_spp
         return signal_spp(cfg, gnss, ge, dt_all)
     klob = getattr(gnss.nav, "klobuchar", None)
     spp_cfg = SppConfig(el_mask=cfg.gnss.el_mask, iono=cfg.gnss.iono and klob is not None, tropo=cfg.gnss.tropo,
@@ -343,7 +340,6 @@ def _raw_measurements(cfg, gnss, spp, prep, k, use, eu, wh, T, sow0, log, r0, C_
     no_rate = ~np.isfinite(prr_e[use])
     isb0 = np.zeros(5)
     if getattr(gnss, "code", None) is not None:      # signal-aware corrections and weights (gnss_input)
-        from .gnss_input import isb_from_spp, signal_epochs
         ep, prs, prrs, el = signal_epochs(cfg, gnss, prep, use, k[use], t0, T, r_apx, info, tag_e[use] - sow0)
         isb0 = isb_from_spp(spp, np.flatnonzero(use))
         okm = ep.ok & ~(np.isfinite(el) & (el < cfg.gnss.el_mask))

@@ -7,8 +7,13 @@ import math
 import numpy as np
 
 from ..constants import DEG_PER_H, MG
+from .adapt import adaptation_lines
 from .geometry import _enu_of
+from .outage import outage_stats
+from .presets import presets_line
+from .reference_frame import reference_line
 from .result import ProcessResult
+from .time_offset import summary_line
 
 __all__ = ["compute_stats", "summary_text", "spp_comparison_table"]
 
@@ -141,7 +146,6 @@ def compute_stats(res: ProcessResult, use) -> dict:
         if res.reference_raw is not None and res.reference_raw is not res.reference:
             st["reference_as_given"] = _reference_stats(res, res.reference_raw)
         if res.config.outage.all_windows():
-            from .outage import outage_stats
             st["outage"] = outage_stats(res)
     return st
 
@@ -287,10 +291,8 @@ def summary_text(res: ProcessResult) -> str:
                  f"{s['init'].get('sigma_heading_deg', float('nan')):.2f} deg; hypotheses (heading deg: weight) "
                  + ", ".join(f"{y:+.1f}: {w:.3f}" for y, w in hy))
     if s["init"].get("presets"):
-        from .presets import presets_line
         L.append(presets_line({**s["init"]["presets"], "clock_model": s["init"].get("clock_model")}))
     if s["init"].get("time_offset"):
-        from .time_offset import summary_line
         L.append(summary_line(s["init"]["time_offset"]))
     gi = s["init"].get("gnss_input")
     if gi:                              # real receiver: systems, signals, ionosphere per system
@@ -316,7 +318,6 @@ def summary_text(res: ProcessResult) -> str:
         L.append(f"  {nm:4s} = {e['final']:+9.3f} +- {e['sigma_final']:.3f} {e['unit']} "
                  f"(prior sigma {e['sigma_initial']:.3f}; change over last 30 s {e['change_last_30s']:+.3f})")
     if s["init"].get("reference_declared"):
-        from .reference_frame import reference_line
         L.append(reference_line(s["init"]["reference_declared"]))
     for key, lab in (("reference_as_given", "reference as given"), ("reference", "reference" if
                                                                       "reference_as_given" not in s else
@@ -352,7 +353,6 @@ def summary_text(res: ProcessResult) -> str:
                          f"{e.get('accepted')}, rejected {e.get('rejected')}, NIS {e.get('nis', float('nan')):.1f} vs "
                          f"{e.get('nis_bound', float('nan')):.1f}, firing since {e.get('firing_since', float('nan')):.3f} s)"
                          + (f" {e['note']}" if "note" in e else ""))
-    from .adapt import adaptation_lines
     L.extend(adaptation_lines(s["init"].get("noise_adaptation")))
     if s["init"].get("imu_issues"):
         L.append(f"  IMU log: {s['init']['imu_quality']}")
