@@ -62,10 +62,8 @@ def process_warnings(res) -> list[str]:
                  + "; the integrated solution is worse than GNSS alone (see summary.txt)")
     na = (s.get("init") or {}).get("noise_adaptation") or {}
     if na.get("overridden") and na.get("consistent") is not False:
-        w.append(f"{name}: the noise adaptation changed settings the config wrote itself ("
-                 + ", ".join(na["overridden"]) + f": bias instability x{na.get('bi_factor', 1):g}, IMU white noise "
-                 f"x{na.get('white_factor', 1):g}, measurement sigmas scaled {bool(na.get('r_scaled'))}): check them "
-                 f"(they were too tight for these data), or set [filter] adapt_noise = false")
+        w.append(f"{name}: the noise adaptation scaled the GNSS sigmas the config wrote itself (x1-5 per system "
+                 f"and kind): check them (they were too tight for these data), or set [filter] adapt_noise = false")
     if na.get("consistent") is False:
         w.append(f"{name}: the filter is still inconsistent with the noise at its bounds (measurement sigmas x5, "
                  f"bias instability x{na.get('bi_factor', 1):g}, IMU white noise x{na.get('white_factor', 1):g}): the "

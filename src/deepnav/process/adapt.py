@@ -197,7 +197,23 @@ def needs_adaptation(c) -> bool:
     return inconsistent(c) or c["divergences"] > MAX_DIVERGENCES
 
 
-def adapt_noise(forward, spec, meas, rec, ev, reinit, bi_max_factor: float = 3.0, locked=frozenset()):
+def _levels(spec, grade, b: float, w: float) -> dict:
+    """Process-noise levels of a stage (SI): the bias-instability sigmas and the white
+    densities are ``factor x max(declared, grade's)``. A declared datasheet figure below the
+    grade's describes the sensor on a bench; what the installation adds (a car's vibration,
+    a hand's tremor) is the difference ``sqrt(level^2 - declared^2)``, an installation term
+    on top of the declared value, not a change of it. ``grade`` None: the declared values."""
+    g = grade if grade is not None else spec
+    out = {}
+    for f, gf, k in (("arw", "arw", w), ("vrw", "vrw", w), ("gyro_bi_sigma", "gyro_bi", b),
+                     ("accel_bi_sigma", "accel_bi", b)):
+        d = float(getattr(spec, f))
+        gv = float(getattr(g, gf if grade is not None else f))
+        out[f] = d if k == 1.0 else k * max(d, gv)
+    return out
+
+
+def adapt_noise(forward, spec, meas, rec, ev, reinit, bi_max_factor: float = 3.0, locked=frozenset(), grade=None):
     """The stages of the module doc. ``forward(spec, meas) -> (rec, events, reinit)`` runs
     one forward pass. The order of the stages follows the first pass: a *white* excess
     (:func:`_white_excess`) goes to the measurements first, a correlated one to the
@@ -206,9 +222,12 @@ def adapt_noise(forward, spec, meas, rec, ev, reinit, bi_max_factor: float = 3.0
     consistent one (at most two re-starts) with the fewest divergences (lowest stage on ties); else the least
     inconsistent, and ``consistent = False`` (WARNING, exit 3). ``locked``: the kinds the
     config wrote itself ("white": ``[imu] arw``/``vrw``; "bi": ``gyro_bi``/``accel_bi``;
-    "meas": the GNSS sigma keys): adapting one of them overrides a user's setting, so it is
-    listed in ``overridden`` and said with WARNING (exit 3), never silently. Returns (rec,
-    ev, reinit, info)."""
+    "meas": the GNSS sigma keys). The process-noise stages add an installation term to the
+    declared noise (:func:`_levels`, bounded by ``factor x max(declared, grade``'s``)``;
+    ``grade`` a :class:`~deepnav.process.presets.GradePreset`), so a written ARW stays the
+    sensor's figure and is reported beside the term; scaling GNSS sigmas the config wrote
+    overrides them, so that is listed in ``overridden`` and said with WARNING (exit 3).
+    Returns (rec, ev, reinit, info)."""
     c0 = consistency(rec, ev)
     info = {"first_pass": c0, "tried": [], "stage": 0, "bi_factor": 1.0, "white_factor": 1.0, "r_scaled": False,
             "factor": 1.0, "consistent": True}
@@ -216,17 +235,25 @@ def adapt_noise(forward, spec, meas, rec, ev, reinit, bi_max_factor: float = 3.0
         return rec, ev, reinit, info
     white = _white_excess(rec)
     info["excess"] = "white (measurements first)" if white else "correlated (process noise first)"
-    scale, summ = measurement_scales(rec, meas)
-    m1 = scaled_measurements(meas, scale)
     fb = bi_max_factor
     proc = [(False, fb, 1.0), (False, fb, 2.0), (False, fb, 4.0)]
     meas_first = [(True, 1.0, 1.0), (True, fb, 1.0), (True, fb, 2.0), (True, fb, 4.0)]
+    # correlated excess: the measurements' turn comes only if the process noise at its bound
+    # leaves the rows themselves inconsistent, and their scales are read from that pass (a
+    # first pass lost for want of process noise says nothing about the measurement noise)
     order = meas_first if white else proc + [(True, fb, 4.0)]
     info["locked"] = sorted(locked)
     cands = [(0, c0, rec, ev, reinit, False, 1.0, 1.0)]
+    scale, summ = measurement_scales(rec, meas) if white else (None, {})
+    m1 = scaled_measurements(meas, scale) if white else None
     for stage, (rs, b, w) in enumerate(order, start=1):
-        sp = dataclasses.replace(spec, gyro_bi_sigma=spec.gyro_bi_sigma * b, accel_bi_sigma=spec.accel_bi_sigma * b,
-                                 arw=spec.arw * w, vrw=spec.vrw * w)
+        if rs and m1 is None:
+            last = cands[-1]
+            if not inconsistent(last[1]):
+                break
+            scale, summ = measurement_scales(last[2], meas)
+            m1 = scaled_measurements(meas, scale)
+        sp = dataclasses.replace(spec, **_levels(spec, grade, b, w))
         r_, e_, ri_ = forward(sp, m1 if rs else meas)
         c = consistency(r_, e_)
         info["tried"].append({"stage": stage, "r_scaled": rs, "bi_factor": b, "white_factor": w, **c})
@@ -244,12 +271,15 @@ def adapt_noise(forward, spec, meas, rec, ev, reinit, bi_max_factor: float = 3.0
     stage, c, rec, ev, reinit, rs, b, w = pick
     if rs:
         info["measurement_scale"] = summ
-    changed = {"white": w > 1.0, "bi": b > 1.0, "meas": bool(rs)}
-    info["overridden"] = [k for k in sorted(locked) if changed[k]]     # the config's own keys changed: loud
+    info["overridden"] = ["meas"] if rs and "meas" in locked else []    # the config's own sigmas scaled: loud
     info.update(stage=stage, bi_factor=b, white_factor=w, factor=w, r_scaled=rs, used=c,
                 consistent=bool(trustworthy(c)),
                 coasts_beyond=bool(np.isfinite(c.get("coast_nis", np.nan)) and c["coast_nis"] > 1.0))
-    info["arw_used"], info["vrw_used"] = spec.arw * w, spec.vrw * w
+    lv = _levels(spec, grade, b, w)
+    info["arw_used"], info["vrw_used"] = lv["arw"], lv["vrw"]
+    # the installation term added to each declared density (rad/sqrt(s), m/s/sqrt(s))
+    info["arw_added"] = float(np.sqrt(max(lv["arw"] ** 2 - spec.arw ** 2, 0.0)))
+    info["vrw_added"] = float(np.sqrt(max(lv["vrw"] ** 2 - spec.vrw ** 2, 0.0)))
     return rec, ev, reinit, info
 
 
@@ -267,9 +297,12 @@ def adaptation_lines(na: dict) -> list[str]:
     now = (f"; now {u['divergences']}, {100 * u['rejected_frac']:.1f} %, {u['norm_robust_std']:.1f}, "
            f"{u.get('coast_nis', 0):.1f}")
     what = (f"excess {na.get('excess', '?')}: measurement sigmas scaled ({mtxt}), bias instability "
-            f"x{na['bi_factor']:g}, white noise (ARW, VRW) x{na['white_factor']:g}")
-    names = {"white": "[imu] arw/vrw", "bi": "[imu] gyro_bi/accel_bi", "meas": "[gnss] sigmas"}
-    over = [names[k] for k in na.get("overridden", [])]
+            f"x{na['bi_factor']:g}, white noise (ARW, VRW) x{na['white_factor']:g} of the larger of the declared and "
+            f"the grade's")
+    if na.get("arw_added") or na.get("vrw_added"):
+        what += (f" (installation noise added to the declared: ARW {na['arw_added'] * 60 * 180 / np.pi:.2f} "
+                 f"deg/sqrt(h), VRW {na['vrw_added'] * 60:.3f} m/s/sqrt(h))")
+    over = ["[gnss] sigmas" for k in na.get("overridden", []) if k == "meas"]
     if na.get("consistent", True):
         head = (f"WARNING: noise adapted over the config's own {', '.join(over)} to make the filter consistent"
                 if over else "warning: noise adapted to make the filter consistent")

@@ -173,13 +173,14 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
 
     rec, ev, reinit = forward(spec)
     if cfg.filter.adapt_noise:
-        bi_max = GRADES[cfg.grade].bi_max_factor if cfg.grade in GRADES else 3.0
+        gp = GRADES.get(cfg.grade)
+        bi_max = gp.bi_max_factor if gp is not None else 3.0
         ex = cfg.explicit
         locked = {k for k, keys in (("white", ("imu.arw", "imu.vrw")), ("bi", ("imu.gyro_bi", "imu.accel_bi")),
                                     ("meas", ("gnss.pr_sigma", "gnss.prr_sigma", "gnss.pr_sigma_el",
                                               "gnss.prr_sigma_el"))) if any(x in ex for x in keys)}
         rec, ev, reinit, info["noise_adaptation"] = adapt_noise(forward, spec, meas, rec, ev, reinit, bi_max,
-                                                                frozenset(locked))
+                                                                frozenset(locked), grade=gp)
     sm = smooth_segments(rec, reinit, rts_smooth) if cfg.filter.smoother and rec.meas_idx.size > 1 else None
     if kw:
         # constraint-only epochs joined the record: smoothed over all, reported at the GNSS epochs
