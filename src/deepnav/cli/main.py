@@ -433,7 +433,7 @@ def paper(out: Path = OutOpt, runs: int = typer.Option(20, help="Monte Carlo run
     if failed:
         out_console.print("Not met: " + "; ".join(
             f"{r['text']} (MC p95 {r['mc_p95'] * r['display_scale']:.3g} vs bound {r['bound']:g})" for r in failed)
-            + ". See the README section 'Where the reproduction departs from the paper'.")
+            + ". See 'Where the reproduction departs from the paper' in docs/results/paper.md.")
     out_console.print(f"NEES nav {mcs['nees_nav_mean']:.2f} (bounds {mcs['nees_nav_bounds'][0]:.2f}-"
                       f"{mcs['nees_nav_bounds'][1]:.2f}), instruments {mcs['nees_instr_mean']:.2f} "
                       f"({mcs['nees_instr_dof']} dof), NIS/dof {mcs['nis_per_dof']:.3f}; "
