@@ -19,16 +19,17 @@ interval; ``dts`` (N,) s actual interval of each sample (empty: every one ``T``,
 uniform engine); ``cov_steps`` IMU samples per scheduled covariance propagation."""
 
 FilterState = namedtuple("FilterState", ("nav_s", "cnt_s", "P", "x", "Phi"))
-FilterState.__doc__ = """The re-entrant state of a session, updated in place: ``nav_s (69,)``
+FilterState.__doc__ = """The re-entrant state of a session, updated in place: ``nav_s (74,)``
 nominal + accumulators (:mod:`._slots`), ``cnt_s (4,)`` int64 counters, ``P (n,n)``,
 error state ``x (n,)`` (zero in closed loop after each feedback), ``Phi (n,n)`` the
 transition product since the last epoch (recording only)."""
 
-StateIndex = namedtuple("StateIndex", ("pidx", "ipos", "ivel", "iatt", "iclk", "isb_s", "ptr", "cols"))
+StateIndex = namedtuple("StateIndex", ("pidx", "ipos", "ivel", "iatt", "iclk", "isb_s", "ptr", "cols", "icl"))
 StateIndex.__doc__ = """Where things are in the error state (``layout.StateLayout``): ``pidx``
 (36,) ``instrument_index`` (27 parameters then 9 G_g states, -1 absent); ``ipos, ivel,
 iatt, iclk`` block starts (-1: no clock); ``isb_s (5,)`` state of each system's
-inter-system bias (-1: none); ``ptr, cols`` the CSR sparsity pattern of F."""
+inter-system bias (-1: none); ``ptr, cols`` the CSR sparsity pattern of F; ``icl`` first
+state of the TDCP clone block (-1: none)."""
 
 Tuning = namedtuple("Tuning", ("qpsd", "clk_q2", "gate", "huber_k", "closed_loop", "lever_b", "record"))
 Tuning.__doc__ = """Filter options: ``qpsd (n,)`` continuous PSDs; ``clk_q2`` (m/s)^2/s the
@@ -38,13 +39,19 @@ weighting threshold on the normalized prior residual (0 off); ``closed_loop``;
 smoother's record (``Recording``)."""
 
 MeasBatch = namedtuple("MeasBatch", ("mode", "idx", "sat_pos", "sat_vel", "pr", "prr", "pr_sig", "prr_sig", "ok",
-                                     "loose_z", "loose_sig", "M", "sys_idx"))
+                                     "loose_z", "loose_sig", "M", "sys_idx", "dadr", "dadr_sig", "sat_prev",
+                                     "clone_at"))
 MeasBatch.__doc__ = """One batch of measurement epochs, K rows at IMU samples ``idx (K,)``.
 ``mode`` 0 none, 1 tight, 2 loose whitened (``loose_sig (K,6,6)`` = W), 3 loose
 diagonal (``loose_sig[k, c, c]`` = sigma_c). Tight: ``sat_pos, sat_vel (K,M,3)`` nav
 frame, m and m/s; ``pr, prr (K,M)`` m, m/s; ``pr_sig, prr_sig (K,M)`` (0: row unused);
-``ok (K,M)``; ``sys_idx (K,M)`` system index G E C R J. Loose: ``loose_z (K,6)`` = [r, v]
-nav frame. ``M`` columns (tight: channels; loose: 3, one per axis)."""
+``ok (K,M)``; ``sys_idx (K,M)`` system index G E C R J. TDCP (tight, layout block
+``clone``): ``dadr (K,M)`` m corrected carrier-phase change since the previous phase epoch
+of the same channel, ``dadr_sig (K,M)`` its sigma (0: no row), ``sat_prev (K,M,3)`` the
+satellite position at that previous epoch (nav frame, m), ``clone_at (K,)`` bool: the
+clone is taken at this epoch (it has phase); zeros without TDCP.
+Loose: ``loose_z (K,6)`` = [r, v] nav frame. ``M`` columns (tight: channels; loose: 3,
+one per axis)."""
 
 Constraints = namedtuple("Constraints", ("kind", "sig", "res", "var", "acc"))
 Constraints.__doc__ = """Pseudo-measurements per epoch (:mod:`.constraints`): ``kind (K,)`` bit

@@ -94,6 +94,58 @@ def tight_rows(km, M, ok, sat_pos, sat_vel, pr, prr, pr_sig, prr_sig, sys_idx, c
 
 
 @njit(cache=True, inline="always")
+def tdcp_rows(km, M, mm, ok, sat_pos, sat_prev, dadr, dadr_sig, clk, clr, clc, r_a, a_n, has_lever, na, ic0,
+              cl_col, Ha, nu_b, R_b, slot, u, hatt):
+    """TDCP rows (layout block ``clone``), appended after row ``mm`` of the epoch's batch.
+    Per channel with ``dadr_sig > 0``: the corrected phase change since the clone's epoch
+    (m) against ``rho_k(r_a) - rho_c(r_c) + cdt - cdt_c`` with ``rho_k = |s_k - r_a|``,
+    ``rho_c = |s_prev - r_c|`` (satellite positions of each epoch, nav frame, Earth rotation
+    in them as for the pseudorange)::
+
+        nu = dadr - (rho_k - rho_c + cdt - cdt_c)
+           = u_k . dr_a + d(cdt) - u_c . dr_c - d(cdt_c) + v,   u = (s - r) / |s - r|
+
+    (``dr = r_hat - r``, clock residual true - estimated, as the pseudorange rows): row
+    ``u_k`` on pos (and the lever's attitude columns), +1 on cdt, ``-u_c`` on the clone
+    position, -1 on the clone clock; variance ``dadr_sig^2``; output slot ``2M + m``. The
+    inter-system bias is not in the row: constant over one interval (its random walk,
+    ``FilterConfig.isb_rw``, is 0 by default). Returns the new row count."""
+    for m in range(M):
+        sg = dadr_sig[km, m]
+        if sg <= 0.0 or not ok[km, m]:
+            continue
+        s0 = sat_pos[km, m, 0] - r_a[0]
+        s1 = sat_pos[km, m, 1] - r_a[1]
+        s2 = sat_pos[km, m, 2] - r_a[2]
+        dk = (s0 * s0 + s1 * s1 + s2 * s2) ** 0.5
+        c0 = sat_prev[km, m, 0] - clr[0]
+        c1 = sat_prev[km, m, 1] - clr[1]
+        c2 = sat_prev[km, m, 2] - clr[2]
+        dc = (c0 * c0 + c1 * c1 + c2 * c2) ** 0.5
+        for i in range(na):
+            Ha[mm, i] = 0.0
+        u[0] = s0 / dk
+        u[1] = s1 / dk
+        u[2] = s2 / dk
+        for i in range(3):
+            Ha[mm, i] = u[i]
+        if has_lever:
+            lever_att_row(u, a_n, hatt)
+            for i in range(3):
+                Ha[mm, 6 + i] = hatt[i]
+        Ha[mm, ic0] = 1.0
+        Ha[mm, cl_col] = -c0 / dc
+        Ha[mm, cl_col + 1] = -c1 / dc
+        Ha[mm, cl_col + 2] = -c2 / dc
+        Ha[mm, cl_col + 3] = -1.0
+        nu_b[mm] = dadr[km, m] - (dk - dc + clk[0] - clc[0])
+        R_b[mm] = sg * sg
+        slot[mm] = 2 * M + m
+        mm += 1
+    return mm
+
+
+@njit(cache=True, inline="always")
 def loose_whitened_rows(km, M, lz, ls, r, v, Hl, nu_b, R_b, slot):
     """Mode 2 without attitude columns: whitened fixes ``ls[km] = W`` (6x6, W cov W^T = I);
     row c is the unit-variance scalar ``W_c (z - [r, v]) = -W_c [dr, dv] + noise`` into

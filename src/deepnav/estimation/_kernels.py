@@ -31,6 +31,7 @@ from ._epoch import (
     loose_whitened_antenna_rows,
     loose_whitened_rows,
     store_innovations,
+    tdcp_rows,
     tight_rows,
 )
 from ._slots import (
@@ -38,8 +39,12 @@ from ._slots import (
     C_POUT,
     C_SACC,
     C_STARTED,
+    CLC,
     CLK_HI,
     CLK_LO,
+    CLOK,
+    CLR_HI,
+    CLR_LO,
     DTHP_HI,
     DTHP_LO,
     DVP_HI,
@@ -64,7 +69,16 @@ from ._slots import (
     WLAST_HI,
     WLAST_LO,
 )
-from ._steps import covariance_step, feedback_step, make_work, nominal_step, record_nominal, store_output
+from ._steps import (
+    clone_feedback,
+    clone_step,
+    covariance_step,
+    feedback_step,
+    make_work,
+    nominal_step,
+    record_nominal,
+    store_output,
+)
 from ._update_kernels import (  # noqa: F401 (re-exported)
     _inv_small,
     apply_feedback,
@@ -103,9 +117,13 @@ def run_filter(geo, imu, st, ix, tun, meas, cons, ep, out, rec, k_start, k_end):
     w_acc, f_acc = nav_s[WACC_LO:WACC_HI], nav_s[FACC_LO:FACC_HI]
     frame_id, r0_i, C_il, r0_n, w_ie_n = geo.frame_id, geo.r0_i, geo.C_il, geo.r0_n, geo.w_ie_n
     dth_m, dv_m, T, dts, cov_steps = imu.dth_m, imu.dv_m, imu.T, imu.dts, imu.cov_steps
-    pidx, ipos, ivel, iatt, iclk, isb_s, ptr, cols = ix
+    pidx, ipos, ivel, iatt, iclk, isb_s, ptr, cols, icl = ix
     qpsd, clk_q2, gate, huber_k, closed_loop, lever_b, record = tun
-    mode, midx, sat_pos, sat_vel, pr, prr, pr_sig, prr_sig, ok, lz, ls, M, sys_idx = meas
+    mode, midx, sat_pos, sat_vel, pr, prr = meas.mode, meas.idx, meas.sat_pos, meas.sat_vel, meas.pr, meas.prr
+    pr_sig, prr_sig, ok, lz, ls, M, sys_idx = (meas.pr_sig, meas.prr_sig, meas.ok, meas.loose_z, meas.loose_sig,
+                                               meas.M, meas.sys_idx)
+    dadr, dadr_sig, sat_prev, clone_at = meas.dadr, meas.dadr_sig, meas.sat_prev, meas.clone_at
+    clr, clc, clok = nav_s[CLR_LO:CLR_HI], nav_s[CLC:CLC + 1], nav_s[CLOK:CLOK + 1]
     innov, innov_s, accepted, nis, nmeas = ep
     c_kind = cons.kind
     oidx, pidx_o, out_P = out.idx, out.pidx, out.P
@@ -113,7 +131,7 @@ def run_filter(geo, imu, st, ix, tun, meas, cons, ep, out, rec, k_start, k_end):
     F, FP, tmp, qd, Ha, Hl, nu_b, R_b, res_b, s_b, ok_b, slot = w[:12]
     work, dth, dv, dth_g, dv_g, Ag, Aa, C, r_c, u, hr, a_n, va_n = w[12:25]
     r_a, v_a, w_eb, wl, hatt, hidx, hval, Ph, Kg, aidx, aidx_l, isb_col = w[25:37]
-    na, ic0, wide, has_lever, igg = w[37:]
+    na, ic0, wide, has_lever, igg, cl_col, TP = w[37:]
     comp_mats(p, Ag, Aa)
     uniform = dts.shape[0] == 0
     K = midx.shape[0]
@@ -161,6 +179,9 @@ def run_filter(geo, imu, st, ix, tun, meas, cons, ep, out, rec, k_start, k_end):
             if mode == 1:
                 mm = tight_rows(km, M, ok, sat_pos, sat_vel, pr, prr, pr_sig, prr_sig, sys_idx, clk, isb, r_a, v_a,
                                 a_n, has_lever, na, ic0, isb_col, Ha, nu_b, R_b, slot, u, hr, hatt)
+                if cl_col >= 0 and clok[0] == 1.0:
+                    mm = tdcp_rows(km, M, mm, ok, sat_pos, sat_prev, dadr, dadr_sig, clk, clr, clc, r_a, a_n,
+                                   has_lever, na, ic0, cl_col, Ha, nu_b, R_b, slot, u, hatt)
                 nis_k, cnt = batch_update(P, x, aidx, Ha, nu_b, R_b, mm, gate, res_b, s_b, ok_b, huber_k)
             elif mode == 2 and not wide:
                 mm = loose_whitened_rows(km, M, lz, ls, r, v, Hl, nu_b, R_b, slot)
@@ -182,9 +203,16 @@ def run_filter(geo, imu, st, ix, tun, meas, cons, ep, out, rec, k_start, k_end):
                 rec.dx[km] = x
                 rec.Pp[km] = P
             if closed_loop and cnt > 0:
+                if icl >= 0:
+                    clone_feedback(x, icl, clr, clc)
                 feedback_step(q, v, r, clk, p, isb, Gh, x, pidx, ipos, ivel, iatt, iclk, isb_s, igg, Ag, Aa)
             if record:
                 record_nominal(km, q, v, r, clk, p, isb, Phi, rec)
+            if icl >= 0 and clone_at[km]:
+                # TDCP: clone the corrected antenna position and clock (after the feedback)
+                antenna_point(frame_id, w_ie_n, q, v, r, w_last, lever_b, has_lever, C, a_n, va_n, r_a, v_a, w_eb,
+                              wl)
+                clone_step(P, x, Phi, record, ipos, iatt, iclk, icl, a_n, has_lever, r_a, clk, clr, clc, clok, TP)
             km += 1
         if has_out:
             store_output(jo, q, v, r, clk, p, isb, Gh, x, P, out)

@@ -1,6 +1,6 @@
 """Slots of the engine's state vectors, named once (numba-visible module constants).
 
-``nav_s`` (NAV_SIZE = 69,) float: the nominal state and the loop's accumulators of one
+``nav_s`` (NAV_SIZE = 74,) float: the nominal state and the loop's accumulators of one
 :class:`deepnav.estimation.engine.FilterSession`; ``cnt_s`` (CNT_SIZE = 4,) int64: its
 counters. Each block is the half-open slice ``[X_LO, X_HI)``; use them as
 ``nav_s[Q_LO:Q_HI]`` (numba folds the constants). Frames and units:
@@ -21,6 +21,9 @@ slots      name      meaning
 54         TACC      time accumulated since the last covariance propagation, s
 55:60      ISB       nominal inter-system biases per system G E C R J, m (G: reference)
 60:69      GG        G_g_hat, g-dependent gyro bias compensation, row-major, rad/s/(m/s^2)
+69:72      CLR       TDCP clone: nominal antenna position at the last phase epoch, nav frame, m
+72         CLC       TDCP clone: nominal receiver clock cdt at that epoch, m
+73         CLOK      1.0 when the clone holds a phase epoch of this session, else 0.0
 =========  ========  ================================================================
 
 ``cnt_s``: C_SACC samples since the last covariance propagation, C_OUT next output
@@ -39,7 +42,10 @@ WLAST_LO, WLAST_HI = 51, 54
 TACC = 54
 ISB_LO, ISB_HI = 55, 60
 GG_LO, GG_HI = 60, 69
-NAV_SIZE = 69
+CLR_LO, CLR_HI = 69, 72
+CLC = 72
+CLOK = 73
+NAV_SIZE = 74
 
 C_SACC, C_OUT, C_POUT, C_STARTED = 0, 1, 2, 3
 CNT_SIZE = 4

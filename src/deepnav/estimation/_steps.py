@@ -22,12 +22,14 @@ from .error_model import build_F_nb
 Work = namedtuple("Work", ("F", "FP", "tmp", "qd", "Ha", "Hl", "nu_b", "R_b", "res_b", "s_b", "ok_b", "slot",
                            "work", "dth", "dv", "dth_g", "dv_g", "Ag", "Aa", "C", "r_c", "u", "hr", "a_n", "va_n",
                            "r_a", "v_a", "w_eb", "wl", "hatt", "hidx", "hval", "Ph", "Kg", "aidx", "aidx_l",
-                           "isb_col", "na", "ic0", "wide", "has_lever", "igg"))
+                           "isb_col", "na", "ic0", "wide", "has_lever", "igg", "cl_col", "TP"))
 Work.__doc__ = """Scratch of one ``run_filter`` call and its measured-state subspace: ``aidx (na,)``
 error-state index of each column of the dense row block ``Ha (2M+6, na)`` (pos 3, vel 3,
 [att 3 when ``wide``], clock 2 from column ``ic0``, then one column per inter-system
 bias state, ``isb_col (5,)``, -1: none); ``aidx_l`` the 6 pos/vel columns of the
-narrow loose rows ``Hl``; ``igg`` first G_g state (-1: no gyro_g_sens block)."""
+narrow loose rows ``Hl``; ``igg`` first G_g state (-1: no gyro_g_sens block); ``cl_col``
+first of the 4 columns of the TDCP clone (-1: no clone block; rows ``Ha`` then
+``3M + 6``); ``TP (4, n)`` the clone step's scratch."""
 
 
 @njit(cache=True, inline="always")
@@ -46,7 +48,14 @@ def make_work(n, M, ix, tun):
         if ix.isb_s[s_] >= 0:
             isb_col[s_] = na
             na += 1
+    cl_col = -1
+    if ix.icl >= 0:
+        cl_col = na
+        na += 4
     aidx = np.empty(na, dtype=np.int64)
+    if cl_col >= 0:
+        for i in range(4):
+            aidx[cl_col + i] = ix.icl + i
     for s_ in range(5):
         if isb_col[s_] >= 0:
             aidx[isb_col[s_]] = ix.isb_s[s_]
@@ -59,6 +68,10 @@ def make_work(n, M, ix, tun):
     aidx[ic0 + 1] = ix.iclk + 1 if ix.iclk >= 0 else ix.ipos
     aidx_l = aidx[:6].copy()
     mmax = 2 * M + 6
+    ntp = 0
+    if cl_col >= 0:
+        mmax += M
+        ntp = n
     igg = ix.pidx[27] if ix.pidx.shape[0] > 27 else -1
     return Work(np.zeros((n, n)), np.zeros((n, n)), np.zeros((n, n)), np.empty(n),
                 np.zeros((mmax, na)), np.zeros((mmax, 6)), np.empty(mmax), np.empty(mmax), np.empty(mmax),
@@ -67,7 +80,7 @@ def make_work(n, M, ix, tun):
                 np.empty((3, 3)), np.empty(3), np.empty(3), np.empty(3), np.zeros(3), np.empty(3),
                 np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3),
                 np.zeros(8, dtype=np.int64), np.zeros(8), np.empty(n), np.empty(n), aidx, aidx_l,
-                isb_col, na, ic0, wide, has_lever, igg)
+                isb_col, na, ic0, wide, has_lever, igg, cl_col, np.zeros((4, ntp)))
 
 
 @njit(cache=True, inline="always")
@@ -149,6 +162,99 @@ def feedback_step(q, v, r, clk, p, isb, Gh, x, pidx, ipos, ivel, iatt, iclk, isb
             Gh[i] += x[igg + i]
     apply_feedback(q, v, r, clk, p, x, pidx, ipos, ivel, iatt, iclk)
     comp_mats(p, Ag, Aa)
+
+
+@njit(cache=True, inline="always")
+def clone_feedback(x, icl, clr, clc):
+    """Closed loop: the clone's posterior error into its nominal (``r_c -= dr_c``,
+    ``cdt_c += d(cdt_c)``; same signs as :func:`apply_feedback`), before ``x <- 0``. Only
+    matters at an epoch that updates without re-cloning (no phase there)."""
+    for i in range(3):
+        clr[i] -= x[icl + i]
+    clc[0] += x[icl + 3]
+
+
+@njit(cache=True, inline="always")
+def clone_step(P, x, Phi, record, ipos, iatt, iclk, icl, a_n, has_lever, r_a, clk, clr, clc, clok, TP):
+    """Stochastic cloning at a phase epoch (after the feedback): the clone states take the
+    error of the antenna position and of the clock, ``x_c = T x`` with
+    ``T = [[I, 0, [a x]], [0 .. 1 on cdt]]`` over (pos, att, clock)
+    (``dr_a = dr + [a x] phi``, ``a = C_nb l_b`` m, the attitude term only with a lever
+    arm), i.e. ``P_cx = T P``, ``P_cc = T P T^T`` (the old clone rows are overwritten; T
+    has no clone column). Nominal clone: ``r_c = r_a`` (nav frame, m), ``cdt_c = cdt``.
+    Recording: the smoother's transition from this posterior starts at ``Phi = J`` (the
+    augmentation ``x <- J x``, identity but the clone rows = T) instead of I."""
+    n = P.shape[0]
+    # TP (4, n) = T P: rows of the antenna position error and of the clock
+    for j in range(n):
+        for i in range(3):
+            v = P[ipos + i, j]
+            if has_lever:
+                # ([a x] phi)_i: row i of [a x] = (0, -a2, a1), (a2, 0, -a0), (-a1, a0, 0)
+                if i == 0:
+                    v += -a_n[2] * P[iatt + 1, j] + a_n[1] * P[iatt + 2, j]
+                elif i == 1:
+                    v += a_n[2] * P[iatt, j] - a_n[0] * P[iatt + 2, j]
+                else:
+                    v += -a_n[1] * P[iatt, j] + a_n[0] * P[iatt + 1, j]
+            TP[i, j] = v
+        TP[3, j] = P[iclk, j]
+    # T P T^T from the columns of TP
+    cc = np.empty((4, 4))
+    for i in range(4):
+        for m in range(3):
+            v = TP[i, ipos + m]
+            if has_lever:
+                if m == 0:
+                    v += -a_n[2] * TP[i, iatt + 1] + a_n[1] * TP[i, iatt + 2]
+                elif m == 1:
+                    v += a_n[2] * TP[i, iatt] - a_n[0] * TP[i, iatt + 2]
+                else:
+                    v += -a_n[1] * TP[i, iatt] + a_n[0] * TP[i, iatt + 1]
+            cc[i, m] = v
+        cc[i, 3] = TP[i, iclk]
+    for i in range(4):
+        for j in range(n):
+            P[icl + i, j] = TP[i, j]
+            P[j, icl + i] = TP[i, j]
+    for i in range(4):
+        for m in range(4):
+            P[icl + i, icl + m] = 0.5 * (cc[i, m] + cc[m, i])
+    # open loop keeps x: x_c = T x (closed loop: x = 0 after the feedback)
+    xs = x.copy()
+    for i in range(3):
+        v = xs[ipos + i]
+        if has_lever:
+            if i == 0:
+                v += -a_n[2] * xs[iatt + 1] + a_n[1] * xs[iatt + 2]
+            elif i == 1:
+                v += a_n[2] * xs[iatt] - a_n[0] * xs[iatt + 2]
+            else:
+                v += -a_n[1] * xs[iatt] + a_n[0] * xs[iatt + 1]
+        x[icl + i] = v
+    x[icl + 3] = xs[iclk]
+    if record:
+        for i in range(4):
+            for j in range(n):
+                Phi[icl + i, j] = 0.0
+            for m in range(3):
+                Phi[icl + i, ipos + m] = 1.0 if m == i else 0.0
+            if i == 3:
+                Phi[icl + 3, iclk] = 1.0
+            elif has_lever:
+                if i == 0:
+                    Phi[icl, iatt + 1] = -a_n[2]
+                    Phi[icl, iatt + 2] = a_n[1]
+                elif i == 1:
+                    Phi[icl + 1, iatt] = a_n[2]
+                    Phi[icl + 1, iatt + 2] = -a_n[0]
+                else:
+                    Phi[icl + 2, iatt] = -a_n[1]
+                    Phi[icl + 2, iatt + 1] = a_n[0]
+    for i in range(3):
+        clr[i] = r_a[i]
+    clc[0] = clk[0]
+    clok[0] = 1.0
 
 
 @njit(cache=True, inline="always")

@@ -47,7 +47,7 @@ from ..imu.grades import ImuSpec
 from ..imu.model import PARAM_NAMES
 from . import _kernels as K
 from . import _slots as S
-from ._batch import _meas_arrays, _with_constraints  # noqa: F401 (_meas_arrays: also ukf.py)
+from ._batch import _meas_arrays, _with_constraints, phase_last  # noqa: F401 (_meas_arrays: also ukf.py)
 from ._bundles import (
     Constraints,
     EpochOut,
@@ -78,6 +78,11 @@ class FilterConfig:
     # robust (Huber) weighting of the GNSS rows kept by the gate: a row whose normalized
     # prior residual exceeds huber_k enters with R x |z| / huber_k; 0 = off (plain update)
     huber_k: float = 0.0
+    # TDCP epoch pairs (GnssEpochs.adr, layout block 'clone'): 'all' = every consecutive
+    # pair (each phase epoch is in two differences: their noises are correlated, -sigma^2,
+    # which the filter does not model: conservative, velocity NEES below its band), or
+    # 'disjoint' = pairs (0,1), (2,3), ... (independent differences: exact, half the pairs)
+    tdcp_pairs: str = "all"
     cov_rate_hz: float = 100.0       # covariance propagation rate (>= measurement rate)
     # rate of the output rows (navigation solution, instrument estimates, 1-sigma); None:
     # cov_rate_hz. Rows between covariance epochs carry the nominal state of that sample
@@ -164,6 +169,14 @@ class GnssEpochs:
     index of each measurement in ``layout.SYSTEMS`` = 'GECRJ' (G 0, E 1, C 2, R 3, J 4);
     None: from the first letter of ``sats`` (all GPS if ``sats`` is empty; SBAS and
     other letters count as GPS, index 0).
+
+    Carrier phase for TDCP (optional; needs the layout block ``clone``): ``adr (K, M)`` m,
+    ``lambda L`` corrected like the pseudorange but with the ionosphere's phase-advance
+    sign (``+ c dt_s - T + I``; constants such as the group delay cancel in the
+    difference), NaN where absent; ``adr_sigma (K, M)`` m its 1-sigma; ``adr_cont (K, M)``
+    bool: continuous since the previous epoch of this table (no slip, no gap, no change of
+    ephemeris record; None: all). The engine forms the differences between consecutive
+    epochs (``_batch._tdcp_arrays``).
     """
 
     idx: np.ndarray
@@ -176,6 +189,9 @@ class GnssEpochs:
     ok: np.ndarray
     sats: tuple = ()
     sys_idx: np.ndarray | None = None
+    adr: np.ndarray | None = None
+    adr_sigma: np.ndarray | None = None
+    adr_cont: np.ndarray | None = None
 
     def system_index(self) -> np.ndarray:
         """(K, M) int64 system index of every measurement (class doc)."""
@@ -234,7 +250,7 @@ class FilterResult:
     x: np.ndarray              # (J,n) error state at output time (zero in closed loop)
     sigma: np.ndarray          # (J,n) filter 1-sigma
     meas_idx: np.ndarray       # (K,)
-    innov: np.ndarray          # (K,M,2) residuals (pr, prr) after previous scalars
+    innov: np.ndarray          # (K,M,2) residuals (pr, prr) after previous scalars; (K,M,3) with TDCP
     innov_var: np.ndarray      # (K,M,2) their predicted variances
     accepted: np.ndarray       # (K,M,2)
     nis: np.ndarray            # (K,) sum of normalized squared residuals at each epoch
@@ -397,6 +413,7 @@ class FilterSession:
         self.Phi = np.eye(n)
         self.out_P = np.empty((self.pout_idx.size, n, n))
         self._batches = []
+        self._phase_prev = None                   # last phase epoch of the previous batch (TDCP)
 
     # current nominal state (after the last advance)
     @property
@@ -430,7 +447,8 @@ class FilterSession:
     def _state_index(self) -> StateIndex:
         L = self.L
         return StateIndex(pidx=L.instrument_index, ipos=L.start("pos"), ivel=L.start("vel"), iatt=L.start("att"),
-                          iclk=L.start("clock"), isb_s=L.isb_index, ptr=self.ptr, cols=self.cols)
+                          iclk=L.start("clock"), isb_s=L.isb_index, ptr=self.ptr, cols=self.cols,
+                          icl=L.start("clone"))
 
     def _tuning(self) -> Tuning:
         cfg = self.cfg
@@ -451,7 +469,8 @@ class FilterSession:
         k_end = int(k_end)
         if not (self.k < k_end <= self.N):
             raise ValueError(f"advance: k_end must be in ({self.k}, {self.N}], got {k_end}")
-        arrs = _meas_arrays(meas, cfg, L, diag_loose=self.record)
+        arrs = _meas_arrays(meas, cfg, L, diag_loose=self.record, phase_prev=self._phase_prev)
+        self._phase_prev = phase_last(meas, arrs, self._phase_prev)
         midx = arrs.idx
         lo = max(self.k, 0) + 1
         if midx.size and (np.any(np.diff(midx) <= 0) or midx[0] < lo or midx[-1] > k_end):
@@ -463,8 +482,9 @@ class FilterSession:
                            res=np.full((Kn, N_SLOTS), np.nan), var=np.full((Kn, N_SLOTS), np.nan),
                            acc=np.zeros((Kn, N_SLOTS), dtype=np.bool_))
         n = L.n
-        ep = EpochOut(innov=np.full((Kn, M, 2), np.nan), innov_s=np.full((Kn, M, 2), np.nan),
-                      accepted=np.zeros((Kn, M, 2), dtype=np.bool_), nis=np.zeros(Kn),
+        nk = 3 if "clone" in L else 2       # row kinds: pr, prr [, TDCP]
+        ep = EpochOut(innov=np.full((Kn, M, nk), np.nan), innov_s=np.full((Kn, M, nk), np.nan),
+                      accepted=np.zeros((Kn, M, nk), dtype=np.bool_), nis=np.zeros(Kn),
                       nmeas=np.zeros(Kn, dtype=np.int64))
         Kr = Kn if self.record else 0
         rec = Recording(Pm=np.empty((Kr, n, n)), Pp=np.empty((Kr, n, n)), Phi=np.empty((Kr, n, n)),
@@ -511,7 +531,7 @@ class FilterSession:
             for b in self._batches:
                 a = b[i]
                 if a.ndim == 3 and a.shape[1] < Mmax:
-                    pad = np.full((a.shape[0], Mmax - a.shape[1], 2), fill, dtype=a.dtype)
+                    pad = np.full((a.shape[0], Mmax - a.shape[1], a.shape[2]), fill, dtype=a.dtype)
                     a = np.concatenate([a, pad], axis=1)
                 parts.append(a)
             return np.concatenate(parts) if parts else np.zeros((0,), dtype)
@@ -529,9 +549,10 @@ class FilterSession:
         cons = (cat2(6, (0,), 0, np.int64), cat2(7, (0, N_SLOTS), np.nan, float),
                 cat2(8, (0, N_SLOTS), np.nan, float), cat2(9, (0, N_SLOTS), False, bool))
         if innov.ndim == 1:
-            innov = innov.reshape(0, Mmax, 2)
-            innov_s = innov_s.reshape(0, Mmax, 2)
-            accepted = accepted.reshape(0, Mmax, 2).astype(bool)
+            nk = 3 if "clone" in L else 2
+            innov = innov.reshape(0, Mmax, nk)
+            innov_s = innov_s.reshape(0, Mmax, nk)
+            accepted = accepted.reshape(0, Mmax, nk).astype(bool)
         oi = self.out_idx[sl]
         return FilterResult(layout=L, frame=cfg.frame, closed_loop=cfg.closed_loop, out_idx=oi, t=self.t_samples[oi],
                             C_nb=C, v=out_v, r=out_r, clk=out_clk, params=params, x=out_x,

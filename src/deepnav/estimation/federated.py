@@ -114,6 +114,9 @@ class FederatedSession:
                  P0: np.ndarray | None = None, p_rate_hz: float = 1.0):
         if not cfg.closed_loop:
             raise ValueError("FederatedSession: the federated filter runs in closed loop only")
+        if "clone" in cfg.layout:
+            raise ValueError("FederatedSession: the state block 'clone' (TDCP) is not implemented in the "
+                             "federated filter")
         self.groups = [np.asarray(g, dtype=np.int64).ravel() for g in groups]
         G = len(self.groups)
         if G < 1:

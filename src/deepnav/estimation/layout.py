@@ -22,6 +22,12 @@ Blocks and the meaning/sign of their states::
                 true - estimated (rad/s per m/s^2): the gyro error ``G_g f_b`` (``f_b`` the
                 specific force along body axes, m/s^2; imu.model); optional, in no preset
     clock       (cdt, cddt)       residual = true - estimated (m, m/s)
+    clone       (cl_x, cl_y, cl_z, cl_cdt) stochastic clone for time-differenced carrier phase
+                (TDCP): at each phase epoch the error of the antenna position
+                (``dr + [a x] phi``, m, ``a = C_nb l_b``) and of ``cdt`` (m) are copied into
+                these states (covariance and cross-covariances, :func:`deepnav.estimation.
+                _steps.clone_step`); no dynamics, no process noise until the next phase
+                epoch's TDCP rows use them (``_epoch.tdcp_rows``); in no preset
     isb_E, isb_C, isb_R, isb_J    inter-system bias of Galileo / BeiDou / GLONASS / QZSS
                 (m): that system's receiver clock offset minus GPS's, including the
                 fractional part of the system-time offset (GST/BDT - GPST) the
@@ -60,6 +66,7 @@ BLOCKS: dict[str, tuple[str, ...]] = {
     "gyro_mis": tuple(GYRO_NAMES[6:12]),
     "gyro_g_sens": GSENS_NAMES,
     "clock": ("cdt", "cddt"),
+    "clone": ("cl_x", "cl_y", "cl_z", "cl_cdt"),
     "isb_E": ("isb_E",),
     "isb_C": ("isb_C",),
     "isb_R": ("isb_R",),
@@ -70,7 +77,7 @@ SYSTEMS = "GECRJ"
 NAV_BLOCKS = ("pos", "vel", "att")
 UNITS = {"pos": "m", "vel": "m/s", "att": "rad", "accel_bias": "m/s^2", "accel_sf": "-",
          "accel_mis": "rad", "accel_k2": "1/(m/s^2)", "gyro_drift": "rad/s", "gyro_sf": "-",
-         "gyro_mis": "rad", "gyro_g_sens": "rad/s/(m/s^2)", "clock": "m, m/s", "isb_E": "m", "isb_C": "m", "isb_R": "m", "isb_J": "m"}
+         "gyro_mis": "rad", "gyro_g_sens": "rad/s/(m/s^2)", "clock": "m, m/s", "clone": "m", "isb_E": "m", "isb_C": "m", "isb_R": "m", "isb_J": "m"}
 
 LAYOUT_PRESETS = {
     "paper38": ("pos", "vel", "att", "accel_bias", "accel_sf", "accel_mis", "accel_k2", "gyro_drift", "gyro_sf",
@@ -177,6 +184,11 @@ class StateLayout:
             if b in self.blocks:
                 idx[k] = self.slices[b].start
         return idx
+
+    @cached_property
+    def clone_index(self) -> int:
+        """First state of the TDCP clone block (``cl_x``), -1 when absent."""
+        return self.start("clone")
 
     def start(self, block: str) -> int:
         sl = self.slices.get(block)

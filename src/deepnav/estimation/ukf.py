@@ -172,12 +172,15 @@ def run_ukf(frame: LaunchFrame | None, dtheta_m, dv_m, T: float, init: NavInit, 
     ``return_stats`` also returns a :class:`UkfStats`. What the EKF engine has and the UKF
     has not is refused by name (ValueError): ``dt`` (irregular sampling), ``lever_b``,
     ``constraints``, inter-system-bias blocks (``isb_*``) and a non-zero ``init.isb``, the
-    ``gyro_g_sens`` block, loose measurements, open loop, Huber weighting."""
+    ``gyro_g_sens`` and ``clone`` (TDCP) blocks, loose measurements, open loop, Huber weighting."""
     L = cfg.layout
     if not cfg.closed_loop:
         raise ValueError("run_ukf: only the closed-loop filter is implemented (cfg.closed_loop=False)")
     if cfg.huber_k > 0:
         raise ValueError("run_ukf: robust (Huber) weighting is not implemented in the UKF (cfg.huber_k > 0)")
+    if "clone" in L:
+        raise ValueError("run_ukf: the state block 'clone' (TDCP, carrier phase) is not implemented in the UKF; "
+                         "use the EKF (run_filter)")
     if "gyro_g_sens" in L:
         raise ValueError("run_ukf: the state block 'gyro_g_sens' (g-dependent gyro bias) is not implemented in "
                          "the UKF (its sigma points carry the 27 instrument parameters only); use the EKF engine")

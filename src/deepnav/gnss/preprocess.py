@@ -11,6 +11,10 @@ For every measurement (epoch tag ``t_tag`` on the receiver clock, pseudorange ``
     s, sd  = satellite ECEF state at t_tx (broadcast)
     PR_c   = PR + c (dt_s - TGD) - I_model - T_model
     PRR_c  = PRR + c ddt_s
+    ADR_c  = lambda L + c (dt_s - TGD) + I_model - T_model     (carrier phase, optional)
+
+(the phase is advanced by the ionosphere: ``+I``; the constant TGD cancels in the
+time differences the filter forms, ``GnssEpochs.adr``);
 
 and the satellite state is expressed in the navigation frame:
 
@@ -48,7 +52,7 @@ def dense_epochs(table):
 def prepare_tight(week0: int, sow_tag, k, sats, pr, prr, nav, t0: GpsTime, frame: LaunchFrame | None,
                   nav_frame: str, dt_imu: float, pr_sigma: float, prr_sigma: float,
                   approx_r_e=None, iono: bool = False, tropo: bool = False, doy: float = 180.0,
-                  t_epoch=None):
+                  t_epoch=None, adr=None, adr_sigma=None, adr_cont=None):
     """Build :class:`deepnav.estimation.engine.GnssEpochs` from dense measurements.
 
     ``sow_tag (E,)`` receiver time tags (s of ``week0``), ``k (E,)`` IMU sample index of
@@ -58,6 +62,11 @@ def prepare_tight(week0: int, sow_tag, k, sats, pr, prr, nav, t0: GpsTime, frame
     ``k`` for an irregular log); default ``k * dt_imu``. The result carries the system
     index of each satellite column (``GnssEpochs.sys_idx``, (S,), 'GECRJ' order) for the
     filter's inter-system bias states.
+
+    Carrier phase (TDCP): ``adr (E,S)`` m (``lambda L``, NaN absent), ``adr_sigma`` m
+    (scalar or (E,S)), ``adr_cont (E,S)`` bool continuity since the previous epoch (no
+    slip or gap; None: all); the continuity is also broken where the satellite's
+    broadcast record changes between two epochs (its orbit jumps by up to metres).
 
     System times: the navigation reader converts each system's broadcast ephemerides to
     GPST (BDT = GPST - 14 s, GST aligned to GPST weeks); what remains
@@ -91,6 +100,8 @@ def prepare_tight(week0: int, sow_tag, k, sats, pr, prr, nav, t0: GpsTime, frame
         vel_n = np.einsum("esij,esj->esi", R, ve)
     corr = C_LIGHT * (np.where(ok, st["clk"], 0.0) - np.where(ok, st["tgd"], 0.0))
     pr_c = pr + corr
+    i_mod = np.zeros((E, S))
+    t_mod = np.zeros((E, S))
     prr_c = prr + C_LIGHT * np.where(ok, st["drift"], 0.0)
     if iono or tropo:
         if approx_r_e is None:
@@ -106,13 +117,26 @@ def prepare_tight(week0: int, sow_tag, k, sats, pr, prr, nav, t0: GpsTime, frame
         if iono and getattr(nav, "klobuchar", None) is not None:
             a, b = nav.klobuchar
             tow = np.mod(sow_tag, SECONDS_PER_WEEK)[:, None]
-            pr_c = pr_c - atm.iono_delay_m(a, b, lat[:, None], lon[:, None], h[:, None], az, el, tow)
+            i_mod = atm.iono_delay_m(a, b, lat[:, None], lon[:, None], h[:, None], az, el, tow)
+            pr_c = pr_c - i_mod
         if tropo:
-            pr_c = pr_c - atm.tropo_delay_m(lat[:, None], h[:, None], el, doy)
+            t_mod = atm.tropo_delay_m(lat[:, None], h[:, None], el, doy)
+            pr_c = pr_c - t_mod
     ok &= np.isfinite(pr_c) & np.isfinite(prr_c)
     pr_c = np.where(ok, pr_c, 0.0)
     prr_c = np.where(ok, prr_c, 0.0)
     from ..estimation.layout import system_of
-    return GnssEpochs(np.asarray(k, dtype=np.int64), np.ascontiguousarray(pos_n), np.ascontiguousarray(vel_n),
-                      pr_c, prr_c, np.full((E, S), float(pr_sigma)), np.full((E, S), float(prr_sigma)),
-                      ok, tuple(sats), np.array([system_of(s, 0) for s in sats], dtype=np.int64))
+    ph = {}
+    if adr is not None:
+        a_c = np.asarray(adr, dtype=float) + corr + i_mod - t_mod
+        cont = np.ones((E, S), bool) if adr_cont is None else np.asarray(adr_cont, bool).copy()
+        rec = st.get("rec")
+        if rec is not None and E > 1:
+            cont[1:] &= np.asarray(rec)[1:] == np.asarray(rec)[:-1]
+        sg = np.broadcast_to(np.asarray(adr_sigma, dtype=float), (E, S))
+        ph = dict(adr=np.where(ok, a_c, np.nan), adr_sigma=np.ascontiguousarray(sg, dtype=float), adr_cont=cont)
+    return GnssEpochs(idx=np.asarray(k, dtype=np.int64), sat_pos=np.ascontiguousarray(pos_n),
+                      sat_vel=np.ascontiguousarray(vel_n), pr=pr_c, prr=prr_c,
+                      pr_sigma=np.full((E, S), float(pr_sigma)), prr_sigma=np.full((E, S), float(prr_sigma)),
+                      ok=ok, sats=tuple(sats), sys_idx=np.array([system_of(s, 0) for s in sats], dtype=np.int64),
+                      **ph)

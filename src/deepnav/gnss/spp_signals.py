@@ -129,7 +129,11 @@ class CodeObs:
     m carrier phase of the same signal or the same combination (``a1 lambda1 L1 - a2
     lambda2 L2``; the code's ``L`` sibling, NaN if absent), gf (E,S) m geometry-free phase
     ``lambda1 L1 - lambda2 L2`` of dual cells (NaN otherwise), slip (E,S) bool loss of
-    lock (bit 0 of the LLI) on a phase used; else None."""
+    lock (bit 0 of the LLI) on a phase used; else None. ``phase_breaks`` (E,S) int: the
+    cumulative count of phase discontinuities (slips found by any test, arcs restarted)
+    up to each epoch, set by ``deepnav process`` with ``[gnss] use_tdcp``
+    (:func:`deepnav.process.phase_input.phase_breaks`): two epochs are on one continuous
+    arc where the counts are equal (valid after selecting rows); else None."""
 
     pr: np.ndarray
     sig1: np.ndarray
@@ -143,6 +147,7 @@ class CodeObs:
     phase: np.ndarray | None = None
     gf: np.ndarray | None = None
     slip: np.ndarray | None = None
+    phase_breaks: np.ndarray | None = None
 
     def counts(self, sats) -> dict:
         """{system: {'dual': n cells, 'single': n cells}}."""

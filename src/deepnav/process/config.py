@@ -118,6 +118,10 @@ class GnssSource:
     tropo: bool = True
     use_pr: bool = True
     use_prr: bool = True
+    use_tdcp: bool = False          # time-differenced carrier phase rows (u-blox / RINEX phase)
+    phase_sigma: float = 0.003      # m, carrier-phase 1-sigma, constant part
+    phase_sigma_el: float = 0.003   # m, elevation part (/ sin el)
+    tdcp_pairs: str = "all"         # all | disjoint (FilterConfig.tdcp_pairs)
     exclude: tuple = ()
     reduce_to: int = 0
     reduce_from: float = 0.0
@@ -242,7 +246,9 @@ _SPEC = {
     "gnss": {"format": ("str",), "path": ("path",), "obs": ("path",), "nav": ("path",),
              "pr_sigma": ("length", "m"), "pr_sigma_el": ("length", "m"), "prr_sigma": ("speed", "m/s"),
              "prr_sigma_el": ("speed", "m/s"), "el_mask": ("angle", "deg"), "iono": ("bool",),
-             "tropo": ("bool",), "use_pr": ("bool",), "use_prr": ("bool",), "exclude": ("strlist",),
+             "tropo": ("bool",), "use_pr": ("bool",), "use_prr": ("bool",), "use_tdcp": ("bool",),
+             "phase_sigma": ("length", "m"), "phase_sigma_el": ("length", "m"), "tdcp_pairs": ("str",),
+             "exclude": ("strlist",),
              "reduce_to": ("int",), "reduce_from": ("time", "s"), "q_scale": ("float", None, 3),
              "pos_sigma_min": ("length", "m"), "vel_sigma_min": ("speed", "m/s"),
              "max_pos_sigma": ("length", "m"), "use_vel": ("bool",), "vel_lag": ("time", "s"),
@@ -266,7 +272,7 @@ _CHOICES = {("run", "platform"): ("pedestrian", "vehicle", "aircraft", "static")
             ("run", "reference_height"): ("ellipsoidal", "msl"), ("run", "reference_offset"): ("none", "estimate"),
             ("imu", "format"): ("psins_mat", "psins_imu", "csv"), ("imu", "on_bad"): ("error", "bridge"),
             ("gnss", "format"): ("psins_mat", "rinex", "pos", "ubx"),
-            ("gnss", "freq"): ("auto", "single", "dual"), ("init", "mode"): ("auto", "static", "moving"),
+            ("gnss", "freq"): ("auto", "single", "dual"), ("gnss", "tdcp_pairs"): ("all", "disjoint"), ("init", "mode"): ("auto", "static", "moving"),
             ("init", "heading"): ("gnss", "gyrocompass", "search"), ("filter", "coupling"): ("tight", "loose"),
             ("filter", "layout"): ("bias17", "sf23", "sf29", "paper38", "nav9")}
 

@@ -129,7 +129,7 @@ def read_signal_obs(src: GnssSource):
     fc = resolve_freq(src.freq, obs, nav, src.systems, dcb=bool(src.dcb), std=std if src.use_rcv_std else None)
     dual = fc.dual
     sats, code = select_code_obs(obs, src.systems, dual=dual, doppler_if=True,
-                                 std=std if src.use_rcv_std else None)
+                                 std=std if src.use_rcv_std else None, with_phase=src.use_tdcp)
     have = np.isfinite(code.pr).any(0)
     if not have.any():
         raise InputError(src.path or src.obs, None, "gnss.systems",
@@ -143,6 +143,10 @@ def read_signal_obs(src: GnssSource):
     cols = np.flatnonzero(have)
     sats = tuple(sats[j] for j in cols)
     code = take_code(code, cols=cols)
+    slips = None
+    if src.use_tdcp:
+        from .phase_input import phase_breaks
+        slips = phase_breaks(obs, sats, code)
     week0 = int(obs.week[0])
     sow = (obs.week - week0) * float(SECONDS_PER_WEEK) + obs.sow
     info = {"format": what, "systems_requested": src.systems, "freq": fc.name,
@@ -152,6 +156,9 @@ def read_signal_obs(src: GnssSource):
             "signals": code.counts(sats), "observed_without_ephemeris": no_eph}
     if dcb_rep is not None:
         info["dcb"] = dict(dcb_rep, file=os.path.basename(src.dcb))
+    if slips is not None:
+        code = dataclasses.replace(code, phase_breaks=slips.breaks)
+        info["slips"] = slips.summary
     return week0, np.asarray(sow, float), sats, code, nav, pvt, info
 
 
@@ -198,7 +205,10 @@ def signal_spp(cfg, gnss, ge, dt_all):
     clk = np.asarray(spp.clk_m, float) / C_LIGHT
     okc = np.isfinite(clk)
     rx = np.interp(np.arange(clk.size), np.flatnonzero(okc), clk[okc]) if okc.any() else np.zeros(clk.size)
-    return spp, (pr_e, prr_e, tag_e, SignalPrep(dataclasses.replace(code, pr=pr_e), scfg, rx))
+    moved = dict(pr=pr_e)
+    if code.phase is not None:        # the carrier phase moved like the code (TDCP)
+        moved["phase"] = code.phase - np.where(np.isfinite(prr_e), prr_e, 0.0) * dt_all[ge, None]
+    return spp, (pr_e, prr_e, tag_e, SignalPrep(dataclasses.replace(code, **moved), scfg, rx))
 
 
 def signal_epochs(cfg, gnss, prep, use, k, t0, T, r_apx, info, t_epoch=None):
@@ -274,7 +284,18 @@ def signal_epochs(cfg, gnss, prep, use, k, t0, T, r_apx, info, t_epoch=None):
         q = np.asarray(code.prr_std, float)
         rvar = rvar + np.where(np.isfinite(q), q * q, 0.0)
     ok = ep.ok & np.isfinite(pr_c) & np.isfinite(var) & okp[:, None]
-    ep = dataclasses.replace(ep, pr=np.where(ok, pr_c, 0.0), ok=ok)
+    ph = {}
+    if g.use_tdcp and code.phase is not None:
+        from .phase_input import tdcp_inputs
+        adr, adr_sig, brk = tdcp_inputs(g, code, np.zeros_like(pr), np.zeros(E), el)
+        # ADR_c = Phi + c (dt_s - g) + I - T: the pseudorange's corrections with the phase sign of I
+        adr_c = adr + (ep.pr - pr) + d_gd + iono - tropo
+        cont = np.ones((E, S), bool)
+        cont[1:] = (brk[1:] == brk[:-1]) & (st["rec"][1:] == st["rec"][:-1])
+        good = ok & np.isfinite(adr_c) & (adr_sig > 0)
+        ph = dict(adr=np.where(good, adr_c, np.nan), adr_sigma=np.where(good, adr_sig, 0.0), adr_cont=cont)
+        info.setdefault("gnss_input", dict(gnss.input_info or {}))["phase_cells"] = int(good.sum())
+    ep = dataclasses.replace(ep, pr=np.where(ok, pr_c, 0.0), ok=ok, **ph)
     prs = np.sqrt(var)
     prrs = np.where(no_rate, 0.0, np.sqrt(rvar))
     ion = {s: ("ionosphere-free where two frequencies, else " if _dual(gnss) else "") + imod[s][1]

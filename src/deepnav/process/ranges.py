@@ -45,6 +45,8 @@ RANGES: dict[tuple[str, str], tuple[float, float, bool, str]] = {
     ("gnss", "pr_sigma_el"): (0.0, 1e5, False, "m"),
     ("gnss", "prr_sigma"): (1e-5, 1e3, False, "m/s"),
     ("gnss", "prr_sigma_el"): (0.0, 1e3, False, "m/s"),
+    ("gnss", "phase_sigma"): (1e-4, 1.0, False, "m"),
+    ("gnss", "phase_sigma_el"): (0.0, 1.0, False, "m"),
     ("gnss", "el_mask"): (-math.pi / 2, math.pi / 2, False, "rad"),
     ("gnss", "reduce_to"): (0, 1000, False, ""),
     ("gnss", "reduce_from"): (0.0, 1e9, False, "s"),

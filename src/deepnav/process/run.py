@@ -115,6 +115,9 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
     fl = StateLayout.preset(cfg.filter.layout)
     if getattr(gnss, "code", None) is not None:      # real receiver, several systems: isb_X blocks
         fl = isb_layout(fl, gnss.sats)
+        if cfg.gnss.use_tdcp and cfg.filter.coupling == "tight":     # TDCP: the stochastic clone
+            from ..estimation.layout import BLOCKS
+            fl = StateLayout(tuple(b for b in BLOCKS if b in set(fl.blocks) | {"clone"}))
     ic = cfg.init
     fcfg = FilterConfig(layout=fl, frame="e", closed_loop=True, use_pr=cfg.gnss.use_pr, use_prr=cfg.gnss.use_prr,
                         gate=cfg.filter.gate, huber_k=cfg.filter.huber_k, cov_rate_hz=cfg.filter.cov_rate, pos_sigma=ic.pos_sigma,
@@ -122,7 +125,7 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
                         instrument_rw=cfg.filter.instrument_rw, clk_h0=cfg.filter.clk_h0,
                         clk_hm2=cfg.filter.clk_hm2,
                         nhc_sigma=cfg.filter.nhc_sigma, zupt_sigma=cfg.filter.zupt_sigma,
-                        zaru_sigma=cfg.filter.zaru_sigma)
+                        zaru_sigma=cfg.filter.zaru_sigma, tdcp_pairs=cfg.gnss.tdcp_pairs)
     spec = cfg.imu.spec(log.rate_hz)
     P0 = initial_covariance(fcfg, spec)
     sg = ini.gyro_sigma

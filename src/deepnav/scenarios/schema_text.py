@@ -276,6 +276,10 @@ iono: apply the broadcast ionosphere model.
 tropo: apply the troposphere model.
 use_pr: use the pseudoranges.
 use_prr: use the pseudorange rates (Doppler).
+use_tdcp: add time-differenced carrier-phase rows (consecutive epochs, slip-checked; u-blox / RINEX phase; tight coupling; docs/carrier_phase.md).
+phase_sigma: carrier-phase sigma per epoch, constant part: sigma^2 = phase_sigma^2 + (phase_sigma_el / sin el)^2 + PLL thermal noise from C/N0.
+phase_sigma_el: carrier-phase sigma, elevation part.
+tdcp_pairs: "all" consecutive epoch pairs (correlated differences, conservative) or "disjoint" pairs (independent, half the rows).
 exclude: satellite ids not used (e.g. "G05").
 reduce_to: keep only this many satellites from reduce_from on (0: all; filter only).
 reduce_from: time after the IMU start at which the reduction starts.
