@@ -42,10 +42,11 @@ def test_the_grep_catches_a_bare_slot(tmp_path):
 def test_slots_tile_the_vector():
     blocks = [(S.Q_LO, S.Q_HI), (S.V_LO, S.V_HI), (S.R_LO, S.R_HI), (S.CLK_LO, S.CLK_HI), (S.P_LO, S.P_HI),
               (S.DTHP_LO, S.DTHP_HI), (S.DVP_LO, S.DVP_HI), (S.WACC_LO, S.WACC_HI), (S.FACC_LO, S.FACC_HI),
-              (S.WLAST_LO, S.WLAST_HI), (S.TACC, S.TACC + 1), (S.ISB_LO, S.ISB_HI), (S.GG_LO, S.GG_HI)]
+              (S.WLAST_LO, S.WLAST_HI), (S.TACC, S.TACC + 1), (S.ISB_LO, S.ISB_HI), (S.GG_LO, S.GG_HI),
+              (S.CLR_LO, S.CLR_HI), (S.CLC, S.CLC + 1), (S.CLOK, S.CLOK + 1)]
     cover = np.concatenate([np.arange(a, b) for a, b in blocks])
     assert np.array_equal(cover, np.arange(S.NAV_SIZE))
-    assert [b - a for a, b in blocks] == [4, 3, 3, 2, 27, 3, 3, 3, 3, 3, 1, 5, 9]
+    assert [b - a for a, b in blocks] == [4, 3, 3, 2, 27, 3, 3, 3, 3, 3, 1, 5, 9, 3, 1, 1]
     assert sorted((S.C_SACC, S.C_OUT, S.C_POUT, S.C_STARTED)) == list(range(S.CNT_SIZE))
 
 

@@ -66,6 +66,7 @@ KEY_UNITS: dict[str, dict[str, tuple[str, str]]] = {
 # GnssErrorConfig __post_init__): checked on load so the message names the file and the key
 CHOICES: dict[tuple[str, str], tuple[str, ...]] = {
     ("filter", "frame"): ("l", "e"),
+    ("filter", "tdcp_pairs"): ("all", "disjoint"),
     ("gnss", "orbit_clock"): ("none", "precise", "synthetic"),
     ("gnss", "tropo_mapping"): ("niell", "sine"),
 }

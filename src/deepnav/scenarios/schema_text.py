@@ -166,6 +166,7 @@ use_pr: use the pseudoranges.
 use_prr: use the pseudorange rates.
 gate: innovation gate (normalized innovation squared; 0: no gate).
 huber_k: robust Huber weighting of the GNSS rows the gate keeps: a row whose normalized residual |z| exceeds huber_k enters with R x |z| / huber_k (0: off).
+tdcp_pairs: TDCP epoch pairs (layout block "clone" with carrier phase): "all" consecutive pairs (correlated differences, conservative) or "disjoint" (independent, half the rows).
 cov_rate_hz: rate of the covariance propagation.
 output_rate_hz: rate of the recorded output rows (solution, errors, instrument estimates, 1-sigma; default: cov_rate_hz); rows between covariance epochs carry the last propagated 1-sigma.
 pos_sigma: 1-sigma prior of the position error.
