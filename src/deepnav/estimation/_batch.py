@@ -42,7 +42,7 @@ def _with_constraints(arrs, cons, lo: int, hi: int, cfg):
     return out, ck
 
 
-def _meas_arrays(meas, cfg, L, N_hint=None, diag_loose=False, phase_prev=None) -> MeasBatch:
+def _meas_arrays(meas, cfg, L, N_hint=None, diag_loose=False, phase_prev=None, t_epoch=None) -> MeasBatch:
     """The kernel's :class:`._bundles.MeasBatch` of a batch of epochs (None, GnssEpochs
     or LooseEpochs). ``diag_loose``: loose fixes given by per-component sigmas go to the
     kernel's diagonal mode 3 (the recording pass), otherwise they are whitened (mode 2)."""
@@ -59,7 +59,7 @@ def _meas_arrays(meas, cfg, L, N_hint=None, diag_loose=False, phase_prev=None) -
         if "clock" not in L:
             raise ValueError("tight coupling needs the 'clock' block in the state layout")
         Kn, M = meas.idx.size, meas.sat_pos.shape[1]
-        td = _tdcp_arrays(meas, L, cfg, phase_prev) if meas.adr is not None else _no_tdcp(Kn, M)
+        td = _tdcp_arrays(meas, L, cfg, phase_prev, t_epoch) if meas.adr is not None else _no_tdcp(Kn, M)
         return MeasBatch(
             mode=1, idx=np.ascontiguousarray(meas.idx, dtype=np.int64),
             sat_pos=np.ascontiguousarray(meas.sat_pos, float), sat_vel=np.ascontiguousarray(meas.sat_vel, float),
@@ -92,16 +92,19 @@ def _no_tdcp(Kn: int, M: int) -> dict:
                 clone_at=np.zeros(Kn, np.bool_))
 
 
-def _tdcp_arrays(meas, L, cfg, prev=None) -> dict:
+def _tdcp_arrays(meas, L, cfg, prev=None, t_epoch=None) -> dict:
     """TDCP arrays of a tight batch with carrier phase (``GnssEpochs.adr``): the change of
     the corrected phase between consecutive epochs of the batch, ``dadr[k] = adr[k] -
     adr[k-1]`` (m) where both are finite and ``adr_cont[k]`` (no slip, no gap, same
-    ephemeris record), sigma ``sqrt(s_k^2 + s_{k-1}^2)``; the satellite position of epoch
+    ephemeris record), sigma ``sqrt(s_k^2 + s_{k-1}^2 + (tdcp_rate_sigma dt_k)^2)`` (``dt_k``
+    s the interval, from ``t_epoch (K,)``; the unmodelled change grows with it: over 30 s
+    of a station file 6 cm, and the line of sight turns by 5e-3 rad, so a difference
+    weighted at mm would claim metres of absolute position); the satellite position of epoch
     k-1 for the same channel; the clone taken at every epoch with a finite phase
     (``FilterConfig.tdcp_pairs = 'all'``) or at every other one, the rows only at the
     epochs after a clone (``'disjoint'``: no phase epoch in two differences). The batch's
     first epoch differences against ``prev`` = (adr (M,), adr_sigma (M,), sat_pos (M,3),
-    cloned) of the last epoch of the session's previous batch (chunked sessions), or has
+    cloned, time) of the last epoch of the session's previous batch (chunked sessions), or has
     no row without it (:func:`phase_last` makes it)."""
     if "clone" not in L:
         raise ValueError("GnssEpochs.adr (carrier phase) needs the 'clone' block in the state layout "
@@ -121,14 +124,19 @@ def _tdcp_arrays(meas, L, cfg, prev=None) -> dict:
     s0 = np.zeros((1, M))
     p0 = np.zeros((1, M, 3))
     c0 = False
+    t0 = np.nan
     if prev is not None and prev[0].shape == (M,):
-        a0, s0, p0, c0 = prev[0][None], prev[1][None], prev[2][None], bool(prev[3])
+        a0, s0, p0, c0, t0 = prev[0][None], prev[1][None], prev[2][None], bool(prev[3]), prev[4]
     a_prev = np.concatenate([a0, np.where(have, adr, np.nan)[:-1]])
     s_prev = np.concatenate([s0, sg[:-1]])
     prev_pos = np.concatenate([p0, sp[:-1]])
     use = np.isfinite(a_prev) & have & cont
     dadr = np.where(use, adr - np.where(use, a_prev, 0.0), 0.0)
-    dsig = np.where(use, np.sqrt(np.where(use, sg ** 2 + s_prev ** 2, 1.0)), 0.0)
+    q = np.zeros(Kn)
+    if t_epoch is not None:
+        dt = np.diff(np.concatenate([[t0], np.asarray(t_epoch, float)]))
+        q = (cfg.tdcp_rate_sigma * np.nan_to_num(dt, nan=0.0)) ** 2
+    dsig = np.where(use, np.sqrt(np.where(use, sg ** 2 + s_prev ** 2 + q[:, None], 1.0)), 0.0)
     clone_at = have.any(axis=1)
     if cfg.tdcp_pairs not in ("all", "disjoint"):
         raise ValueError(f"FilterConfig.tdcp_pairs: expected 'all' or 'disjoint', got {cfg.tdcp_pairs!r}")
@@ -150,13 +158,16 @@ def _tdcp_arrays(meas, L, cfg, prev=None) -> dict:
     return dict(dadr=np.nan_to_num(dadr), dadr_sig=dsig, sat_prev=prev_pos, clone_at=clone_at)
 
 
-def phase_last(meas, mb, prev):
+def phase_last(meas, mb, prev, t_epoch=None):
     """What the next batch of a chunked session differences against (``_tdcp_arrays``'s
     ``prev``): the phase, its sigma and the satellite positions of this batch's last epoch,
-    and whether the clone was taken there; ``prev`` unchanged for a batch without phase."""
+    whether the clone was taken there and its time (``t_epoch[-1]``, s); ``prev`` unchanged for
+    a batch without phase."""
     if getattr(meas, "adr", None) is None or meas.idx.size == 0:
         return prev
     a = np.asarray(meas.adr[-1], float)
     sg = np.asarray(meas.adr_sigma[-1], float)
     have = np.isfinite(a) & np.isfinite(sg) & (sg > 0) & np.asarray(meas.ok[-1], bool)
-    return (np.where(have, a, np.nan), sg.copy(), np.asarray(meas.sat_pos[-1], float).copy(), bool(mb.clone_at[-1]))
+    te = float(t_epoch[-1]) if t_epoch is not None else np.nan
+    return (np.where(have, a, np.nan), sg.copy(), np.asarray(meas.sat_pos[-1], float).copy(), bool(mb.clone_at[-1]),
+            te)

@@ -83,6 +83,10 @@ class FilterConfig:
     # which the filter does not model: conservative, velocity NEES below its band), or
     # 'disjoint' = pairs (0,1), (2,3), ... (independent differences: exact, half the pairs)
     tdcp_pairs: str = "all"
+    # m/s: unmodelled rate of change of a TDCP difference (ionosphere change, troposphere-model
+    # and broadcast orbit/clock errors of the change; slant TEC moves 0.1-1 TECU/min, 0.3-3 mm/s
+    # on L1), added as (tdcp_rate_sigma dt)^2 to the difference's variance over its interval dt
+    tdcp_rate_sigma: float = 0.002
     cov_rate_hz: float = 100.0       # covariance propagation rate (>= measurement rate)
     # rate of the output rows (navigation solution, instrument estimates, 1-sigma); None:
     # cov_rate_hz. Rows between covariance epochs carry the nominal state of that sample
@@ -469,8 +473,9 @@ class FilterSession:
         k_end = int(k_end)
         if not (self.k < k_end <= self.N):
             raise ValueError(f"advance: k_end must be in ({self.k}, {self.N}], got {k_end}")
-        arrs = _meas_arrays(meas, cfg, L, diag_loose=self.record, phase_prev=self._phase_prev)
-        self._phase_prev = phase_last(meas, arrs, self._phase_prev)
+        t_ep = self.t_samples[np.clip(np.asarray(meas.idx, np.int64), 0, self.N)] if meas is not None else None
+        arrs = _meas_arrays(meas, cfg, L, diag_loose=self.record, phase_prev=self._phase_prev, t_epoch=t_ep)
+        self._phase_prev = phase_last(meas, arrs, self._phase_prev, t_ep)
         midx = arrs.idx
         lo = max(self.k, 0) + 1
         if midx.size and (np.any(np.diff(midx) <= 0) or midx[0] < lo or midx[-1] > k_end):

@@ -200,6 +200,8 @@ def signal_spp(cfg, gnss, ge, dt_all):
     pr_e = gnss.pr[ge] - np.where(np.isfinite(gnss.prr[ge]), gnss.prr[ge], 0.0) * dt_all[ge, None]
     prr_e = gnss.prr[ge]
     tag_e = sow_e - dt_all[ge]
+    rate_geo = _geometric_rates(gnss, code, sow_e, scfg, dt_all[ge])
+    pr_e = pr_e - rate_geo * dt_all[ge, None]
     spp = solve_spp(gnss.week0, tag_e, gnss.sats, pr_e, gnss.nav, scfg,
                     prr=prr_e if np.isfinite(prr_e).any() else None, code=dataclasses.replace(code, pr=pr_e))
     clk = np.asarray(spp.clk_m, float) / C_LIGHT
@@ -207,8 +209,42 @@ def signal_spp(cfg, gnss, ge, dt_all):
     rx = np.interp(np.arange(clk.size), np.flatnonzero(okc), clk[okc]) if okc.any() else np.zeros(clk.size)
     moved = dict(pr=pr_e)
     if code.phase is not None:        # the carrier phase moved like the code (TDCP)
-        moved["phase"] = code.phase - np.where(np.isfinite(prr_e), prr_e, 0.0) * dt_all[ge, None]
+        moved["phase"] = code.phase - (np.where(np.isfinite(prr_e), prr_e, 0.0) + rate_geo) * dt_all[ge, None]
     return spp, (pr_e, prr_e, tag_e, SignalPrep(dataclasses.replace(code, **moved), scfg, rx))
+
+
+def _geometric_rates(gnss, code, sow_e, scfg, dt):
+    """(E,S) m/s range rate ``v_s . u + cddt`` of the cells WITHOUT a Doppler (0 elsewhere), to move
+    their code and phase to the IMU sample time like ``PR - PRR dt`` moves the others: the
+    satellite's broadcast velocity along the line of sight from a first single-point
+    solution at the GNSS tags, plus the receiver clock drift from that solution's clocks
+    (differenced; ``cddt``, m/s), (the receiver's own velocity taken as 0: its share is
+    ``|v_r| dt``, 0.6 m at 30 m/s and 20 ms; a receiver without Doppler is mostly a
+    geodetic station). Zero when every cell has a Doppler or no offset exceeds 1 us."""
+    from ..gnss.spp import satellite_states_at_transmit, solve_spp
+    E, S = code.pr.shape
+    no_rate = np.isfinite(code.pr) & ~np.isfinite(code.prr)
+    if not no_rate.any() or not np.any(np.abs(dt) > 1e-6):
+        return np.zeros((E, S))
+    sol = solve_spp(gnss.week0, sow_e, gnss.sats, code.pr, gnss.nav, scfg, code=code)
+    r = np.asarray(sol.r_e, float)
+    ok = np.all(np.isfinite(r), axis=1)
+    if not ok.any():
+        return np.zeros((E, S))
+    r = np.where(ok[:, None], r, np.median(r[ok], axis=0))
+    st = satellite_states_at_transmit(gnss.nav, gnss.sats, gnss.week0, sow_e, code.pr)
+    los = st["pos"] - r[:, None, :]
+    los /= np.maximum(np.linalg.norm(los, axis=-1, keepdims=True), 1.0)
+    # + the receiver clock drift (m/s): the clock term moves by cddt dt as well (a free-running
+    # oscillator at 418 m/s, station 0759: 8 m over 20 ms, common to all satellites)
+    clk = np.asarray(sol.clk_m, float)
+    okc = np.isfinite(clk)
+    drift = np.zeros(E)
+    if okc.sum() >= 2:
+        ts = np.asarray(sow_e, float)[okc]
+        drift = np.interp(sow_e, 0.5 * (ts[1:] + ts[:-1]), np.diff(clk[okc]) / np.diff(ts))
+    rate = np.einsum("esi,esi->es", np.nan_to_num(st["vel"]), los) + drift[:, None]
+    return np.where(no_rate & np.isfinite(rate), rate, 0.0)
 
 
 def signal_epochs(cfg, gnss, prep, use, k, t0, T, r_apx, info, t_epoch=None):
@@ -278,6 +314,7 @@ def signal_epochs(cfg, gnss, prep, use, k, t0, T, r_apx, info, t_epoch=None):
     vcfg = dataclasses.replace(scfg, sigma_a_m=g.pr_sigma, sigma_b_m=g.pr_sigma_el)
     var = _variance(b, vcfg, e_all, el, iono, tropo, var_i, okp)
     pr_c = ep.pr + d_gd - iono - tropo
+
     sel = np.sin(np.clip(el, np.deg2rad(1.0), None))
     rvar = (a1 * a1 + a2 * a2) * (g.prr_sigma ** 2 + (g.prr_sigma_el / sel) ** 2)
     if g.use_rcv_std and code.prr_std is not None:
@@ -287,7 +324,8 @@ def signal_epochs(cfg, gnss, prep, use, k, t0, T, r_apx, info, t_epoch=None):
     ph = {}
     if g.use_tdcp and code.phase is not None:
         from .phase_input import tdcp_inputs
-        adr, adr_sig, brk = tdcp_inputs(g, code, np.zeros_like(pr), np.zeros(E), el)
+        # the phase was moved to the IMU sample time with the code (signal_spp)
+        adr, adr_sig, brk = tdcp_inputs(g, code, np.zeros((E, S)), np.zeros(E), el)
         # ADR_c = Phi + c (dt_s - g) + I - T: the pseudorange's corrections with the phase sign of I
         adr_c = adr + (ep.pr - pr) + d_gd + iono - tropo
         cont = np.ones((E, S), bool)
