@@ -1,14 +1,18 @@
-"""The schema of both configuration languages against the loaders themselves.
+"""The key table of both configuration languages against the loaders themselves.
 
-The loaders are probed as black boxes: (1) every schema key is accepted (a file setting
-it is never refused as an *unknown key*); (2) every key a loader lists as allowed in its
-own unknown-key error is in the schema (so a key added to a loader or to one of its
-dataclasses without documentation fails here); (3) every documented range is enforced
-(a value just outside the lower bound is refused naming the key); (4) every key has a
-meaning and docs/config.md is what the generator writes.
+The loaders are probed as black boxes: (1) every key of the table is accepted (a file
+setting it is never refused as an *unknown key*); (2) every key a loader lists as allowed
+in its own unknown-key error is in the table (so a key added to a loader or to one of its
+dataclasses without a row fails here); (3) every range is enforced (a value just outside
+it is refused naming the key); (4) every key has a meaning, every numeric key a unit and
+a range, every choice key its choices; (5) the defaults of the table are the models';
+(6) docs/config.md is what the generator writes; (7) the scenario layer does not import
+the processing layer above it.
 """
 from __future__ import annotations
 
+import ast
+import math
 import re
 from pathlib import Path
 
@@ -16,7 +20,7 @@ import pytest
 
 from deepnav.io.errors import InputError
 from deepnav.process import ranges as PR
-from deepnav.process.config import _SPEC, load_process_config
+from deepnav.process.config import load_process_config
 from deepnav.scenarios import ranges as SR
 from deepnav.scenarios.config import ScenarioError, load_scenario
 from deepnav.scenarios.schema import markdown, process_keys, scenario_keys
@@ -24,6 +28,7 @@ from deepnav.scenarios.units import UNITS
 
 ROOT = Path(__file__).resolve().parents[2]
 SK, PK = scenario_keys(), process_keys()
+P_SECTIONS = sorted({r.section for r in PK if r.section})
 # keys the scenario loader pops before its generic unknown-key check (not in its 'allowed' list)
 POPPED = {"imu": {"grade"}, "filter": {"mode", "layout", "blocks", "tuning", "initial_errors"}, "": {"extends"}}
 
@@ -121,23 +126,45 @@ def test_every_process_schema_key_is_accepted(tmp_path):
 
 
 def test_every_key_the_process_loader_accepts_is_in_the_schema(tmp_path):
-    for sec in _SPEC:
+    for sec in P_SECTIONS:
         msg = _process_error(tmp_path, _process_text(sec, "zz_probe", "1"))
         assert "unknown key" in msg, (sec, msg)
         assert _allowed(msg) == {r.name for r in PK if r.section == sec}, sec
     msg = _process_error(tmp_path, "[zz_probe]\n")
     assert "unknown section" in msg
-    assert _allowed(msg) == {s.split(".")[0] for s in _SPEC}
+    assert _allowed(msg) == {s.split(".")[0] for s in P_SECTIONS}
 
 
-def _below(lo, lo_open, integer):
+def _outside(lo, hi, lo_open, integer):
+    """A value just outside the range (below lo; above hi when lo is -inf); None: none."""
+    if lo == -math.inf:
+        if hi == math.inf:
+            return None
+        return int(hi) + 1 if integer else hi + max(1.0, abs(hi))
     if integer:
         return int(lo) if lo_open else int(lo) - 1
     return lo if lo_open else lo - max(1.0, abs(lo))
 
 
 def _si_unit(r):
-    return next(iter(UNITS[r.dimension])) if r.dimension else ""
+    return next(iter(UNITS[r.dimension])) if r.dimension in UNITS else ""
+
+
+def _probe_value(r, x) -> str:
+    """TOML text of the SI value ``x`` for key ``r`` (``x`` None: nan, read in the key's unit)."""
+    integer = r.type.startswith("integer")
+    if x is None:
+        v = "nan"
+    elif integer or "," in r.dimension:
+        v = str(x) if integer else repr(x)
+    else:
+        v = f"'{f'{x!r} {_si_unit(r)}'.strip()}'" if r.dimension else repr(x)
+    if r.shape == "3x3":
+        return "[" + ", ".join(["[" + ", ".join([v] * 3) + "]"] * 3) + "]"
+    n = re.match(r"list of (\d+)", r.type)
+    if n:
+        return "[" + ", ".join([v] * int(n.group(1))) + "]"
+    return v
 
 
 @pytest.mark.parametrize("lang", ["scenario", "process"])
@@ -145,24 +172,19 @@ def test_every_range_is_in_the_schema_and_enforced(tmp_path, lang):
     rows, table = (SK, SR.RANGES) if lang == "scenario" else (PK, PR.RANGES)
     by = {(r.section, r.name): r for r in rows}
     assert set(table) <= set(by), set(table) - set(by)         # no range of an undocumented key
+    assert set(table) == {p for p, r in by.items() if r.range is not None}
     for (sec, key), (lo, hi, lo_open, _u) in table.items():
         r = by[(sec, key)]
-        assert r.range, r.path
-        integer = r.type == "integer"
-        x = _below(lo, lo_open, integer)
-        v = str(x) if integer or "," in r.dimension else (f"'{f'{x!r} {_si_unit(r)}'.strip()}'"
-                                                          if r.dimension else repr(x))
-        n = re.match(r"list of (\d+)", r.type)
-        if n:
-            v = "[" + ", ".join([v] * int(n.group(1))) + "]"
-        if "," in r.dimension:          # elements of different units: SI numbers
-            v = "[" + ", ".join([repr(x)] * len(r.dimension.split(","))) + "]"
+        assert r.range_text(), r.path
+        x = _outside(lo, hi, lo_open, r.type.startswith("integer"))
+        v = _probe_value(r, x)
         if lang == "scenario":
             msg = _scenario_error(tmp_path, _scenario_text(sec, key, v))
-            assert f"key '{key}'" in msg and "must be" in msg, (r.path, v, msg)
+            assert re.search(rf"key '([a-z_]+\[\d+\]\.)?{key}'", msg) and ("must be" in msg or "not finite" in msg), \
+                (r.path, v, msg)
         else:
             msg = _process_error(tmp_path, _process_text(sec, key, v))
-            assert f"{sec}.{key}" in msg and "must be" in msg, (r.path, v, msg)
+            assert f"{sec}.{key}" in msg and ("must be" in msg or "not finite" in msg), (r.path, v, msg)
 
 
 def test_every_key_has_a_meaning_and_a_type():
@@ -240,3 +262,155 @@ def test_choices_are_accepted_and_other_values_refused_naming_the_key(tmp_path):
             assert f"key '{r.name}'" not in msg and f"'{r.section}.{r.name}'" not in msg, (r.path, c, msg)
         msg = err(text("'zz?'"))
         assert msg and r.name in msg, (r.path, msg)
+
+
+# ----------------------------------------------------------------------------- one key table
+def test_every_key_of_both_languages_has_unit_range_and_doc():
+    """The issue's check: a numeric key without a unit or a range, a choice key without its
+    choices, a key without a meaning or of an unknown kind fails here, naming the row."""
+    from deepnav.scenarios.keyrow import DIMS, PLAIN_KINDS
+    for r in SK + PK:
+        assert r.kind in DIMS or r.kind == "mixed" or r.kind in PLAIN_KINDS, (r.language, r.path, r.kind)
+        assert r.meaning.strip(), (r.language, r.path, "no meaning")
+        if r.kind in DIMS:
+            assert r.unit is not None and r.unit in UNITS[r.kind], (r.language, r.path, r.unit)
+        elif r.kind == "mixed":
+            assert r.dims and all(d in UNITS and u in UNITS[d] for d, u in r.dims), (r.language, r.path)
+        elif r.kind in ("float", "number"):
+            assert r.unit, (r.language, r.path, "a plain number states its SI unit ('1': dimensionless)")
+        else:
+            assert r.unit is None, (r.language, r.path)
+        if r.numeric:
+            assert r.range is not None and r.range_text(), (r.language, r.path, "no range")
+        else:
+            assert r.range is None, (r.language, r.path)
+        if r.kind == "str":
+            assert r.choices, (r.language, r.path, "a 'str' key lists its choices (free text: 'text')")
+        else:
+            assert not r.choices, (r.language, r.path)
+
+
+def test_no_module_of_scenarios_imports_process():
+    """The scenario layer sits below the processing layer (docs: layers only import downward)."""
+    pkg = ROOT / "src" / "deepnav" / "scenarios"
+    bad = []
+    for f in sorted(pkg.rglob("*.py")):
+        for node in ast.walk(ast.parse(f.read_text(encoding="utf-8"), str(f))):
+            names = []
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                mod = node.module or ""
+                names = [("deepnav." if node.level == 2 else "deepnav.scenarios." if node.level == 1 else "") + mod]
+                if node.level == 2 and not mod:          # from .. import process
+                    names = [f"deepnav.{a.name}" for a in node.names]
+            bad += [f"{f.relative_to(ROOT)}:{node.lineno}: {n}" for n in names
+                    if n == "deepnav.process" or n.startswith("deepnav.process.")]
+    assert not bad, bad
+
+
+def _same(a, b) -> bool:
+    if isinstance(a, (tuple, list)) and isinstance(b, (tuple, list)):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    if isinstance(a, float) or isinstance(b, float):
+        return isinstance(a, (int, float)) and isinstance(b, (int, float)) and math.isclose(a, b, rel_tol=1e-9,
+                                                                                             abs_tol=1e-300)
+    return a == b
+
+
+def _check_defaults(rows: dict, cls, skip=()):
+    """Each row's default (SI) is the field default of dataclass ``cls``; returns the fields
+    of ``cls`` without a row."""
+    import dataclasses
+
+    from deepnav.scenarios.keyrow import REQUIRED, Doc
+    missing = []
+    for f in dataclasses.fields(cls):
+        if f.name in skip:
+            continue
+        if f.name not in rows:
+            missing.append(f.name)
+            continue
+        r = rows[f.name]
+        want = f.default if f.default is not dataclasses.MISSING else (
+            f.default_factory() if f.default_factory is not dataclasses.MISSING else dataclasses.MISSING)
+        if want is dataclasses.MISSING:
+            assert r.default is REQUIRED, (r.path, "required in the model")
+        elif not isinstance(r.default, Doc):
+            assert _same(r.default_si, want), (r.language, r.path, r.default_si, want)
+    return missing
+
+
+def test_the_tables_defaults_are_the_models():
+    from deepnav.estimation.engine import FilterConfig
+    from deepnav.gnss.observables import GnssErrorConfig
+    from deepnav.io.imu_readers import ImuLayout
+    from deepnav.process import config as C
+    from deepnav.scenarios.keys import section_keys
+    from deepnav.scenarios.model import GnssSetup
+    from deepnav.trajectory import segments as S
+    from deepnav.trajectory.ballistic import AngleStep, BallisticParams, Stage
+
+    def rows(lang, sec):
+        return section_keys(lang, sec)
+    sc = "scenario"
+    assert not _check_defaults(rows(sc, "trajectory.ballistic"), BallisticParams)
+    assert not _check_defaults(rows(sc, "trajectory.ballistic.stages[]"), Stage)
+    for ax in ("pitch", "yaw", "roll"):
+        assert not _check_defaults(rows(sc, f"trajectory.ballistic.{ax}_steps[]"), AngleStep)
+    for typ in ("straight", "accelerate", "turn", "climb", "maneuver", "walk"):
+        assert not _check_defaults(rows(sc, f"trajectory.segments.legs[type={typ}]"), getattr(S, typ.capitalize()))
+    assert not _check_defaults(rows(sc, "gnss"), GnssSetup, skip=("errors",))
+    assert not _check_defaults(rows(sc, "gnss"), GnssErrorConfig, skip=("clock",))
+    assert not _check_defaults(rows(sc, "filter"), FilterConfig, skip=("layout",))
+    pr = "process"
+    assert not _check_defaults(rows(pr, "imu"), C.ImuSource, skip=("layout", "time_offset_auto"))
+    assert not _check_defaults(rows(pr, "imu.layout"), ImuLayout, skip=("g_unit",))
+    assert not _check_defaults(rows(pr, "gnss"), C.GnssSource)
+    assert not _check_defaults(rows(pr, "init"), C.InitConfig)
+    assert not _check_defaults(rows(pr, "filter"), C.FilterSettings)
+    assert not _check_defaults(rows(pr, "outage"), C.OutageConfig)
+    run = _check_defaults(rows(pr, "run"), C.ProcessConfig)
+    assert set(run) == {"imu", "gnss", "init", "filter", "outage", "source", "grade", "explicit"}, run
+    assert rows(pr, "imu")["grade"].default == C.ProcessConfig.__dataclass_fields__["grade"].default
+
+
+def test_the_builders_defaults_are_the_tables(tmp_path):
+    """A scenario file with no key is the builder's defaults: those of the table."""
+    from deepnav.scenarios.keys import default
+    p = tmp_path / "empty.toml"
+    p.write_text("")
+    sc = load_scenario(p)
+    d = lambda sec, k: default("scenario", sec, k)     # noqa: E731
+    assert (sc.name, sc.description, sc.seed, sc.duration) == tuple(
+        d("scenario", k) for k in ("name", "description", "seed", "duration"))
+    assert (sc.trajectory_kind, sc.imu_rate, sc.trajectory_format) == (
+        d("trajectory", "kind"), d("trajectory", "rate"), d("trajectory", "format"))
+    assert (sc.imu_grade, sc.filter_mode, sc.mc_runs, sc.mc_workers) == (
+        d("imu", "grade"), d("filter", "mode"), d("montecarlo", "runs"), d("montecarlo", "workers"))
+    from deepnav.estimation.layout import StateLayout
+    assert sc.filter.layout == StateLayout.preset(d("filter", "layout"))
+    assert sc.extends_chain == (str(p.resolve()),)
+
+
+def test_choices_are_the_registries():
+    from deepnav.estimation.layout import LAYOUT_PRESETS
+    from deepnav.imu.grades import IMU_GRADES
+    from deepnav.process.presets import GRADES, PLATFORMS
+    from deepnav.scenarios.keys import key
+    from deepnav.trajectory.from_file import FORMATS
+    assert key("scenario", "imu", "grade").choices == tuple(IMU_GRADES)
+    assert set(key("scenario", "filter", "layout").choices) == set(LAYOUT_PRESETS)
+    assert set(key("process", "filter", "layout").choices) <= set(LAYOUT_PRESETS)
+    assert key("scenario", "trajectory", "format").choices == FORMATS
+    assert set(key("process", "imu", "grade").choices) == set(GRADES)
+    assert set(key("process", "run", "platform").choices) == set(PLATFORMS)
+
+
+def test_migration_maps_old_names_to_keys_of_the_table():
+    from deepnav.scenarios.keys import MIGRATION, section_keys
+    for (lang, sec, old), new in MIGRATION.items():
+        assert new in section_keys(lang, sec), (lang, sec, new)
+        assert old not in section_keys(lang, sec), (lang, sec, old, "an old name is not also a key")
+    md = markdown()
+    assert "## Migration table" in md and "| scenario | `[gnss]` | `pr_sigma` | `pr_sigma_m` |" in md

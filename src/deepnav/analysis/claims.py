@@ -72,33 +72,11 @@ CLAIMS_MIN_DURATION = max(c.t_end if c.t_end is not None else c.t_start for c in
 
 def extends_chain(sc) -> list[str]:
     """The scenario's source followed by every file or preset it ``extends``, in order
-    (presets as ``"preset:NAME"``, files as resolved paths), read again from
-    ``sc.source`` with the loader's own reader; ``[]`` for a scenario not loaded from a
-    file or preset (``"<defaults>"``, built in code) or a source that cannot be read."""
-    from ..scenarios.config import ScenarioError, _read_doc
-    src = str(getattr(sc, "source", "") or "")
-    if src.startswith("preset '") and src.endswith("'"):
-        ref = src[len("preset '"):-1]
-    elif src and not src.startswith("<"):
-        ref = src
-    else:
-        return []
-    chain, base = [], None
-    try:
-        for _ in range(32):
-            doc, where, path = _read_doc(ref, base, None if not chain else chain[-1])
-            ident = f"preset:{ref}" if path is None else str(path.resolve())
-            if ident in chain:
-                break
-            chain.append(ident)
-            ext = doc.get("extends")
-            if not isinstance(ext, str):
-                break
-            base = path.parent if path is not None else base
-            ref = ext
-    except (ScenarioError, OSError):
-        return chain
-    return chain
+    (presets as ``"preset:NAME"``, files as resolved paths): the chain the loader walked
+    when it read the scenario (:attr:`deepnav.scenarios.config.Scenario.extends_chain`,
+    :func:`deepnav.scenarios.loader.load_document`); ``[]`` for a scenario not loaded from a
+    file or preset (built in code)."""
+    return list(getattr(sc, "extends_chain", ()) or ())
 
 
 def claims_apply(sc) -> tuple[bool, str]:

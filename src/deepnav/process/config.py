@@ -1,6 +1,9 @@
 """Processing configuration: TOML (human units) -> frozen dataclasses in SI.
 
-See the package doc of :mod:`deepnav.process` for the pipeline.
+The keys, their kinds, units, choices and ranges are rows of the key table
+(:data:`deepnav.scenarios.keys.PROCESS_KEYS`); the dataclasses below hold the defaults the
+rows restate (``tests/scenarios/test_schema.py`` checks they agree). A new key is a field
+here and a row there. See the package doc of :mod:`deepnav.process` for the pipeline.
 """
 from __future__ import annotations
 
@@ -9,6 +12,7 @@ from pathlib import Path
 
 from ..constants import DEG, DEG_PER_H, MG
 from ..io.errors import InputError
+from ..scenarios.keys import keys, section_keys
 
 __all__ = ["ImuSource", "GnssSource", "InitConfig", "FilterSettings", "OutageConfig", "ProcessConfig",
            "load_process_config"]
@@ -221,66 +225,16 @@ class ProcessConfig:
     output: str = "imu"             # imu | gnss | "<rate> Hz" (epochs of solution.pos / solution.parquet)
 
 
-# key -> (dimension, default unit) for quantities; ("bool",) ("int",) ("str",) ("strlist",)
-_SPEC = {
-    "run": {"name": ("str",), "plots": ("bool",), "reference": ("path",), "platform": ("str",),
-            "reference_height": ("str",), "reference_undulation": ("length", "m"), "reference_offset": ("str",),
-            "output": ("str",)},
-    "imu": {"format": ("str",), "path": ("path",), "grade": ("str",), "on_bad": ("str",), "time_offset": ("time", "s"),
-            "week": ("int",), "tag": ("path",), "mount_rpy": ("angle", "deg", 3),
-            "mount_inverse": ("bool",), "unit_check": ("bool",), "gyro_bias": ("angular_rate", "rad/s"), "accel_bias": ("acceleration", "m/s^2"),
-            "gyro_sf": ("ratio", ""), "accel_sf": ("ratio", ""), "gyro_mis": ("angle", "rad"),
-            "accel_mis": ("angle", "rad"), "accel_k2": ("inverse_acceleration", "1/(m/s^2)"),
-            "arw": ("angle_random_walk", "deg/sqrt(h)"), "vrw": ("velocity_random_walk", "m/s/sqrt(h)"),
-            "gyro_bi": ("angular_rate", "deg/h"), "accel_bi": ("acceleration", "mg"), "bi_tau": ("time", "s")},
-    "imu.layout": {"kind": ("str",), "gyro_unit": ("str",), "accel_unit": ("str",), "time": ("col",),
-                   "gx": ("col",), "gy": ("col",), "gz": ("col",), "ax": ("col",), "ay": ("col",),
-                   "az": ("col",), "delimiter": ("str",), "header_rows": ("int",), "comment": ("str",),
-                   "time_unit": ("str",), "time_scale": ("str",), "axes": ("strlist",),
-                   "gyro_saturation": ("float",), "accel_saturation": ("float",), "rate_hz": ("frequency", "Hz"),
-                   "week": ("col",)},
-    "gnss": {"format": ("str",), "path": ("path",), "obs": ("path",), "nav": ("path",),
-             "pr_sigma": ("length", "m"), "pr_sigma_el": ("length", "m"), "prr_sigma": ("speed", "m/s"),
-             "prr_sigma_el": ("speed", "m/s"), "el_mask": ("angle", "deg"), "iono": ("bool",),
-             "tropo": ("bool",), "use_pr": ("bool",), "use_prr": ("bool",), "exclude": ("strlist",),
-             "reduce_to": ("int",), "reduce_from": ("time", "s"), "q_scale": ("float", None, 3),
-             "pos_sigma_min": ("length", "m"), "vel_sigma_min": ("speed", "m/s"),
-             "max_pos_sigma": ("length", "m"), "use_vel": ("bool",), "vel_lag": ("time", "s"),
-             "systems": ("str",), "freq": ("str",), "cn0_sigma": ("length", "m"), "cn0_ref": ("float",),
-             "use_rcv_std": ("bool",), "iono_sigma": ("length", "m"), "dcb": ("path",)},
-    "init": {"mode": ("str",), "heading": ("str",), "static_speed": ("speed", "m/s"),
-             "min_static": ("time", "s"), "min_speed": ("speed", "m/s"), "n_course": ("int",),
-             "pos_sigma": ("length", "m"), "vel_sigma": ("speed", "m/s"), "att_sigma": ("angle", "deg", 3),
-             "clk_sigma": ("float", None, 2), "static_bias_prior": ("bool",), "static_spans": ("bool",)},
-    "filter": {"coupling": ("str",), "layout": ("str",), "gate": ("float",), "huber_k": ("float",), "cov_rate": ("frequency", "Hz"),
-               "clk_h0": ("float",), "clk_hm2": ("float",), "instrument_rw": ("float",), "smoother": ("bool",),
-               "lever_arm": ("length", "m", 3), "nhc": ("bool",), "nhc_sigma": ("speed", "m/s"),
-               "nhc_rate": ("frequency", "Hz"), "recover": ("bool",), "adapt_noise": ("bool",),
-               "zupt": ("bool",), "zupt_sigma": ("speed", "m/s"), "zaru": ("bool",),
-               "zaru_sigma": ("angular_rate", "rad/s"), "zupt_rate": ("frequency", "Hz")},
-    "outage": {"windows": ("pairs",), "start": ("time", "s"), "length": ("time", "s"), "period": ("time", "s"),
-               "count": ("int",)},
-}
-_CHOICES = {("run", "platform"): ("pedestrian", "vehicle", "aircraft", "static"),
-            ("imu", "grade"): ("consumer", "industrial", "tactical", "navigation"),
-            ("run", "reference_height"): ("ellipsoidal", "msl"), ("run", "reference_offset"): ("none", "estimate"),
-            ("imu", "format"): ("psins_mat", "psins_imu", "csv"), ("imu", "on_bad"): ("error", "bridge"),
-            ("gnss", "format"): ("psins_mat", "rinex", "pos", "ubx"),
-            ("gnss", "freq"): ("auto", "single", "dual"), ("init", "mode"): ("auto", "static", "moving"),
-            ("init", "heading"): ("gnss", "gyrocompass", "search"), ("filter", "coupling"): ("tight", "loose"),
-            ("filter", "layout"): ("bias17", "sf23", "sf29", "paper38", "nav9")}
-
-
-def _convert(fname, base: Path, sec, key, value, spec):
-    """One value by its ``_SPEC`` row, through the shared loader
-    (:func:`deepnav.scenarios.loader.convert`; errors name ``fname`` and ``sec.key``)."""
+def _convert(fname, base: Path, sec, key, value):
+    """One value by its row of the key table (:mod:`deepnav.scenarios.keys`), through the
+    shared loader (:func:`deepnav.scenarios.loader.convert`; errors name ``fname`` and ``sec.key``)."""
     from ..scenarios.loader import PROCESS, convert
+    row = section_keys(PROCESS.language, sec)[key]
+    kind, unit, shape = row.convert_kind
 
     def fail(reason, sub=""):
         return PROCESS.error(fname, sec, key, reason, sub)
-    return convert(value, spec[0], (spec[1] if len(spec) > 1 else None) or "",
-                   shape=spec[2] if len(spec) == 3 else None, choices=_CHOICES.get((sec, key), ()), base=base,
-                   fail=fail)
+    return convert(value, kind, unit, shape=shape, choices=row.choices, base=base, fail=fail)
 
 
 def _section(fname, base, doc, sec, skip=(), origins=None):
@@ -293,10 +247,10 @@ def _section(fname, base, doc, sec, skip=(), origins=None):
         tab = tab.get(part, {})
         if not isinstance(tab, dict):
             raise InputError(fname, None, sec, f"expected a table, got {type_name(tab)}")
-    tab = {k: v for k, v in tab.items() if k not in skip}    # aliases, mixed units: applied by the loader
+    tab = {k: v for k, v in tab.items() if k not in skip}    # old names, mixed units: applied by the loader
     for k in tab:
-        check_keys({k: None}, _SPEC[sec], origins.get((sec, k), fname), sec, PROCESS)
-    return {k: _convert(origins.get((sec, k), fname), base, sec, k, v, _SPEC[sec][k]) for k, v in tab.items()}
+        check_keys({k: None}, section_keys(PROCESS.language, sec), origins.get((sec, k), fname), sec, PROCESS)
+    return {k: _convert(origins.get((sec, k), fname), base, sec, k, v) for k, v in tab.items()}
 
 
 def load_process_config(path) -> ProcessConfig:
@@ -311,13 +265,13 @@ def load_process_config(path) -> ProcessConfig:
     from ..io.imu_readers import ImuLayout
     from ..scenarios.loader import PROCESS, check_keys, load_document
     origins: dict = {}
-    doc, fname, path = load_document(path, PROCESS, origins=origins)   # UTF-8, TOML (line), extends, aliases
+    doc, fname, path = load_document(path, PROCESS, origins=origins)   # UTF-8, TOML (line), extends, old names
 
     def at(field: str) -> str:          # the file that set ``section.key`` (extends chain)
         sec, _, k = field.rpartition(".")
         return origins.get((sec, k), fname)
     base = path.resolve().parent
-    check_keys(doc, ("run", "imu", "gnss", "init", "filter", "outage"), fname, "", PROCESS)
+    check_keys(doc, {r.section.split(".")[0] for r in keys(PROCESS.language) if r.section}, fname, "", PROCESS)
     run = _section(fname, base, doc, "run", origins=origins)
     auto_off = isinstance(doc.get("imu"), dict) and doc["imu"].get("time_offset") == "auto"   # process.time_offset
     imu = _section(fname, base, doc, "imu", skip=("layout",) + (("time_offset",) if auto_off else ()), origins=origins)
@@ -329,6 +283,8 @@ def load_process_config(path) -> ProcessConfig:
     lay = None
     if imu["format"] == "csv":
         lk = _section(fname, base, doc, "imu.layout", origins=origins)
+        from .ranges import check_ranges
+        check_ranges(fname, {"imu.layout": lk}, origins)     # before ImuLayout checks them its own way
         if "axes" in lk:
             lk["axes"] = tuple(lk["axes"])
         try:

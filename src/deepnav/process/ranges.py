@@ -1,5 +1,7 @@
-"""Value ranges of a processing config: part of the schema, checked by
-:func:`deepnav.process.config.load_process_config` after the types and units (SI).
+"""Value ranges of a processing config, checked by
+:func:`deepnav.process.config.load_process_config` after the types and units (SI). The
+ranges are the rows of the key table (:mod:`deepnav.scenarios.keys`); this module applies
+them and the groups.
 
 Rules: measurement and prior sigmas finite and inside ``[lo, hi]`` with ``lo > 0`` (a
 zero or tiny sigma makes every residual fail the gate and the filter silently runs as
@@ -21,66 +23,13 @@ from __future__ import annotations
 import math
 
 from ..io.errors import InputError
+from ..scenarios.keys import PROCESS, ranges
 
 __all__ = ["RANGES", "GROUPS", "check_ranges", "check_groups"]
 
-_INF = math.inf
-# (section, key) -> (lo, hi, lo_open, unit shown in the message)
-RANGES: dict[tuple[str, str], tuple[float, float, bool, str]] = {
-    ("imu", "time_offset"): (-1e9, 1e9, False, "s"),
-    ("imu", "week"): (0, 1e5, False, ""),
-    ("imu", "gyro_bias"): (0.0, 1.0, False, "rad/s"),
-    ("imu", "accel_bias"): (0.0, 100.0, False, "m/s^2"),
-    ("imu", "gyro_sf"): (0.0, 1.0, False, ""),
-    ("imu", "accel_sf"): (0.0, 1.0, False, ""),
-    ("imu", "gyro_mis"): (0.0, 1.0, False, "rad"),
-    ("imu", "accel_mis"): (0.0, 1.0, False, "rad"),
-    ("imu", "accel_k2"): (0.0, 1.0, False, "1/(m/s^2)"),
-    ("imu", "arw"): (0.0, 1.0, False, "rad/sqrt(s)"),
-    ("imu", "vrw"): (0.0, 10.0, False, "m/s/sqrt(s)"),
-    ("imu", "gyro_bi"): (0.0, 1.0, False, "rad/s"),
-    ("imu", "accel_bi"): (0.0, 100.0, False, "m/s^2"),
-    ("imu", "bi_tau"): (0.0, 1e9, True, "s"),
-    ("gnss", "pr_sigma"): (1e-3, 1e5, False, "m"),
-    ("gnss", "pr_sigma_el"): (0.0, 1e5, False, "m"),
-    ("gnss", "prr_sigma"): (1e-5, 1e3, False, "m/s"),
-    ("gnss", "prr_sigma_el"): (0.0, 1e3, False, "m/s"),
-    ("gnss", "el_mask"): (-math.pi / 2, math.pi / 2, False, "rad"),
-    ("gnss", "reduce_to"): (0, 1000, False, ""),
-    ("gnss", "reduce_from"): (0.0, 1e9, False, "s"),
-    ("gnss", "q_scale"): (1e-6, 1e6, False, ""),
-    ("gnss", "pos_sigma_min"): (1e-4, 1e5, False, "m"),
-    ("gnss", "vel_sigma_min"): (1e-5, 1e3, False, "m/s"),
-    ("gnss", "max_pos_sigma"): (1e-4, 1e8, False, "m"),
-    ("gnss", "vel_lag"): (-10.0, 10.0, False, "s"),
-    ("gnss", "cn0_sigma"): (0.0, 1e3, False, ""),
-    ("gnss", "iono_sigma"): (0.0, 1e3, False, "m"),
-    ("init", "static_speed"): (0.0, 1e3, True, "m/s"),
-    ("init", "min_static"): (0.0, 1e6, True, "s"),
-    ("init", "min_speed"): (0.0, 1e4, True, "m/s"),
-    ("init", "n_course"): (1, 1e6, False, ""),
-    ("init", "pos_sigma"): (1e-4, 1e8, False, "m"),
-    ("init", "vel_sigma"): (1e-6, 1e5, False, "m/s"),
-    ("init", "att_sigma"): (1e-9, math.pi, False, "rad"),
-    ("init", "clk_sigma"): (1e-6, 1e9, False, ""),
-    ("filter", "gate"): (0.0, 1e12, False, ""),
-    ("filter", "huber_k"): (0.0, 100.0, False, ""),
-    ("run", "reference_undulation"): (-200.0, 200.0, False, "m"),
-    ("filter", "cov_rate"): (0.0, 1e5, True, "Hz"),
-    ("filter", "clk_h0"): (0.0, 1e-12, True, ""),
-    ("filter", "clk_hm2"): (0.0, 1e-12, False, ""),
-    ("filter", "instrument_rw"): (0.0, 1e6, False, ""),
-    ("filter", "lever_arm"): (-1e3, 1e3, False, "m"),
-    ("filter", "nhc_sigma"): (1e-6, 1e3, False, "m/s"),
-    ("filter", "nhc_rate"): (0.0, 1e4, True, "Hz"),
-    ("filter", "zupt_sigma"): (1e-6, 1e3, False, "m/s"),
-    ("filter", "zaru_sigma"): (1e-12, 1.0, False, "rad/s"),
-    ("filter", "zupt_rate"): (0.0, 1e4, True, "Hz"),
-    ("outage", "start"): (0.0, 1e9, False, "s"),
-    ("outage", "length"): (0.0, 1e9, False, "s"),
-    ("outage", "period"): (0.0, 1e9, False, "s"),
-    ("outage", "count"): (0, 1e6, False, ""),
-}
+# (section, key) -> (lo, hi, lo_open, SI unit shown in the message): the rows of the key
+# table (deepnav.scenarios.keys.PROCESS_KEYS) that have a range
+RANGES: dict[tuple[str, str], tuple[float, float, bool, str]] = ranges(PROCESS)
 
 
 #: section -> keys given all together or not at all

@@ -48,6 +48,7 @@ import datetime as _dt
 from importlib import resources
 from pathlib import Path
 
+from .keys import default, keys, section_keys
 from .loader import SCENARIO, ScenarioError, Where, check_keys, convert, load_document
 from .model import (
     CHOICES,
@@ -63,6 +64,11 @@ from .model import (
 
 __all__ = ["ScenarioError", "Scenario", "FilterTuning", "EventWindow", "GnssSetup", "load_scenario", "preset_names",
            "KEY_UNITS", "TUNING_KEYS", "MATRIX_KEYS", "G_SENS_UNITS", "CHOICES"]
+
+def _d(section: str, name: str):
+    """The default of a key the builder reads by hand (SI), from the key table."""
+    return default(SCENARIO.language, section, name)
+
 
 def preset_names() -> list[str]:
     d = resources.files("deepnav.scenarios") / "presets"
@@ -142,14 +148,16 @@ def _segments(tab: dict, where: str):
     from ..trajectory.segments import Accelerate, Climb, Maneuver, Straight, Turn, Walk
     kinds = {"straight": Straight, "accelerate": Accelerate, "turn": Turn, "climb": Climb, "maneuver": Maneuver,
              "walk": Walk}
-    _only(tab, {"lat0", "lon0", "h0", "heading0", "speed0", "bank", "legs"}, where)
+    rows = section_keys(SCENARIO.language, "trajectory.segments")
+    _only(tab, set(rows), where)
     u = KEY_UNITS["segments"]
     start = []
-    for k, d in (("lat0", None), ("lon0", None), ("h0", 0.0), ("heading0", 0.0), ("speed0", 0.0)):
+    for k in u:                         # lat0, lon0, h0, heading0, speed0: the start of the path
+        d = _d("trajectory.segments", k)
         if k not in tab and d is None:
             raise ScenarioError(f"{where}: missing key '{k}'")
         start.append(_coerce(tab.get(k, d), 0.0, u[k], k, where))
-    bank = _coerce(tab.get("bank", "coordinated"), "", None, "bank", where)
+    bank = _coerce(tab.get("bank", _d("trajectory.segments", "bank")), "", None, "bank", where)
     if bank not in ("coordinated", "none"):
         raise ScenarioError(f"{where}: key 'bank': expected 'coordinated' or 'none', got {bank!r}")
     legs = tab.get("legs", [])
@@ -280,13 +288,6 @@ def _table(doc, key, where):
 
 
 # ----------------------------------------------------------------------------- loading
-def _read_doc(ref, base_dir: Path | None, where_from: str | None):
-    """(doc, where, path or None) of one scenario file or preset, its ``extends`` not
-    resolved (kept in ``doc``): the shared loader's reader, for deepnav.analysis.claims."""
-    from .loader import _read_one
-    return _read_one(ref, base_dir, where_from, SCENARIO, _preset_text)
-
-
 def load_scenario(path_or_preset: str | Path | None = None) -> Scenario:
     """Load a scenario file (or a preset name; None = the ``paper`` preset). ``extends``
     may name a preset or another scenario file, which may itself extend another (read by
@@ -294,11 +295,12 @@ def load_scenario(path_or_preset: str | Path | None = None) -> Scenario:
     if path_or_preset is None:
         path_or_preset = "paper"
     origins: dict = {}
-    doc, where, path = load_document(path_or_preset, SCENARIO, _preset_text, origins)
-    return _build(doc, where, path.parent if path is not None else Path.cwd(), origins)
+    chain: list = []
+    doc, where, path = load_document(path_or_preset, SCENARIO, _preset_text, origins, chain)
+    return _build(doc, where, path.parent if path is not None else Path.cwd(), origins, tuple(chain))
 
 
-def _build(doc: dict, where: str, base_dir: Path, origins: dict | None = None) -> Scenario:
+def _build(doc: dict, where: str, base_dir: Path, origins: dict | None = None, chain: tuple = ()) -> Scenario:
     def at(sec):            # "FILE [sec]", naming the file of the chain that set each key
         return Where(where, sec, origins or {})
 
@@ -309,29 +311,29 @@ def _build(doc: dict, where: str, base_dir: Path, origins: dict | None = None) -
     from ..imu.grades import IMU_GRADES
     from ..trajectory.ballistic import AngleStep, BallisticParams, Stage
 
-    _only(doc, {"scenario", "trajectory", "imu", "gnss", "filter", "events", "montecarlo"}, where)
+    _only(doc, {r.section.split(".")[0].rstrip("[]") for r in keys(SCENARIO.language) if r.section}, where)
     sc = _table(doc, "scenario", where)
-    _only(sc, {"name", "description", "seed", "duration"}, at("scenario"))
-    name = _coerce(sc.get("name", "custom"), "", None, "name", at("scenario"))
-    desc = _coerce(sc.get("description", ""), "", None, "description", at("scenario"))
-    seed = _coerce(sc.get("seed", 1), 0, None, "seed", at("scenario"))
-    duration = _coerce(sc.get("duration", 800.0), 0.0, KEY_UNITS["scenario"]["duration"], "duration",
+    _only(sc, set(section_keys(SCENARIO.language, "scenario")), at("scenario"))
+    name = _coerce(sc.get("name", _d("scenario", "name")), "", None, "name", at("scenario"))
+    desc = _coerce(sc.get("description", _d("scenario", "description")), "", None, "description", at("scenario"))
+    seed = _coerce(sc.get("seed", _d("scenario", "seed")), 0, None, "seed", at("scenario"))
+    duration = _coerce(sc.get("duration", _d("scenario", "duration")), 0.0, KEY_UNITS["scenario"]["duration"], "duration",
                        at("scenario"))
     if duration <= 0:
         raise ScenarioError(f"{at('scenario').of('duration')}: key 'duration' must be positive")
 
     tr = _table(doc, "trajectory", where)
-    _only(tr, {"kind", "rate", "ballistic", "segments", "file", "format"}, at("trajectory"))
+    _only(tr, set(section_keys(SCENARIO.language, "trajectory")), at("trajectory"))
     from ..trajectory.from_file import FORMATS
-    tfmt = _coerce(tr.get("format", "columns"), "", None, "format", at("trajectory"))
+    tfmt = _coerce(tr.get("format", _d("trajectory", "format")), "", None, "format", at("trajectory"))
     if tfmt not in FORMATS:
         raise ScenarioError(f"{at('trajectory').of('format')}: key 'format': expected one of {', '.join(FORMATS)}, "
                             f"got {tfmt!r}")
-    kind = _coerce(tr.get("kind", "ballistic"), "", None, "kind", at("trajectory"))
+    kind = _coerce(tr.get("kind", _d("trajectory", "kind")), "", None, "kind", at("trajectory"))
     if kind not in ("ballistic", "segments", "file"):
         raise ScenarioError(f"{at('trajectory').of('kind')}: key 'kind': expected 'ballistic', 'segments' or 'file', "
                             f"got {kind!r}")
-    rate = _coerce(tr.get("rate", 200.0), 0.0, KEY_UNITS["trajectory"]["rate"], "rate", at("trajectory"))
+    rate = _coerce(tr.get("rate", _d("trajectory", "rate")), 0.0, KEY_UNITS["trajectory"]["rate"], "rate", at("trajectory"))
     if rate <= 0:
         raise ScenarioError(f"{at('trajectory').of('rate')}: key 'rate' must be positive")
     bal = _override(BallisticParams(duration=duration), _table(tr, "ballistic", where), KEY_UNITS["ballistic"],
@@ -354,7 +356,7 @@ def _build(doc: dict, where: str, base_dir: Path, origins: dict | None = None) -
         raise ScenarioError(f"{where} [trajectory]: kind = 'file' needs the key 'file'")
 
     im = dict(_table(doc, "imu", where))
-    grade = im.pop("grade", "paper")
+    grade = im.pop("grade", _d("imu", "grade"))
     if grade not in IMU_GRADES:
         raise ScenarioError(f"{at('imu').of('grade')}: key 'grade': unknown grade {grade!r} "
                             f"(known: {', '.join(IMU_GRADES)})")
@@ -387,7 +389,7 @@ def _build(doc: dict, where: str, base_dir: Path, origins: dict | None = None) -
     clocks = {"tcxo": TCXO, "ocxo": OCXO, "rubidium": RUBIDIUM}
     from ..gnss.rxclock import Oscillator
     clocks["ideal"] = Oscillator("ideal", 0.0, 0.0, 0.0)
-    clk_name = setup_kw.get("clock", "tcxo")
+    clk_name = setup_kw.get("clock", _d("gnss", "clock"))
     if clk_name not in clocks and clk_name != "off":
         raise ScenarioError(f"{w.of('clock')}: key 'clock': expected tcxo, ocxo, rubidium, ideal or off, got {clk_name!r}")
     if setup_kw.get("source", "embedded") not in ("embedded", "groves"):
@@ -410,7 +412,7 @@ def _build(doc: dict, where: str, base_dir: Path, origins: dict | None = None) -
 
     fl = dict(_table(doc, "filter", where))
     w = at("filter")
-    mode = fl.pop("mode", "tight")
+    mode = fl.pop("mode", _d("filter", "mode"))
     if mode not in ("tight", "loose", "none"):
         raise ScenarioError(f"{w.of('mode')}: key 'mode': expected 'tight', 'loose' or 'none', got {mode!r}")
     tun_tab = fl.pop("tuning", {})
@@ -425,7 +427,7 @@ def _build(doc: dict, where: str, base_dir: Path, origins: dict | None = None) -
                 raise ScenarioError(f"{w.of('blocks')}: key 'blocks': expected a list of block names")
             layout = StateLayout(tuple(blocks))
         else:
-            layout_name = layout_name or "paper38"
+            layout_name = layout_name or _d("filter", "layout")
             if layout_name not in LAYOUT_PRESETS:
                 raise ScenarioError(f"{w.of('layout')}: key 'layout': unknown preset {layout_name!r} "
                                     f"(known: {', '.join(LAYOUT_PRESETS)})")
@@ -442,7 +444,8 @@ def _build(doc: dict, where: str, base_dir: Path, origins: dict | None = None) -
                            at("filter.initial_errors"))
 
     ev = _table(doc, "events", where)
-    _only(ev, {"outage", "few_satellites"}, at("events"))
+    _only(ev, {r.section[len("events."):-2] for r in keys(SCENARIO.language) if r.section.startswith("events.")},
+          at("events"))
     outages, few = [], []
     for key, lst, needs_count in (("outage", outages, False), ("few_satellites", few, True)):
         items = ev.get(key, [])
@@ -452,7 +455,7 @@ def _build(doc: dict, where: str, base_dir: Path, origins: dict | None = None) -
             ww = f"{where} [events.{key}][{i}]"
             if not isinstance(it, dict):
                 raise ScenarioError(f"{ww}: expected a table")
-            _only(it, {"start", "duration", "count"} if needs_count else {"start", "duration"}, ww)
+            _only(it, set(section_keys(SCENARIO.language, f"events.{key}[]")), ww)
             for req in ("start", "duration") + (("count",) if needs_count else ()):
                 if req not in it:
                     raise ScenarioError(f"{ww}: missing key '{req}'")
@@ -462,13 +465,14 @@ def _build(doc: dict, where: str, base_dir: Path, origins: dict | None = None) -
             lst.append(EventWindow(st, du, cnt))
 
     mc = _table(doc, "montecarlo", where)
-    _only(mc, {"runs", "workers"}, at("montecarlo"))
-    runs = _coerce(mc.get("runs", 20), 0, None, "runs", at("montecarlo"))
-    workers = _coerce(mc.get("workers", 2), 0, None, "workers", at("montecarlo"))
+    _only(mc, set(section_keys(SCENARIO.language, "montecarlo")), at("montecarlo"))
+    runs = _coerce(mc.get("runs", _d("montecarlo", "runs")), 0, None, "runs", at("montecarlo"))
+    workers = _coerce(mc.get("workers", _d("montecarlo", "workers")), 0, None, "workers", at("montecarlo"))
     out = Scenario(name=name, description=desc, seed=seed, duration=duration, trajectory_kind=kind, imu_rate=rate,
                    ballistic=bal, segments=tuple(segs), trajectory_file=tfile, imu_grade=grade, imu=spec,
                    gnss=gsetup, filter_mode=mode, filter=fcfg, outages=tuple(outages), few_satellites=tuple(few),
-                   mc_runs=runs, mc_workers=workers, source=where, trajectory_format=tfmt, tuning=tuning)
+                   mc_runs=runs, mc_workers=workers, source=where, trajectory_format=tfmt, tuning=tuning,
+                   extends_chain=chain)
     from .ranges import check_ranges
     check_ranges(out, where, origins)
     return out

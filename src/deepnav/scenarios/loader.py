@@ -6,13 +6,15 @@ What it does, for both languages alike:
 
 * reads the file as UTF-8 (a clear error naming the file otherwise), parses TOML (a
   syntax error names the file and the line);
-* applies the schema's aliases and mixed-unit lists to every table of every file,
-  before anything is merged (:func:`deepnav.scenarios.schema_text.normalize`);
+* renames old key names and converts mixed-unit lists in every table of every file,
+  before anything is merged (:func:`deepnav.scenarios.keys.normalize`, from the key table);
 * resolves ``extends`` as a chain: each file may extend another file (a path relative to
   the extending file) or, in the scenario language, a preset; a cycle or a chain deeper
   than 16 is an error; relative paths inherited from another file are made absolute
   relative to *that* file; tables are merged key by key (a later file wins), arrays
-  of tables are replaced as a whole;
+  of tables are replaced as a whole; the chain is walked once, here, and handed to the
+  builders (``chain`` of :func:`load_document`: the scenario keeps it, for the paper's
+  claims, :func:`deepnav.analysis.claims.extends_chain`);
 * checks keys against the allowed ones (:func:`check_keys`) and converts values
   (:func:`convert`: booleans, integers, numbers, strings with choices, paths, lists, and
   quantities ``"<number> <unit>"`` through :mod:`deepnav.scenarios.units`), every error
@@ -32,7 +34,7 @@ import tomllib
 from pathlib import Path
 from typing import Callable
 
-from .schema_text import normalize
+from .keys import normalize
 from .units import UNITS, UnitError, parse_quantity
 
 __all__ = ["ScenarioError", "Dialect", "Where", "SCENARIO", "PROCESS", "load_document", "check_keys", "convert",
@@ -143,7 +145,7 @@ def _parse(text: str, where: str, d: Dialect) -> dict:
     except tomllib.TOMLDecodeError as e:
         m = re.search(r"line (\d+)", str(e))
         raise d.error(where, "", None, f"not valid TOML ({e})", line=int(m.group(1)) if m else None) from None
-    # aliases and mixed-unit lists, per file (before extends merges): every table and sub-table
+    # old names and mixed-unit lists, per file (before extends merges): every table and sub-table
     for sec, tab in list(doc.items()):
         if not isinstance(tab, dict):
             continue
@@ -195,11 +197,12 @@ def _leaves(d: dict, prefix: str = ""):
 
 
 def _resolve(doc: dict, where: str, base_dir: Path, chain: list, d: Dialect, presets):
-    """(``doc`` merged over the chain of files/presets it ``extends``, origins): origins
-    maps (table, key) to the label of the file that set it, for keys set by another file."""
+    """(``doc`` merged over the chain of files/presets it ``extends``, origins, chain):
+    origins maps (table, key) to the label of the file that set it, for keys set by another
+    file; chain is ``chain`` followed by the identity of every file or preset extended."""
     ext = doc.pop("extends", None)
     if ext is None:
-        return doc, {}
+        return doc, {}, chain
     if not isinstance(ext, str):
         raise d.error(where, "", "extends", f"expected {d.extends_what}, got {type_name(ext)}")
     base, bwhere, bpath = _read_one(ext, base_dir, where, d, presets)
@@ -214,8 +217,8 @@ def _resolve(doc: dict, where: str, base_dir: Path, chain: list, d: Dialect, pre
             v = t.get(key) if isinstance(t, dict) else None
             if isinstance(v, str) and v and v not in d.not_paths and not Path(v).expanduser().is_absolute():
                 t[key] = str((bpath.parent / Path(v).expanduser()).resolve())
-    base, borig = _resolve(base, bwhere, bpath.parent if bpath is not None else base_dir, chain + [ident], d,
-                           presets)
+    base, borig, full = _resolve(base, bwhere, bpath.parent if bpath is not None else base_dir, chain + [ident], d,
+                                 presets)
     origins = {leaf: borig.get(leaf, bwhere) for leaf in _leaves(base)}
     for leaf in _leaves(doc):
         origins.pop(leaf, None)
@@ -223,23 +226,28 @@ def _resolve(doc: dict, where: str, base_dir: Path, chain: list, d: Dialect, pre
         if not isinstance(doc[tab], dict):
             for leaf in [lf for lf in origins if lf[0] == tab or lf[0].startswith(tab + ".")]:
                 origins.pop(leaf)
-    return merge(base, doc), origins
+    return merge(base, doc), origins, full
 
 
-def load_document(ref, d: Dialect, presets: Callable[[str], str] | None = None, origins: dict | None = None):
+def load_document(ref, d: Dialect, presets: Callable[[str], str] | None = None, origins: dict | None = None,
+                  chain: list | None = None):
     """(merged table, where, path or None) of a configuration file or preset ``ref``.
 
     ``presets(name)`` returns a preset's text or raises ``KeyError(message)``; None: the
     language has no presets (``ref`` and ``extends`` are file paths). ``where`` is the
     label every message of the builders starts with; ``origins`` (a dict, filled if
     given): (table, key) -> label of the file that set the key, for the keys inherited
-    through ``extends`` (a message about such a key names that file)."""
+    through ``extends`` (a message about such a key names that file); ``chain`` (a list,
+    filled if given): ``ref`` and every file or preset it extends, in order, files as
+    resolved paths and presets as ``"preset:NAME"``."""
     doc, where, path = _read_one(ref, None, None, d, presets)
     ident = str(path.resolve()) if path is not None else f"preset:{ref}"
     base_dir = path.parent if path is not None else Path.cwd()
-    doc, orig = _resolve(doc, where, base_dir, [ident], d, presets)
+    doc, orig, full = _resolve(doc, where, base_dir, [ident], d, presets)
     if origins is not None:
         origins.update(orig)
+    if chain is not None:
+        chain.extend(full)
     return doc, where, path
 
 

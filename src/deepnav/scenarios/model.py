@@ -1,5 +1,5 @@
-"""The scenario language's domain: its key tables (units, matrices, tuning, choices) and
-the frozen dataclasses a scenario file is built into (:func:`deepnav.scenarios.config.load_scenario`;
+"""The scenario language's domain: the builder's views of the key table
+(:mod:`deepnav.scenarios.keys`: units, matrices, tuning, choices) and the frozen dataclasses a scenario file is built into (:func:`deepnav.scenarios.config.load_scenario`;
 the reading layer is :mod:`deepnav.scenarios.loader`). Read by the builder, by
 :mod:`deepnav.scenarios.ranges` and by the schema (:mod:`deepnav.scenarios.schema`)."""
 from __future__ import annotations
@@ -9,87 +9,62 @@ import datetime as _dt
 from dataclasses import dataclass
 
 from ..constants import DEG, G0
+from .keyrow import DIMS
+from .keys import SCENARIO, keys, section_keys
 
 __all__ = ["KEY_UNITS", "MATRIX_KEYS", "G_SENS_UNITS", "TUNING_KEYS", "CHOICES", "FilterTuning", "EventWindow",
            "GnssSetup", "Scenario"]
 
 
-# key -> (dimension, default human unit) for every quantity field of the domain classes
-KEY_UNITS: dict[str, dict[str, tuple[str, str]]] = {
-    "scenario": {"duration": ("time", "s")},
-    "trajectory": {"rate": ("frequency", "Hz")},
-    "ballistic": {"lat0": ("angle", "deg"), "lon0": ("angle", "deg"), "h0": ("length", "m"),
-                  "azimuth": ("angle", "deg"), "pitch0": ("angle", "deg"), "yaw0": ("angle", "deg"),
-                  "roll0": ("angle", "deg"), "wobble_amp": ("angle", "deg"),
-                  "wobble_freq": ("frequency", "Hz"), "wobble_t0": ("time", "s"),
-                  "wobble_rise": ("time", "s"), "drag_area_per_mass": ("area_per_mass", "m^2/kg"),
-                  "rho0": ("number", ""), "scale_height": ("length", "m"), "duration": ("time", "s")},
-    "stage": {"burn_time": ("time", "s"), "accel0": ("acceleration", "m/s^2"),
-              "mass_ratio": ("ratio", ""), "ramp_up": ("time", "s"), "ramp_down": ("time", "s"),
-              "coast_after": ("time", "s")},
-    "angle_step": {"t0": ("time", "s"), "duration": ("time", "s"), "delta": ("angle", "deg")},
-    "imu": {"accel_bias": ("acceleration", "m/s^2"), "accel_sf": ("ratio", ""),
-            "accel_misalign": ("angle", "arcsec"), "accel_k2": ("inverse_acceleration", "1/(m/s^2)"),
-            "gyro_drift": ("angular_rate", "deg/h"), "gyro_sf": ("ratio", ""),
-            "gyro_misalign": ("angle", "arcsec"), "arw": ("angle_random_walk", "deg/sqrt(h)"),
-            "vrw": ("velocity_random_walk", "m/s/sqrt(h)"), "gyro_bi_sigma": ("angular_rate", "deg/h"),
-            "gyro_bi_tau": ("time", "s"), "accel_bi_sigma": ("acceleration", "m/s^2"),
-            "accel_bi_tau": ("time", "s"), "gyro_quantum": ("angle", "rad"),
-            "accel_quantum": ("speed", "m/s"), "fixed_accel_bias": ("acceleration", "m/s^2"),
-            "fixed_gyro_bias": ("angular_rate", "deg/h"), "fixed_accel_matrix": ("ratio", ""),
-            "fixed_gyro_matrix": ("ratio", "")},
-    "gnss": {"rate": ("frequency", "Hz"), "pr_sigma_m": ("length", "m"),
-             "prr_sigma_m_s": ("speed", "m/s"), "el_mask": ("angle", "deg"),
-             "atmosphere_margin_m": ("length", "m"), "fov_half_angle": ("angle", "deg"),
-             "multipath_sigma0_m": ("length", "m"), "multipath_sigma90_m": ("length", "m"),
-             "multipath_tau_s": ("time", "s"), "sat_clock_sigma_m": ("length", "m"),
-             "orbit_sigma_rac_m": ("length", "m"), "clock_bias0": ("length", "m"),
-             "clock_drift0": ("speed", "m/s"), "sat_bias_sis": ("length", "m"),
-             "sat_bias_iono_zenith": ("length", "m"), "sat_bias_tropo_zenith": ("length", "m")},
-    "filter": {"pos_sigma": ("length", "m"), "vel_sigma": ("speed", "m/s"),
-               "att_sigma": ("angle", "arcmin"), "cov_rate_hz": ("frequency", "Hz"),
-               "output_rate_hz": ("frequency", "Hz"), "clk_sigma": ("number", ""),
-               "gyro_g_sens_sigma": ("g_sensitivity", "deg/h/g")},
-    "event": {"start": ("time", "s"), "duration": ("time", "s")},
-    "initial_errors": {"att_ned": ("angle", "deg"), "pos_ned": ("length", "m"), "vel_ned": ("speed", "m/s")},
-    "segments": {"lat0": ("angle", "deg"), "lon0": ("angle", "deg"), "h0": ("length", "m"),
-                 "heading0": ("angle", "deg"), "speed0": ("speed", "m/s")},
-    "leg": {"duration": ("time", "s"), "d_speed": ("speed", "m/s"), "ramp": ("time", "s"),
-            "d_heading": ("angle", "deg"), "rate": ("angular_rate", "deg/s"), "radius": ("length", "m"),
-            "d_height": ("length", "m"), "fpa": ("angle", "deg"), "transition": ("time", "s"),
-            "d_fpa": ("angle", "deg"), "step_hz": ("frequency", "Hz"), "bounce": ("length", "m"),
-            "surge": ("speed", "m/s"), "sway": ("angle", "deg")},
-}
+# The views of the key table (deepnav.scenarios.keys) the builder reads; the rows are the source.
+_UNIT_TABLES = {"scenario": ("scenario",), "trajectory": ("trajectory",), "ballistic": ("trajectory.ballistic",),
+                "stage": ("trajectory.ballistic.stages[]",),
+                "angle_step": tuple(f"trajectory.ballistic.{a}_steps[]" for a in ("pitch", "yaw", "roll")),
+                "segments": ("trajectory.segments",), "imu": ("imu",), "gnss": ("gnss",), "filter": ("filter",),
+                "event": ("events.outage[]", "events.few_satellites[]"),
+                "initial_errors": ("filter.initial_errors",)}
 
 
-# string keys whose values the domain dataclasses validate themselves (FilterConfig,
-# GnssErrorConfig __post_init__): checked on load so the message names the file and the key
+def _unit_of(r):
+    """(dimension, default unit) the builder converts a row with; None: not a quantity."""
+    if r.kind == "g_sensitivity" and r.shape == "3x3":
+        return None         # [imu] gyro_g_sens: its own unit table (G_SENS_UNITS, config._matrix)
+    if r.kind in DIMS:
+        return (r.kind, r.unit or "")
+    if r.kind in ("number", "mixed"):       # mixed: SI numbers after keys.normalize
+        return ("number", "")
+    return None
+
+
+def _key_units() -> dict[str, dict[str, tuple[str, str]]]:
+    out: dict[str, dict[str, tuple[str, str]]] = {}
+    for name, sections in _UNIT_TABLES.items():
+        out[name] = {r.name: _unit_of(r) for sec in sections for r in section_keys(SCENARIO, sec).values()
+                     if _unit_of(r) is not None}
+    out["leg"] = {r.name: _unit_of(r) for r in keys(SCENARIO) if r.section.startswith("trajectory.segments.legs[type=")
+                  and _unit_of(r) is not None}
+    return out
+
+
+#: unit table -> key -> (dimension, default unit) of every quantity key (rows of deepnav.scenarios.keys)
+KEY_UNITS: dict[str, dict[str, tuple[str, str]]] = _key_units()
+
+#: choices of the [gnss] and [filter] keys: those handed to a dataclass that validates them
+#: itself (FilterConfig, GnssErrorConfig __post_init__) are checked on load through this, so
+#: the message names the file and the key (clock, mode, layout are checked by the builder)
 CHOICES: dict[tuple[str, str], tuple[str, ...]] = {
-    ("filter", "frame"): ("l", "e"),
-    ("gnss", "orbit_clock"): ("none", "precise", "synthetic"),
-    ("gnss", "tropo_mapping"): ("niell", "sine"),
-}
+    (r.section, r.name): r.choices for r in keys(SCENARIO) if r.section in ("gnss", "filter") and r.choices}
 
-
-# 3x3 matrix keys of [imu] (3 lists of 3, row-major S + M / G_g; gyro_g_sens has its own
-# unit: numbers in deg/h/g, or strings "<x> deg/h/g" | "<x> rad/s/g" | "<x> rad/s/(m/s^2)")
-MATRIX_KEYS = ("fixed_accel_matrix", "fixed_gyro_matrix", "gyro_g_sens")
+#: 3x3 matrix keys of [imu] (3 lists of 3, row-major S + M / G_g; gyro_g_sens has its own
+#: unit: numbers in deg/h/g, or strings "<x> deg/h/g" | "<x> rad/s/g" | "<x> rad/s/(m/s^2)")
+MATRIX_KEYS = tuple(r.name for r in keys(SCENARIO) if r.section == "imu" and r.shape == "3x3")
 G_SENS_UNITS = {"deg/h/g": DEG / 3600.0 / G0, "rad/s/g": 1.0 / G0, "rad/s/(m/s^2)": 1.0}
 
-# [filter.tuning]: key -> (dimension, default unit, SI unit of numbers when dimension is
-# "number"). PSDs are plain SI numbers (their units are not in deepnav.scenarios.units).
+#: [filter.tuning]: key -> (dimension, default unit, SI unit of numbers when dimension is
+#: "number"). PSDs are plain SI numbers (their units are not in deepnav.scenarios.units).
 TUNING_KEYS: dict[str, tuple[str, str, str]] = {
-    "pr_sigma": ("length", "m", "m"),                 # pseudorange 1-sigma the filter assumes
-    "prr_sigma": ("speed", "m/s", "m/s"),             # pseudorange-rate 1-sigma
-    "accel_noise_psd": ("number", "", "m^2/s^3"),     # velocity process noise (VRW^2)
-    "gyro_noise_psd": ("number", "", "rad^2/s"),      # attitude process noise (ARW^2)
-    "accel_bias_sigma": ("acceleration", "m/s^2", "m/s^2"),   # initial 1-sigma of the bias states
-    "gyro_bias_sigma": ("angular_rate", "deg/h", "rad/s"),
-    "accel_bias_psd": ("number", "", "m^2/s^5"),      # random walk of the accel bias states
-    "gyro_bias_psd": ("number", "", "rad^2/s^3"),     # random walk of the gyro bias states
-    "clock_phase_psd": ("number", "", "m^2/s"),       # receiver clock offset process noise
-    "clock_freq_psd": ("number", "", "m^2/s^3"),      # receiver clock drift process noise
-}
+    r.name: (r.kind, r.unit or "", r.si_unit) if r.kind in DIMS else ("number", "", r.si_unit)
+    for r in section_keys(SCENARIO, "filter.tuning").values()}
 
 
 @dataclass(frozen=True)
@@ -163,6 +138,9 @@ class Scenario:
     source: str = "<defaults>"
     trajectory_format: str = "columns"
     tuning: FilterTuning = FilterTuning()
+    # the file or preset read, then every one it extends, in order (files as resolved
+    # paths, presets as "preset:NAME"): the loader's own walk of the chain; () built in code
+    extends_chain: tuple = ()
 
     def with_seed(self, seed: int) -> "Scenario":
         return dataclasses.replace(self, seed=int(seed))

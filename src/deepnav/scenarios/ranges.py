@@ -13,12 +13,17 @@
 * size: the samples ``duration x rate`` must fit the memory available and a run must
   end in a bounded time: refused *before anything is allocated*, with the estimate.
 
-Each failure raises :class:`ScenarioError` ``"<file> [table]: key 'k': ..."``.
+The ranges are the key table's (:mod:`deepnav.scenarios.keys`), every numeric key of the
+language has one; [filter.tuning] is checked where it is read (``config._tuning``). Each
+failure raises :class:`ScenarioError` ``"<file> [table]: key 'k': ..."``.
 """
 from __future__ import annotations
 
 import math
 import os
+
+from .keyrow import rule_text
+from .keys import SCENARIO, dynamic_hi, ranges, section_keys
 
 __all__ = ["RANGES", "DYNAMIC_HI", "rule_text", "check_ranges", "check_parallel_memory", "run_memory_bytes", "available_memory_bytes",
            "BYTES_PER_IMU_SAMPLE", "BYTES_PER_GNSS_EPOCH", "SECONDS_PER_SAMPLE", "MAX_RUN_SECONDS"]
@@ -65,95 +70,81 @@ def _fmt_bytes(b: float) -> str:
     return f"{b / 1e3:.3g} kB"
 
 
-_INF = math.inf
 # (table, key) -> (lo, hi, lo_open, unit of the bounds, SI): the value ranges of the scenario
-# language, read by check_ranges and by deepnav.scenarios.schema (docs/config.md, --keys).
-# Tables named "x[]" are arrays of tables. hi of ("gnss", "rate") is DYNAMIC_HI's key.
-RANGES: dict[tuple[str, str], tuple[float, float, bool, str]] = {
-    ("scenario", "seed"): (0, _INF, False, ""),
-    ("scenario", "duration"): (0.0, _INF, True, "s"),
-    ("trajectory", "rate"): (0.0, _INF, True, "Hz"),
-    **{("imu", k): (0.0, 1e6, False, u) for k, u in (
-        ("accel_bias", "m/s^2"), ("accel_sf", ""), ("accel_misalign", "rad"), ("accel_k2", "1/(m/s^2)"),
-        ("gyro_drift", "rad/s"), ("gyro_sf", ""), ("gyro_misalign", "rad"), ("arw", "rad/sqrt(s)"),
-        ("vrw", "m/s/sqrt(s)"), ("gyro_bi_sigma", "rad/s"), ("accel_bi_sigma", "m/s^2"), ("gyro_quantum", "rad"),
-        ("accel_quantum", "m/s"))},
-    ("imu", "gyro_bi_tau"): (0.0, 1e12, True, "s"),
-    ("imu", "accel_bi_tau"): (0.0, 1e12, True, "s"),
-    ("gnss", "rate"): (0.0, _INF, True, "Hz"),
-    ("gnss", "pr_sigma_m"): (1e-3, 1e5, False, "m"),
-    ("gnss", "prr_sigma_m_s"): (1e-5, 1e3, False, "m/s"),
-    ("gnss", "el_mask"): (-math.pi / 2, math.pi / 2, False, "rad"),
-    ("gnss", "fov_half_angle"): (0.0, math.pi, True, "rad"),
-    ("gnss", "atmosphere_margin_m"): (0.0, 1e8, False, "m"),
-    **{("gnss", k): (0.0, 1e5, False, "m") for k in (
-        "sat_clock_sigma_m", "orbit_sigma_rac_m", "multipath_sigma0_m", "multipath_sigma90_m")},
-    ("gnss", "multipath_tau_s"): (0.0, 1e9, True, "s"),
-    ("filter", "pos_sigma"): (1e-4, 1e8, False, "m"),
-    ("filter", "vel_sigma"): (1e-6, 1e5, False, "m/s"),
-    ("filter", "att_sigma"): (1e-9, math.pi, False, "rad"),
-    ("filter", "clk_sigma"): (1e-6, 1e9, False, "m, m/s"),
-    ("filter", "gate"): (0.0, 1e12, False, ""),
-    ("filter", "cov_rate_hz"): (0.0, 1e5, True, "Hz"),
-    ("filter", "output_rate_hz"): (0.0, _INF, True, "Hz"),
-    ("filter", "instrument_rw"): (0.0, 1e6, False, ""),
-    ("filter", "clk_h0"): (0.0, 1e-12, True, ""),
-    ("filter", "clk_hm2"): (0.0, 1e-12, False, ""),
-    ("filter", "isb_sigma"): (1e-6, 1e9, False, "m"),
-    ("filter", "zupt_sigma"): (1e-9, 1e3, False, "m/s"),
-    ("filter", "zaru_sigma"): (1e-12, 1.0, False, "rad/s"),
-    ("filter", "nhc_sigma"): (1e-9, 1e3, False, "m/s"),
-    ("filter", "isb_rw"): (0.0, 1e9, False, ""),
-    ("filter", "gyro_g_sens_sigma"): (0.0, 1.0, True, "rad/s/(m/s^2)"),
-    ("filter", "gyro_g_sens_rw"): (0.0, 1.0, False, ""),
-    # [filter.tuning] is checked where it is read (config._tuning); the bounds are documented here
-    **{("filter.tuning", k): (0.0, _INF, k in ("pr_sigma", "prr_sigma"), u) for k, u in (
-        ("pr_sigma", "m"), ("prr_sigma", "m/s"), ("accel_noise_psd", "m^2/s^3"), ("gyro_noise_psd", "rad^2/s"),
-        ("accel_bias_sigma", "m/s^2"), ("gyro_bias_sigma", "rad/s"), ("accel_bias_psd", "m^2/s^5"),
-        ("gyro_bias_psd", "rad^2/s^3"), ("clock_phase_psd", "m^2/s"), ("clock_freq_psd", "m^2/s^3"))},
-    ("events.outage[]", "start"): (0.0, _INF, False, "s"),
-    ("events.outage[]", "duration"): (0.0, _INF, True, "s"),
-    ("events.few_satellites[]", "start"): (0.0, _INF, False, "s"),
-    ("events.few_satellites[]", "duration"): (0.0, _INF, True, "s"),
-    ("events.few_satellites[]", "count"): (1, _INF, False, ""),
-    ("montecarlo", "runs"): (1, _INF, False, ""),
-    ("montecarlo", "workers"): (1, _INF, False, ""),
-}
-# an upper bound that is another key's value: (table, key) -> (table, key)
-DYNAMIC_HI = {("gnss", "rate"): ("trajectory", "rate"), ("filter", "output_rate_hz"): ("trajectory", "rate")}
+# language, from the key table (deepnav.scenarios.keys). Tables named "x[]" are arrays of
+# tables; an upper bound that is another key's value: DYNAMIC_HI (table, key) -> (table, key).
+RANGES: dict[tuple[str, str], tuple[float, float, bool, str]] = ranges(SCENARIO)
+DYNAMIC_HI: dict[tuple[str, str], tuple[str, str]] = dynamic_hi(SCENARIO)
+_FIRST = ("scenario", "trajectory")     # checked before the size of the run (the rest after it)
+_SKIP = object()
 
 
-def rule_text(lo, hi, lo_open: bool, unit: str = "", hi_text: str | None = None) -> str:
-    """Human form of a range: ``finite and in [lo, hi] unit`` or ``finite and >= lo unit``."""
-    u = f" {unit}" if unit else ""
-    if hi_text is not None:
-        return f"finite and in {'(' if lo_open else '['}{lo:g}, {hi_text}]{u}"
-    if hi == _INF:
-        return f"finite and {'>' if lo_open else '>='} {lo:g}{u}"
-    return f"finite and in {'(' if lo_open else '['}{lo:g}, {hi:g}]{u}"
+def _places(sc):
+    """(table, label, getter) of every place the value of a scenario key lives: ``getter(key)``
+    returns the value, or _SKIP for a key the object has not (an optional engine feature)."""
+    def attrs(*objs):
+        return lambda key: next((getattr(o, key) for o in objs if hasattr(o, key)), _SKIP)
+
+    def values(d):
+        return lambda key: d.get(key, _SKIP)
+    yield "scenario", None, attrs(sc)
+    yield "trajectory", None, values({"rate": sc.imu_rate})
+    b = sc.ballistic
+    yield "trajectory.ballistic", None, attrs(b)
+    for arr in ("stages", "pitch_steps", "yaw_steps", "roll_steps"):
+        for i, item in enumerate(getattr(b, arr, ()) or ()):
+            yield f"trajectory.ballistic.{arr}[]", f"trajectory.ballistic.{arr}][{i}", attrs(item)
+    if sc.segments:
+        start, legs = sc.segments
+        yield "trajectory.segments", None, values(dict(zip(("lat0", "lon0", "h0", "heading0", "speed0"), start)))
+        for i, leg in enumerate(legs):
+            yield (f"trajectory.segments.legs[type={type(leg).__name__.lower()}]",
+                   f"trajectory.segments.legs][{i}", attrs(leg))
+    yield "imu", None, attrs(sc.imu)
+    yield "gnss", None, attrs(sc.gnss, sc.gnss.errors)
+    yield "filter", None, attrs(sc.filter)
+    t = sc.tuning
+    yield "filter.initial_errors", None, values({"att_ned": t.init_att_ned, "pos_ned": t.init_pos_ned,
+                                                 "vel_ned": t.init_vel_ned})
+    for name, lst in (("outage", sc.outages), ("few_satellites", sc.few_satellites)):
+        for i, w in enumerate(lst):
+            yield f"events.{name}[]", f"events.{name}][{i}", attrs(w)
+    yield "montecarlo", None, values({"runs": sc.mc_runs, "workers": sc.mc_workers})
 
 
 def check_ranges(sc, where: str, origins: dict | None = None) -> None:
-    """``origins``: (table, key) -> the file that set the key when not ``where`` (extends)."""
+    """Every value of ``sc`` that a key of the table has a range for (:data:`RANGES`), the
+    size of the run after [scenario] and [trajectory]. ``origins``: (table, key) -> the file
+    that set the key when not ``where`` (extends)."""
     from .loader import ScenarioError
 
     def finite(v):
         return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
-    def check(table, key, v, label=None, hi_override=None):
+    def check(table, key, v, label=None):
         lo, hi, lo_open, unit = RANGES[(table, key)]
-        if hi_override is not None:
-            hi = hi_override
+        if (table, key) in DYNAMIC_HI:
+            hi = sc.imu_rate            # the only one: at most the trajectory (IMU) rate
         for x in (v if isinstance(v, tuple) else (v,)):
+            if isinstance(x, str):      # "spp" of [filter.initial_errors]
+                continue
             if not (finite(x) and (x > lo if lo_open else x >= lo) and x <= hi):
                 extra = " (use [[events.outage]] for no satellite)" if key == "count" else ""
                 raise ScenarioError(f"{(origins or {}).get((table, key), where)} [{label or table}]: key '{key}' must be "
                                     f"{rule_text(lo, hi, lo_open, unit)}{extra}, got {v!r}")
 
+    def check_all(first: bool):
+        for table, label, get in _places(sc):
+            if (table in _FIRST) != first:
+                continue
+            for name in section_keys(SCENARIO, table):
+                v = get(name) if (table, name) in RANGES else None
+                if v is _SKIP or v is None:     # absent here, or an optional key left unset
+                    continue
+                check(table, name, v, label)
+
+    check_all(True)
     # ------------------------------------------------------------------ size and time
-    check("scenario", "seed", sc.seed)
-    check("scenario", "duration", sc.duration)
-    check("trajectory", "rate", sc.imu_rate)
     dur = max(sc.duration, getattr(sc.ballistic, "duration", 0.0) or 0.0)
     n_imu = dur * sc.imu_rate
     need_b = run_memory_bytes(sc)
@@ -168,31 +159,7 @@ def check_ranges(sc, where: str, origins: dict | None = None) -> None:
         raise ScenarioError(
             f"{where} [scenario]: key 'duration' x [trajectory] 'rate': {n_imu:.3g} IMU samples would take "
             f"about {t_est / 3600:.3g} h to simulate and filter (limit {MAX_RUN_SECONDS / 3600:g} h)")
-
-    # ------------------------------------------------------------------ [imu] [gnss] [filter]
-    g, e = sc.gnss, sc.gnss.errors
-    objs = {"imu": (sc.imu,), "gnss": (g, e), "filter": (sc.filter,)}
-    for (table, key) in RANGES:
-        if table not in objs:
-            continue
-        obj = next((o for o in objs[table] if hasattr(o, key)), None)
-        if obj is None:                 # a key of an optional engine feature absent here
-            continue
-        if getattr(obj, key) is None:   # an optional key left unset (its default is another key's)
-            continue
-        check(table, key, getattr(obj, key), hi_override=sc.imu_rate if (table, key) in DYNAMIC_HI else None)
-
-    # ------------------------------------------------------------------ events, Monte Carlo
-    for name, lst in (("outage", sc.outages), ("few_satellites", sc.few_satellites)):
-        for i, w in enumerate(lst):
-            t = f"events.{name}][{i}"
-            # an event after the end of a shortened flight is harmless (nothing happens)
-            check(f"events.{name}[]", "start", w.start, t)
-            check(f"events.{name}[]", "duration", w.duration, t)
-            if name == "few_satellites":
-                check(f"events.{name}[]", "count", w.count, t)
-    check("montecarlo", "runs", sc.mc_runs)
-    check("montecarlo", "workers", sc.mc_workers)
+    check_all(False)
 
 
 def run_memory_bytes(sc) -> float:
