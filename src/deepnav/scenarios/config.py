@@ -37,8 +37,9 @@ unit of the wrong dimension or a missing value raises :class:`ScenarioError` nam
 the file and the key.
 
 Layers: :mod:`deepnav.scenarios.loader` reads the file (UTF-8, TOML, ``extends`` chain,
-aliases; shared with the processing configs), :mod:`deepnav.scenarios.model` holds the
-key tables and dataclasses, this module builds the domain objects, and
+old names; shared with the processing configs), :mod:`deepnav.scenarios.keys` is the key
+table (every key, its unit, default, range, meaning), :mod:`deepnav.scenarios.model` holds
+the builder's views of it and the dataclasses, this module builds the domain objects, and
 :mod:`deepnav.scenarios.ranges` checks the values.
 """
 from __future__ import annotations
@@ -300,14 +301,60 @@ def load_scenario(path_or_preset: str | Path | None = None) -> Scenario:
     return _build(doc, where, path.parent if path is not None else Path.cwd(), origins, tuple(chain))
 
 
+def _gnss(gn: dict, w, base_dir: Path, rate: float) -> GnssSetup:
+    """The [gnss] table (``w`` its "FILE [gnss]" label) -> GnssSetup with its GnssErrorConfig
+    and receiver clock; ``rate`` the trajectory (IMU) rate bounding the GNSS rate."""
+    from ..constants import C_LIGHT
+    from ..gnss.observables import GnssErrorConfig
+    from ..gnss.rxclock import OCXO, RUBIDIUM, TCXO, Oscillator, ReceiverClockConfig
+    setup_keys = {f.name for f in dataclasses.fields(GnssSetup)} - {"errors"}
+    err_cfg = GnssErrorConfig()
+    err_keys = {f.name for f in dataclasses.fields(GnssErrorConfig)} - {"clock"}
+    _only(gn, setup_keys | err_keys, w)
+    setup_kw = {}
+    if "start" in gn:
+        s = gn.pop("start")
+        if isinstance(s, _dt.datetime):
+            setup_kw["start"] = s.replace(tzinfo=None)
+        else:
+            try:
+                setup_kw["start"] = _dt.datetime.fromisoformat(str(s))
+            except ValueError:
+                raise ScenarioError(f"{w.of('start')}: key 'start': expected an ISO date-time (GPST), got {s!r}") from None
+    for k in list(gn):
+        if k in setup_keys:
+            v = gn.pop(k)
+            setup_kw[k] = _coerce(v, getattr(GnssSetup(), k), KEY_UNITS["gnss"].get(k), k, w)
+    clocks = {"tcxo": TCXO, "ocxo": OCXO, "rubidium": RUBIDIUM}
+    clocks["ideal"] = Oscillator("ideal", 0.0, 0.0, 0.0)
+    clk_name = setup_kw.get("clock", _d("gnss", "clock"))
+    if clk_name not in clocks and clk_name != "off":
+        raise ScenarioError(f"{w.of('clock')}: key 'clock': expected tcxo, ocxo, rubidium, ideal or off, got {clk_name!r}")
+    if setup_kw.get("source", "embedded") not in ("embedded", "groves"):
+        setup_kw["source"] = str((base_dir / setup_kw["source"]).resolve())
+    err_cfg = _override(err_cfg, gn, KEY_UNITS["gnss"], w, choices={k: c for (t, k), c in CHOICES.items() if t == "gnss"})
+    ckw = {}
+    if setup_kw.get("clock_bias0") is not None:
+        ckw["bias0_s"] = setup_kw["clock_bias0"] / C_LIGHT
+    if setup_kw.get("clock_drift0") is not None:
+        ckw["drift0"] = setup_kw["clock_drift0"] / C_LIGHT
+    if clk_name == "off" and ckw:
+        raise ScenarioError(f"{w}: keys 'clock_bias0'/'clock_drift0' need a clock (not clock = 'off')")
+    clock = (ReceiverClockConfig(enabled=False) if clk_name == "off"
+             else ReceiverClockConfig(oscillator=clocks[clk_name], **ckw))
+    err_cfg = dataclasses.replace(err_cfg, clock=clock)
+    gsetup = dataclasses.replace(GnssSetup(), errors=err_cfg, **setup_kw)
+    if gsetup.rate <= 0 or gsetup.rate > rate:
+        raise ScenarioError(f"{w.of('rate')}: key 'rate' must be in (0, trajectory rate = {rate:g} Hz]")
+    return gsetup
+
+
 def _build(doc: dict, where: str, base_dir: Path, origins: dict | None = None, chain: tuple = ()) -> Scenario:
     def at(sec):            # "FILE [sec]", naming the file of the chain that set each key
         return Where(where, sec, origins or {})
 
     from ..estimation.engine import FilterConfig
     from ..estimation.layout import LAYOUT_PRESETS, StateLayout
-    from ..gnss.observables import GnssErrorConfig
-    from ..gnss.rxclock import OCXO, RUBIDIUM, TCXO, ReceiverClockConfig
     from ..imu.grades import IMU_GRADES
     from ..trajectory.ballistic import AngleStep, BallisticParams, Stage
 
@@ -366,49 +413,7 @@ def _build(doc: dict, where: str, base_dir: Path, origins: dict | None = None, c
     spec = _override(IMU_GRADES[grade], im, KEY_UNITS["imu"], at("imu"), skip=("rate_hz",))
     spec = dataclasses.replace(spec, rate_hz=rate)
 
-    gn = dict(_table(doc, "gnss", where))
-    w = at("gnss")
-    setup_keys = {f.name for f in dataclasses.fields(GnssSetup)} - {"errors"}
-    err_cfg = GnssErrorConfig()
-    err_keys = {f.name for f in dataclasses.fields(GnssErrorConfig)} - {"clock"}
-    _only(gn, setup_keys | err_keys, w)
-    setup_kw = {}
-    if "start" in gn:
-        s = gn.pop("start")
-        if isinstance(s, _dt.datetime):
-            setup_kw["start"] = s.replace(tzinfo=None)
-        else:
-            try:
-                setup_kw["start"] = _dt.datetime.fromisoformat(str(s))
-            except ValueError:
-                raise ScenarioError(f"{w.of('start')}: key 'start': expected an ISO date-time (GPST), got {s!r}") from None
-    for k in list(gn):
-        if k in setup_keys:
-            v = gn.pop(k)
-            setup_kw[k] = _coerce(v, getattr(GnssSetup(), k), KEY_UNITS["gnss"].get(k), k, w)
-    clocks = {"tcxo": TCXO, "ocxo": OCXO, "rubidium": RUBIDIUM}
-    from ..gnss.rxclock import Oscillator
-    clocks["ideal"] = Oscillator("ideal", 0.0, 0.0, 0.0)
-    clk_name = setup_kw.get("clock", _d("gnss", "clock"))
-    if clk_name not in clocks and clk_name != "off":
-        raise ScenarioError(f"{w.of('clock')}: key 'clock': expected tcxo, ocxo, rubidium, ideal or off, got {clk_name!r}")
-    if setup_kw.get("source", "embedded") not in ("embedded", "groves"):
-        setup_kw["source"] = str((base_dir / setup_kw["source"]).resolve())
-    err_cfg = _override(err_cfg, gn, KEY_UNITS["gnss"], w, choices={k: c for (t, k), c in CHOICES.items() if t == "gnss"})
-    from ..constants import C_LIGHT
-    ckw = {}
-    if setup_kw.get("clock_bias0") is not None:
-        ckw["bias0_s"] = setup_kw["clock_bias0"] / C_LIGHT
-    if setup_kw.get("clock_drift0") is not None:
-        ckw["drift0"] = setup_kw["clock_drift0"] / C_LIGHT
-    if clk_name == "off" and ckw:
-        raise ScenarioError(f"{w}: keys 'clock_bias0'/'clock_drift0' need a clock (not clock = 'off')")
-    clock = (ReceiverClockConfig(enabled=False) if clk_name == "off"
-             else ReceiverClockConfig(oscillator=clocks[clk_name], **ckw))
-    err_cfg = dataclasses.replace(err_cfg, clock=clock)
-    gsetup = dataclasses.replace(GnssSetup(), errors=err_cfg, **setup_kw)
-    if gsetup.rate <= 0 or gsetup.rate > rate:
-        raise ScenarioError(f"{w.of('rate')}: key 'rate' must be in (0, trajectory rate = {rate:g} Hz]")
+    gsetup = _gnss(dict(_table(doc, "gnss", where)), at("gnss"), base_dir, rate)
 
     fl = dict(_table(doc, "filter", where))
     w = at("filter")

@@ -17,7 +17,10 @@ A row's *kind* (the second argument of :func:`k`) is one of:
 * ``"int"``, ``"bool"``, ``"str"`` (one of the row's choices), ``"text"`` (free text),
   ``"path"`` (relative to the file that wrote it), ``"col"`` (column name or index),
   ``"pairs"`` (``[start, end]`` pairs), ``"strlist"``, ``"any"`` (a list checked by its
-  model), ``"table"``, ``"tables"`` (an array of tables), ``"datetime"``, ``"matrix"`` (3x3).
+  model), ``"table"``, ``"tables"`` (an array of tables), ``"datetime"``.
+
+A row's *shape* (keyword): None (one value), ``n`` (a list of n), ``"axes"`` (one value or
+one per axis), ``"3x3"`` (a matrix: 3 lists of 3).
 
 A row's *range* (the fourth argument) is an interval in SI for a numeric kind --
 ``"[1e-3, 1e5]"``, ``"(0, inf)"``, ``"[-pi/2, pi/2]"``, ``"(0, trajectory.rate]"`` (the upper
@@ -33,7 +36,7 @@ from dataclasses import dataclass, replace
 
 from .units import UNITS, parse_quantity
 
-__all__ = ["SCENARIO", "PROCESS", "DIMS", "Doc", "REQUIRED", "GRADE", "Range", "Key", "k", "table", "rule_text", "num_text"]
+__all__ = ["SCENARIO", "PROCESS", "DIMS", "Doc", "REQUIRED", "GRADE", "Range", "Key", "k", "table", "rule_text", "value_text"]
 
 SCENARIO, PROCESS = "scenario", "process"
 
@@ -42,11 +45,11 @@ DIMS = tuple(d for d in UNITS if d != "number")
 
 #: kinds that are not dimensions (module doc)
 PLAIN_KINDS = ("float", "number", "int", "bool", "str", "text", "path", "col", "pairs", "strlist", "any", "table",
-               "tables", "datetime", "matrix")
+               "tables", "datetime")
 _TYPE_TEXT = {"str": "string", "text": "string", "path": "path", "col": "column name or index", "bool": "boolean",
               "int": "integer", "float": "number", "number": "number", "pairs": "list of [start, end] pairs",
               "strlist": "list of strings", "any": "list", "table": "table", "tables": "array of tables",
-              "datetime": "date-time (GPST)", "matrix": "3x3 matrix (3 lists of 3)"}
+              "datetime": "date-time (GPST)"}
 
 
 class Doc(str):
@@ -58,11 +61,6 @@ GRADE = Doc("the grade's")          # [imu]: the value of the chosen IMU grade
 
 
 # ----------------------------------------------------------------------------- ranges
-def num_text(x) -> str:
-    """A bound as written in the docs: ``1e-05`` -> ``1e-05``, ``1e+06`` -> ``1e+06`` (``%g``)."""
-    return f"{x:g}"
-
-
 def rule_text(lo, hi, lo_open: bool, unit: str = "", hi_text: str | None = None) -> str:
     """Human form of a range: ``finite and in [lo, hi] unit`` or ``finite and >= lo unit``."""
     u = f" {unit}" if unit else ""
@@ -84,10 +82,6 @@ class Range:
     hi: float
     lo_open: bool = False
     hi_key: str = ""
-
-    def holds(self, x, hi: float | None = None) -> bool:
-        h = self.hi if hi is None else hi
-        return math.isfinite(x) and (x > self.lo if self.lo_open else x >= self.lo) and x <= h
 
 
 _OPS = {ast.Mult: operator.mul, ast.Div: operator.truediv, ast.Add: operator.add, ast.Sub: operator.sub}
@@ -137,7 +131,7 @@ class Key:
     range: Range | None = None
     choices: tuple = ()
     meaning: str = ""
-    shape: object = None     # None: one value; n: a list of n; "axes": one value or per axis; "list"
+    shape: object = None     # None: one value; n: a list of n; "axes": one value or per axis; "3x3"
     type_text: str = ""      # the type shown, when the kind's own text says too little
 
     @property
@@ -179,11 +173,10 @@ class Key:
             return self.type_text
         omitted = " or omitted" if self.default is None and self.numeric else ""
         if self.shape == "3x3":
-            return _TYPE_TEXT["matrix"] + omitted
+            return "3x3 matrix (3 lists of 3)" + omitted
         if self.kind in DIMS or self.kind == "mixed":
             n = len(self.dims) if self.kind == "mixed" else self.shape
-            t = {None: "quantity", "axes": "quantity or list (per axis)", "list": "list of quantities"}.get(
-                n, f"list of {n} quantities")
+            t = {None: "quantity", "axes": "quantity or list (per axis)"}.get(n, f"list of {n} quantities")
             return t + omitted
         t = _TYPE_TEXT[self.kind]
         if isinstance(self.shape, int):
@@ -210,15 +203,15 @@ class Key:
         """The default in the key's unit, as the docs show it."""
         return value_text(self.default_si, self)
 
-    def range_text(self, hi_text: str | None = None) -> str:
+    def range_text(self) -> str:
         """The range in SI, then the bounds in the key's unit when it differs
         (``finite and in [-1.5708, 1.5708] rad (= in [-90, 90] deg)``)."""
         r = self.range
         if r is None:
             return ""
         si = self.si_unit
-        dyn = hi_text if hi_text is not None else (f"[{r.hi_key.rpartition('.')[0]}] {r.hi_key.rpartition('.')[2]}"
-                                                   if r.hi_key else None)
+        sec, _, name = r.hi_key.rpartition(".")
+        dyn = f"[{sec}] {name}" if r.hi_key else None
         text = rule_text(r.lo, r.hi, r.lo_open, si, dyn)
         if self.kind in DIMS and self.unit and self.unit != si and text != "finite":
             f = UNITS[self.kind][self.unit]

@@ -14,7 +14,10 @@ and a range may be), plus the field of the model it sets when the key is new to 
 model (``deepnav.process.config.GnssSource``, ``deepnav.gnss.observables.GnssErrorConfig``,
 ...). E.g. a processing key ``[gnss] use_tdcp`` is the field ``use_tdcp: bool = False`` of
 ``GnssSource`` and the row ``k("use_tdcp", "bool", False, None, "use time-differenced
-carrier phase.")`` in ``PROCESS_KEYS["gnss"]``; then regenerate the page
+carrier phase.")`` in the ``"gnss"`` list of ``PROCESS_KEYS``; a simulated carrier-phase
+sigma of a scenario's ``[gnss]`` is a field of ``GnssErrorConfig`` and a row such as
+``k("cp_sigma_m", "length m", 0.003, "[1e-5, 1]", "...")`` in the ``"gnss"`` list of
+``SCENARIO_KEYS``. Then regenerate the page
 (``python -m deepnav.scenarios.schema --write docs/config.md``). ``tests/scenarios/test_schema.py``
 fails on a key the loaders accept without a row, a row they refuse, a numeric key without
 unit or range, a key without meaning, a default that is not the model's, a range not
