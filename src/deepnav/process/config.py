@@ -283,8 +283,6 @@ def load_process_config(path) -> ProcessConfig:
     lay = None
     if imu["format"] == "csv":
         lk = _section(fname, base, doc, "imu.layout", origins=origins)
-        from .ranges import check_ranges
-        check_ranges(fname, {"imu.layout": lk}, origins)     # before ImuLayout checks them its own way
         if "axes" in lk:
             lk["axes"] = tuple(lk["axes"])
         try:
@@ -293,6 +291,8 @@ def load_process_config(path) -> ProcessConfig:
             raise InputError(fname, None, f"imu.layout.{e.field or ''}".rstrip("."), e.reason) from None
         except (TypeError, ValueError) as e:
             raise InputError(at("imu.layout"), None, "imu.layout", str(e)) from None
+        from .ranges import check_ranges
+        check_ranges(fname, {"imu.layout": lk}, origins)     # what ImuLayout (checked first) leaves open
         if auto_off and lay.time_scale == "rel":
             raise InputError(at("imu.time_offset"), None, "imu.time_offset",
                              "'auto' needs absolute stamps (time_scale 'rel' takes the origin's GPS second of week)")

@@ -67,9 +67,10 @@ def check_ranges(fname: str, sections: dict[str, dict], origins: dict | None = N
                 ok = math.isfinite(x) and (x > lo if lo_open else x >= lo) and x <= hi
                 if not ok:
                     u = f" {unit}" if unit else ""
+                    si = "" if unit.startswith("(") else " (SI)"      # "(column unit)": the log's own
                     sign = "positive, " if (lo > 0 or (lo == 0 and lo_open)) else \
                         "non-negative, " if lo == 0 else ""
                     raise InputError((origins or {}).get((sec, key), fname), None, f"{sec}.{key}",
-                                     f"must be {sign}finite and in {'(' if lo_open else '['}{lo:g}, {hi:g}]{u} "
-                                     f"(SI), got {v!r}")
+                                     f"must be {sign}finite and in {'(' if lo_open else '['}{lo:g}, {hi:g}]{u}"
+                                     f"{si}, got {v!r}")
     check_groups(fname, sections, origins)
