@@ -405,6 +405,8 @@ def test_choices_are_the_registries():
     assert key("scenario", "trajectory", "format").choices == FORMATS
     assert set(key("process", "imu", "grade").choices) == set(GRADES)
     assert set(key("process", "run", "platform").choices) == set(PLATFORMS)
+    from deepnav.gnss.freq_policy import FREQ_CHOICES
+    assert key("process", "gnss", "freq").choices == FREQ_CHOICES
 
 
 def test_migration_maps_old_names_to_keys_of_the_table():
