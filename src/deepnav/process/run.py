@@ -125,7 +125,8 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
                         instrument_rw=cfg.filter.instrument_rw, clk_h0=cfg.filter.clk_h0,
                         clk_hm2=cfg.filter.clk_hm2,
                         nhc_sigma=cfg.filter.nhc_sigma, zupt_sigma=cfg.filter.zupt_sigma,
-                        zaru_sigma=cfg.filter.zaru_sigma, tdcp_pairs=cfg.gnss.tdcp_pairs)
+                        zaru_sigma=cfg.filter.zaru_sigma, tdcp_pairs=cfg.gnss.tdcp_pairs,
+                        tdcp_rate_sigma=cfg.gnss.tdcp_rate_sigma)
     spec = cfg.imu.spec(log.rate_hz)
     P0 = initial_covariance(fcfg, spec)
     sg = ini.gyro_sigma
