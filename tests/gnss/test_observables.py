@@ -17,6 +17,7 @@ from deepnav.gnss.constellation import default_constellation
 from deepnav.gnss.linkbudget import LinkBudgetConfig, antenna_gain_dbi, cn0_dbhz, free_space_loss_db, reference_range_m
 from deepnav.gnss.observables import (
     OBS_COLUMNS,
+    PHASE_COLUMNS,
     GnssErrorConfig,
     ReceiverTrack,
     measurement_indices,
@@ -240,7 +241,8 @@ def test_table_writes_parquet_with_units(tmp_path):
     write_observations_parquet(tb, p)
     assert [x.name for x in tmp_path.iterdir()] == ["obs.parquet"]
     back = pq.read_table(p)
-    assert set(back.column_names) == set(OBS_COLUMNS)
+    assert set(back.column_names) == set(OBS_COLUMNS) - set(PHASE_COLUMNS)   # phase off: no phase columns
+    assert b"unit.adr_m" not in back.schema.metadata
     md = back.schema.metadata
     assert md[b"unit.pr_m"] == b"m" and md[b"unit.prr_m_s"] == b"m/s"
     np.testing.assert_array_equal(back.column("pr_m").to_numpy(), tb["pr_m"])

@@ -17,7 +17,8 @@ def test_cached_geometry_is_identical(tmp_path):
     b = P.simulate(sc, 5).obs                  # geometry from the cache, same seed
     O._GEOMETRY_CACHE.clear()
     c = P.simulate(sc, 6).obs                  # another seed: different noise, same geometry
-    for k in O.OBS_COLUMNS:
+    assert set(a.columns) == set(O.OBS_COLUMNS) - set(O.PHASE_COLUMNS)
+    for k in a.columns:
         assert np.array_equal(np.asarray(a[k]), np.asarray(b[k])), k
     assert np.array_equal(a["range_m"], c["range_m"])
     assert not np.array_equal(a["pr_m"], c["pr_m"])

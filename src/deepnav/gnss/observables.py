@@ -18,11 +18,37 @@ rate ``-lambda f_D``, so the ionospheric term enters with the phase-advance sign
 Measurement epochs are the true reception instants ``t_k``; the receiver's own
 time tag is ``t_k + dt_r`` (column ``t_rx_clock_s``). Antenna lever arm: the
 antenna is at ``r_l + C_lb l_b`` (default ``l_b = 0``).
+
+Carrier phase (``GnssErrorConfig.carrier_phase``, default off; issue 20)
+-------------------------------------------------------------------------
+::
+
+    lambda L = rho + c (dt_r - dt_s) - I + T + lambda N_p + lambda S_k + v_phi     (m)
+
+column ``adr_m`` (= ``lambda L``; ``L`` in cycles, RINEX ``L1C``), with the same ``rho``
+(inertial, light-time solved range), clocks, ``I`` (the code delay: the phase is
+*advanced*, hence ``-I``) and ``T`` as the pseudorange; no multipath. ``lambda = c / f``
+of the system's simulated signal (GPS L1 C/A, Galileo E1, QZSS L1: 1575.42 MHz; BeiDou
+B1I: 1561.098 MHz; :func:`deepnav.gnss.carrier_sim.carrier_frequency_hz`). Sign: ``L``
+grows with the range and ``dL/dt = -D`` with the Doppler ``D = -prr_m_s / lambda`` (Hz;
+docs/carrier_phase.md). ``N_p`` an integer ambiguity per pass (uniform in +-1e6 cycles;
+a satellite reappearing after a gap starts a new pass), ``S_k`` the slips injected in
+the pass so far (``slip_cycles``: +-1 or +-0.5 cycle at an epoch, probability
+``slip_prob`` per satellite and epoch, half cycles a fraction ``slip_half_fraction``),
+``v_phi`` white noise of 1-sigma ``adr_sigma_m`` from C/N0 (PLL thermal noise, loop
+bandwidth ``pll_bandwidth_hz``, coherent integration ``pll_integration_s``). ``lli``
+(int8, RINEX bits): 1 loss of lock at the first epoch of a pass and at a fraction
+``slip_flag_fraction`` of the slips (default 0: silent slips), 2 half-cycle ambiguity
+unresolved for ``half_cycle_epochs`` epochs from a half-cycle slip. The draws come
+from a generator derived from the state of ``rng`` at entry without drawing from it
+(:func:`deepnav.gnss.carrier_sim.phase_generator`), so every other column is
+bit-identical with the phase on or off. Details: :mod:`deepnav.gnss.carrier_sim`.
 """
 from __future__ import annotations
 
 import dataclasses
 import datetime as _dt
+import math
 import os
 import tempfile
 from dataclasses import dataclass, field
@@ -34,6 +60,7 @@ from ..earth import ecef_to_geodetic
 from ..frames import eci_to_ecef
 from ..time import GpsTime
 from . import atmosphere as atm
+from . import carrier_sim as cs
 from .linkbudget import LinkBudgetConfig, cn0_dbhz
 from .rxclock import ReceiverClockConfig, simulate_clock
 from .sat_geometry import (  # noqa: F401
@@ -57,7 +84,7 @@ __all__ = [
     "SatelliteSource", "PreciseSource", "SatelliteCache", "predict_epoch_l", "ReceiverTrack", "TransmitSolution", "SatGeometry",
     "solve_transmit_eci", "solve_transmit_ecef", "los_geometry", "predict_geometry_l",
     "predict_geometry_ecef", "GnssErrorConfig", "ObservationTable", "simulate_observables",
-    "measurement_indices", "write_observations_parquet", "OBS_COLUMNS", "TAU_NOMINAL_S",
+    "measurement_indices", "write_observations_parquet", "OBS_COLUMNS", "PHASE_COLUMNS", "TAU_NOMINAL_S",
     "DEFAULT_KLOBUCHAR",
 ]
 
@@ -93,6 +120,14 @@ class GnssErrorConfig:
     * ``multipath``: per-satellite first-order Gauss-Markov on the pseudorange,
       correlation time ``multipath_tau_s``, elevation-dependent 1-sigma
       ``s(el) = s90 + (s0 - s90) exp(-el / el_scale)``.
+    * ``carrier_phase``: add the L1 carrier phase columns (:data:`PHASE_COLUMNS`; model
+      in the module doc): PLL loop bandwidth ``pll_bandwidth_hz`` (B_L, Hz, default 10)
+      and coherent integration ``pll_integration_s`` (T, s, default 0.02: one navigation
+      bit) of the thermal-noise sigma; cycle slips with probability ``slip_prob`` per
+      satellite and epoch (default 0), half cycles a fraction ``slip_half_fraction``
+      (0.5) of them, flagged by the receiver (LLI bit 0) a fraction
+      ``slip_flag_fraction`` (0: silent), LLI bit 1 for ``half_cycle_epochs`` epochs
+      after a half-cycle slip (0: never).
     """
 
     white_noise: bool = True
@@ -112,8 +147,28 @@ class GnssErrorConfig:
     multipath_sigma90_m: float = 0.2
     multipath_el_scale: float = 15.0 * DEG
     multipath_tau_s: float = 10.0
+    # carrier phase (issue 20): keep these last (meta "error_config" of a phase-less run
+    # is the repr of the fields above, as before they existed: _config_text)
+    carrier_phase: bool = False
+    pll_bandwidth_hz: float = 10.0
+    pll_integration_s: float = 0.02
+    slip_prob: float = 0.0
+    slip_half_fraction: float = 0.5
+    slip_flag_fraction: float = 0.0
+    half_cycle_epochs: int = 0
 
     def __post_init__(self):
+        for name in ("slip_prob", "slip_half_fraction", "slip_flag_fraction"):
+            v = getattr(self, name)
+            if not 0.0 <= v <= 1.0:
+                raise ValueError(f"GnssErrorConfig: key '{name}' must be a probability in [0, 1], got {v!r}")
+        for name in ("pll_bandwidth_hz", "pll_integration_s"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"GnssErrorConfig: key '{name}' must be finite and > 0, got {v!r}")
+        if int(self.half_cycle_epochs) != self.half_cycle_epochs or self.half_cycle_epochs < 0:
+            raise ValueError(f"GnssErrorConfig: key 'half_cycle_epochs' must be an integer >= 0, got "
+                             f"{self.half_cycle_epochs!r}")
         if self.orbit_clock not in ("none", "precise", "synthetic"):
             raise ValueError(f"GnssErrorConfig.orbit_clock: {self.orbit_clock!r}, expected "
                              "'none', 'precise' or 'synthetic'")
@@ -155,7 +210,28 @@ OBS_COLUMNS = {
     "iono_m": ("m", "true ionospheric code delay"),
     "tropo_m": ("m", "true tropospheric delay"),
     "multipath_m": ("m", "true multipath error"),
+    # carrier phase: present only with GnssErrorConfig.carrier_phase (PHASE_COLUMNS)
+    "adr_m": ("m", "carrier phase x wavelength, lambda L = rho + c(dt_r - dt_s) - I + T + lambda (N + slips so far)"
+                   " + noise (L in cycles grows with the range)"),
+    "adr_sigma_m": ("m", "1-sigma of the phase noise (PLL thermal noise from C/N0)"),
+    "lli": ("-", "RINEX loss-of-lock indicator of the phase (int8): bit 0 loss of lock (first epoch of a pass, "
+                 "flagged slips), bit 1 half-cycle ambiguity unresolved"),
+    "slip_cycles": ("cycles", "true cycle slip injected at this epoch (0 none, +-1 or +-0.5)"),
 }
+#: the columns of :data:`OBS_COLUMNS` only written with ``GnssErrorConfig.carrier_phase``
+PHASE_COLUMNS = ("adr_m", "adr_sigma_m", "lli", "slip_cycles")
+_PHASE_FIELDS = ("carrier_phase", "pll_bandwidth_hz", "pll_integration_s", "slip_prob", "slip_half_fraction",
+                 "slip_flag_fraction", "half_cycle_epochs")
+
+
+def _config_text(cfg: GnssErrorConfig) -> str:
+    """``repr(cfg)``, without the carrier-phase fields when the phase is off (the text a
+    phase-less run wrote before they existed: its Parquet metadata is unchanged)."""
+    if cfg.carrier_phase:
+        return repr(cfg)
+    body = ", ".join(f"{f.name}={getattr(cfg, f.name)!r}" for f in dataclasses.fields(cfg)
+                     if f.name not in _PHASE_FIELDS)
+    return f"{type(cfg).__qualname__}({body})"
 
 
 @dataclass(frozen=True)
@@ -175,8 +251,9 @@ class ObservationTable:
 
     def to_arrow(self):
         import pyarrow as pa
-        md = {f"unit.{k}": v[0] for k, v in OBS_COLUMNS.items()}
-        md.update({f"doc.{k}": v[1] for k, v in OBS_COLUMNS.items()})
+        present = {k: v for k, v in OBS_COLUMNS.items() if k in self.columns}
+        md = {f"unit.{k}": v[0] for k, v in present.items()}
+        md.update({f"doc.{k}": v[1] for k, v in present.items()})
         md.update({"t0_week": str(self.t0.week), "t0_sow": repr(self.t0.sow)})
         md.update({str(k): str(v) for k, v in self.meta.items()})
         arrays = {k: pa.array(np.asarray(self.columns[k])) for k in OBS_COLUMNS if k in self.columns}
@@ -281,7 +358,8 @@ def simulate_observables(track: ReceiverTrack, nav, t0: GpsTime, cfg: GnssErrorC
                          rng: np.random.Generator, rate_hz: float | None = 100.0,
                          sats=None, precise=None, vis: VisibilityConfig = VisibilityConfig(),
                          link: LinkBudgetConfig = LinkBudgetConfig(),
-                         keep_invisible: bool = False) -> ObservationTable:
+                         keep_invisible: bool = False,
+                         phase_rng: np.random.Generator | None = None) -> ObservationTable:
     """Simulate pseudorange and pseudorange rate for every satellite at ``rate_hz``.
 
     track: receiver in l (see :class:`ReceiverTrack`; a Truth can be wrapped with
@@ -292,6 +370,9 @@ def simulate_observables(track: ReceiverTrack, nav, t0: GpsTime, cfg: GnssErrorC
     by epoch then satellite, and only visible rows are kept unless
     ``keep_invisible``. Random draws in a fixed order from ``rng``: receiver clock,
     then per satellite (sorted) orbit offset, multipath, pseudorange noise, rate noise.
+    With ``cfg.carrier_phase`` the phase columns are drawn from ``phase_rng``, by default
+    :func:`~deepnav.gnss.carrier_sim.phase_generator` of ``rng`` at entry (``rng`` is
+    neither advanced nor modified by it), per satellite in the same order.
     """
     if cfg.orbit_clock == "precise" and precise is None:
         raise ValueError("GnssErrorConfig.orbit_clock='precise' needs a precise source")
@@ -306,6 +387,13 @@ def simulate_observables(track: ReceiverTrack, nav, t0: GpsTime, cfg: GnssErrorC
     lat, lon, h = ecef_to_geodetic(r_rx_e)
     C_lb = None if track.C_lb is None else track.C_lb[idx]
     dt_meas = float(t[1] - t[0]) if n > 1 else 1.0
+    prng = model = None
+    if cfg.carrier_phase:          # before any draw: derived from rng's state at entry
+        prng = phase_rng if phase_rng is not None else cs.phase_generator(rng)
+        model = cs.PhaseModel(bandwidth_hz=cfg.pll_bandwidth_hz, integration_s=cfg.pll_integration_s,
+                              slip_prob=cfg.slip_prob, slip_half_fraction=cfg.slip_half_fraction,
+                              slip_flag_fraction=cfg.slip_flag_fraction,
+                              half_cycle_epochs=int(cfg.half_cycle_epochs))
     clk_b, clk_d = simulate_clock(cfg.clock, n, dt_meas, rng)
 
     gps = t0 + 0.0
@@ -320,7 +408,7 @@ def simulate_observables(track: ReceiverTrack, nav, t0: GpsTime, cfg: GnssErrorC
         sats = [s for s in nav.satellites() if s.startswith("G")]
     sats = sorted(sats)
     truth_src = precise if cfg.orbit_clock == "precise" else nav
-    out = {k: [] for k in OBS_COLUMNS}
+    out = {k: [] for k in OBS_COLUMNS if cfg.carrier_phase or k not in PHASE_COLUMNS}
     # The noise-free geometry of a satellite depends only on the receiver track, the
     # truth ephemeris, t0 and the visibility/link/atmosphere settings: Monte Carlo runs
     # over the same trajectory share it (memoized), and only the random error terms are
@@ -367,6 +455,10 @@ def simulate_observables(track: ReceiverTrack, nav, t0: GpsTime, cfg: GnssErrorC
                     prr_m_s=prr, cn0_dbhz=cn0, el_rad=el, az_rad=az, flags=flags,
                     range_m=rho, range_rate_m_s=rr, rx_clk_s=clk_b, rx_clk_drift=clk_d,
                     sat_clk_s=dts, iono_m=iono, tropo_m=tropo, multipath_m=mp)
+        if prng is not None:
+            geo_phase = rho + C_LIGHT * (clk_b - dts) - iono + tropo
+            cols.update(cs.simulate_phase(model, prng, cs.wavelength_m(sat), geo_phase, cn0,
+                                          (flags & VISIBLE).astype(bool)))
         for kk, vv in cols.items():
             out[kk].append(np.asarray(vv)[keep])
     cat = {k: (np.concatenate(v) if v else np.zeros(0)) for k, v in out.items()}
@@ -375,8 +467,10 @@ def simulate_observables(track: ReceiverTrack, nav, t0: GpsTime, cfg: GnssErrorC
     cat["k"] = cat["k"].astype(np.int64)
     cat["flags"] = cat["flags"].astype(np.int16)
     cat["week"] = cat["week"].astype(np.int32)
+    if "lli" in cat:
+        cat["lli"] = cat["lli"].astype(np.int8)
     if "sat" in cat:
         cat["sat"] = cat["sat"].astype(str)
-    meta = {"rate_hz": rate_hz, "error_config": repr(cfg),
+    meta = {"rate_hz": rate_hz, "error_config": _config_text(cfg),
             "klobuchar": repr(None if klob is None else [list(map(float, klob[0])), list(map(float, klob[1]))])}
     return ObservationTable(cat, t0, meta)

@@ -45,7 +45,8 @@ KEY_UNITS: dict[str, dict[str, tuple[str, str]]] = {
              "multipath_tau_s": ("time", "s"), "sat_clock_sigma_m": ("length", "m"),
              "orbit_sigma_rac_m": ("length", "m"), "clock_bias0": ("length", "m"),
              "clock_drift0": ("speed", "m/s"), "sat_bias_sis": ("length", "m"),
-             "sat_bias_iono_zenith": ("length", "m"), "sat_bias_tropo_zenith": ("length", "m")},
+             "sat_bias_iono_zenith": ("length", "m"), "sat_bias_tropo_zenith": ("length", "m"),
+             "pll_bandwidth_hz": ("frequency", "Hz"), "pll_integration_s": ("time", "s")},   # carrier phase
     "filter": {"pos_sigma": ("length", "m"), "vel_sigma": ("speed", "m/s"),
                "att_sigma": ("angle", "arcmin"), "cov_rate_hz": ("frequency", "Hz"),
                "output_rate_hz": ("frequency", "Hz"), "clk_sigma": ("number", ""),

@@ -89,6 +89,12 @@ RANGES: dict[tuple[str, str], tuple[float, float, bool, str]] = {
     **{("gnss", k): (0.0, 1e5, False, "m") for k in (
         "sat_clock_sigma_m", "orbit_sigma_rac_m", "multipath_sigma0_m", "multipath_sigma90_m")},
     ("gnss", "multipath_tau_s"): (0.0, 1e9, True, "s"),
+    # carrier phase (issue 20; GnssErrorConfig): loop bandwidth and coherent integration of
+    # the PLL noise, slip probabilities per satellite and epoch, epochs of the half-cycle flag
+    ("gnss", "pll_bandwidth_hz"): (0.0, 100.0, True, "Hz"),
+    ("gnss", "pll_integration_s"): (0.0, 1.0, True, "s"),
+    **{("gnss", k): (0.0, 1.0, False, "") for k in ("slip_prob", "slip_half_fraction", "slip_flag_fraction")},
+    ("gnss", "half_cycle_epochs"): (0, 1e9, False, ""),
     ("filter", "pos_sigma"): (1e-4, 1e8, False, "m"),
     ("filter", "vel_sigma"): (1e-6, 1e5, False, "m/s"),
     ("filter", "att_sigma"): (1e-9, math.pi, False, "rad"),

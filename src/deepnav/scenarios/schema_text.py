@@ -149,6 +149,13 @@ multipath_sigma0_m: multipath sigma at the horizon.
 multipath_sigma90_m: multipath sigma at the zenith.
 multipath_el_scale: elevation scale (rad) of the multipath sigma decay.
 multipath_tau_s: correlation time of the multipath.
+carrier_phase: add the L1 carrier phase (adr_m, adr_sigma_m, lli, slip_cycles in gnss.parquet; deepnav simulate also writes gnss.rnx, RINEX 3.05); off: the outputs are those without it, bit for bit.
+pll_bandwidth_hz: PLL loop noise bandwidth B_L of the phase noise sigma = lambda/(2 pi) sqrt(B_L/(C/N0) (1 + 1/(2 T C/N0))).
+pll_integration_s: PLL coherent integration time T of the phase noise sigma.
+slip_prob: probability of a cycle slip per satellite and epoch (0: none).
+slip_half_fraction: fraction of the slips that are half a cycle (the others one cycle; sign +-).
+slip_flag_fraction: fraction of the slips the receiver flags as loss of lock (LLI bit 0; 0: silent slips).
+half_cycle_epochs: epochs the half-cycle-unresolved flag (LLI bit 1) stays set from a half-cycle slip (0: never set).
 clock_bias0: initial receiver clock offset (none: the clock model's draw).
 clock_drift0: initial receiver clock drift (none: the clock model's draw).
 sat_bias_sis: 1-sigma per-satellite constant signal-in-space bias.
