@@ -66,7 +66,10 @@ def simulate(scenario: Optional[str] = ScenarioArg, out: Path = OutOpt,
              seed: Optional[int] = typer.Option(None, help="Override the scenario seed."),
              force: bool = ForceOpt):
     """Simulate truth, IMU and GNSS measurements; write truth.parquet, imu.parquet,
-    gnss.parquet and plots (acceleration, jerk, altitude, ground track, sky plot)."""
+    gnss.parquet and plots (acceleration, jerk, altitude, ground track, sky plot). With
+    [gnss] carrier_phase = true also gnss.rnx: the measurements as a RINEX 3.05
+    observation file (C1C L1C D1C S1C; BeiDou C2I L2I D2I S2I; epochs = the receiver's
+    time tags) for deepnav spp / deepnav process."""
     from .. import pipeline as P
     from ..gnss.observables import write_observations_parquet
     from ..io.atomic import atomic_output_dir
@@ -87,6 +90,9 @@ def simulate(scenario: Optional[str] = ScenarioArg, out: Path = OutOpt,
             write_parquet(truth_table(sim.truth), d / "truth.parquet")
             write_parquet(imu_table(sim.imu), d / "imu.parquet")
             write_observations_parquet(sim.obs, d / "gnss.parquet")
+            if sc.gnss.errors.carrier_phase:
+                from ..gnss.rinex_obs_writer import write_rinex_obs
+                write_rinex_obs(sim.obs, d / "gnss.rnx", marker=sc.name)
             prog.advance(task)
             plot_trajectory_overview(sim.truth, d)
             _write_json(d / "summary.json", _sim_summary(sim))
