@@ -4,6 +4,7 @@ Doppler, pedestrian at 4 Hz dual-frequency), the real station 0759 RINEX (L1/L2,
 no Doppler) with and without injected slips, and the real u-blox walk."""
 from __future__ import annotations
 
+import dataclasses
 import os
 import warnings
 from pathlib import Path
@@ -125,6 +126,64 @@ def test_simulated_tests_that_found_them():
     assert all(res.flags[("G", c[:2])][k, j] & FLAG_GF for k, j, c in inj)
     s = res.slips[0]
     assert s.sat.startswith("G") and s.signal.startswith("G L") and s.tests
+
+
+# ----------------------------------------------------------------- the simulator's own output
+def _simulator_case(kind):
+    """(track, nav, t0, error config, rate, visibility) of a preset trajectory with the
+    carrier phase on and slips: 'vehicle' the aircraft preset (10 Hz, climb and turns),
+    'pedestrian' walk-consumer (5 Hz, 2 Hz steps, tight turns, stops), both at their
+    preset GNSS rate; Doppler noise 0.02 m/s (0.1 Hz, a carrier-aided receiver's; the
+    presets' 0.1 m/s is a code-grade rate: docs/carrier_phase.md gives the figures)."""
+    from deepnav import pipeline as P
+    from deepnav.gnss.observables import ReceiverTrack
+    from deepnav.gnss.visibility import VisibilityConfig
+    from deepnav.scenarios.config import load_scenario
+    sc = load_scenario("aircraft" if kind == "vehicle" else "walk-consumer")
+    t0 = P.GpsTime.from_datetime(sc.gnss.start, "gpst")
+    truth = P.make_truth(sc)
+    idx = np.arange(truth.n_samples if kind == "pedestrian" else int(300 / truth.dt) + 1)   # aircraft: 300 s
+    cfg = dataclasses.replace(sc.gnss.errors, carrier_phase=True, slip_prob=0.005, slip_half_fraction=0.5,
+                              prr_sigma_m_s=0.02)
+    return (ReceiverTrack.from_truth(truth, idx), P.make_nav(sc, t0), t0, cfg, sc.gnss.rate,
+            VisibilityConfig(el_mask=sc.gnss.el_mask))
+
+
+@pytest.mark.parametrize("kind", ["vehicle", "pedestrian"])
+def test_simulator_slips_detected(kind, tmp_path):
+    """simulate_observables with silent slips (probability 0.005 per satellite and epoch,
+    half of them half cycles, no LLI) over 20 seeds, detect_slips on its L1 phase and
+    Doppler (observation_data: the RINEX content; seed 0 also through the written file,
+    same result): >= 99 % of the 1-cycle and of the half-cycle slips found at their epoch
+    and satellite, epochs with a false alarm <= 0.1 %."""
+    from deepnav.gnss.observables import simulate_observables
+    from deepnav.gnss.rinex_obs_writer import observation_data, write_rinex_obs
+    track, nav, t0, cfg, rate, vis = _simulator_case(kind)
+    found = {0.5: [0, 0], 1.0: [0, 0]}
+    false_ep = epochs = 0
+    for seed in range(20):
+        tb = simulate_observables(track, nav, t0, cfg, np.random.default_rng(seed), rate_hz=rate, vis=vis)
+        od = observation_data(tb)
+        res = detect_slips(od)
+        if seed == 0:
+            write_rinex_obs(tb, tmp_path / "sim.rnx")
+            back = detect_slips(read_rinex_obs(tmp_path / "sim.rnx"))
+            assert np.array_equal(back.flags[("G", "L1")], res.flags[("G", "L1")])
+        flagged = (res.flags[("G", "L1")] & SLIP) > 0
+        truth = np.zeros(flagged.shape)
+        e = np.unique(tb["k"], return_inverse=True)[1]
+        j = np.searchsorted(np.array(od.sats), tb["sat"])
+        truth[e, j] = tb["slip_cycles"]
+        for size, c in found.items():
+            m = np.abs(truth) == size
+            c[0] += int(np.sum(flagged & m))
+            c[1] += int(m.sum())
+        false_ep += int((flagged & (truth == 0)).any(axis=1).sum())
+        epochs += flagged.shape[0]
+    assert found[0.5][1] > 200 and found[1.0][1] > 200, found
+    for size, (hit, n) in found.items():
+        assert hit / n >= 0.99, (kind, size, hit, n)
+    assert false_ep / epochs <= 0.001, (kind, false_ep, epochs)
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,5 @@
-"""GNSS plots: sky plot and DOP time series (PNG, Agg backend, atomic write).
+"""GNSS plots: sky plot, DOP time series and cycle slips per satellite (PNG, Agg backend,
+atomic write).
 
 Figures are built with :class:`matplotlib.figure.Figure` and the Agg canvas
 directly (no pyplot state, safe in threads and headless), written to a temporary
@@ -12,7 +13,12 @@ import numpy as np
 
 from .common import save_png
 
-__all__ = ["skyplot", "dop_plot", "save_figure_atomic"]
+__all__ = ["skyplot", "dop_plot", "slip_plot", "SLIP_TEST_STYLE", "save_figure_atomic"]
+
+#: test name (deepnav.gnss.cycle_slips.TEST_NAMES) -> (colour, vertical offset in its row)
+SLIP_TEST_STYLE = {"lli": ("tab:red", -0.27), "half-cycle": ("tab:purple", -0.09),
+                   "doppler": ("tab:blue", 0.09), "gf": ("tab:green", 0.27)}
+_BAND_MARKERS = "osD^v<>p"
 
 
 def _umask() -> int:
@@ -75,3 +81,72 @@ def dop_plot(path, t, dops: dict, n_sats=None, t_label: str = "time [s]",
     ax.set_title(title)
     fig.tight_layout()
     save_figure_atomic(fig, path)
+
+
+def slip_plot(path, result, obs=None, title: str = "Cycle slips per satellite") -> None:
+    """Cycle slips over time, one row per satellite: a marker per slip and test that
+    found it, coloured by the test (:data:`SLIP_TEST_STYLE`; a slip found by several
+    tests has one marker per test, stacked in its row), shaped by the signal (one shape
+    per band). ``result`` a :class:`~deepnav.gnss.cycle_slips.SlipResult`; ``obs`` (the
+    ObsData it came from, optional) draws in grey where each satellite had phase and
+    sets time zero at the first epoch (else the GPST seconds of week). Writes a PNG."""
+    from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
+    slips = list(result.slips)
+    spans = _phase_spans(obs) if obs is not None else {}
+    sats = sorted({s.sat for s in slips} | set(spans), key=lambda x: ("GRECJIS".find(x[0]), x))
+    row = {s: i for i, s in enumerate(sats)}
+    t_ref = float(obs.sow[0]) if obs is not None and obs.n_epochs else 0.0
+
+    def rel(sow):
+        return np.mod(np.asarray(sow, dtype=float) - t_ref, 604800.0) if obs is not None else np.asarray(sow)
+    fig = Figure(figsize=(9, 1.6 + 0.28 * max(len(sats), 1)), layout="constrained")
+    ax = fig.add_subplot(111)
+    for sat, segs in spans.items():
+        for a, b in segs:
+            ax.plot(rel([a, b]), [row[sat]] * 2, color="0.85", lw=3, solid_capstyle="butt", zorder=1)
+    bands = sorted({s.signal.rsplit(" ", 1)[0] for s in slips})
+    marker = {b: _BAND_MARKERS[i % len(_BAND_MARKERS)] for i, b in enumerate(bands)}
+    counts: dict = {}
+    for test, (colour, dy) in SLIP_TEST_STYLE.items():
+        for band in bands:
+            sel = [s for s in slips if test in s.tests and s.signal.rsplit(" ", 1)[0] == band]
+            if sel:
+                ax.scatter(rel([s.sow for s in sel]), [row[s.sat] + dy for s in sel], s=22, c=colour,
+                           marker=marker[band], edgecolors="k", linewidths=0.3, zorder=3)
+                counts[test] = counts.get(test, 0) + len(sel)
+    handles = [Line2D([], [], ls="", marker="o", color=SLIP_TEST_STYLE[t][0], label=f"{t} ({n})")
+               for t, n in counts.items()]
+    handles += [Line2D([], [], ls="", marker=marker[b], color="0.3", label=b) for b in bands if len(bands) > 1]
+    if handles:
+        ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8, frameon=False)
+    else:
+        ax.text(0.5, 0.5, "no cycle slip", transform=ax.transAxes, ha="center", va="center")
+    ax.set_yticks(range(len(sats)))
+    ax.set_yticklabels(sats, fontsize=7)
+    ax.set_ylim(-0.6, max(len(sats), 1) - 0.4)
+    ax.invert_yaxis()
+    ax.set_xlabel("time since the first epoch [s]" if obs is not None else "GPST seconds of week [s]")
+    ax.grid(True, axis="x", alpha=0.3)
+    ax.set_title(f"{title}: {len(slips)} slips")
+    save_figure_atomic(fig, path)
+
+
+def _phase_spans(obs) -> dict:
+    """sat -> [(sow_start, sow_end)] runs of consecutive epochs with a phase on any signal."""
+    from ..gnss.cycle_slips import phase_signals
+    sig = phase_signals(obs)
+    if not sig:
+        return {}
+    have = np.zeros((obs.n_epochs, len(obs.sats)), bool)
+    for s in sig.values():
+        have |= np.isfinite(s.L)
+    out = {}
+    for j, sat in enumerate(obs.sats):
+        h = have[:, j].astype(np.int8)
+        if not h.any():
+            continue
+        d = np.diff(np.concatenate(([0], h, [0])))
+        starts, ends = np.flatnonzero(d == 1), np.flatnonzero(d == -1) - 1
+        out[sat] = [(float(obs.sow[a]), float(obs.sow[b])) for a, b in zip(starts, ends)]
+    return out
