@@ -237,6 +237,19 @@ SCENARIO_KEYS = table(SCENARIO, {
         k("multipath_el_scale", "float rad", math.radians(15.0), "(0, pi]", "elevation scale of the multipath "
           "sigma decay."),
         k("multipath_tau_s", "time s", 10.0, "(0, 1e9]", "correlation time of the multipath."),
+        k("carrier_phase", "bool", False, None, "add the L1 carrier phase (adr_m, adr_sigma_m, lli, slip_cycles in "
+          "gnss.parquet; deepnav simulate also writes gnss.rnx, RINEX 3.05); off: the outputs are those without it, "
+          "bit for bit."),
+        k("pll_bandwidth_hz", "frequency Hz", 10.0, "(0, 100]", "PLL loop noise bandwidth B_L of the phase noise "
+          "sigma = lambda/(2 pi) sqrt(B_L/(C/N0) (1 + 1/(2 T C/N0)))."),
+        k("pll_integration_s", "time s", 0.02, "(0, 1]", "PLL coherent integration time T of the phase noise sigma."),
+        k("slip_prob", "float 1", 0.0, "[0, 1]", "probability of a cycle slip per satellite and epoch (0: none)."),
+        k("slip_half_fraction", "float 1", 0.5, "[0, 1]", "fraction of the slips that are half a cycle (the others "
+          "one cycle; sign +-)."),
+        k("slip_flag_fraction", "float 1", 0.0, "[0, 1]", "fraction of the slips the receiver flags as loss of lock "
+          "(LLI bit 0; 0: silent slips)."),
+        k("half_cycle_epochs", "int", 0, "[0, 1e9]", "epochs the half-cycle-unresolved flag (LLI bit 1) stays set "
+          "from a half-cycle slip (0: never set)."),
     ],
     "filter": [
         k("mode", "str", "tight", ("tight", "loose", "none"), "coupling of the filter: tight (pseudoranges), loose "
