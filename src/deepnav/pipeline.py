@@ -199,7 +199,10 @@ def _apply_events(ep: GnssEpochs, sc: Scenario, dt: float) -> GnssEpochs:
     return dataclasses.replace(ep, ok=ok)
 
 
-def receiver_epochs(sim: Simulation, spp=None) -> GnssEpochs:
+def receiver_epochs(sim: Simulation, spp=None, tdcp: bool | None = None) -> GnssEpochs:
+    """The receiver's tight epochs of a simulation; with ``tdcp`` (default: the scenario's
+    layout has the block ``clone``) also the carrier phase and its continuity
+    (:func:`receiver_phase`)."""
     from .gnss.preprocess import dense_epochs, prepare_tight
     sc = sim.scenario
     week0, sow, sats, pr, prr, k = dense_epochs(sim.obs)
@@ -212,10 +215,57 @@ def receiver_epochs(sim: Simulation, spp=None) -> GnssEpochs:
     tu = sc.tuning
     pr_sig = err.pr_sigma_m if tu.pr_sigma is None else tu.pr_sigma
     prr_sig = err.prr_sigma_m_s if tu.prr_sigma is None else tu.prr_sigma
+    ph = {}
+    if tdcp is None:
+        tdcp = "clone" in sc.filter.layout
+    if tdcp:
+        if "adr_m" not in sim.obs.columns:
+            raise ValueError(f"{sc.name}: the filter's TDCP rows ([filter] use_tdcp, block 'clone') need the "
+                             f"simulated carrier phase ([gnss] carrier_phase = true)")
+        adr, adr_sig, cont = receiver_phase(sim, sats)
+        ph = dict(adr=adr[keep], adr_sigma=adr_sig[keep], adr_cont=cont[keep])
     ep = prepare_tight(week0, sow[keep], k[keep], sats, pr[keep], prr[keep], sim.nav, sim.t0,
                        sim.truth.frame, sc.filter.frame, sim.truth.dt, pr_sig, prr_sig,
-                       approx_r_e=None if approx is None else approx[keep], iono=err.iono, tropo=err.tropo)
+                       approx_r_e=None if approx is None else approx[keep], iono=err.iono, tropo=err.tropo, **ph)
     return _apply_events(ep, sc, sim.truth.dt)
+
+
+def receiver_phase(sim: Simulation, sats):
+    """What the receiver knows of its carrier phase, dense (E, S) in the epoch/satellite
+    order of :func:`deepnav.gnss.preprocess.dense_epochs`: ``adr`` m (``adr_m``), its
+    sigma (``adr_sigma_m``, the receiver's own C/N0-based figure), and the continuity
+    since the previous epoch from the receiver-side cycle-slip tests (:func:`deepnav.gnss.
+    cycle_slips.detect_slips` over the observations as the receiver logs them: LLI,
+    half-cycle state, gaps, geometry-free where two frequencies; the Doppler test is left to
+    the filter's screen of every difference;
+    :func:`deepnav.gnss.rinex_obs_writer.observation_data`). The simulator's truth columns
+    (``slip_cycles``) are not read."""
+    from .gnss.cycle_slips import FLAG_GAP, FLAG_GF, FLAG_HALF, FLAG_LLI, detect_slips
+    from .gnss.rinex_obs_writer import observation_data
+    obs = sim.obs
+    kk = np.asarray(obs["k"])
+    ks, inv = np.unique(kk, return_inverse=True)
+    col = {s: i for i, s in enumerate(sats)}
+    j = np.array([col[s] for s in np.asarray(obs["sat"]).tolist()], dtype=np.int64)
+    E, S = ks.size, len(sats)
+    adr = np.full((E, S), np.nan)
+    sig = np.zeros((E, S))
+    adr[inv, j] = obs["adr_m"]
+    sig[inv, j] = obs["adr_sigma_m"]
+    od = observation_data(obs)
+    res = detect_slips(od)
+    # the Doppler test is left to the filter: its INS-predicted phase change screens every
+    # difference (_epoch.tdcp_screen) at a fraction of the integrated Doppler's error (a
+    # pedestrian's 0.1 m/s Doppler at 5 Hz misses a third of the half cycles and alarms on
+    # 0.7 % of the epochs)
+    bad = FLAG_LLI | FLAG_HALF | FLAG_GAP | FLAG_GF
+    brk = np.zeros((E, S), bool)
+    oc = {s: i for i, s in enumerate(od.sats)}
+    for fl in res.flags.values():
+        for s, i in col.items():
+            if s in oc:
+                brk[:, i] |= (fl[:, oc[s]] & bad) != 0
+    return adr, sig, ~brk
 
 
 def _fill_positions(r):
@@ -361,7 +411,7 @@ def estimate(sim: Simulation, seed=None, mode: str | None = None, cfg=None, kind
         label = os.path.basename(src) if src and not src.startswith(("preset", "<")) else (src or repr(sc.name))
         raise ValueError(f"{label}: no GNSS measurement was simulated (check [gnss] el_mask, fov_half_angle, "
                          f"systems, start); a {mode} run needs some ([filter] mode = \"none\" for pure INS)")
-    epochs = receiver_epochs(sim)
+    epochs = receiver_epochs(sim, tdcp="clone" in cfg.layout)
     if mode == "loose":
         meas = loose_epochs(sim)
     elif mode == "tight":

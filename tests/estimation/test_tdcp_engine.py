@@ -41,8 +41,8 @@ def test_tdcp_row_is_the_linearised_phase_difference():
     Ha = np.zeros((M, na))
     nu, R, slot = np.zeros(M), np.zeros(M), np.zeros(M, np.int64)
     ok = np.ones((1, M), np.bool_)
-    mm = tdcp_rows(0, M, 0, ok, sat[None], sat_prev[None], dadr[None], np.full((1, M), 0.004), clk, clr, clc,
-                   r_a, np.zeros(3), False, na, ic0, cl_col, Ha, nu, R, slot, np.zeros(3), np.zeros(3))
+    mm = tdcp_rows(0, M, 0, ok, sat[None], sat_prev[None], dadr[None], np.full((1, M), 0.004), np.zeros(M, np.bool_),
+                   clk, clr, clc, r_a, np.zeros(3), False, na, ic0, cl_col, Ha, nu, R, slot, np.zeros(3), np.zeros(3))
     assert mm == M
     x = np.zeros(na)
     x[0:3] = dr

@@ -31,8 +31,8 @@ def _with_constraints(arrs, cons, lo: int, hi: int, cfg):
         # every per-epoch array of the batch (all but idx), by name: a new kind's arrays too
         for f in arrs._fields:
             a = getattr(arrs, f)
-            if f == "idx" or not isinstance(a, np.ndarray):
-                continue
+            if f in ("idx", "tdcp_broken") or not isinstance(a, np.ndarray):
+                continue                   # tdcp_broken: per channel, the session's (not per epoch)
             b = np.zeros((u.size,) + a.shape[1:], dtype=a.dtype)
             b[pm] = a
             per_epoch[f] = b
@@ -42,7 +42,7 @@ def _with_constraints(arrs, cons, lo: int, hi: int, cfg):
     return out, ck
 
 
-def _meas_arrays(meas, cfg, L, N_hint=None, diag_loose=False, phase_prev=None, t_epoch=None) -> MeasBatch:
+def _meas_arrays(meas, cfg, L, N_hint=None, diag_loose=False, phase_carry=None, t_epoch=None) -> MeasBatch:
     """The kernel's :class:`._bundles.MeasBatch` of a batch of epochs (None, GnssEpochs
     or LooseEpochs). ``diag_loose``: loose fixes given by per-component sigmas go to the
     kernel's diagonal mode 3 (the recording pass), otherwise they are whitened (mode 2)."""
@@ -59,7 +59,7 @@ def _meas_arrays(meas, cfg, L, N_hint=None, diag_loose=False, phase_prev=None, t
         if "clock" not in L:
             raise ValueError("tight coupling needs the 'clock' block in the state layout")
         Kn, M = meas.idx.size, meas.sat_pos.shape[1]
-        td = _tdcp_arrays(meas, L, cfg, phase_prev, t_epoch) if meas.adr is not None else _no_tdcp(Kn, M)
+        td = _tdcp_arrays(meas, L, cfg, phase_carry, t_epoch) if meas.adr is not None else _no_tdcp(Kn, M)
         return MeasBatch(
             mode=1, idx=np.ascontiguousarray(meas.idx, dtype=np.int64),
             sat_pos=np.ascontiguousarray(meas.sat_pos, float), sat_vel=np.ascontiguousarray(meas.sat_vel, float),
@@ -89,28 +89,40 @@ def _meas_arrays(meas, cfg, L, N_hint=None, diag_loose=False, phase_prev=None, t
 def _no_tdcp(Kn: int, M: int) -> dict:
     """The TDCP arrays of a batch without carrier phase (no row, no clone)."""
     return dict(dadr=np.zeros((Kn, M)), dadr_sig=np.zeros((Kn, M)), sat_prev=np.zeros((Kn, M, 3)),
-                clone_at=np.zeros(Kn, np.bool_))
+                clone_at=np.zeros(Kn, np.bool_), tdcp_use=np.zeros(Kn, np.bool_), tdcp_broken=np.zeros(M, np.bool_))
 
 
-def _tdcp_arrays(meas, L, cfg, prev=None, t_epoch=None) -> dict:
-    """TDCP arrays of a tight batch with carrier phase (``GnssEpochs.adr``): the change of
-    the corrected phase between consecutive epochs of the batch, ``dadr[k] = adr[k] -
-    adr[k-1]`` (m) where both are finite and ``adr_cont[k]`` (no slip, no gap, same
-    ephemeris record), sigma ``sqrt(s_k^2 + s_{k-1}^2 + (tdcp_rate_sigma dt_k)^2)`` (``dt_k``
-    s the interval, from ``t_epoch (K,)``; the unmodelled change grows with it: over 30 s
-    of a station file 6 cm, and the line of sight turns by 5e-3 rad, so a difference
-    weighted at mm would claim metres of absolute position); the satellite position of epoch
-    k-1 for the same channel; the clone taken at every epoch with a finite phase
-    (``FilterConfig.tdcp_pairs = 'all'``) or at every other one, the rows only at the
-    epochs after a clone (``'disjoint'``: no phase epoch in two differences). The batch's
-    first epoch differences against ``prev`` = (adr (M,), adr_sigma (M,), sat_pos (M,3),
-    cloned, time) of the last epoch of the session's previous batch (chunked sessions), or has
-    no row without it (:func:`phase_last` makes it)."""
+def _tdcp_arrays(meas, L, cfg, carry=None, t_epoch=None) -> dict:
+    """TDCP arrays of a tight batch with carrier phase (``GnssEpochs.adr``).
+
+    The rows of epoch k difference its corrected phase against the clone epoch c (the
+    last epoch the clone was taken at, the kernel's ``CLR``/``CLC`` slots):
+    ``dadr = adr_k - adr_c`` (m) for each channel with phase at both and continuous over
+    ``(c, k]`` (``adr_cont``: no slip, no gap, same ephemeris record), sigma
+    ``sqrt(s_k^2 + s_c^2 + (tdcp_rate_sigma (t_k - t_c))^2)`` (the unmodelled change grows
+    with the interval: over 30 s of a station file 6 cm, and the line of sight turns by
+    5e-3 rad, so a difference weighted at mm would claim metres of absolute position),
+    ``sat_prev`` the satellite position at c. Pairing (``FilterConfig.tdcp_pairs``):
+
+    * ``'all'``: the clone is taken at every phase epoch and every row updates the state
+      (each phase epoch in two differences: correlated noise, not modelled: conservative);
+    * ``'disjoint'``: clone at c, rows of c+1 update the state (no clone there), rows of
+      c+2 (against c) are only screened for slips, clone at c+2, ... (independent
+      differences: exact).
+
+    ``tdcp_use (K,)`` bool: the epoch's rows update the state (else: screened only, the
+    kernel's :func:`._epoch.tdcp_screen`). An epoch without any phase (an outage, a
+    withheld epoch, every satellite lost) drops the clone: no difference spans it.
+    ``carry`` (dict, the session's, updated in place): the clone epoch's phase, sigma,
+    satellite positions, time, the channels broken since, and the pairing state, so that
+    a chunked session differences across its batches."""
     if "clone" not in L:
         raise ValueError("GnssEpochs.adr (carrier phase) needs the 'clone' block in the state layout "
                          "(TDCP: the previous epoch's position is carried as a stochastic clone)")
     if not cfg.closed_loop:
         raise ValueError("TDCP (GnssEpochs.adr): closed loop only (FilterConfig.closed_loop=True)")
+    if cfg.tdcp_pairs not in ("all", "disjoint"):
+        raise ValueError(f"FilterConfig.tdcp_pairs: expected 'all' or 'disjoint', got {cfg.tdcp_pairs!r}")
     adr = np.asarray(meas.adr, float)
     Kn, M = adr.shape
     sg = np.asarray(meas.adr_sigma, float)
@@ -119,55 +131,39 @@ def _tdcp_arrays(meas, L, cfg, prev=None, t_epoch=None) -> dict:
         raise ValueError(f"GnssEpochs.adr / adr_sigma / adr_cont: expected shape {(meas.idx.size, M)}")
     sp = np.asarray(meas.sat_pos, float)
     have = np.isfinite(adr) & np.isfinite(sg) & (sg > 0) & np.asarray(meas.ok, bool)
-    # the previous epoch of each row: the batch's own, the session's last one for row 0
-    a0 = np.full((1, M), np.nan)
-    s0 = np.zeros((1, M))
-    p0 = np.zeros((1, M, 3))
-    c0 = False
-    t0 = np.nan
-    if prev is not None and prev[0].shape == (M,):
-        a0, s0, p0, c0, t0 = prev[0][None], prev[1][None], prev[2][None], bool(prev[3]), prev[4]
-    a_prev = np.concatenate([a0, np.where(have, adr, np.nan)[:-1]])
-    s_prev = np.concatenate([s0, sg[:-1]])
-    prev_pos = np.concatenate([p0, sp[:-1]])
-    use = np.isfinite(a_prev) & have & cont
-    dadr = np.where(use, adr - np.where(use, a_prev, 0.0), 0.0)
-    q = np.zeros(Kn)
-    if t_epoch is not None:
-        dt = np.diff(np.concatenate([[t0], np.asarray(t_epoch, float)]))
-        q = (cfg.tdcp_rate_sigma * np.nan_to_num(dt, nan=0.0)) ** 2
-    dsig = np.where(use, np.sqrt(np.where(use, sg ** 2 + s_prev ** 2 + q[:, None], 1.0)), 0.0)
-    clone_at = have.any(axis=1)
-    if cfg.tdcp_pairs not in ("all", "disjoint"):
-        raise ValueError(f"FilterConfig.tdcp_pairs: expected 'all' or 'disjoint', got {cfg.tdcp_pairs!r}")
-    if cfg.tdcp_pairs == "disjoint":
-        # disjoint pairs: a clone, then rows at the next phase epoch (and no clone there), ...
-        cloned_prev = c0
-        for k in range(Kn):
-            if not clone_at[k]:
-                continue
-            if cloned_prev:
-                clone_at[k] = False
-                cloned_prev = False
-            else:
-                dsig[k] = 0.0
-                cloned_prev = True
-        # rows only right after a clone epoch
-        after = np.concatenate([[c0], clone_at[:-1]])
-        dsig[~after] = 0.0
-    return dict(dadr=np.nan_to_num(dadr), dadr_sig=dsig, sat_prev=prev_pos, clone_at=clone_at)
-
-
-def phase_last(meas, mb, prev, t_epoch=None):
-    """What the next batch of a chunked session differences against (``_tdcp_arrays``'s
-    ``prev``): the phase, its sigma and the satellite positions of this batch's last epoch,
-    whether the clone was taken there and its time (``t_epoch[-1]``, s); ``prev`` unchanged for
-    a batch without phase."""
-    if getattr(meas, "adr", None) is None or meas.idx.size == 0:
-        return prev
-    a = np.asarray(meas.adr[-1], float)
-    sg = np.asarray(meas.adr_sigma[-1], float)
-    have = np.isfinite(a) & np.isfinite(sg) & (sg > 0) & np.asarray(meas.ok[-1], bool)
-    te = float(t_epoch[-1]) if t_epoch is not None else np.nan
-    return (np.where(have, a, np.nan), sg.copy(), np.asarray(meas.sat_pos[-1], float).copy(), bool(mb.clone_at[-1]),
-            te)
+    te = np.full(Kn, np.nan) if t_epoch is None else np.asarray(t_epoch, float)
+    c = carry if carry is not None else {}
+    if c.get("M") != M:
+        c.clear()
+    dadr = np.zeros((Kn, M))
+    dsig = np.zeros((Kn, M))
+    prev_pos = np.zeros((Kn, M, 3))
+    clone_at = np.zeros(Kn, np.bool_)
+    use_at = np.zeros(Kn, np.bool_)
+    disjoint = cfg.tdcp_pairs == "disjoint"
+    for k in range(Kn):
+        hk = have[k]
+        if not hk.any():
+            c.clear()                      # no difference spans an epoch without phase
+            continue
+        if c:
+            c["broken"] |= ~cont[k]
+            ok = hk & np.isfinite(c["adr"]) & ~c["broken"]
+            dt = te[k] - c["t"]
+            q = (cfg.tdcp_rate_sigma * dt) ** 2 if np.isfinite(dt) else 0.0
+            dadr[k] = np.where(ok, adr[k] - np.where(ok, c["adr"], 0.0), 0.0)
+            dsig[k] = np.where(ok, np.sqrt(np.where(ok, sg[k] ** 2 + c["sig"] ** 2 + q, 1.0)), 0.0)
+            prev_pos[k] = c["pos"]
+            if disjoint and not c["paired"]:
+                use_at[k] = True
+                c["paired"] = True
+                continue                   # disjoint: no clone at the epoch whose rows update
+            use_at[k] = not disjoint
+        clone_at[k] = True
+        c.update(M=M, adr=np.where(hk, adr[k], np.nan), sig=sg[k].copy(), pos=sp[k].copy(), t=te[k],
+                 broken=np.zeros(M, bool), paired=False)
+        c.setdefault("screen_broken", np.zeros(M, np.bool_))
+    br = c.get("screen_broken")
+    if br is None or br.shape != (M,):
+        br = c["screen_broken"] = np.zeros(M, np.bool_)
+    return dict(dadr=dadr, dadr_sig=dsig, sat_prev=prev_pos, clone_at=clone_at, tdcp_use=use_at, tdcp_broken=br)

@@ -40,7 +40,7 @@ smoother's record (``Recording``)."""
 
 MeasBatch = namedtuple("MeasBatch", ("mode", "idx", "sat_pos", "sat_vel", "pr", "prr", "pr_sig", "prr_sig", "ok",
                                      "loose_z", "loose_sig", "M", "sys_idx", "dadr", "dadr_sig", "sat_prev",
-                                     "clone_at"))
+                                     "clone_at", "tdcp_use", "tdcp_broken"))
 MeasBatch.__doc__ = """One batch of measurement epochs, K rows at IMU samples ``idx (K,)``.
 ``mode`` 0 none, 1 tight, 2 loose whitened (``loose_sig (K,6,6)`` = W), 3 loose
 diagonal (``loose_sig[k, c, c]`` = sigma_c). Tight: ``sat_pos, sat_vel (K,M,3)`` nav
@@ -49,7 +49,10 @@ frame, m and m/s; ``pr, prr (K,M)`` m, m/s; ``pr_sig, prr_sig (K,M)`` (0: row un
 ``clone``): ``dadr (K,M)`` m corrected carrier-phase change since the previous phase epoch
 of the same channel, ``dadr_sig (K,M)`` its sigma (0: no row), ``sat_prev (K,M,3)`` the
 satellite position at that previous epoch (nav frame, m), ``clone_at (K,)`` bool: the
-clone is taken at this epoch (it has phase); zeros without TDCP.
+clone is taken at this epoch, ``tdcp_use (K,)`` bool: its TDCP rows update the state (else
+they are only screened for slips); zeros without TDCP; ``tdcp_broken (M,)`` bool, the
+session's, written in place: channels the screen found slipped since the clone epoch
+(skipped until the next clone).
 Loose: ``loose_z (K,6)`` = [r, v] nav frame. ``M`` columns (tight: channels; loose: 3,
 one per axis)."""
 

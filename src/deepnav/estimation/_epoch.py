@@ -8,6 +8,7 @@ residuals ``nu_b``, the variances ``R_b`` and the output slot ``slot``
 arguments, unpacked once by the loop (see :mod:`._steps`)."""
 from __future__ import annotations
 
+import numpy as np
 from numba import njit
 
 from ..ins._kernels import quat_to_dcm_nb
@@ -94,8 +95,8 @@ def tight_rows(km, M, ok, sat_pos, sat_vel, pr, prr, pr_sig, prr_sig, sys_idx, c
 
 
 @njit(cache=True, inline="always")
-def tdcp_rows(km, M, mm, ok, sat_pos, sat_prev, dadr, dadr_sig, clk, clr, clc, r_a, a_n, has_lever, na, ic0,
-              cl_col, Ha, nu_b, R_b, slot, u, hatt):
+def tdcp_rows(km, M, mm, ok, sat_pos, sat_prev, dadr, dadr_sig, broken, clk, clr, clc, r_a, a_n, has_lever, na,
+              ic0, cl_col, Ha, nu_b, R_b, slot, u, hatt):
     """TDCP rows (layout block ``clone``), appended after row ``mm`` of the epoch's batch.
     Per channel with ``dadr_sig > 0``: the corrected phase change since the clone's epoch
     (m) against ``rho_k(r_a) - rho_c(r_c) + cdt - cdt_c`` with ``rho_k = |s_k - r_a|``,
@@ -109,10 +110,11 @@ def tdcp_rows(km, M, mm, ok, sat_pos, sat_prev, dadr, dadr_sig, clk, clr, clc, r
     ``u_k`` on pos (and the lever's attitude columns), +1 on cdt, ``-u_c`` on the clone
     position, -1 on the clone clock; variance ``dadr_sig^2``; output slot ``2M + m``. The
     inter-system bias is not in the row: constant over one interval (its random walk,
-    ``FilterConfig.isb_rw``, is 0 by default). Returns the new row count."""
+    ``FilterConfig.isb_rw``, is 0 by default). A channel ``broken`` (the screen found a slip
+    since the clone epoch) gives no row. Returns the new row count."""
     for m in range(M):
         sg = dadr_sig[km, m]
-        if sg <= 0.0 or not ok[km, m]:
+        if sg <= 0.0 or not ok[km, m] or broken[m]:
             continue
         s0 = sat_pos[km, m, 0] - r_a[0]
         s1 = sat_pos[km, m, 1] - r_a[1]
@@ -143,6 +145,51 @@ def tdcp_rows(km, M, mm, ok, sat_pos, sat_prev, dadr, dadr_sig, clk, clr, clc, r
         slot[mm] = 2 * M + m
         mm += 1
     return mm
+
+
+@njit(cache=True)
+def tdcp_screen(km, M, mm0, mm, Ha, nu_b, R_b, slot, na, k_mad, floor_m, broken, innov, innov_s, accepted):
+    """In-filter slip test of the TDCP rows ``mm0..mm-1`` of epoch ``km`` before the update:
+    the prior residuals minus their median (the clock difference common to all rows),
+    ``|nu_j - med| > max(k_mad 1.4826 MAD, floor_m + k_mad sqrt(R_j))`` flags row j as a
+    cycle slip the receiver-side tests missed (a half cycle is 9.5 cm on L1). Needs 4 rows.
+    Flagged rows leave the batch (the ones after them move up), are stored as rejected
+    (residual, ``R``, not accepted) in kind 2 of ``innov``, and their channel is marked
+    ``broken`` until the next clone. Returns the new row count.
+
+    Why not the chi-square gate alone: a row's prior variance ``S`` carries the clock
+    difference over the interval (a TCXO: cm over 0.25 s), common to all rows, which hides
+    a half cycle on one of them; the median removes it."""
+    n = mm - mm0
+    if n < 4:
+        return mm
+    v = np.empty(n)
+    for a in range(n):
+        v[a] = nu_b[mm0 + a]
+    med = np.median(v)
+    dev = np.empty(n)
+    for a in range(n):
+        dev[a] = abs(v[a] - med)
+    mad = 1.4826 * np.median(dev)
+    out = mm0
+    for a in range(n):
+        i = mm0 + a
+        thr = max(k_mad * mad, floor_m + k_mad * np.sqrt(R_b[i]))
+        if dev[a] > thr:
+            ch = slot[i] % M
+            innov[km, ch, 2] = nu_b[i]
+            innov_s[km, ch, 2] = R_b[i]
+            accepted[km, ch, 2] = False
+            broken[ch] = True
+            continue
+        if out != i:
+            for c in range(na):
+                Ha[out, c] = Ha[i, c]
+            nu_b[out] = nu_b[i]
+            R_b[out] = R_b[i]
+            slot[out] = slot[i]
+        out += 1
+    return out
 
 
 @njit(cache=True, inline="always")

@@ -32,6 +32,7 @@ from ._epoch import (
     loose_whitened_rows,
     store_innovations,
     tdcp_rows,
+    tdcp_screen,
     tight_rows,
 )
 from ._slots import (
@@ -122,7 +123,8 @@ def run_filter(geo, imu, st, ix, tun, meas, cons, ep, out, rec, k_start, k_end):
     mode, midx, sat_pos, sat_vel, pr, prr = meas.mode, meas.idx, meas.sat_pos, meas.sat_vel, meas.pr, meas.prr
     pr_sig, prr_sig, ok, lz, ls, M, sys_idx = (meas.pr_sig, meas.prr_sig, meas.ok, meas.loose_z, meas.loose_sig,
                                                meas.M, meas.sys_idx)
-    dadr, dadr_sig, sat_prev, clone_at = meas.dadr, meas.dadr_sig, meas.sat_prev, meas.clone_at
+    dadr, dadr_sig, sat_prev, clone_at, tdcp_use = meas.dadr, meas.dadr_sig, meas.sat_prev, meas.clone_at, meas.tdcp_use
+    tdcp_broken = meas.tdcp_broken
     clr, clc, clok = nav_s[CLR_LO:CLR_HI], nav_s[CLC:CLC + 1], nav_s[CLOK:CLOK + 1]
     innov, innov_s, accepted, nis, nmeas = ep
     c_kind = cons.kind
@@ -180,8 +182,13 @@ def run_filter(geo, imu, st, ix, tun, meas, cons, ep, out, rec, k_start, k_end):
                 mm = tight_rows(km, M, ok, sat_pos, sat_vel, pr, prr, pr_sig, prr_sig, sys_idx, clk, isb, r_a, v_a,
                                 a_n, has_lever, na, ic0, isb_col, Ha, nu_b, R_b, slot, u, hr, hatt)
                 if cl_col >= 0 and clok[0] == 1.0:
-                    mm = tdcp_rows(km, M, mm, ok, sat_pos, sat_prev, dadr, dadr_sig, clk, clr, clc, r_a, a_n,
-                                   has_lever, na, ic0, cl_col, Ha, nu_b, R_b, slot, u, hatt)
+                    mm0 = mm
+                    mm = tdcp_rows(km, M, mm, ok, sat_pos, sat_prev, dadr, dadr_sig, tdcp_broken, clk, clr, clc, r_a,
+                                   a_n, has_lever, na, ic0, cl_col, Ha, nu_b, R_b, slot, u, hatt)
+                    mm = tdcp_screen(km, M, mm0, mm, Ha, nu_b, R_b, slot, na, 4.0, 0.04, tdcp_broken, innov, innov_s,
+                                     accepted)
+                    if not tdcp_use[km]:
+                        mm = mm0           # screened only (disjoint pairs: the clone epoch's rows)
                 nis_k, cnt = batch_update(P, x, aidx, Ha, nu_b, R_b, mm, gate, res_b, s_b, ok_b, huber_k)
             elif mode == 2 and not wide:
                 mm = loose_whitened_rows(km, M, lz, ls, r, v, Hl, nu_b, R_b, slot)
@@ -213,6 +220,7 @@ def run_filter(geo, imu, st, ix, tun, meas, cons, ep, out, rec, k_start, k_end):
                 antenna_point(frame_id, w_ie_n, q, v, r, w_last, lever_b, has_lever, C, a_n, va_n, r_a, v_a, w_eb,
                               wl)
                 clone_step(P, x, Phi, record, ipos, iatt, iclk, icl, a_n, has_lever, r_a, clk, clr, clc, clok, TP)
+                tdcp_broken[:] = False
             km += 1
         if has_out:
             store_output(jo, q, v, r, clk, p, isb, Gh, x, P, out)

@@ -47,7 +47,7 @@ from ..imu.grades import ImuSpec
 from ..imu.model import PARAM_NAMES
 from . import _kernels as K
 from . import _slots as S
-from ._batch import _meas_arrays, _with_constraints, phase_last  # noqa: F401 (_meas_arrays: also ukf.py)
+from ._batch import _meas_arrays, _with_constraints  # noqa: F401 (_meas_arrays: also ukf.py)
 from ._bundles import (
     Constraints,
     EpochOut,
@@ -417,7 +417,7 @@ class FilterSession:
         self.Phi = np.eye(n)
         self.out_P = np.empty((self.pout_idx.size, n, n))
         self._batches = []
-        self._phase_prev = None                   # last phase epoch of the previous batch (TDCP)
+        self._phase_carry = {}                    # the TDCP clone epoch's phase, across batches (_batch)
 
     # current nominal state (after the last advance)
     @property
@@ -474,8 +474,7 @@ class FilterSession:
         if not (self.k < k_end <= self.N):
             raise ValueError(f"advance: k_end must be in ({self.k}, {self.N}], got {k_end}")
         t_ep = self.t_samples[np.clip(np.asarray(meas.idx, np.int64), 0, self.N)] if meas is not None else None
-        arrs = _meas_arrays(meas, cfg, L, diag_loose=self.record, phase_prev=self._phase_prev, t_epoch=t_ep)
-        self._phase_prev = phase_last(meas, arrs, self._phase_prev, t_ep)
+        arrs = _meas_arrays(meas, cfg, L, diag_loose=self.record, phase_carry=self._phase_carry, t_epoch=t_ep)
         midx = arrs.idx
         lo = max(self.k, 0) + 1
         if midx.size and (np.any(np.diff(midx) <= 0) or midx[0] < lo or midx[-1] > k_end):

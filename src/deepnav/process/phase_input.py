@@ -1,11 +1,13 @@
 """Carrier phase for the tight filter's TDCP rows (``[gnss] use_tdcp``, issue 20).
 
 Continuity (:func:`phase_breaks`): the cycle-slip tests of
-:func:`deepnav.gnss.cycle_slips.detect_slips` (receiver LLI, half-cycle state, phase
-against the integrated Doppler, geometry-free phase; a gap starts a new arc) run over the
-whole observation file; a cell of the process's code selection (satellite, the band of
-its signal, or either band of an ionosphere-free pair) is broken at an epoch where any
-test flags that band. The result is kept as a cumulative count per satellite, so two
+:func:`deepnav.gnss.cycle_slips.detect_slips` run over the whole observation file; a cell
+of the process's code selection (satellite, the band of its signal, or either band of an
+ionosphere-free pair) is broken at an epoch where the receiver's LLI, the half-cycle
+state, a gap or the geometry-free test flags that band. The Doppler test's slips are
+reported but do not break the arc: the filter screens every difference against the
+INS-predicted phase change (:func:`deepnav.estimation._epoch.tdcp_screen`), which a hand's
+or a car's acceleration between Doppler samples does not blur. The result is kept as a cumulative count per satellite, so two
 epochs of a subset of rows are on one arc exactly where their counts are equal.
 
 Measurement (:func:`tdcp_inputs`), per used epoch and satellite, m::
@@ -52,11 +54,11 @@ def phase_breaks(obs, sats, code) -> PhaseBreaks:
     """Continuity of the carrier phase of ``code`` (the process's selection, satellites
     ``sats``) from the slip tests over ``obs`` (module doc)."""
     from ..gnss import spp_signals as sg
-    from ..gnss.cycle_slips import FLAG_DOPPLER, FLAG_GAP, FLAG_GF, FLAG_HALF, FLAG_LLI, detect_slips
+    from ..gnss.cycle_slips import FLAG_GAP, FLAG_GF, FLAG_HALF, FLAG_LLI, detect_slips
     res = detect_slips(obs)
     E, S = code.pr.shape
     col = {s: j for j, s in enumerate(obs.sats)}
-    bad = FLAG_LLI | FLAG_HALF | FLAG_GAP | FLAG_DOPPLER | FLAG_GF
+    bad = FLAG_LLI | FLAG_HALF | FLAG_GAP | FLAG_GF      # the Doppler test: left to the filter (module doc)
     brk = np.zeros((E, S), bool)
     sig1, sig2 = np.asarray(code.sig1), np.asarray(code.sig2)
     for j, s in enumerate(sats):

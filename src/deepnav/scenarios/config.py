@@ -426,6 +426,7 @@ def _build(doc: dict, where: str, base_dir: Path, origins: dict | None = None, c
         raise ScenarioError(f"{w}: 'tuning' and 'initial_errors' must be tables")
     layout_name = fl.pop("layout", None)
     blocks = fl.pop("blocks", None)
+    use_tdcp = fl.pop("use_tdcp", _d("filter", "use_tdcp"))
     try:
         if blocks is not None:
             if not isinstance(blocks, list) or not all(isinstance(b, str) for b in blocks):
@@ -441,6 +442,14 @@ def _build(doc: dict, where: str, base_dir: Path, origins: dict | None = None, c
         if isinstance(e, ScenarioError):
             raise
         raise ScenarioError(f"{w}: {e}") from None
+    if use_tdcp is not False:
+        if use_tdcp is not True:
+            raise ScenarioError(f"{w.of('use_tdcp')}: key 'use_tdcp': expected true or false, got {use_tdcp!r}")
+        if mode != "tight":
+            raise ScenarioError(f"{w.of('use_tdcp')}: key 'use_tdcp': TDCP rows need mode = \"tight\"")
+        if "clone" not in layout:          # the stochastic clone of the TDCP rows
+            from ..estimation.layout import BLOCKS
+            layout = StateLayout(tuple(b for b in BLOCKS if b in set(layout.blocks) | {"clone"}))
     fcfg = _override(FilterConfig(layout=layout), fl, KEY_UNITS["filter"], w, skip=("layout",),
                      choices={k: c for (t, k), c in CHOICES.items() if t == "filter"})
     if mode == "tight" and "clock" not in layout:

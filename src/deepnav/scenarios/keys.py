@@ -265,6 +265,8 @@ SCENARIO_KEYS = table(SCENARIO, {
         k("gate", "float 1", 25.0, "[0, 1e12]", "innovation gate (normalized innovation squared; 0: no gate)."),
         k("huber_k", "float 1", 0.0, "[0, 100]", "robust Huber weighting of the GNSS rows the gate keeps: a row "
           "whose normalized residual |z| exceeds huber_k enters with R x |z| / huber_k (0: off)."),
+        k("use_tdcp", "bool", False, None, "time-differenced carrier-phase rows (needs [gnss] carrier_phase; adds "
+          "the state block clone, the previous phase epoch's antenna position and clock)."),
         k("tdcp_pairs", "str", "all", ("all", "disjoint"), "TDCP epoch pairs (block clone, carrier phase): all "
           "consecutive pairs (correlated differences, not modelled: conservative) or disjoint pairs (independent, "
           "half the rows)."),
