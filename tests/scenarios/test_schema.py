@@ -30,7 +30,7 @@ ROOT = Path(__file__).resolve().parents[2]
 SK, PK = scenario_keys(), process_keys()
 P_SECTIONS = sorted({r.section for r in PK if r.section})
 # keys the scenario loader pops before its generic unknown-key check (not in its 'allowed' list)
-POPPED = {"imu": {"grade"}, "filter": {"mode", "layout", "blocks", "tuning", "initial_errors"}, "": {"extends"}}
+POPPED = {"imu": {"grade"}, "filter": {"mode", "layout", "blocks", "tuning", "initial_errors", "use_tdcp"}, "": {"extends"}}
 
 
 def _required(rows, sec, skip):
