@@ -9,6 +9,7 @@
 * ``instrument.png``: gyro drifts (deg/h) and accelerometer biases (mg) with the
   forward +-1 sigma band (and the smoothed estimate).
 * ``attitude.png``: roll, pitch, heading (deg) and the GNSS course.
+* ``tdcp.png`` (``[gnss] use_tdcp``): TDCP residuals and the cycle slips per satellite.
 * ``outage_NN.png`` (with ``[outage]`` windows and a reference): per window, the
   horizontal and vertical antenna error (m) against the reference over the window and
   5 s after, forward (causal) and RTS-smoothed; ``outages.png``: the forward and
@@ -24,7 +25,7 @@ from matplotlib.figure import Figure
 from ..constants import DEG, DEG_PER_H, MG
 from .common import save_png
 
-__all__ = ["plot_all", "plot_track", "plot_spp_difference", "plot_innovations", "plot_instrument",
+__all__ = ["plot_all", "plot_track", "plot_spp_difference", "plot_innovations", "plot_tdcp", "plot_instrument",
            "plot_attitude"]
 
 
@@ -107,6 +108,52 @@ def plot_innovations(res, path):
             ax2.set_title(f"mean {zz.mean():+.2f}, std {zz.std():.2f}", fontsize=9)
             ax2.legend(fontsize=8)
     ax.set_xlabel("time since start [s]")
+    _save(fig, path)
+
+
+def plot_tdcp(res, path):
+    """``tdcp.png`` (``[gnss] use_tdcp``): top, the TDCP rows' normalized residuals per
+    satellite over time (accepted rows); bottom, the cycle slips per satellite: the
+    receiver-side tests' (LLI, half-cycle, geometry-free, Doppler) and the rows the filter
+    rejected (gate or slip screen), time since the start."""
+    rec = res.forward
+    fig = Figure(figsize=(10, 7))
+    tt = rec.meas_idx * res.T
+    r, v, acc = rec.innov[..., 2], rec.innov_var[..., 2], rec.accepted[..., 2]
+    a = acc & np.isfinite(r)
+    z = np.where(a, r / np.sqrt(np.where(a, v, 1.0)), np.nan)
+    ax = fig.add_subplot(2, 1, 1)
+    for m in range(z.shape[1]):
+        if np.isfinite(z[:, m]).any():
+            ax.plot(tt, z[:, m], ".", ms=2)
+    ax.set_ylabel("TDCP residual\nnormalized")
+    ax.set_title(f"TDCP rows: {int(a.sum())} used, {int((np.isfinite(r) & ~acc).sum())} rejected", fontsize=9)
+    ax.grid(True, alpha=0.3)
+    ax2 = fig.add_subplot(2, 1, 2, sharex=ax)
+    gi = (res.init_info or {}).get("gnss_input") or {}
+    lst = (gi.get("slips") or {}).get("list", [])
+    sats = list(res.sats)
+    style = {"lli": ("tab:blue", "o"), "half-cycle": ("tab:purple", "s"), "gf": ("tab:green", "^"),
+             "doppler": ("tab:orange", "v"), "filter": ("tab:red", "x")}
+    seen = set()
+    for sow, sat, tests in lst:
+        if sat not in sats:
+            continue
+        for t_ in str(tests).split("+"):
+            c, mk = style.get(t_, ("k", "."))
+            ax2.plot(sow - res.sow0, sats.index(sat), mk, color=c, ms=4, label=None if t_ in seen else t_)
+            seen.add(t_)
+    kk, mm = np.nonzero(np.isfinite(r) & ~acc)
+    if kk.size:
+        c, mk = style["filter"]
+        ax2.plot(tt[kk], mm, mk, color=c, ms=5, label="filter")
+    ax2.set_yticks(range(len(sats)))
+    ax2.set_yticklabels(sats, fontsize=6)
+    ax2.set_xlabel("time since start [s]")
+    ax2.set_ylabel("satellite")
+    ax2.grid(True, alpha=0.3)
+    if seen or kk.size:
+        ax2.legend(fontsize=7, loc="upper right", ncol=5)
     _save(fig, path)
 
 
@@ -206,6 +253,9 @@ def plot_all(res, out_dir) -> list[Path]:
                      ("attitude.png", plot_attitude)):
         fn(res, out / name)
         paths.append(out / name)
+    if res.forward.innov.shape[-1] == 3:     # TDCP rows: residuals and slips
+        plot_tdcp(res, out / "tdcp.png")
+        paths.append(out / "tdcp.png")
     if res.reference is not None and res.stats.get("outage", {}).get("windows"):
         for k in range(len(res.stats["outage"]["windows"])):
             plot_outage_window(res, k, out / f"outage_{k:02d}.png")

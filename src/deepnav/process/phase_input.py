@@ -77,7 +77,8 @@ def phase_breaks(obs, sats, code) -> PhaseBreaks:
     for x in slips:
         for t in x.tests:
             counts[t] = counts.get(t, 0) + 1
-    summary = {"slips": len(slips), "by_test": counts, "arcs_started": int(res.arcs_started)}
+    summary = {"slips": len(slips), "by_test": counts, "arcs_started": int(res.arcs_started),
+               "list": [[x.sow, x.sat, "+".join(x.tests)] for x in slips]}
     return PhaseBreaks(breaks=np.cumsum(brk, axis=0), summary=summary, slips=slips)
 
 

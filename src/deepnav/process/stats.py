@@ -64,6 +64,15 @@ def compute_stats(res: ProcessResult, use) -> dict:
                                "mean": float(np.mean(z)) if z.size else float("nan"),
                                "std": float(np.std(z)) if z.size else float("nan"),
                                "rms_m": float(np.sqrt(np.mean(r[a] ** 2))) if z.size else float("nan")}
+    if rec.innov.shape[-1] == 3:        # TDCP rows (kind 2): used, rejected by the gate or the slip screen
+        r = rec.innov[..., 2]
+        v = rec.innov_var[..., 2]
+        a = rec.accepted[..., 2] & np.isfinite(r)
+        z = r[a] / np.sqrt(v[a])
+        st["innov_tdcp"] = {"n": int(a.sum()), "rejected": int(np.isfinite(r).sum() - a.sum()),
+                            "mean": float(np.mean(z)) if z.size else float("nan"),
+                            "std": float(np.std(z)) if z.size else float("nan"),
+                            "rms_m": float(np.sqrt(np.mean(r[a] ** 2))) if z.size else float("nan")}
     st["nis_mean_per_dof"] = float(np.sum(rec.nis) / max(1, np.sum(rec.nmeas)))
     st["epochs_with_update"] = int(np.sum(rec.nmeas > 0))
     st["scalars_per_epoch_min"] = int(np.min(rec.nmeas)) if rec.nmeas.size else 0
@@ -304,6 +313,13 @@ def summary_text(res: ProcessResult) -> str:
             continue                    # kind not used (e.g. no velocity input, no Doppler)
         L.append(f"  innovations {lab:3s}: n={d['n']} rejected={d['rejected']} normalized mean={d['mean']:+.3f} "
                  f"std={d['std']:.3f}")
+    if "innov_tdcp" in s:
+        d = s["innov_tdcp"]
+        sl = (gi or {}).get("slips") or {}
+        L.append(f"  TDCP rows: n={d['n']} normalized mean={d['mean']:+.3f} std={d['std']:.3f}, rejected "
+                 f"{d['rejected']} (cycle slips found in the filter: gate and screen); receiver-side slip tests: "
+                 + (", ".join(f"{k} {v}" for k, v in sl.get("by_test", {}).items()) or "none")
+                 + f" over {sl.get('arcs_started', 0)} arcs (doppler: reported, the filter screens instead)")
     for tag in ("prior", "post"):
         d = s.get(f"spp_minus_filter_{tag}")
         if d:
