@@ -45,10 +45,14 @@ def main(argv=None):
     init = Pl.initial_state(sim, Pl.seed_streams(sc.seed)["init"], ep)
     base = (sim.truth.frame, sim.imu.dtheta_b, sim.imu.dv_b, sim.truth.dt)
     new = base + (init, sc.filter, sc.imu, ep)
-    fields = lambda o: {f.name: getattr(o, f.name) for f in dataclasses.fields(o)}
-    cfg_o = E_old.FilterConfig(**{k: v for k, v in fields(sc.filter).items() if k != "layout"},
+    def fields(o, cls=None):
+        # the values of o's fields that the (older) class cls also has
+        known = None if cls is None else {f.name for f in dataclasses.fields(cls)}
+        return {f.name: getattr(o, f.name) for f in dataclasses.fields(o) if known is None or f.name in known}
+    cfg_o = E_old.FilterConfig(**{k: v for k, v in fields(sc.filter, E_old.FilterConfig).items() if k != "layout"},
                                layout=L_old.StateLayout(sc.filter.layout.blocks))
-    old = base + (E_old.NavInit(**fields(init)), cfg_o, sc.imu, E_old.GnssEpochs(**fields(ep)))
+    old = base + (E_old.NavInit(**fields(init, E_old.NavInit)), cfg_o, sc.imu,
+                  E_old.GnssEpochs(**fields(ep, E_old.GnssEpochs)))
     fn = {"old": lambda: E_old.run_filter(*old), "new": lambda: Pl.run_filter(*new)}
     ro, rn = fn["old"](), fn["new"]()          # also the numba compilation / cache load
     assert np.array_equal(ro.r, rn.r) and np.array_equal(ro.sigma, rn.sigma)

@@ -28,7 +28,8 @@ def _synthetic(frame, idx, t, r_l, v_l, rng, M=10, pr_sig=10 / 3, prr_sig=0.1, c
     pr = rho + cdt[:, None] + rng.standard_normal((K, M)) * pr_sig
     prr = np.einsum("kmi,kmi->km", sv - v_l[:, None], u) + clk[1] + rng.standard_normal((K, M)) * prr_sig
     vis = np.einsum("kmi,ki->km", sp + frame.r0_l, r_l + frame.r0_l) > 0
-    return GnssEpochs(idx, sp, sv, pr, prr, np.full((K, M), pr_sig), np.full((K, M), prr_sig), vis)
+    return GnssEpochs(idx=idx, sat_pos=sp, sat_vel=sv, pr=pr, prr=prr, pr_sigma=np.full((K, M), pr_sig),
+                      prr_sigma=np.full((K, M), prr_sig), ok=vis)
 
 
 @pytest.fixture

@@ -123,8 +123,8 @@ def test_system_index():
     with pytest.raises(ValueError):
         system_of("S28")
     z = np.zeros((2, 3))
-    ep = GnssEpochs(np.array([1, 2]), np.zeros((2, 3, 3)), np.zeros((2, 3, 3)), z, z, z, z, z > 1,
-                    ("G01", "C05", "S28"))
+    ep = GnssEpochs(idx=np.array([1, 2]), sat_pos=np.zeros((2, 3, 3)), sat_vel=np.zeros((2, 3, 3)), pr=z, prr=z,
+                    pr_sigma=z, prr_sigma=z, ok=z > 1, sats=("G01", "C05", "S28"))
     np.testing.assert_array_equal(ep.system_index(), [[0, 2, 0], [0, 2, 0]])
     with pytest.raises(ValueError):
         dataclasses.replace(ep, sys_idx=np.array([0, 7, 0])).system_index()

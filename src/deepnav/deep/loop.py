@@ -114,8 +114,9 @@ def _acq_init(sim, cache, rng, pos_sigma=10.0):
     pr = tb.pr_code[0] + C_LIGHT * (geo0["clk"] - geo0["tgd"]) + 10.0 * rng.standard_normal(S)
     prr_true = (tb.pr_phase[1] - tb.pr_phase[0]) * tb.rate_hz
     prr = prr_true + C_LIGHT * geo0["drift"] + 0.3 * rng.standard_normal(S)
-    ep = GnssEpochs(np.array([1]), geo0["r_s"][None], geo0["v_s"][None], pr[None], prr[None],
-                    np.full((1, S), 10.0), np.full((1, S), 0.3), ok[None], tb.sats)
+    ep = GnssEpochs(idx=np.array([1]), sat_pos=geo0["r_s"][None], sat_vel=geo0["v_s"][None], pr=pr[None],
+                    prr=prr[None], pr_sigma=np.full((1, S), 10.0), prr_sigma=np.full((1, S), 0.3), ok=ok[None],
+                    sats=tb.sats)
     return pl.initial_state(sim, rng, ep)
 
 
@@ -453,11 +454,11 @@ class _ClosedLoop:
         sp = g3[:, 0] + g3[:, 1] * W + 0.5 * a_s * W * W
         sv = g3[:, 1] + a_s * W
         dts1 = self.dts_g[grp, cs] + drift_c * W
-        ep = GnssEpochs(np.array([(j + 1) * self.step_imu]), sp[None], sv[None],
-                        (pr_meas + C_LIGHT * dts1)[None],
-                        (np.where(np.isfinite(prr_meas), prr_meas, 0.0) + C_LIGHT * drift_c)[None],
-                        np.maximum(prs * self.infl_pr, cfg.pr_sigma_floor_m)[None],
-                        prr_sig[None], used[None])
+        ep = GnssEpochs(idx=np.array([(j + 1) * self.step_imu]), sat_pos=sp[None], sat_vel=sv[None],
+                        pr=(pr_meas + C_LIGHT * dts1)[None],
+                        prr=(np.where(np.isfinite(prr_meas), prr_meas, 0.0) + C_LIGHT * drift_c)[None],
+                        pr_sigma=np.maximum(prs * self.infl_pr, cfg.pr_sigma_floor_m)[None],
+                        prr_sigma=prr_sig[None], ok=used[None])
         self.ses.advance((j + 1) * self.step_imu, ep)
         return pr_meas, prr_meas, used
 

@@ -160,7 +160,7 @@ class NavInit:
     gsens: np.ndarray = field(default_factory=lambda: np.zeros(9))  # G_g_hat row-major, rad/s per m/s^2
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class GnssEpochs:
     """Tight-coupling measurements prepared by the receiver side, in the nav frame.
 

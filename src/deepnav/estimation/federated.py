@@ -213,9 +213,9 @@ class FederatedSession:
                 raise ValueError("measurement epochs: IMU sample indices must be strictly increasing in "
                                  f"[{max(self.k, 0) + 1}, {k_end}]")
             for e in range(idx.size):
-                one = GnssEpochs(idx[e:e + 1], meas.sat_pos[e:e + 1], meas.sat_vel[e:e + 1], meas.pr[e:e + 1],
-                                 meas.prr[e:e + 1], meas.pr_sigma[e:e + 1], meas.prr_sigma[e:e + 1],
-                                 meas.ok[e:e + 1], meas.sats)
+                one = GnssEpochs(idx=idx[e:e + 1], sat_pos=meas.sat_pos[e:e + 1], sat_vel=meas.sat_vel[e:e + 1],
+                                 pr=meas.pr[e:e + 1], prr=meas.prr[e:e + 1], pr_sigma=meas.pr_sigma[e:e + 1],
+                                 prr_sigma=meas.prr_sigma[e:e + 1], ok=meas.ok[e:e + 1], sats=meas.sats)
                 outs = [s.advance(int(idx[e]), self._mask(one, g)) for g, s in enumerate(self.locals)]
                 self.master.advance(int(idx[e]))
                 innov = np.full_like(outs[0][0], np.nan)

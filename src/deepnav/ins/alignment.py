@@ -405,12 +405,12 @@ def fine_align(log, lat, lon, h, *, C_nb0=None, start=0, stop=None,
     R = np.eye(3) * cfg.sigma_v ** 2
     I12 = np.eye(12)
     w_ie = OMEGA_E * np.array([math.cos(lat), 0.0, -math.sin(lat)])
-    dt_all = log.dt
+    intervals = log.dt
     hist = {k: [] for k in ("t", "roll", "pitch", "yaw", "sigma_yaw", "v_n")}
     k = start
     while k + cfg.kf_samples <= stop:
         s = slice(k, k + cfg.kf_samples)
-        dts = dt_all[s]
+        dts = intervals[s]
         C_prev = C
         C, v, _, prev, fsum = strapdown_ned(C, v, lat, lon, h, log.dtheta_b[s], log.dv_b[s], dts,
                                             gyro_bias=bg, accel_bias=ba, move_position=False,
@@ -493,12 +493,12 @@ def free_inertial(log, C_nb0, lat, lon, h, *, start=0, stop=None, v_n0=(0.0, 0.0
     v = np.array(v_n0, dtype=float)
     pos = (lat, lon, h)
     pv = prev
-    dt_all = log.dt
+    intervals = log.dt
     out = {k: [] for k in ("t", "lat", "lon", "h", "v")}
     for k in range(start, stop, record_every):
         s = slice(k, min(k + record_every, stop))
         C, v, pos, pv, _ = strapdown_ned(C, v, pos[0], pos[1], pos[2], log.dtheta_b[s], log.dv_b[s],
-                                         dt_all[s], gyro_bias=gyro_bias, accel_bias=accel_bias,
+                                         intervals[s], gyro_bias=gyro_bias, accel_bias=accel_bias,
                                          move_position=True, fix_height=fix_height, prev=pv)
         out["t"].append(log.t[s.stop - 1])
         out["lat"].append(pos[0])
@@ -511,7 +511,7 @@ def free_inertial(log, C_nb0, lat, lon, h, *, start=0, stop=None, v_n0=(0.0, 0.0
     north = (la - lat) * (RN + h)
     east = (lo - lon) * (RE + h) * math.cos(lat)
     hor = np.hypot(north, east)
-    el = t - (log.t[start] - float(dt_all[start]))
+    el = t - (log.t[start] - float(intervals[start]))
     drift = float(hor[-1] / NMI / (el[-1] / 3600.0))
     late = el >= 600.0
     mx = float(np.max(hor[late] / NMI / (el[late] / 3600.0))) if late.any() else math.nan

@@ -13,6 +13,7 @@ from pathlib import Path
 from ..constants import DEG, DEG_PER_H, MG
 from ..io.errors import InputError
 from ..scenarios.keys import keys, section_keys
+from .ranges import check_ranges  # value ranges (sigmas > 0, counts >= 1, ...)
 
 __all__ = ["ImuSource", "GnssSource", "InitConfig", "FilterSettings", "OutageConfig", "ProcessConfig",
            "load_process_config"]
@@ -296,7 +297,6 @@ def load_process_config(path) -> ProcessConfig:
             raise InputError(fname, None, f"imu.layout.{e.field or ''}".rstrip("."), e.reason) from None
         except (TypeError, ValueError) as e:
             raise InputError(at("imu.layout"), None, "imu.layout", str(e)) from None
-        from .ranges import check_ranges
         check_ranges(fname, {"imu.layout": lk}, origins)     # what ImuLayout (checked first) leaves open
         if auto_off and lay.time_scale == "rel":
             raise InputError(at("imu.time_offset"), None, "imu.time_offset",
@@ -333,7 +333,6 @@ def load_process_config(path) -> ProcessConfig:
         raise InputError(at("outage.length"), None, "outage.length", "a window pattern needs length > 0 and period >= length")
     if (lay is not None and lay.time_scale == "tag") and not imu.get("tag"):
         imu["tag"] = imu["path"] + ".tag"
-    from .ranges import check_ranges  # value ranges (sigmas > 0, counts >= 1, ...)
     check_ranges(fname, {"run": run, "imu": imu, "gnss": gn, "init": init, "filter": filt, "outage": out}, origins)
     explicit = frozenset(f"{sec}.{k}" for sec, d in (("imu", imu), ("gnss", gn), ("init", init), ("filter", filt))
                          for k in d) | (frozenset({"imu.time_offset"}) if auto_off else frozenset())

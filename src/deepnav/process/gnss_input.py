@@ -54,6 +54,7 @@ import numpy as np
 from ..constants import C_LIGHT, SECONDS_PER_WEEK
 from ..io.errors import InputError
 from .config import GnssSource
+from .phase_input import phase_breaks, tdcp_inputs
 
 __all__ = ["SignalPrep", "read_signal_obs", "merge_nav", "signal_spp", "signal_epochs", "isb_layout",
            "isb_from_spp", "take_code"]
@@ -145,7 +146,6 @@ def read_signal_obs(src: GnssSource):
     code = take_code(code, cols=cols)
     slips = None
     if src.use_tdcp:
-        from .phase_input import phase_breaks
         slips = phase_breaks(obs, sats, code)
     week0 = int(obs.week[0])
     sow = (obs.week - week0) * float(SECONDS_PER_WEEK) + obs.sow
@@ -187,7 +187,7 @@ def _spp_config(g: GnssSource, sys_present: str, dual: bool = False):
                      use_rcv_std=g.use_rcv_std)
 
 
-def signal_spp(cfg, gnss, ge, dt_all):
+def signal_spp(cfg, gnss, ge, offset_s):
     """The SPP of the used epochs ``ge`` with the signals of ``gnss.code`` (the same
     systems, signals, group delays and ionosphere treatment as the filter), measurements
     moved to the IMU sample time (``PR - PRR dt``, tag ``s - dt``). Returns ``(spp, prep)``
@@ -197,11 +197,11 @@ def signal_spp(cfg, gnss, ge, dt_all):
     scfg = _spp_config(cfg.gnss, systems, _dual(gnss))
     code = take_code(gnss.code, rows=ge)
     sow_e = gnss.sow[ge]
-    pr_e = gnss.pr[ge] - np.where(np.isfinite(gnss.prr[ge]), gnss.prr[ge], 0.0) * dt_all[ge, None]
+    pr_e = gnss.pr[ge] - np.where(np.isfinite(gnss.prr[ge]), gnss.prr[ge], 0.0) * offset_s[ge, None]
     prr_e = gnss.prr[ge]
-    tag_e = sow_e - dt_all[ge]
-    rate_geo = _geometric_rates(gnss, code, sow_e, scfg, dt_all[ge])
-    pr_e = pr_e - rate_geo * dt_all[ge, None]
+    tag_e = sow_e - offset_s[ge]
+    rate_geo = _geometric_rates(gnss, code, sow_e, scfg, offset_s[ge])
+    pr_e = pr_e - rate_geo * offset_s[ge, None]
     spp = solve_spp(gnss.week0, tag_e, gnss.sats, pr_e, gnss.nav, scfg,
                     prr=prr_e if np.isfinite(prr_e).any() else None, code=dataclasses.replace(code, pr=pr_e))
     clk = np.asarray(spp.clk_m, float) / C_LIGHT
@@ -209,7 +209,7 @@ def signal_spp(cfg, gnss, ge, dt_all):
     rx = np.interp(np.arange(clk.size), np.flatnonzero(okc), clk[okc]) if okc.any() else np.zeros(clk.size)
     moved = dict(pr=pr_e)
     if code.phase is not None:        # the carrier phase moved like the code (TDCP)
-        moved["phase"] = code.phase - (np.where(np.isfinite(prr_e), prr_e, 0.0) + rate_geo) * dt_all[ge, None]
+        moved["phase"] = code.phase - (np.where(np.isfinite(prr_e), prr_e, 0.0) + rate_geo) * offset_s[ge, None]
     return spp, (pr_e, prr_e, tag_e, SignalPrep(dataclasses.replace(code, **moved), scfg, rx))
 
 
@@ -323,7 +323,6 @@ def signal_epochs(cfg, gnss, prep, use, k, t0, T, r_apx, info, t_epoch=None):
     ok = ep.ok & np.isfinite(pr_c) & np.isfinite(var) & okp[:, None]
     ph = {}
     if g.use_tdcp and code.phase is not None:
-        from .phase_input import tdcp_inputs
         # the phase was moved to the IMU sample time with the code (signal_spp)
         adr, adr_sig, brk = tdcp_inputs(g, code, np.zeros((E, S)), np.zeros(E), el)
         # ADR_c = Phi + c (dt_s - g) + I - T: the pseudorange's corrections with the phase sign of I

@@ -69,7 +69,7 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
     if cfg.imu.week and cfg.imu.week != gnss.week0:
         raise InputError(cfg.imu.path, None, "imu.week", f"week {cfg.imu.week} differs from the GNSS week {gnss.week0}")
     # --- time alignment (GPS sow of week0); the IMU-GNSS time offset estimated from the data
-    i_all, dt_all, inside, ge, spp, prep = _align(cfg, log, gnss, T, pos_in)
+    i_all, offset_s, inside, ge, spp, prep = _align(cfg, log, gnss, T, pos_in)
     log, off_info = process_time_offset(cfg, log, gnss, spp, ge, pos_in)
     realign = bool(off_info["time_offset"]["applied_s"])
     lag = off_info["time_offset"].get("pos_velocity_lag_s")
@@ -83,7 +83,7 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
         off_info["time_offset"]["vel_lag_applied_s"] = float(lag)
         realign = True
     if realign:                                                # an estimate applied: align again
-        i_all, dt_all, inside, ge, spp, prep = _align(cfg, log, gnss, T, pos_in)
+        i_all, offset_s, inside, ge, spp, prep = _align(cfg, log, gnss, T, pos_in)
     load_info.update(off_info)
     cfg, load_info["presets"] = resolve_presets(cfg, log, spp)
     if not pos_in and "filter.clk_hm2" not in cfg.explicit and getattr(spp, "clk_drift_m_s", None) is not None:
@@ -105,8 +105,8 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
         info["imu_quality"] = qr.summary()
         info["imu_issues"] = [str(i) for i in qr.issues]
     info["epochs_dropped_outside_imu"] = int((~inside).sum())
-    info["max_abs_time_offset_s"] = float(np.max(np.abs(dt_all[ge])))
-    info["rms_time_offset_s"] = float(np.sqrt(np.mean(dt_all[ge] ** 2)))
+    info["max_abs_time_offset_s"] = float(np.max(np.abs(offset_s[ge])))
+    info["rms_time_offset_s"] = float(np.sqrt(np.mean(offset_s[ge] ** 2)))
     # --- engine indices
     k = spp_i - i0 + 1
     use = k >= 1
@@ -234,10 +234,11 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
 
 
 def _align(cfg, log, gnss, T, pos_in):
-    """GNSS epochs -> IMU samples: ``(i_all, dt_all, inside, ge, spp, prep)`` (``inside``
+    """GNSS epochs -> IMU samples: ``(i_all, offset_s, inside, ge, spp, prep)`` (``offset_s (E,)`` s: each
+    GNSS tag minus the end time of its IMU sample; ``inside``
     the epochs in the IMU span, ``ge`` those used; the fixes / SPP moved to the IMU sample
     times)."""
-    i_all, dt_all, ok_all = align_epochs(log.t, gnss.sow, T)
+    i_all, offset_s, ok_all = align_epochs(log.t, gnss.sow, T)
     inside = ok_all & (gnss.sow >= log.t[0] - T) & (gnss.sow <= log.t[-1] + T / 2)
     if inside.sum() < 2:
         raise ValueError(f"fewer than 2 GNSS epochs inside the IMU span ({log.t[0]:.3f} .. {log.t[-1]:.3f} s of "
@@ -248,13 +249,13 @@ def _align(cfg, log, gnss, T, pos_in):
         ge = ge[np.concatenate([[True], np.diff(i_all[ge]) > 0])]
         # fix moved to the IMU sample time to first order: r(t_i) = r(s) - v dt
         fx = gnss.take(ge)
-        dtv = dt_all[ge, None]
+        dtv = offset_s[ge, None]
         r_sh = fx.r_e - np.where(np.isfinite(fx.v_e), fx.v_e, 0.0) * dtv
-        spp = dataclasses.replace(fx, r_e=r_sh, sow=fx.sow - dt_all[ge])
+        spp = dataclasses.replace(fx, r_e=r_sh, sow=fx.sow - offset_s[ge])
         prep = None
     else:
-        spp, prep = _raw_spp(cfg, gnss, ge, dt_all)
-    return i_all, dt_all, inside, ge, spp, prep
+        spp, prep = _raw_spp(cfg, gnss, ge, offset_s)
+    return i_all, offset_s, inside, ge, spp, prep
 
 
 HOLE_MIN_S = 0.5     # an IMU interval this long (and 5 nominal ones) is a hole of unknown motion
@@ -306,17 +307,17 @@ def _pos_measurements(fx, k, eu, wh):
     return LooseEpochs(k[rows], np.ascontiguousarray(z), np.ascontiguousarray(sig[keep])), rows
 
 
-def _raw_spp(cfg, gnss, ge, dt_all):
+def _raw_spp(cfg, gnss, ge, offset_s):
     from ..gnss.spp import SppConfig, solve_spp
     if getattr(gnss, "code", None) is not None:      # u-blox / RINEX 3: the signals' own SPP
-        return signal_spp(cfg, gnss, ge, dt_all)
+        return signal_spp(cfg, gnss, ge, offset_s)
     klob = getattr(gnss.nav, "klobuchar", None)
     spp_cfg = SppConfig(el_mask=cfg.gnss.el_mask, iono=cfg.gnss.iono and klob is not None, tropo=cfg.gnss.tropo,
                         prr_sigma_m_s=cfg.gnss.prr_sigma)
     sow_e = gnss.sow[ge]
-    pr_e = gnss.pr[ge] - np.where(np.isfinite(gnss.prr[ge]), gnss.prr[ge], 0.0) * dt_all[ge, None]
+    pr_e = gnss.pr[ge] - np.where(np.isfinite(gnss.prr[ge]), gnss.prr[ge], 0.0) * offset_s[ge, None]
     prr_e = gnss.prr[ge]
-    tag_e = sow_e - dt_all[ge]
+    tag_e = sow_e - offset_s[ge]
     spp = solve_spp(gnss.week0, tag_e, gnss.sats, pr_e, gnss.nav, spp_cfg, prr=prr_e)
     return spp, (pr_e, prr_e, tag_e, klob)
 
