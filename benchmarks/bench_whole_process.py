@@ -1,6 +1,6 @@
 """Benchmark: deepnav as a user runs it -- whole processes, start-up included.
 
-Run: .venv/bin/python benchmarks/bench_whole_process.py [--rounds 7] [--cold]
+Run: .venv/bin/python benchmarks/bench_whole_process.py [--rounds 7] [--cold] [--baseline DIR]
 
 1. ``deepnav spp`` on the 24-h, 30-s station day of ``bench_spp.py`` (simulated there:
    2880 epochs, GPS, RINEX 2.11; there is no such file in the shared data) with its
@@ -16,6 +16,15 @@ Run: .venv/bin/python benchmarks/bench_whole_process.py [--rounds 7] [--cold]
    removed (every ``*.nbi``/``*.nbc`` under ``src/``), then ``deepnav warmup`` (what
    ``make`` runs after installing) and the first ``process`` after it, then warm runs.
    Needs the shared drive-0708 data; removes and rebuilds this tree's numba cache.
+4. ``--baseline DIR``: the two ``deepnav spp`` commands once more with ``PYTHONPATH=DIR/src``
+   (another revision, e.g. ``git archive REV src | tar -x -C DIR``), interleaved with the
+   rest, so before and after are measured in the same run under the same load.
+
+Byte code: every command runs as an installed program does, from cached ``.pyc`` files
+(``pip install`` compiles them; an editable install writes them on the first run). The
+children do not inherit ``PYTHONDONTWRITEBYTECODE`` (set in some shells and CI jobs:
+without ``.pyc`` every deepnav module is compiled again on every run, ~0.1-0.2 s), and the
+untimed first round writes them; ``--no-pyc`` keeps the variable to measure that case.
 """
 from __future__ import annotations
 
@@ -55,22 +64,29 @@ def _deepnav() -> list[str]:
     return [str(exe)] if exe.exists() else [sys.executable, "-c", "from deepnav.cli.main import app; app()"]
 
 
-def _env():
-    return dict(os.environ, PYTHONPATH=str(ROOT / "src") + os.pathsep + os.environ.get("PYTHONPATH", ""))
+PYC = True           # children write and use .pyc (see the module doc); --no-pyc: inherit
 
 
-def timed(cmd, ok=(0,)) -> float:
+def _env(src: Path = ROOT / "src"):
+    env = dict(os.environ, PYTHONPATH=str(src) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    if PYC:
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
+    return env
+
+
+def timed(cmd, ok=(0,), src: Path = ROOT / "src") -> float:
     t = time.perf_counter()
-    r = subprocess.run(cmd, capture_output=True, text=True, env=_env(), cwd=ROOT)
+    r = subprocess.run(cmd, capture_output=True, text=True, env=_env(src), cwd=ROOT)
     dt = time.perf_counter() - t
     if r.returncode not in ok:
         raise RuntimeError(f"{' '.join(map(str, cmd))}: exit {r.returncode}: {r.stderr[-400:]}")
     return dt
 
 
-def spp_and_startup(rounds: int) -> dict:
+def spp_and_startup(rounds: int, baseline: Path | None = None) -> dict:
     import bench_spp
     dn = _deepnav()
+    dn_base = dn                     # the same launcher; PYTHONPATH picks the tree
     with tempfile.TemporaryDirectory() as td:
         tmp = Path(td)
         obs, nav, n_ep, _ = bench_spp.make_day(tmp)
@@ -81,18 +97,29 @@ def spp_and_startup(rounds: int) -> dict:
             "deepnav --help": dn + ["--help"],
             "deepnav spp --bogus (usage error)": dn + ["spp", "--bogus"],
         }
+        src = {}
+        if baseline is not None:
+            bsrc = Path(baseline).resolve() / "src"
+            jobs["baseline spp (defaults, figures)"] = dn_base + ["spp", str(obs), str(nav), "-o",
+                                                                  str(tmp / "c")]
+            jobs["baseline spp --no-plots"] = dn_base + ["spp", str(obs), str(nav), "-o", str(tmp / "d"),
+                                                         "--no-plots"]
+            src = {k: bsrc for k in jobs if k.startswith("baseline")}
         ok = {"deepnav spp --bogus (usage error)": (2,)}
         runs = {k: [] for k in jobs}
         for k, c in jobs.items():                    # once untimed: file cache, .pyc
-            timed(c, ok.get(k, (0,)))
+            timed(c, ok.get(k, (0,)), src.get(k, ROOT / "src"))
         for _ in range(rounds):
             for k, c in jobs.items():
-                runs[k].append(timed(c, ok.get(k, (0,))))
+                runs[k].append(timed(c, ok.get(k, (0,)), src.get(k, ROOT / "src")))
     res = {"epochs": n_ep, "runs": runs, "median": {k: statistics.median(v) for k, v in runs.items()},
            "best": {k: min(v) for k, v in runs.items()}}
     m = res["median"]
     res["ratio_figures"] = m["rtklib postpos"] / m["deepnav spp (defaults, figures)"]
     res["ratio_no_plots"] = m["rtklib postpos"] / m["deepnav spp --no-plots"]
+    if baseline is not None:
+        res["ratio_baseline_figures"] = m["rtklib postpos"] / m["baseline spp (defaults, figures)"]
+        res["ratio_baseline_no_plots"] = m["rtklib postpos"] / m["baseline spp --no-plots"]
     return res
 
 
@@ -126,16 +153,26 @@ def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--rounds", type=int, default=7)
     ap.add_argument("--cold", action="store_true")
+    ap.add_argument("--baseline", type=Path, default=None,
+                    help="a tree with src/deepnav of another revision, timed alongside")
+    ap.add_argument("--no-pyc", action="store_true",
+                    help="children inherit PYTHONDONTWRITEBYTECODE (no .pyc: compile every run)")
     a = ap.parse_args(argv)
+    global PYC
+    PYC = not a.no_pyc
     la = lambda: "/".join(f"{v:.2f}" for v in os.getloadavg())      # noqa: E731
-    print(f"{os.cpu_count()} CPUs, load avg {la()}")
-    r = spp_and_startup(a.rounds)
+    print(f"{os.cpu_count()} CPUs, load avg {la()}; .pyc "
+          f"{'used' if PYC else 'not written (PYTHONDONTWRITEBYTECODE inherited)'}")
+    r = spp_and_startup(a.rounds, a.baseline)
     print(f"station day: {r['epochs']} epochs; {a.rounds} interleaved rounds, whole processes")
     for k, v in r["runs"].items():
         print(f"  {k:<36s} median {r['median'][k]:6.3f} s  best {r['best'][k]:6.3f} s   "
               f"({' '.join(f'{x:.2f}' for x in v)})")
     print(f"ratio RTKLIB / deepnav (medians): {r['ratio_figures']:.2f} with the default figures, "
           f"{r['ratio_no_plots']:.2f} with --no-plots; target >= 1")
+    if a.baseline is not None:
+        print(f"baseline ({a.baseline}): {r['ratio_baseline_figures']:.2f} with the default figures, "
+              f"{r['ratio_baseline_no_plots']:.2f} with --no-plots")
     if a.cold:
         c = cold(3)
         if c:
