@@ -1,4 +1,5 @@
-"""Start-up: ``deepnav --help`` and usage errors load the command line only.
+"""Start-up: ``deepnav --help`` and usage errors load the command line only; ``deepnav
+spp`` loads numpy and nothing heavier.
 
 Each case runs in a fresh interpreter (a subprocess, as a user runs it) and lists the
 heavy packages present in ``sys.modules`` afterwards: none of numba, matplotlib, pandas,
@@ -63,6 +64,23 @@ def test_the_probe_sees_a_command_that_does_import():
     out, r = _probe("spp", "missing.o", "-o", "OUT", "--systems", "Q")
     assert out["code"] == 2, r.stderr
     assert "numpy" in out["heavy"]
+
+
+STATION = Path(os.environ.get("DEEPNAV_SHARED_DATA", SRC.parents[1] / "shared" / "data")) \
+    / "station-0759-2005-04-02"
+
+
+def test_spp_run_imports_numpy_only(tmp_path):
+    """A whole ``deepnav spp`` run (figures and the Parquet table included) loads numpy and
+    none of the other heavy packages: its table is written by deepnav.io.parquet_lite, its
+    figures by deepnav.plots.svg (issue 22: pyarrow's import alone was 0.15-0.5 s)."""
+    obs, nav = STATION / "07590920.05o", STATION / "07590920.05n"
+    if not obs.exists():
+        pytest.skip(f"{obs} absent")
+    out, r = _probe("spp", str(obs), str(nav), "-o", str(tmp_path / "out"))
+    assert out["code"] == 0, r.stderr
+    assert out["heavy"] == ["numpy"], out["heavy"]
+    assert {p.name for p in (tmp_path / "out").iterdir()} >= {"spp.parquet", "spp.pos", "dop.svg"}
 
 
 def test_light_coercion_converts_like_typer():

@@ -121,6 +121,7 @@ def run_spp(obs_path: Path, nav_path: Path | None, out_dir: Path, el_mask_deg: f
     from ..earth import dcm_en_enu, ecef_to_geodetic
     from ..gnss.spp import SppConfig, solve_spp_obs
     from ..io.atomic import atomic_output_dir, check_output_dir
+    from ..io.parquet_lite import write_table
     from ..io.pos_writer import Q_SINGLE, write_pos
     t_start = time.perf_counter()
     check_output_dir(out_dir, force)
@@ -153,8 +154,6 @@ def run_spp(obs_path: Path, nav_path: Path | None, out_dir: Path, el_mask_deg: f
         raise ValueError(f"{os.path.basename(str(obs_path))}: no epoch solved (0 of {obs.n_epochs}: "
                          f"no measurement accepted)")
 
-    import pyarrow as pa
-    import pyarrow.parquet as pq
     lat, lon, h = ecef_to_geodetic(sol.r_e)
     cols = {
         "week": sol.week, "sow_s": sol.sow,
@@ -164,7 +163,7 @@ def run_spp(obs_path: Path, nav_path: Path | None, out_dir: Path, el_mask_deg: f
         "clk_drift_m_s": sol.clk_drift_m_s, "n_used": sol.n_used,
         "gdop": sol.gdop, "pdop": sol.pdop, "hdop": sol.hdop, "vdop": sol.vdop, "tdop": sol.tdop,
         "sse": sol.sse, "threshold": sol.threshold, "raim": sol.raim,
-        "excluded": [" ".join(s for s, x in zip(sol.sats, row) if x) for row in sol.excluded],
+        "excluded": _excluded_ids(sol.sats, sol.excluded),
     }
     for k, v in sol.clk_sys_m.items():
         cols[f"clk_{k}_m"] = v
@@ -209,7 +208,8 @@ def run_spp(obs_path: Path, nav_path: Path | None, out_dir: Path, el_mask_deg: f
 
     out_dir = Path(out_dir)
     with atomic_output_dir(out_dir, force=force) as tmp:
-        pq.write_table(pa.table(cols), tmp / "spp.parquet")
+        # the table written without pyarrow (its import alone took longer than the solution)
+        write_table(tmp / "spp.parquet", cols)
         has_v = bool(np.isfinite(sol.v_e).any())
         write_pos(tmp / "spp.pos", sol.week, sol.sow, sol.r_e, q=Q_SINGLE, ns=sol.n_used,
                   cov_e=sol.cov_x[:, :3, :3], v_e=sol.v_e if has_v else None,
@@ -244,6 +244,15 @@ def run_spp(obs_path: Path, nav_path: Path | None, out_dir: Path, el_mask_deg: f
                     t_label=f"time since first epoch [s] (GPS week {sol.week[0]})")
     summary["seconds"] = time.perf_counter() - t_start
     return summary
+
+
+def _excluded_ids(sats, excluded) -> list[str]:
+    """Per epoch the ids RAIM excluded, space separated ('' for none)."""
+    import numpy as np
+    out = [""] * len(excluded)
+    for e in np.flatnonzero(excluded.any(axis=1)).tolist():
+        out[e] = " ".join(s for s, x in zip(sats, excluded[e].tolist()) if x)
+    return out
 
 
 def _vs_pvt(sol, pvt: dict) -> dict:
@@ -312,6 +321,8 @@ def spp_command(
         # Python's two-line form with the source path and code
         typer.echo(f"warning: {' '.join(str(message).split())}", err=True)
 
+    from .common import reuse_freed_memory
+    reuse_freed_memory()             # glibc: freed arrays reused, not page-faulted again
     try:
         with warnings.catch_warnings():
             warnings.showwarning = _one_line

@@ -88,7 +88,10 @@ def resolve_freq(requested: str, obs, nav, systems: str, *, dcb: bool = False, p
 
     from .spp import SppConfig, _iono_models
     from .spp_batch import IONO_INFLATE
-    from .spp_signals import select_code_obs
+    from .spp_signals import pair_codes_present, select_code_obs
+    if not pair_codes_present(obs, systems):       # no second frequency in the file at all
+        return choose_freq(requested, dual_observed=False, dcb=dcb, precise=precise,
+                           smoothing=smoothing)
     sats, code = select_code_obs(obs, systems, dual=True, doppler_if=False, std=std)
     has2 = np.asarray(code.sig2) >= 0
     both = "".join(s for s in "GEC" if any(has2[:, j].any() for j, x in enumerate(sats) if x[0] == s))

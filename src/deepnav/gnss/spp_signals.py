@@ -46,7 +46,7 @@ import numpy as np
 
 from ..constants import C_LIGHT, F_B1I, F_L1, F_L2, F_L5
 
-__all__ = ["SIGNALS", "PAIRS", "UNKNOWN_GD_PAIRS", "SINGLE", "signal_id",
+__all__ = ["SIGNALS", "PAIRS", "UNKNOWN_GD_PAIRS", "SINGLE", "signal_id", "pair_codes_present",
            "group_delay_s", "CodeObs", "select_code_obs"]
 
 F_E5B = 1207.14e6
@@ -159,6 +159,28 @@ def _sibling(code: str, letter: str) -> str:
     if len(code) == 2 and code[0] == "P":          # RINEX 2 P1/P2 -> D1/D2, S1/S2
         return letter + code[1]
     return letter + code[1:]
+
+
+def pair_codes_present(obs, systems: str = "GEC", unknown_gd: bool = False) -> bool:
+    """False when no cell of ``obs`` can hold a two-frequency pair: for every system of
+    ``systems`` and every pair :func:`select_code_obs` would try, one of the two bands
+    has no code with a finite value in the file (e.g. a RINEX 2 file of C1 D1 S1). A
+    cheap necessary condition (True does not mean a pair is observed): it spares
+    :func:`deepnav.gnss.freq_policy.resolve_freq` a whole dual selection on
+    single-frequency files."""
+    def band_present(sys_, b):
+        for code in SIGNALS[_ID[(sys_, b)]][3]:
+            a = obs.obs.get(code)
+            if a is not None and np.isfinite(a).any():
+                return True
+        return False
+    for s in systems:
+        for b1, b2 in PAIRS.get(s, ()):
+            if (s, b1, b2) in UNKNOWN_GD_PAIRS and not unknown_gd:
+                continue
+            if band_present(s, b1) and band_present(s, b2):
+                return True
+    return False
 
 
 def _get(obs, sats_col, code):

@@ -28,8 +28,6 @@ POS2KML) key on. The file is written atomically.
 """
 from __future__ import annotations
 
-import datetime as _dt
-
 import numpy as np
 
 from ..earth import dcm_en_enu, ecef_to_geodetic
@@ -72,13 +70,14 @@ def _sig6(cov, C=None):
 
 
 def _time_strings(week, sow):
-    base = _dt.datetime(1980, 1, 6)
-    out = []
-    for w, s in zip(week, sow):
-        ms = int(round((float(w) * 604800.0 + float(s)) * 1000.0))
-        t = base + _dt.timedelta(milliseconds=ms)
-        out.append(f"{t:%Y/%m/%d %H:%M:}{t.second + t.microsecond / 1e6:06.3f}")
-    return out
+    """``yyyy/mm/dd hh:mm:ss.sss`` of GPST (week, sow) arrays, rounded to the millisecond
+    first (RTKLIB's ``time2str``): one NumPy datetime64 conversion for all epochs (the
+    calendar is proleptic Gregorian, as :mod:`datetime`'s)."""
+    week = np.asarray(week, dtype=np.int64)
+    sow = np.asarray(sow, dtype=float)
+    ms = np.round((week.astype(float) * 604800.0 + sow) * 1000.0).astype(np.int64)
+    t = np.datetime64("1980-01-06T00:00:00", "ms") + ms.astype("timedelta64[ms]")
+    return [x.replace("-", "/").replace("T", " ") for x in np.datetime_as_string(t, unit="ms").tolist()]
 
 
 def _col(x, n, name, dtype=float):
@@ -141,11 +140,11 @@ def write_pos(path, week, sow, r_e, *, q, ns, cov_e=None, v_e=None, cov_v=None,
     if with_v:
         head += (" " + " ".join(f"{c:>10}" for c in vcols[:3]) + f" {vcols[3]:>9} "
                  + " ".join(f"{c:>8}" for c in vcols[4:]))
-    ts = _time_strings(week, sow)
     lines = [f"% program   : {program}"]
     lines += [f"% {s}" for s in header_lines]
     lines += ["%", _LEGEND[form], "%", head]
     idx = np.flatnonzero(keep)
+    ts = _time_strings(week[idx], sow[idx])
     if form == "llh":
         pos = np.c_[np.rad2deg(lat), np.rad2deg(lon), h]
         fmt = "%s %14.9f %14.9f %10.4f"
@@ -159,9 +158,9 @@ def write_pos(path, week, sow, r_e, *, q, ns, cov_e=None, v_e=None, cov_v=None,
         cols += [vel, sv]
     num = np.concatenate([np.asarray(c, float) for c in cols], axis=1)[idx].tolist()
     q_, ns_ = q[idx].tolist(), ns[idx].tolist()
-    for k, (i, row) in enumerate(zip(idx, num)):
+    for k, row in enumerate(num):
         row[3], row[4] = q_[k], ns_[k]            # %3d of the integers as given
-        lines.append(fmt % (ts[i], *row))
+        lines.append(fmt % (ts[k], *row))
     nout = len(idx)
     with atomic_write(path, "w", newline="\n") as f:
         f.write("\n".join(lines) + "\n")
