@@ -194,3 +194,150 @@ def test_rinex3_bad_satellite_named(tmp_path):
         read_rinex_obs(p)
     assert ei.value.field == "satellite"
     assert p.read_text().splitlines()[ei.value.line - 1].startswith("X12")
+
+
+# ----------------------------------------------------------------------- fast path
+def _syn2(n_ep=40, types=("C1", "L1", "D1", "S1", "P2", "L2", "D2", "S2"), tsys="GPS",
+          clock=True, n_sat=14, sec0=0.0, step=30.0, extra=None, first_late=False):
+    """A RINEX 2.11 file: ``n_sat`` satellites (continuation lines past 12), ``types``
+    (two record lines past 5), receiver clock offsets, seconds with 7 decimals, blank
+    lines between some epochs, TIME OF FIRST OBS in ``tsys`` (5 min after the first
+    epoch if ``first_late``); ``extra(e, lines)`` may add event records or damage an
+    epoch."""
+    import datetime as dt
+    rng = np.random.default_rng(n_ep + len(types))
+    t0 = dt.datetime(2010, 7, 1, 23, 50) + dt.timedelta(seconds=sec0)
+    f = t0 + dt.timedelta(minutes=5 if first_late else 0)
+    lines = [_h("     2.11           OBSERVATION DATA    M (MIXED)", "RINEX VERSION / TYPE"),
+             _h("SYN0", "MARKER NAME"),
+             _h(" -3976219.5082  3382372.5671  3652512.9849", "APPROX POSITION XYZ"),
+             _h(f"{len(types):6d}" + "".join(f"{t:>6s}" for t in types[:9]), "# / TYPES OF OBSERV"),
+             _h(f"{f.year:6d}{f.month:6d}{f.day:6d}{f.hour:6d}{f.minute:6d}"
+                f"{f.second + f.microsecond / 1e6:13.7f}     {tsys}", "TIME OF FIRST OBS"),
+             _h("", "END OF HEADER")]
+    sats = [f"G{k:2d}" for k in range(1, 33)] + [f"E{k:02d}" for k in range(1, 10)]
+    for e in range(n_ep):
+        t = t0 + dt.timedelta(seconds=e * step + ((0.1234565 if abs(step) >= 1 else 0.0012345)
+                                                   if e % 7 == 3 else 0.0))
+        use = sorted(rng.choice(len(sats), n_sat - (e % 3), replace=False))
+        sl = "".join(sats[j] for j in use)
+        head = (f" {t.year % 100:02d} {t.month:2d} {t.day:2d} {t.hour:2d} {t.minute:2d}"
+                f"{t.second + t.microsecond / 1e6:11.7f}  {e % 2:1d}{len(use):3d}{sl[:36]:<36s}")
+        if clock:
+            head += f"{rng.normal() * 1e-4:12.9f}"
+        ep = [head] + [" " * 32 + sl[k:k + 36] for k in range(36, len(sl), 36)]
+        for _ in use:
+            vals = [_o(None) if rng.random() < 0.1 else
+                    _o(rng.normal() * 1e7, lli=str(rng.integers(0, 8)) if rng.random() < 0.2 else " ",
+                       ssi=str(rng.integers(1, 10)))
+                    for _ in types]
+            ep += ["".join(vals[k:k + 5]) for k in range(0, len(vals), 5)]
+        if extra is not None:
+            extra(e, ep)
+        lines += ep
+        if e % 11 == 5:
+            lines.append("")
+    return "\n".join(lines) + "\n"
+
+
+def _both(path):
+    """([fast-path result, careful result], whether the fast path took the file); a
+    result is (ObsData or the FormatError text, warning texts)."""
+    import warnings
+
+    import deepnav.gnss.rinex_obs as R
+    out, took = [], []
+    orig = R._fast_body_v2
+    for fast in (True, False):
+        R._fast_body_v2 = (lambda *a: took.append(orig(*a)) or took[-1]) if fast else (lambda *a: False)
+        try:
+            with warnings.catch_warnings(record=True) as w:
+                warnings.simplefilter("always")
+                try:
+                    r = read_rinex_obs(path)
+                except FormatError as exc:
+                    r = str(exc)
+            out.append((r, [str(m.message) for m in w]))
+        finally:
+            R._fast_body_v2 = orig
+    return out, bool(took and took[0])
+
+
+def _assert_same(a, b):
+    (ra, wa), (rb, wb) = a, b
+    assert wa == wb
+    if isinstance(ra, str) or isinstance(rb, str):
+        assert ra == rb
+        return
+    for f in ("week", "sow", "flag", "rx_clock_s"):
+        x, y = getattr(ra, f), getattr(rb, f)
+        assert x.dtype == y.dtype and np.array_equal(x, y, equal_nan=True), f
+    assert ra.sats == rb.sats and ra.obs_types == rb.obs_types and ra.time_system == rb.time_system
+    for d in ("obs", "lli", "ssi"):
+        A, B = getattr(ra, d), getattr(rb, d)
+        assert A.keys() == B.keys()
+        for k in A:
+            assert A[k].dtype == B[k].dtype and np.array_equal(A[k], B[k], equal_nan=True), (d, k)
+
+
+def _event(flag, n_lines):
+    """After epoch 4: an event of ``n_lines`` header records (flags 2-5), or (flag 6) a
+    cycle-slip record of ``n_lines`` satellites laid out as an epoch (two record lines each
+    for the 8 default types)."""
+    def f(e, ep):
+        if e != 4:
+            return
+        if flag == 6:
+            sl = "".join(f"G{k:02d}" for k in range(1, n_lines + 1))
+            ep.append(f" 10  7  1 23 52  0.0000000  6{n_lines:3d}{sl}")
+            ep += [_o(1.0) * 5, _o(1.0) * 3] * n_lines
+        else:
+            ep.append(f"{'':26s}  {flag:1d}{n_lines:3d}")
+            ep += [_h("an event record", "COMMENT")] * n_lines
+    return f
+
+
+def _damage(kind):
+    def f(e, ep):
+        if e != 6:
+            return
+        h = ep[0]
+        ep[0] = {"flag7": h[:28] + "7" + h[29:], "blank_sat": h[:32] + "   " + h[35:],
+                 "second61": h[:15] + " 61.0000000" + h[26:], "month13": h[:3] + " 13" + h[6:],
+                 "sat_count": h[:29] + f"{int(h[29:32]) + 1:3d}" + h[32:]}.get(kind, h)
+        if kind == "bad_value":
+            ep[-1] = "  12345x78.123  " + ep[-1][16:]
+    return f
+
+
+@pytest.mark.parametrize("case,fast", [
+    (dict(), True), (dict(types=("C1", "D1", "S1")), True), (dict(n_sat=9, clock=False), True),
+    (dict(n_sat=30), True), (dict(tsys="GAL"), True), (dict(tsys="BDT"), True),
+    (dict(extra=_event(4, 2)), True), (dict(extra=_event(6, 3)), True), (dict(extra=_event(3, 0)), True),
+    (dict(step=0.05, n_ep=60), True), (dict(sec0=59.5, step=0.5), True),
+    (dict(tsys="GLO"), False), (dict(tsys="UTC"), False), (dict(first_late=True), False),
+    (dict(step=0.0, n_ep=3), False), (dict(step=-30.0, n_ep=3), False),
+    (dict(extra=_damage("flag7")), False), (dict(extra=_damage("blank_sat")), False),
+    (dict(extra=_damage("second61")), False), (dict(extra=_damage("month13")), False),
+    (dict(extra=_damage("sat_count")), False), (dict(extra=_damage("bad_value")), True),
+])
+def test_fast_v2_body_equals_the_careful_parser(tmp_path, case, fast):
+    """The one-pass RINEX 2 body reader (``_fast_body_v2``) gives the careful parser's
+    arrays bit for bit on regular files (continuation lines, two record lines, clocks,
+    GPS/GAL/BDT tags, events, sub-second steps, 60.x s), and hands anything else (UTC
+    or GLONASS tags, an undefined flag, a blank satellite, second 61, month 13, a wrong
+    satellite count, a repeated or earlier epoch, an epoch before TIME OF FIRST OBS) to
+    the careful parser: the same result, warning or error. A bad observation value is
+    found by the common value parser after either body reader, with the same message."""
+    p = tmp_path / "syn.10o"
+    p.write_text(_syn2(**case))
+    res, took = _both(p)
+    _assert_same(*res)
+    assert took == fast
+
+
+def test_fast_v2_station_file():
+    """The real station file (teqc, an event record at the end) takes the fast path."""
+    res, took = _both(need(STATION / "07590920.05o"))
+    _assert_same(*res)
+    assert took

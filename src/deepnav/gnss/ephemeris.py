@@ -94,6 +94,18 @@ _FLOAT_FIELDS = (
 _INT_FIELDS = ("prn", "toe_week", "toc_week", "health", "iode", "iodc")
 
 
+def median(a) -> float:
+    """``numpy.median`` of a 1-D array, the same value (the middle element, or the two
+    middle ones added and halved; NaN if any is NaN), without its first-call import of
+    ``numpy.ma`` (~10 ms of a short command's start)."""
+    a = np.sort(np.asarray(a, dtype=float).ravel())
+    n = a.size
+    if n == 0 or np.isnan(a[-1]):
+        return float("nan")
+    h = n // 2
+    return float(a[h]) if n % 2 else float((a[h - 1] + a[h]) / 2.0)
+
+
 def _parse_sat(sat: str) -> tuple[str, int]:
     if not isinstance(sat, str) or len(sat) < 2 or not sat[1:].strip().isdigit():
         raise ValueError(f"satellite id must look like 'G05', got {sat!r}")
@@ -502,7 +514,7 @@ def screen_neighbours(nav: NavigationData, threshold_m: float = 100.0,
     single neighbour cannot be judged and is kept. Returns a new store with
     ``excluded`` set; warns (:class:`EphemerisScreeningWarning`) per exclusion.
     """
-    usable = nav.usable
+    usable = nav.usable.tolist()
     pj, pk = [], []
     for sat in nav.satellites():
         idx = nav.records(sat)
@@ -512,17 +524,24 @@ def screen_neighbours(nav: NavigationData, threshold_m: float = 100.0,
             + nav.toe_sow[idx]
         ut = np.unique(t)
         pos_of = np.searchsorted(ut, t)
-        for a, j in enumerate(idx):
+        # the same pairs, in the same order, with plain lists: records b with t[b] ==
+        # ut[q] gathered once per distinct toe instead of a comparison per pair
+        tl, utl, posl, idxl = t.tolist(), ut.tolist(), pos_of.tolist(), idx.tolist()
+        fit = nav.fit_interval_s[idx].tolist()
+        members = {}
+        for b, u in enumerate(posl):
+            if u < len(utl) and tl[b] == utl[u]:
+                members.setdefault(u, []).append(idxl[b])
+        for a, j in enumerate(idxl):
             if not usable[j]:
                 continue
-            p = pos_of[a]
+            p = posl[a]
+            lim = max(fit[a], 1.0)
             for q in (p - 2, p - 1, p + 1, p + 2):
-                if 0 <= q < len(ut):
-                    dt = abs(ut[q] - t[a])
-                    if dt <= max(nav.fit_interval_s[j], 1.0):
-                        for b in np.flatnonzero(t == ut[q]):
-                            pj.append(j)
-                            pk.append(idx[b])
+                if 0 <= q < len(utl) and abs(utl[q] - tl[a]) <= lim:
+                    for k in members.get(q, ()):
+                        pj.append(j)
+                        pk.append(k)
     if not pj:
         return nav
     pj = np.asarray(pj)
@@ -540,7 +559,7 @@ def screen_neighbours(nav: NavigationData, threshold_m: float = 100.0,
         dpos = np.linalg.norm(sj.pos_e - sk.pos_e, axis=1)
         dclk = C_LIGHT * np.abs(sj.clk_s - sk.clk_s)
         d[m] = np.maximum(dpos, dclk)
-    sigma = 1.4826 * np.median(d)
+    sigma = 1.4826 * median(d)
     thr = max(threshold_m, n_sigma * sigma)
     excluded = nav.excluded.copy()
     for j in np.unique(pj):

@@ -28,7 +28,7 @@ import numpy as np
 from ..constants import BDT_WEEK_OFFSET, GPS_BDT_OFFSET_S, SECONDS_PER_WEEK
 from ..io.compressed import open_text
 from ..time import GPS_EPOCH
-from .ephemeris import BDS_GEO_PRNS, DEFAULT_FIT_S, NavigationData, screen_neighbours
+from .ephemeris import BDS_GEO_PRNS, DEFAULT_FIT_S, NavigationData, median, screen_neighbours
 from .errors import EphemerisScreeningWarning, FormatError
 from .nav_plausibility import check_record
 
@@ -334,12 +334,19 @@ class _Reader:
         v = {}
         for li in range(1, 8):
             line = block[li]
+            # _num's conversion inlined (12 000 calls on a day of GPS): the exponent letter
+            # replaced once per line; float() ignores the blanks that _num strips. A field
+            # float() refuses (blank, malformed) goes through _num: 0.0 or its FormatError.
+            line_e = line.replace("D", "E").replace("d", "e")
             for k in range(4):
                 nm = names[(li - 1) * 4 + k]
-                txt = line[off + 19 * k:off + 19 * (k + 1)]
                 if nm == "spare":
                     continue
-                v[nm] = _num(txt, p, lineno + li, nm, required=nm in _REQUIRED)
+                a = off + 19 * k
+                try:
+                    v[nm] = float(line_e[a:a + 19])
+                except ValueError:
+                    v[nm] = _num(line[a:a + 19], p, lineno + li, nm, required=nm in _REQUIRED)
         rec = {"system": s, "prn": prn, "sqrt_a": v["sqrtA"], "e": v["e"], "i0": v["i0"],
                "omega0": v["OMEGA0"], "omega": v["omega"], "m0": v["M0"],
                "delta_n": v["delta_n"], "omega_dot": v["OMEGA_DOT"], "idot": v["IDOT"],
@@ -465,7 +472,7 @@ def _drop_far_epochs(recs: list[dict], max_days: float = 7.0):
     if len(recs) < 3:
         return recs, []
     t = np.array([r["toc_week"] * float(SECONDS_PER_WEEK) + r["toc_sow"] for r in recs])
-    med = float(np.median(t))
+    med = median(t)
     far = np.abs(t - med) > max_days * 86400.0
     out = []
     for r, f in zip(recs, far):

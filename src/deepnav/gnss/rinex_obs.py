@@ -42,8 +42,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..constants import SECONDS_PER_WEEK
 from ..io.compressed import open_text
-from ..time import GpsTime
+from ..time import GPS_EPOCH, GpsTime
 from .errors import FormatError
 
 __all__ = ["ObsData", "ObservationWarning", "read_rinex_obs", "SUPPORTED_VERSIONS"]
@@ -477,6 +478,147 @@ def _body_v2(lines, start, path, hdr, b: _Builder):
             i += nlines_per
 
 
+class _Irregular(Exception):
+    """Raised inside a fast path: the file needs the careful parser (which then raises,
+    warns or reads it as before)."""
+
+
+_GPS_ORD = _dt.date(1980, 1, 6).toordinal()
+_US = 1_000_000
+# file time system -> offset to GPST (s); the others (UTC, GLONASS) take the careful path
+_FAST_TSYS = {"GPS": 0, "GAL": 0, "BDT": 14}
+
+
+def _fast_times(fields, hdr, path):
+    """(week (E,), sow (E,), tsec (E,)) GPST of epoch fields [(y, mo, d, h, mi, sec)], the
+    arithmetic of :func:`_epoch_dt` + :func:`_to_gpst` in integer microseconds (so the
+    same floats); raises :class:`_Irregular` for anything the careful path would refuse
+    or warn about (invalid date, second outside [0, 61), outside TIME OF FIRST/LAST OBS,
+    a repeated or earlier epoch) or treat with leap seconds (UTC time tags)."""
+    off = _FAST_TSYS.get(hdr["tsys"])
+    if off is None or not fields:
+        raise _Irregular
+    day_ord = {}
+    days = []
+    for y, mo, d, *_ in fields:
+        k = (y, mo, d)
+        o = day_ord.get(k)
+        if o is None:
+            try:
+                o = day_ord[k] = _dt.date(y, mo, d).toordinal() - _GPS_ORD
+            except (ValueError, OverflowError):
+                raise _Irregular from None
+        days.append(o)
+    a = np.array([f[3:5] for f in fields], dtype=np.int64)
+    sec = np.array([f[5] for f in fields], dtype=float)
+    h, mi = a[:, 0], a[:, 1]
+    if not (np.all((h >= 0) & (h < 24) & (mi >= 0) & (mi < 60)) and np.all((sec >= 0.0) & (sec < 61.0))):
+        raise _Irregular
+    whole = np.floor(sec)
+    us = np.round((sec - whole) * 1e6).astype(np.int64)        # round(frac * 1e6), half to even
+    t_us = ((np.asarray(days, np.int64) * 86400 + h * 3600 + mi * 60 + whole.astype(np.int64))
+            * _US + us)                                           # file time scale, from GPS epoch
+    for key, bad in (("first_obs", lambda t, lim: t < lim - _US), ("last_obs", lambda t, lim: t > lim + _US)):
+        if key in hdr:
+            lim = (hdr[key][0] - GPS_EPOCH) // _dt.timedelta(microseconds=1)
+            if np.any(bad(t_us, lim)):
+                raise _Irregular
+    g_us = t_us + off * _US
+    secs = g_us // _US
+    week = secs // SECONDS_PER_WEEK
+    sow = (secs % SECONDS_PER_WEEK).astype(float) + (g_us % _US).astype(float) * 1e-6
+    tsec = week * 604800.0 + sow
+    if tsec.size > 1:
+        dt = np.diff(tsec)
+        if np.any((np.abs(dt) < 1e-7) | (dt < 0)):
+            raise _Irregular
+    return week, sow
+
+
+def _fast_body_v2(lines, start, path, hdr, b: _Builder) -> bool:
+    """The RINEX 2 body of a regular file (observation epochs with flags 0/1, increasing,
+    inside the header's span, GPS/GAL/BDT time tags) in one pass with no per-satellite
+    calls: the records of an epoch are taken as one slice of lines, the satellite list
+    is normalized once per distinct list, and the epoch times are converted all at once
+    (:func:`_fast_times`); events (flags 2-6) are skipped as there. Fills ``b`` as
+    :func:`_body_v2` would and returns True; returns False, with ``b`` untouched, at the
+    first irregularity (an undefined flag, a blank satellite, a short line, a bad
+    number, a repeated epoch...), and the caller uses :func:`_body_v2`, which reads,
+    warns or refuses the file as before."""
+    types = hdr["types"]["G"]
+    tkey = tuple(types)
+    nlines_per = (len(types) + 4) // 5
+    N = len(lines)
+    fields, flags, clks = [], [], []
+    texts, eps, cols, lns = [], [], [], []
+    sat_col = {}
+    lists = {}          # satellite-list text -> builder columns
+    i = start
+    e = 0
+    try:
+        while i < N:
+            ln = lines[i]
+            if len(ln) < 32:
+                if not ln.strip():
+                    i += 1
+                    continue
+                raise _Irregular
+            f, n = ln[26:29], ln[29:32]
+            flag = int(f) if f.strip() else 0
+            nsat = int(n) if n.strip() else 0
+            if 1 < flag <= 6 and nsat >= 0:            # an event: skipped as _body_v2 does
+                i += (nsat + 11) // 12 + nsat * nlines_per if flag == 6 else 1 + nsat
+                continue
+            if not 0 <= flag <= 1 or nsat <= 0:
+                raise _Irregular
+            y = int(ln[0:3])
+            y += 2000 if y < 80 else 1900 if y < 100 else 0
+            fields.append((y, int(ln[3:6]), int(ln[6:9]), int(ln[9:12]), int(ln[12:15]),
+                           float(ln[15:26])))
+            clks.append(_fnum(ln[68:80], path, i + 1, "receiver clock offset", default=math.nan)
+                        if len(ln) > 68 else math.nan)
+            flags.append(flag)
+            nsl = (nsat + 11) // 12
+            if i + nsl > N:
+                raise _Irregular
+            key = ln[32:68] if nsl == 1 else "".join(lines[i + q][32:68].ljust(36) for q in range(nsl))
+            key = key[:3 * nsat]
+            c = lists.get(key)
+            if c is None:
+                if len(key) != 3 * nsat:
+                    raise _Irregular
+                c = []
+                for j in range(nsat):
+                    s = key[3 * j:3 * j + 3]
+                    if not s.strip():
+                        raise _Irregular
+                    sat = _norm_sat(s, path, i + 1)
+                    c.append(sat_col.setdefault(sat, len(sat_col)))
+                c = lists[key] = tuple(c)
+            i += nsl
+            if i + nsat * nlines_per > N:
+                raise _Irregular
+            if nlines_per == 1:
+                texts += lines[i:i + nsat]
+                lns += range(i + 1, i + 1 + nsat)
+            else:
+                for q in range(nsat):
+                    k = i + q * nlines_per
+                    texts.append("".join(lines[k + r][:80].ljust(80) for r in range(nlines_per)))
+                    lns.append(k + 1)
+            eps += [e] * nsat
+            cols += c
+            i += nsat * nlines_per
+            e += 1
+        week, sow = _fast_times(fields, hdr, path)
+    except (_Irregular, ValueError, IndexError):        # FormatError is a ValueError
+        return False
+    b.times = list(zip(week.tolist(), sow.tolist()))
+    b.flags, b.clk, b.sat_col = flags, clks, sat_col
+    b.groups = {tkey: (texts, eps, cols, lns)} if texts else {}
+    return True
+
+
 def _body_v3(lines, start, path, hdr, b: _Builder):
     i = start
     N = len(lines)
@@ -542,7 +684,8 @@ def read_rinex_obs(path) -> ObsData:
     version, hdr, start = _header(lines, path)
     b = _Builder()
     if version < 3.0:
-        _body_v2(lines, start, path, hdr, b)
+        if not _fast_body_v2(lines, start, path, hdr, b):
+            _body_v2(lines, start, path, hdr, b)
     else:
         _body_v3(lines, start, path, hdr, b)
     if b.dups:
