@@ -241,9 +241,12 @@ def niell_mapping(el, lat, h, doy):
     half a year in the southern hemisphere; coefficients interpolated linearly in
     |lat| between 15 and 75 deg (constant outside).
     """
-    el, lat, h, doy = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (el, lat, h, doy)))
-    alat = np.abs(np.rad2deg(lat))
-    coef = [np.interp(alat, _NMF_LAT, row) for row in _NMF]
+    lat0 = np.asarray(lat, dtype=float)
+    el, lat, h, doy = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (el, lat0, h, doy)))
+    # the latitude coefficients at lat's own shape (one per epoch, not per satellite), then
+    # broadcast: the same numbers, element by element, for a twelfth of the interpolations
+    alat = np.abs(np.rad2deg(lat0))
+    coef = [np.broadcast_to(np.interp(alat, _NMF_LAT, row), el.shape) for row in _NMF]
     phase = np.cos(2.0 * np.pi * (doy - 28.0) / 365.25 + np.where(lat < 0.0, np.pi, 0.0))
     ah = [coef[i] - coef[i + 3] * phase for i in range(3)]
     s = np.sin(np.maximum(el, EL_MIN_TROPO))
