@@ -83,6 +83,42 @@ def test_spp_run_imports_numpy_only(tmp_path):
     assert {p.name for p in (tmp_path / "out").iterdir()} >= {"spp.parquet", "spp.pos", "dop.svg"}
 
 
+_ROUTE = r"""
+import sys
+from deepnav.cli.main import app
+if sys.argv[1] == "whole":                       # the group of every command
+    from typer.main import get_command
+    get_command(app)(sys.argv[2:], prog_name="deepnav")
+else:                                            # app(): spp through its own small group
+    app(sys.argv[2:], prog_name="deepnav")
+"""
+
+
+@pytest.mark.parametrize("args", [
+    ["spp", "--help"], ["spp"], ["spp", "--bogus"], ["spp", "a.o", "-o", "OUT", "--el-mask", "x"],
+    ["spp", "missing.o", "b.n", "-o", "OUT"], ["spp", "x.o", "-o", "OUT", "--systems", "Q"],
+    ["spp", "STATION", "-o", "OUT"], ["spp", "STATION", "NAV", "-o", "OUT", "--no-plots"],
+])
+def test_spp_route_is_the_whole_group(tmp_path, args):
+    """``deepnav spp ...`` (dispatched to a group holding spp alone) prints, writes and
+    exits as the group of all commands does."""
+    obs = STATION / "07590920.05o"
+    if "STATION" in args and not obs.exists():
+        pytest.skip(f"{obs} absent")
+    env = dict(os.environ, PYTHONPATH=str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    seen = []
+    for route in ("whole", "app"):
+        a = [str(obs) if x == "STATION" else str(STATION / "07590920.05n") if x == "NAV"
+             else str(tmp_path / route) if x == "OUT" else x for x in args]
+        r = subprocess.run([sys.executable, "-c", _ROUTE, route, *a], capture_output=True, text=True,
+                           env=env, timeout=120)
+        out = r.stdout.replace(str(tmp_path / route), "OUT")
+        out = "\n".join(x.rsplit(" (", 1)[0] if x.startswith("wrote ") else x for x in out.splitlines())
+        files = sorted(p.name for p in (tmp_path / route).iterdir()) if (tmp_path / route).exists() else None
+        seen.append((r.returncode, out, r.stderr.replace(str(tmp_path / route), "OUT"), files))
+    assert seen[0] == seen[1]
+
+
 def test_light_coercion_converts_like_typer():
     """The fast conversion gives the annotated types (float option from '12', int, Path,
     an Optional left None, a list of str) and typer's message for a bad value."""

@@ -23,9 +23,31 @@ from .errors import _check_scheduler, _out_ok, cli_errors, print_error  # noqa: 
 
 # numpy, rich and every computing module are imported inside the commands: `deepnav --help` and
 # usage errors load typer/click only (tests/cli/test_startup.py)
-app = typer.Typer(cls=OneLineErrors, add_completion=False, no_args_is_help=True, rich_markup_mode=None,
-                  pretty_exceptions_enable=False,
-                  help="deepnav: INS/GNSS tight and deep coupling with online instrument-error estimation.")
+_APP_SETTINGS = dict(cls=OneLineErrors, add_completion=False, no_args_is_help=True, rich_markup_mode=None,
+                     pretty_exceptions_enable=False,
+                     help="deepnav: INS/GNSS tight and deep coupling with online instrument-error "
+                          "estimation.")
+
+
+class _Deepnav(typer.Typer):
+    """The ``deepnav`` app. A call whose first argument is ``spp`` runs through a group of
+    the same settings holding the spp sub-app alone: typer builds the click command of
+    every registered command at each call (~10-20 ms, as much as a quarter of a short
+    SPP run's start, issue 22), and ``deepnav spp`` needs one. Its help, usage errors,
+    output and exit codes are those of the whole group (tests/cli/test_startup.py runs
+    both); ``typer.testing.CliRunner`` and every other command use the whole group."""
+
+    def __call__(self, *args, **kwargs):
+        argv = kwargs["args"] if "args" in kwargs else (args[0] if args else sys.argv[1:])
+        if argv is not None and list(argv[:1]) == ["spp"]:
+            from . import spp as spp_cli
+            mini = typer.Typer(**_APP_SETTINGS)
+            mini.add_typer(spp_cli.app, name="spp")
+            return typer.Typer.__call__(mini, *args, **kwargs)
+        return super().__call__(*args, **kwargs)
+
+
+app = _Deepnav(**_APP_SETTINGS)
 
 OutOpt = typer.Option(..., "-o", "--out", help="Output directory (created, or replaced if empty or written by "
                       "deepnav; assembled in a temporary sibling and moved into place at the end).")
