@@ -106,6 +106,22 @@ def median(a) -> float:
     return float(a[h]) if n % 2 else float((a[h - 1] + a[h]) / 2.0)
 
 
+def unique(a) -> np.ndarray:
+    """``numpy.unique`` of an array (sorted distinct values, one NaN kept at the end),
+    without the ``numpy.ma`` import it makes on first use since NumPy 2.3."""
+    a = np.sort(np.asarray(a).ravel())
+    if a.size == 0:
+        return a
+    keep = np.empty(a.size, bool)
+    keep[0] = True
+    keep[1:] = a[1:] != a[:-1]
+    if a.dtype.kind in "fc" and np.isnan(a[-1]):
+        nan = np.isnan(a)
+        keep &= ~nan
+        keep[np.argmax(nan)] = True
+    return a[keep]
+
+
 def _parse_sat(sat: str) -> tuple[str, int]:
     if not isinstance(sat, str) or len(sat) < 2 or not sat[1:].strip().isdigit():
         raise ValueError(f"satellite id must look like 'G05', got {sat!r}")
@@ -385,7 +401,7 @@ def _states(nav: NavigationData, r: np.ndarray, tk: np.ndarray, tc: np.ndarray):
     gm = np.empty(len(r))
     we = np.empty(len(r))
     frel = np.empty(len(r))
-    for s in np.unique(sys_):
+    for s in unique(sys_):
         m = sys_ == s
         gm[m], we[m], frel[m] = _GM[s], _OMEGA_E[s], _F_REL[s]
     geo = (sys_ == "C") & np.isin(nav.prn[r], list(BDS_GEO_PRNS))
@@ -522,7 +538,7 @@ def screen_neighbours(nav: NavigationData, threshold_m: float = 100.0,
             continue
         t = (nav.toe_week[idx] - nav.toe_week[idx[0]]) * float(SECONDS_PER_WEEK) \
             + nav.toe_sow[idx]
-        ut = np.unique(t)
+        ut = unique(t)
         pos_of = np.searchsorted(ut, t)
         # the same pairs, in the same order, with plain lists: records b with t[b] ==
         # ut[q] gathered once per distinct toe instead of a comparison per pair
@@ -552,7 +568,7 @@ def screen_neighbours(nav: NavigationData, threshold_m: float = 100.0,
     week = nav.toe_week[pj]
     sow = nav.toe_sow[pj] + tk_mid_j
     d = np.empty(len(pj))
-    for w in np.unique(week):
+    for w in unique(week):
         m = week == w
         sj = nav.state_from_records(pj[m], int(w), sow[m])
         sk = nav.state_from_records(pk[m], int(w), sow[m])
@@ -562,7 +578,7 @@ def screen_neighbours(nav: NavigationData, threshold_m: float = 100.0,
     sigma = 1.4826 * median(d)
     thr = max(threshold_m, n_sigma * sigma)
     excluded = nav.excluded.copy()
-    for j in np.unique(pj):
+    for j in unique(pj):
         m = pj == j
         if m.sum() < 2:
             continue

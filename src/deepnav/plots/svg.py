@@ -98,6 +98,22 @@ def skyplot_svg(path, az, el, sats, title: str = "Sky plot", el_mask_rad: float 
     _write(path, p, W, H)
 
 
+def _percentile(a, q: float) -> float:
+    """``numpy.percentile(a, q)`` of a non-empty 1-D array (its default 'linear' method,
+    the same arithmetic: index ``(n - 1) q / 100``, ``a + (b - a) g``, from ``b`` when
+    ``g >= 0.5``), without the ``numpy.ma`` import of its first call."""
+    a = np.sort(np.asarray(a, float))
+    n = a.size
+    vi = (n - 1) * (q / 100)
+    if vi >= n - 1:
+        return float(a[-1])
+    i = int(np.floor(vi))
+    g = vi - i
+    lo, hi = a[i], a[i + 1]
+    d = hi - lo
+    return float(hi - d * (1 - g)) if g >= 0.5 else float(lo + d * g)
+
+
 def _ticks(lo: float, hi: float, n: int = 6):
     if not np.isfinite(lo) or not np.isfinite(hi) or hi <= lo:
         hi = lo + 1.0 if np.isfinite(lo) else 1.0
@@ -118,7 +134,7 @@ def dop_svg(path, t, dops: dict, n_sats=None, t_label: str = "time [s]",
     k = _thin(t.size, max_points)
     vals = [np.asarray(v, float)[k] for v in dops.values()]
     fin = np.concatenate([v[np.isfinite(v)] for v in vals]) if vals else np.array([])
-    ymax = float(np.percentile(fin, 99.5)) * 1.1 if fin.size else 1.0
+    ymax = _percentile(fin, 99.5) * 1.1 if fin.size else 1.0
     ymax = max(ymax, 1.0)
     t0, t1 = (float(t[0]), float(t[-1])) if t.size else (0.0, 1.0)
     t1 = t1 if t1 > t0 else t0 + 1.0
