@@ -339,3 +339,20 @@ def test_kepler_solution_high_eccentricity():
         assert abs(np.linalg.norm(p) - a * (1 - 0.16 * np.cos(ecc))) < 1e-5
     # relativistic term is large here: F e sqrtA sin E up to ~390 ns
     assert np.abs(st.clk_s).max() > 3e-7
+
+
+def test_median_and_unique_are_numpys():
+    """ephemeris.median / unique (written out to avoid numpy.ma's first-call import) give
+    numpy's values bit for bit: odd and even sizes, ties, NaN, strings, integers."""
+    from deepnav.gnss.ephemeris import median, unique
+    rng = np.random.default_rng(7)
+    for n in list(range(1, 25)) + [421, 1000]:
+        a = rng.normal(size=n) * 10.0 ** rng.integers(-9, 9)
+        for b in (a, np.round(a), np.r_[a, np.nan]):
+            m, ref = median(b), float(np.median(b))
+            assert m == ref or (np.isnan(m) and np.isnan(ref))
+            u, v = unique(b), np.unique(b)
+            assert u.dtype == v.dtype and np.array_equal(u, v, equal_nan=True)
+        for b in (rng.integers(0, 4, n), np.array(list("GECGGC"[: n % 6 + 1]))):
+            u, v = unique(b), np.unique(b)
+            assert u.dtype == v.dtype and np.array_equal(u, v)
