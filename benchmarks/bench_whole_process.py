@@ -9,7 +9,9 @@ Run: .venv/bin/python benchmarks/bench_whole_process.py [--rounds 7] [--cold] [-
    10 deg) run the same way: a fresh ``python`` that imports pyrtklib, reads both files
    and writes the .pos. Each command a subprocess, interleaved over ``--rounds``
    rounds (load from other jobs hits every command alike); reported: the median and the
-   best of each, and the ratio of the medians RTKLIB / deepnav (target >= 1).
+   best of each, and the ratio of the medians RTKLIB / deepnav (target >= 1); also each
+   command's CPU time (user + system of the child, ``getrusage``), less sensitive to the
+   load than the wall time.
 2. Start-up: ``deepnav --help`` and a usage error (``deepnav spp --bogus``), same rounds
    (target <= 0.15 s).
 3. ``--cold``: ``deepnav process examples/process_drive_0708.toml`` with numba's cache
@@ -30,6 +32,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -74,10 +77,22 @@ def _env(src: Path = ROOT / "src"):
     return env
 
 
-def timed(cmd, ok=(0,), src: Path = ROOT / "src") -> float:
+CPU: dict = {}       # command key -> CPU seconds (user + system) of each timed run
+
+
+def _cpu() -> float:
+    u = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return u.ru_utime + u.ru_stime
+
+
+def timed(cmd, ok=(0,), src: Path = ROOT / "src", key=None) -> float:
+    """Wall time of one run (and, with ``key``, its CPU time into ``CPU[key]``)."""
+    c0 = _cpu()
     t = time.perf_counter()
     r = subprocess.run(cmd, capture_output=True, text=True, env=_env(src), cwd=ROOT)
     dt = time.perf_counter() - t
+    if key is not None:
+        CPU.setdefault(key, []).append(_cpu() - c0)
     if r.returncode not in ok:
         raise RuntimeError(f"{' '.join(map(str, cmd))}: exit {r.returncode}: {r.stderr[-400:]}")
     return dt
@@ -111,8 +126,9 @@ def spp_and_startup(rounds: int, baseline: Path | None = None) -> dict:
             timed(c, ok.get(k, (0,)), src.get(k, ROOT / "src"))
         for _ in range(rounds):
             for k, c in jobs.items():
-                runs[k].append(timed(c, ok.get(k, (0,)), src.get(k, ROOT / "src")))
+                runs[k].append(timed(c, ok.get(k, (0,)), src.get(k, ROOT / "src"), key=k))
     res = {"epochs": n_ep, "runs": runs, "median": {k: statistics.median(v) for k, v in runs.items()},
+           "cpu_median": {k: statistics.median(CPU[k]) for k in runs},
            "best": {k: min(v) for k, v in runs.items()}}
     m = res["median"]
     res["ratio_figures"] = m["rtklib postpos"] / m["deepnav spp (defaults, figures)"]
@@ -166,10 +182,14 @@ def main(argv=None):
     r = spp_and_startup(a.rounds, a.baseline)
     print(f"station day: {r['epochs']} epochs; {a.rounds} interleaved rounds, whole processes")
     for k, v in r["runs"].items():
-        print(f"  {k:<36s} median {r['median'][k]:6.3f} s  best {r['best'][k]:6.3f} s   "
-              f"({' '.join(f'{x:.2f}' for x in v)})")
+        print(f"  {k:<36s} median {r['median'][k]:6.3f} s  best {r['best'][k]:6.3f} s  "
+              f"CPU {r['cpu_median'][k]:6.3f} s  ({' '.join(f'{x:.2f}' for x in v)})")
     print(f"ratio RTKLIB / deepnav (medians): {r['ratio_figures']:.2f} with the default figures, "
           f"{r['ratio_no_plots']:.2f} with --no-plots; target >= 1")
+    cm = r["cpu_median"]
+    print(f"CPU time (user + system, median) RTKLIB / deepnav: "
+          f"{cm['rtklib postpos'] / cm['deepnav spp (defaults, figures)']:.2f} with the default figures, "
+          f"{cm['rtklib postpos'] / cm['deepnav spp --no-plots']:.2f} with --no-plots")
     if a.baseline is not None:
         print(f"baseline ({a.baseline}): {r['ratio_baseline_figures']:.2f} with the default figures, "
               f"{r['ratio_baseline_no_plots']:.2f} with --no-plots")

@@ -40,6 +40,12 @@ class _Deepnav(typer.Typer):
     def __call__(self, *args, **kwargs):
         argv = kwargs["args"] if "args" in kwargs else (args[0] if args else sys.argv[1:])
         if argv is not None and list(argv[:1]) == ["spp"]:
+            # SPP's linear algebra is batches of 4x4 to 7x7 systems: OpenBLAS's thread pool
+            # (started at numpy's import, one spinning thread per core) only costs CPU on
+            # a shared machine (~40 ms of a station day). A user's setting is kept; the
+            # results do not depend on it.
+            import os
+            os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
             from . import spp as spp_cli
             mini = typer.Typer(**_APP_SETTINGS)
             mini.add_typer(spp_cli.app, name="spp")
