@@ -122,3 +122,49 @@ def test_time_rounding_and_week_rollover(tmp_path):
     assert ref.week0 == 1591
     np.testing.assert_allclose(ref.t, [0.0, 0.5], atol=1e-6)
     assert ecef_to_geodetic(ref.r_e[0])[2] == pytest.approx(50.0, abs=1e-4)
+
+
+def test_vectorized_rows_equal_python_formatting():
+    """The data lines built by NumPy (``_rows``/``_fixed``) are, character for character,
+    ``fmt % (time, *row)`` as the writer formatted them before. Each row has values that
+    fit their fields (magnitudes 1e-9 .. field width), every other row one special value: an exact
+    half of the last digit or one ulp either side of it (ties go to even), a dyadic
+    value, -0.0 or a tiny negative ('-0.0000'), NaN, inf, or one too wide for its field
+    (Python widens it); integers negative and of three or four digits."""
+    from deepnav.io.pos_writer import _fixed, _rows
+    rng = np.random.default_rng(22)
+    fields = [(14, 9), (14, 9), (10, 4), (3, None), (3, None)] + [(8, 4)] * 6 + [(6, 2), (6, 1)] \
+        + [(10, 5)] * 3 + [(9, 5)] + [(8, 5)] * 5 + [(14, 4)]
+    fmt = "%s" + "".join(f" %{w}d" if d is None else f" %{w}.{d}f" for w, d in fields)
+    n, m = 60_000, len(fields)
+    v = np.empty((n, m))
+    for j, (w, d) in enumerate(fields):
+        if d is None:
+            v[:, j] = rng.integers(-99, 1000, n)
+        else:
+            top = 10.0 ** (w - d - 2)                    # fits with a sign
+            v[:, j] = rng.uniform(-1, 1, n) * top * 10.0 ** -rng.integers(0, 9, n)
+    col = rng.integers(0, m, n)
+    kind = rng.integers(0, 9, n)
+    for i in range(0, n, 2):                             # every other row: one special value
+        w, d = fields[col[i]]
+        if d is None:
+            v[i, col[i]] = rng.integers(-1000, 10000)
+            continue
+        k = rng.integers(-10 ** 6, 10 ** 6)
+        half = (k + 0.5) / 10.0 ** d
+        v[i, col[i]] = [half, np.nextafter(half, np.inf), np.nextafter(half, -np.inf),
+                        k * 0.5 ** rng.integers(1, 12), -0.0, -10.0 ** -(d + 2), np.nan,
+                        np.inf * rng.choice([-1, 1]), 10.0 ** (w - d) * rng.uniform(1, 1e3)][kind[i]]
+    ts = [f"2010/07/01 {h:02d}:{mi:02d}:{s:06.3f}" for h, mi, s in
+          zip(rng.integers(0, 24, n), rng.integers(0, 60, n), rng.uniform(0, 59.999, n))]
+    got = _rows(ts, fields, fmt, v)
+    want = [fmt % (t, *[int(x) if d is None else x for x, (w, d) in zip(row, fields)])
+            for t, row in zip(ts, v.tolist())]
+    bad = [i for i in range(n) if got[i] != want[i]]
+    assert not bad, (len(bad), got[bad[0]], want[bad[0]])
+    # most rows, and most special values, went through NumPy, not the fallback
+    slow = np.zeros(n, bool)
+    for j, (w, d) in enumerate(fields):
+        slow |= _fixed(v[:, j], w, d)[1]
+    assert 0.2 < slow.mean() < 0.6

@@ -80,6 +80,83 @@ def _time_strings(week, sow):
     return [x.replace("-", "/").replace("T", " ") for x in np.datetime_as_string(t, unit="ms").tolist()]
 
 
+def _fixed(x, width: int, dec: int):
+    """``'%{width}.{dec}f' % v`` (``'%{width}d'`` for ``dec=None``, integers) of every
+    element of x (n,) as an (n, width) ASCII array, and a mask (n,) of the elements not
+    rendered so (non-finite, wider than ``width``, or a rounding too close to a half to
+    decide from the scaled float): those rows are formatted by Python instead.
+
+    The digits are those of ``k = rint(|x| 10^dec)``: the product has one rounding error
+    (<= half an ulp), so ``k`` is the correctly rounded value unless ``|x| 10^dec`` lies
+    within two ulps of a half-integer, which is flagged (``printf`` and Python round
+    the exact binary value, half to even). The sign is the sign bit (``-0.0000`` as
+    Python writes it)."""
+    x = np.asarray(x)
+    n = x.shape[0]
+    out = np.full((n, width), 32, np.uint8)
+    if dec is None:
+        k = x.astype(np.int64)
+        bad = np.zeros(n, bool)
+        neg = k < 0
+        k = np.abs(k)
+    else:
+        with np.errstate(invalid="ignore", over="ignore"):
+            y = np.abs(x.astype(float)) * 10.0 ** dec
+            bad = ~(y < 2.0 ** 52) | (np.abs(y - np.floor(y) - 0.5) <= 2.0 * np.spacing(y))
+        neg = np.signbit(x)
+        k = np.rint(np.where(bad, 0.0, y)).astype(np.int64)
+        f = k % 10 ** dec
+        k = k // 10 ** dec
+        for c in range(width - 1, width - 1 - dec, -1):
+            out[:, c] = 48 + f % 10
+            f = f // 10
+        out[:, width - 1 - dec] = 46                     # '.'
+    unit = width - 1 - (0 if dec is None else dec + 1)   # column of the units digit
+    first = np.full(n, unit)
+    live = np.ones(n, bool)
+    for c in range(unit, -1, -1):
+        out[live, c] = 48 + k[live] % 10
+        first[live] = c
+        k = k // 10
+        live = k > 0
+        if not live.any():
+            break
+    bad |= (k > 0) | (neg & (first == 0))                # does not fit: Python widens the field
+    m = np.flatnonzero(neg & ~bad)
+    out[m, first[m] - 1] = 45                            # '-'
+    return out, bad
+
+
+def _rows(ts, fields, fmt, values):
+    """The data lines: ``ts`` (n,) time strings, ``fields`` [(width, decimals or None)],
+    ``values`` (n, len(fields)) float (integer columns hold integers). One NumPy pass
+    builds the text (:func:`_fixed`); a row with a field it cannot render exactly is
+    written by ``fmt % (ts, *row)`` as before (the reference: tests/io/test_pos_writer.py)."""
+    n = len(ts)
+    if n == 0:
+        return []
+    tb = np.frombuffer("".join(ts).encode("ascii"), np.uint8)
+    if any(len(t) != 23 for t in ts) or tb.size != 23 * n:
+        return [fmt % (t, *row) for t, row in zip(ts, values.tolist())]
+    parts = [tb.reshape(n, 23)]
+    bad = np.zeros(n, bool)
+    sp = np.full((n, 1), 32, np.uint8)
+    for j, (w, d) in enumerate(fields):
+        a, b = _fixed(values[:, j], w, d)
+        parts += [sp, a]
+        bad |= b
+    text = np.concatenate(parts, axis=1).tobytes().decode("ascii")
+    L = len(text) // n
+    lines = [text[i:i + L] for i in range(0, len(text), L)]
+    for i in np.flatnonzero(bad).tolist():
+        row = values[i].tolist()
+        for j, (_, d) in enumerate(fields):
+            if d is None:
+                row[j] = int(values[i, j])
+        lines[i] = fmt % (ts[i], *row)
+    return lines
+
+
 def _col(x, n, name, dtype=float):
     a = np.asarray(x, dtype=dtype)
     if a.ndim == 0:
@@ -147,20 +224,24 @@ def write_pos(path, week, sow, r_e, *, q, ns, cov_e=None, v_e=None, cov_v=None,
     ts = _time_strings(week[idx], sow[idx])
     if form == "llh":
         pos = np.c_[np.rad2deg(lat), np.rad2deg(lon), h]
-        fmt = "%s %14.9f %14.9f %10.4f"
+        fields = [(14, 9), (14, 9), (10, 4)]
     else:
         pos = r_e
-        fmt = "%s %14.4f %14.4f %14.4f"
-    fmt += " %3d %3d" + " %8.4f" * 6 + " %6.2f %6.1f"
+        fields = [(14, 4)] * 3
+    fields += [(3, None), (3, None)] + [(8, 4)] * 6 + [(6, 2), (6, 1)]
     cols = [pos, q[:, None], ns[:, None], sp, age[:, None], ratio[:, None]]
     if with_v:
-        fmt += " %10.5f %10.5f %10.5f %9.5f" + " %8.5f" * 5
+        fields += [(10, 5)] * 3 + [(9, 5)] + [(8, 5)] * 5
         cols += [vel, sv]
-    num = np.concatenate([np.asarray(c, float) for c in cols], axis=1)[idx].tolist()
-    q_, ns_ = q[idx].tolist(), ns[idx].tolist()
-    for k, row in enumerate(num):
-        row[3], row[4] = q_[k], ns_[k]            # %3d of the integers as given
-        lines.append(fmt % (ts[k], *row))
+    fmt = "%s" + "".join(f" %{w}d" if d is None else f" %{w}.{d}f" for w, d in fields)
+    num = np.concatenate([np.asarray(c, float) for c in cols], axis=1)[idx]
+    if np.all(np.abs(q[idx]) < 2 ** 53) and np.all(np.abs(ns[idx]) < 2 ** 53):
+        lines += _rows(ts, fields, fmt, num)       # the integers exact in the float table
+    else:
+        q_, ns_ = q[idx].tolist(), ns[idx].tolist()
+        for k, row in enumerate(num.tolist()):
+            row[3], row[4] = q_[k], ns_[k]        # %3d of the integers as given
+            lines.append(fmt % (ts[k], *row))
     nout = len(idx)
     with atomic_write(path, "w", newline="\n") as f:
         f.write("\n".join(lines) + "\n")
