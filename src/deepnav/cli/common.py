@@ -5,8 +5,8 @@ modules, so sub-apps use it without importing :mod:`deepnav.cli.main` (no import
 from __future__ import annotations
 
 import json
+import sys
 
-import click
 import typer
 from typer.core import TyperGroup
 
@@ -150,9 +150,13 @@ def _install_light_coercion() -> None:
 _install_light_coercion()
 
 
-# typer >= 0.2x vendors click (typer._click): its usage errors derive from
-# typer.TyperException, not click.ClickException; catch both families, by class name
-_CLICK_ERRORS = (click.ClickException, typer.TyperException)
+def _click_errors() -> tuple:
+    """typer >= 0.2x vendors click (typer._click): its usage errors derive from
+    typer.TyperException, not click.ClickException; catch both families. The click
+    package itself is not imported for that (~5 ms of every start): its exceptions can
+    only be raised once something has imported it."""
+    click = sys.modules.get("click")
+    return (typer.TyperException,) + ((click.ClickException,) if click is not None else ())
 
 
 def _is(e, name: str) -> bool:
@@ -177,7 +181,7 @@ class OneLineErrors(TyperGroup):
     def make_context(self, info_name, args, parent=None, **extra):
         try:
             return super().make_context(info_name, args, parent=parent, **extra)
-        except _CLICK_ERRORS as e:
+        except _click_errors() as e:
             _usage_exit(e)
 
     def invoke(self, ctx):
@@ -186,20 +190,20 @@ class OneLineErrors(TyperGroup):
             with warnings.catch_warnings():
                 warnings.showwarning = _warning_line   # a data remark: one 'warning:' line
                 return super().invoke(ctx)
-        except _CLICK_ERRORS as e:
+        except _click_errors() as e:
             _usage_exit(e)
 
 
 def _warning_line(message, category, filename, lineno, file=None, line=None):
     """A Python warning as one lower-case ``warning:`` line on stderr (no source path, no
     code line, no category name)."""
-    click.echo(f"warning: {' '.join(str(message).split())}", err=True)
+    typer.echo(f"warning: {' '.join(str(message).split())}", err=True)
 
 
 def _usage_exit(e):
     if _is(e, "NoArgsIsHelpError"):      # a bare command: its help, as before
         raise e
-    click.echo(usage_error_line(e), err=True)
+    typer.echo(usage_error_line(e), err=True)
     raise typer.Exit(2 if _is(e, "UsageError") else (getattr(e, "exit_code", 0) or 2))
 
 
@@ -239,7 +243,7 @@ def print_warnings(lines) -> int:
     (``summary.json`` carries the same lines under ``warnings``)."""
     lines = [" ".join(str(m).split()) for m in lines if m]
     for m in lines:
-        click.echo(f"WARNING: {m}", err=True)
+        typer.echo(f"WARNING: {m}", err=True)
     return EXIT_WARNING if lines else EXIT_OK
 
 
