@@ -127,3 +127,18 @@ def test_cli_spp_on_truncated_gzip_exit_2(tmp_path):
     lines = [ln for ln in r.output.splitlines() if ln.strip()]
     assert len(lines) == 1 and lines[0].startswith("error: obs.05o.gz: truncated or corrupt gzip")
     assert not out.exists()
+
+
+def test_read_text_is_open_text_read(tmp_path):
+    """read_text (what the readers use) returns open_text(...).read(), CR LF kept."""
+    import gzip
+
+    from deepnav.io.compressed import read_text
+    text = "line 1\r\nline 2\n\xe9 not ascii\n"
+    p = tmp_path / "a.txt"
+    p.write_bytes(text.encode("latin-1"))
+    g = tmp_path / "a.txt.gz"
+    g.write_bytes(gzip.compress(text.encode("latin-1")))
+    for f in (p, g):
+        assert read_text(f) == open_text(f).read()
+        assert read_text(f).splitlines() == open_text(f).read().splitlines()

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..constants import GPS_BDT_OFFSET_S, SECONDS_PER_WEEK
-from ..io.compressed import open_text
+from ..io.compressed import read_text
 from ..time import GPS_EPOCH, leap_seconds
 from .errors import FormatError
 from .sp3 import check_prn
@@ -104,8 +104,7 @@ def _gpst(t: _dt.datetime, sec: float, tsys: str, leap) -> tuple[int, float]:
 
 def read_clock_file(path) -> ClockFile:
     """Read the AS records of a RINEX clock file. Raises :class:`FormatError`."""
-    with open_text(path) as f:
-        lines = f.read().splitlines()
+    lines = read_text(path).splitlines()
     if not lines or lines[0][60:80].strip() != "RINEX VERSION / TYPE":
         raise FormatError(path, 1, "RINEX VERSION / TYPE", "not a RINEX file: first line lacks "
                           "the RINEX VERSION / TYPE label")

@@ -43,7 +43,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..constants import C_LIGHT
-from ..io.compressed import open_text
+from ..io.compressed import read_text
 from .errors import FormatError
 
 __all__ = ["CodeDcb", "read_code_dcb", "apply_p1c1", "P1C1_CODES"]
@@ -99,8 +99,7 @@ def read_code_dcb(path) -> CodeDcb:
     is neither a satellite nor a receiver row, a non-numeric / non-finite / implausible
     (> 1000 ns) value or rms, a negative rms, a satellite given twice in a section.
     """
-    with open_text(path) as f:
-        lines = f.read().splitlines()
+    lines = read_text(path).splitlines()
     sat: dict = {}
     rcv: dict = {}
     kind = None

@@ -26,7 +26,7 @@ import warnings
 import numpy as np
 
 from ..constants import BDT_WEEK_OFFSET, GPS_BDT_OFFSET_S, SECONDS_PER_WEEK
-from ..io.compressed import open_text
+from ..io.compressed import read_text
 from ..time import GPS_EPOCH
 from .ephemeris import BDS_GEO_PRNS, DEFAULT_FIT_S, NavigationData, median, screen_neighbours
 from .errors import EphemerisScreeningWarning, FormatError
@@ -424,8 +424,7 @@ def read_rinex_nav(path, screen: bool = True) -> NavigationData:
     the file cannot be read.
     """
     rd = _Reader(path)
-    with open_text(path) as f:
-        lines = f.read().splitlines()
+    lines = read_text(path).splitlines()
     version, system, iono, tcorr, leap, end = rd.header(lines)
     major = int(version)
     recs = []

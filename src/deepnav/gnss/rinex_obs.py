@@ -43,7 +43,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..constants import SECONDS_PER_WEEK
-from ..io.compressed import open_text
+from ..io.compressed import read_text
 from ..time import GPS_EPOCH, GpsTime
 from .errors import FormatError
 
@@ -679,8 +679,7 @@ def read_rinex_obs(path) -> ObsData:
 
     Raises :class:`FormatError` (file, line, field) on malformed content and
     OSError if the file cannot be read."""
-    with open_text(path) as f:
-        lines = f.read().splitlines()
+    lines = read_text(path).splitlines()
     version, hdr, start = _header(lines, path)
     b = _Builder()
     if version < 3.0:

@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..constants import GPS_BDT_OFFSET_S, SECONDS_PER_WEEK
-from ..io.compressed import open_text
+from ..io.compressed import read_text
 from ..time import GPS_EPOCH, leap_seconds
 from .errors import FormatError
 
@@ -206,8 +206,7 @@ def _epoch_gpst(fields, path, lineno, tsys: str, ) -> tuple[int, float]:
 
 def read_sp3(path) -> Sp3Orbit:
     """Read an SP3-a/c/d file. Raises :class:`FormatError` on malformed input."""
-    with open_text(path) as f:
-        lines = f.read().splitlines()
+    lines = read_text(path).splitlines()
     if not lines or not lines[0].startswith("#") or len(lines[0]) < 3 \
             or lines[0][1] not in "abcd":
         raise FormatError(path, 1, "version", "not an SP3 file: first line must start with "
