@@ -356,3 +356,22 @@ def test_median_and_unique_are_numpys():
         for b in (rng.integers(0, 4, n), np.array(list("GECGGC"[: n % 6 + 1]))):
             u, v = unique(b), np.unique(b)
             assert u.dtype == v.dtype and np.array_equal(u, v)
+
+
+def test_sat_clock_is_sat_states_clock(brdc):
+    """NavigationData.sat_clock (SPP's first transmit-time pass) gives sat_state's clock
+    bit for bit: GPS over the day and beyond its coverage (NaN), the systems of the
+    multi-GNSS file, both the run-per-record and the gathered evaluation."""
+    navs = [(brdc, WEEK, DAY0 + np.arange(-7200.0, 93600.0, 30.0), brdc.satellites())]
+    if (MGX / "BRDM00DLR_S_20230730000_01D_MN.rnx").exists():
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", EphemerisScreeningWarning)
+            mg = read_rinex_nav(MGX / "BRDM00DLR_S_20230730000_01D_MN.rnx")
+        navs.append((mg, 2253, 172800.0 + np.arange(0.0, 86400.0, 30.0), mg.satellites()))
+    for nav, week, sow, sats in navs:
+        for sat in sats:
+            for t in (sow, sow[::97]):                    # long runs / gathered rows
+                a = nav.sat_clock(sat, week, t)
+                b = nav.sat_state(sat, week, t).clk_s
+                assert a.dtype == b.dtype and np.array_equal(a, b, equal_nan=True), sat
+    assert np.isnan(brdc.sat_clock("G05", WEEK, [DAY0 - 86400.0 * 3]))[0]

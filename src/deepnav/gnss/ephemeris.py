@@ -341,6 +341,26 @@ class NavigationData:
         rec = self.select(sat, week, sow)
         return self.state_from_records(rec, week, sow)
 
+    def sat_clock(self, sat: str, week: int, sow) -> np.ndarray:
+        """The clock offset (N,) s of :meth:`sat_state` (same record, same numbers; NaN
+        where no record covers the epoch), without the orbit's positions and velocities:
+        the first of SPP's two transmit-time evaluations needs only the clock."""
+        sow = np.atleast_1d(np.asarray(sow, dtype=np.float64))
+        rec = self.select(sat, week, sow)
+        valid = rec >= 0
+        if not valid.any():
+            return np.full(rec.shape, np.nan)
+        r = rec if valid.all() else rec[valid]
+        s = sow if valid.all() else sow[valid]
+        tk = (int(week) - self.toe_week[r]) * float(SECONDS_PER_WEEK) + (s - self.toe_sow[r])
+        tc = (int(week) - self.toc_week[r]) * float(SECONDS_PER_WEEK) + (s - self.toc_sow[r])
+        c = _states(self, r, tk, tc, clock_only=True)
+        if valid.all():
+            return c
+        clk = np.full(rec.shape, np.nan)
+        clk[valid] = c
+        return clk
+
     def state_from_records(self, rec, week: int, sow) -> SatState:
         """States from explicitly chosen rows ``rec`` (N,) (-1 = none) at (week, sow (N,))."""
         rec = np.asarray(rec, dtype=np.int64)
@@ -374,8 +394,10 @@ _PARAMS = ("sqrt_a", "e", "m0", "delta_n", "omega", "cus", "cuc", "crs", "crc", 
            "i0", "idot", "omega_dot", "omega0", "toe_sys", "af0", "af1", "af2")
 
 
-def _states(nav: NavigationData, r: np.ndarray, tk: np.ndarray, tc: np.ndarray):
-    """Vectorized Keplerian states for rows r (K,) at tk, tc (K,) s since toe, toc.
+def _states(nav: NavigationData, r: np.ndarray, tk: np.ndarray, tc: np.ndarray,
+            clock_only: bool = False):
+    """Vectorized Keplerian states for rows r (K,) at tk, tc (K,) s since toe, toc;
+    ``clock_only``: the clock offset (K,) alone (the same numbers).
 
     When few runs of equal rows serve many epochs (the usual case), each run is
     evaluated with scalar elements broadcast over its epochs (no per-epoch gathering)."""
@@ -394,9 +416,13 @@ def _states(nav: NavigationData, r: np.ndarray, tk: np.ndarray, tc: np.ndarray):
             # chunks small enough for the temporaries to stay in cache
             for a in range(a0, b, _CHUNK):
                 c = min(a + _CHUNK, b)
-                pos[a:c], vel[a:c], clk[a:c], drift[a:c] = _kepler(
-                    par, _GM[s], _OMEGA_E[s], _F_REL[s], geo, tk[a:c], tc[a:c])
-        return pos, vel, clk, drift
+                if clock_only:
+                    clk[a:c] = _kepler(par, _GM[s], _OMEGA_E[s], _F_REL[s], geo, tk[a:c], tc[a:c],
+                                       clock_only=True)
+                else:
+                    pos[a:c], vel[a:c], clk[a:c], drift[a:c] = _kepler(
+                        par, _GM[s], _OMEGA_E[s], _F_REL[s], geo, tk[a:c], tc[a:c])
+        return clk if clock_only else (pos, vel, clk, drift)
     sys_ = nav.system[r]
     gm = np.empty(len(r))
     we = np.empty(len(r))
@@ -406,7 +432,7 @@ def _states(nav: NavigationData, r: np.ndarray, tk: np.ndarray, tc: np.ndarray):
         gm[m], we[m], frel[m] = _GM[s], _OMEGA_E[s], _F_REL[s]
     geo = (sys_ == "C") & np.isin(nav.prn[r], list(BDS_GEO_PRNS))
     par = {n: getattr(nav, n)[r] for n in _PARAMS}
-    return _kepler(par, gm, we, frel, geo, tk, tc)
+    return _kepler(par, gm, we, frel, geo, tk, tc, clock_only=clock_only)
 
 
 def _cos_sin_small(x, bound):
@@ -417,8 +443,9 @@ def _cos_sin_small(x, bound):
     return np.cos(x), np.sin(x)
 
 
-def _kepler(par, gm, we, frel, geo, tk, tc):
-    """Core of :func:`_states`: elements ``par`` (scalars or (K,)), ``geo`` (1,) or (K,)."""
+def _kepler(par, gm, we, frel, geo, tk, tc, clock_only: bool = False):
+    """Core of :func:`_states`: elements ``par`` (scalars or (K,)), ``geo`` (1,) or (K,);
+    ``clock_only``: return the clock offset alone, computed by the same operations."""
     sqrt_a = par["sqrt_a"]
     e = par["e"]
     a = sqrt_a * sqrt_a
@@ -445,6 +472,9 @@ def _kepler(par, gm, we, frel, geo, tk, tc):
         ecc = ecc - de
     h = 1.0 - 0.5 * de * de
     sin_e, cos_e = sin_e * h - cos_e * de, cos_e * h + sin_e * de
+    if clock_only:
+        dtr = frel * e * sqrt_a * sin_e
+        return par["af0"] + par["af1"] * tc + par["af2"] * tc * tc + dtr
     den = 1.0 - e * cos_e
     sq = np.sqrt(1.0 - e * e)
     e_dot = n / den

@@ -264,13 +264,16 @@ def satellite_states_at_transmit(nav, sats, week0: int, sow_rcv, pr):
     tgd = np.full((E, S), np.nan)
     rec = np.full((E, S), -1, np.int64)
     valid = np.zeros((E, S), bool)
+    clock = getattr(nav, "sat_clock", None)
     for j, sat in enumerate(sats):
         m = np.isfinite(pr[:, j])
         if not m.any():
             continue
         t1 = sow_rcv[m] - pr[m, j] / C_LIGHT
-        st = nav.sat_state(sat, week0, t1)
-        c1 = np.where(np.isfinite(st.clk_s), st.clk_s, 0.0)
+        # the first evaluation serves only its clock (NavigationData.sat_clock: the same
+        # numbers without the orbit); other sources give a whole state
+        c1 = clock(sat, week0, t1) if clock is not None else nav.sat_state(sat, week0, t1).clk_s
+        c1 = np.where(np.isfinite(c1), c1, 0.0)
         st = nav.sat_state(sat, week0, t1 - c1)
         pos[m, j], vel[m, j], clk[m, j] = st.pos_e, st.vel_e, st.clk_s
         drift[m, j], tgd[m, j] = st.clk_drift, st.tgd_s
