@@ -258,12 +258,16 @@ def select_code_obs(obs, systems: str = "GEC", dual: bool = True, doppler_if: bo
         cache = {}
 
         def get(b):
+            """band(s, b), or None when the file has none of the band's codes (its code
+            array would be all NaN: no cell takes it)."""
             if b not in cache:
-                cache[b] = band(s, b)
+                cache[b] = band(s, b) if any(c in obs.obs for c in SIGNALS[_ID[(s, b)]][3]) else None
             return cache[b]
         if dual:
             for b1, b2 in PAIRS[s]:
                 if (s, b1, b2) in UNKNOWN_GD_PAIRS and not unknown_gd:
+                    continue
+                if get(b1) is None or get(b2) is None:
                     continue
                 c1, r1, n1, s1, q1, l1, k1 = get(b1)
                 c2, r2, n2, s2, q2, l2, k2 = get(b2)
@@ -287,6 +291,8 @@ def select_code_obs(obs, systems: str = "GEC", dual: bool = True, doppler_if: bo
                     gfp[m] = (l1 - l2)[m]
                     slp[m] = (k1 | k2)[m]
         for b in SINGLE[s]:
+            if get(b) is None:
+                continue
             c1, r1, n1, s1, q1, l1, k1 = get(b)
             m = np.isnan(pr) & np.isfinite(c1)
             if not m.any():
