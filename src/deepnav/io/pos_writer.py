@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._fmt import fixed as _fixed
 from ..earth import dcm_en_enu, ecef_to_geodetic
 from .atomic import atomic_write
 
@@ -78,53 +79,6 @@ def _time_strings(week, sow):
     ms = np.round((week.astype(float) * 604800.0 + sow) * 1000.0).astype(np.int64)
     t = np.datetime64("1980-01-06T00:00:00", "ms") + ms.astype("timedelta64[ms]")
     return [x.replace("-", "/").replace("T", " ") for x in np.datetime_as_string(t, unit="ms").tolist()]
-
-
-def _fixed(x, width: int, dec: int):
-    """``'%{width}.{dec}f' % v`` (``'%{width}d'`` for ``dec=None``, integers) of every
-    element of x (n,) as an (n, width) ASCII array, and a mask (n,) of the elements not
-    rendered so (non-finite, wider than ``width``, or a rounding too close to a half to
-    decide from the scaled float): those rows are formatted by Python instead.
-
-    The digits are those of ``k = rint(|x| 10^dec)``: the product has one rounding error
-    (<= half an ulp), so ``k`` is the correctly rounded value unless ``|x| 10^dec`` lies
-    within two ulps of a half-integer, which is flagged (``printf`` and Python round
-    the exact binary value, half to even). The sign is the sign bit (``-0.0000`` as
-    Python writes it)."""
-    x = np.asarray(x)
-    n = x.shape[0]
-    out = np.full((n, width), 32, np.uint8)
-    if dec is None:
-        k = x.astype(np.int64)
-        bad = np.zeros(n, bool)
-        neg = k < 0
-        k = np.abs(k)
-    else:
-        with np.errstate(invalid="ignore", over="ignore"):
-            y = np.abs(x.astype(float)) * 10.0 ** dec
-            bad = ~(y < 2.0 ** 52) | (np.abs(y - np.floor(y) - 0.5) <= 2.0 * np.spacing(y))
-        neg = np.signbit(x)
-        k = np.rint(np.where(bad, 0.0, y)).astype(np.int64)
-        f = k % 10 ** dec
-        k = k // 10 ** dec
-        for c in range(width - 1, width - 1 - dec, -1):
-            out[:, c] = 48 + f % 10
-            f = f // 10
-        out[:, width - 1 - dec] = 46                     # '.'
-    unit = width - 1 - (0 if dec is None else dec + 1)   # column of the units digit
-    first = np.full(n, unit)
-    live = np.ones(n, bool)
-    for c in range(unit, -1, -1):
-        out[live, c] = 48 + k[live] % 10
-        first[live] = c
-        k = k // 10
-        live = k > 0
-        if not live.any():
-            break
-    bad |= (k > 0) | (neg & (first == 0))                # does not fit: Python widens the field
-    m = np.flatnonzero(neg & ~bad)
-    out[m, first[m] - 1] = 45                            # '-'
-    return out, bad
 
 
 def _rows(ts, fields, fmt, values):
