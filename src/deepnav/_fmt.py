@@ -1,14 +1,17 @@
 """Fixed-point text of many numbers at once, exactly as Python's ``'%w.df' % v`` writes
-each: the .pos writer (:mod:`deepnav.io.pos_writer`) and the SVG figures
-(:mod:`deepnav.plots.svg`) format tens of thousands of numbers, ~0.3 us each through
-Python's formatting; NumPy builds the same characters at once, and hands back the few
-values it cannot render exactly (callers format those with Python).
+each: the .pos writer (:mod:`deepnav.io.pos_writer`) formats ~60 000 numbers for a day at
+30 s, ~0.3 us each through Python's formatting; NumPy builds the same characters at once
+and hands back the few values it cannot render exactly (the caller formats those with
+Python). A call costs ~80 us whatever its size: for a few hundred numbers (one SVG track)
+Python's own formatting is faster, so the figures keep it.
 """
 from __future__ import annotations
 
 import numpy as np
 
 __all__ = ["fixed"]
+
+_POW10 = 10 ** np.arange(19, dtype=np.int64)            # 1, 10, ..., 1e18
 
 
 def fixed(x, width: int, dec: int | None):
@@ -43,16 +46,14 @@ def fixed(x, width: int, dec: int | None):
             f = f // 10
         out[:, width - 1 - dec] = 46                     # '.'
     unit = width - 1 - (0 if dec is None else dec + 1)   # column of the units digit
-    first = np.full(n, unit)
-    live = np.ones(n, bool)
+    nd = np.maximum(np.searchsorted(_POW10, k, side="right"), 1)   # digits of the integer part
+    first = unit + 1 - nd                                # column of the leading digit
     for c in range(unit, -1, -1):
-        out[live, c] = 48 + k[live] % 10
-        first[live] = c
+        out[:, c] = np.where((k == 0) & (c != unit), 32, 48 + k % 10)
         k = k // 10
-        live = k > 0
-        if not live.any():
+        if not k.any():
             break
-    bad |= (k > 0) | (neg & (first == 0))                # does not fit: Python widens the field
+    bad |= (first < 0) | (neg & (first == 0))            # does not fit: Python widens the field
     m = np.flatnonzero(neg & ~bad)
     out[m, first[m] - 1] = 45                            # '-'
     return out, bad

@@ -33,16 +33,3 @@ def test_figures_are_svg(tmp_path):
     for f in ("s.svg", "d.svg"):
         assert ET.parse(tmp_path / f).getroot().tag.endswith("svg")
 
-
-def test_path_text_is_pythons():
-    """The path data built by NumPy equals the one formatted point by point (runs split
-    at gaps, negative and -0.0 coordinates, near-halves of the last digit)."""
-    from deepnav.plots.svg import _path_data, _path_data_py
-    rng = np.random.default_rng(1)
-    for k in range(300):
-        n = int(rng.integers(0, 400))
-        x = rng.uniform(-50, 900, n)
-        y = (rng.integers(-9000, 9000, n) + 0.5) / 10 + rng.choice([0, 1e-13, -1e-13], n)
-        y[rng.random(n) < 0.05] = -0.0
-        ok = rng.random(n) < (0.5 if k % 2 else 0.97)
-        assert _path_data(x, y, ok) == _path_data_py(x, y, ok)

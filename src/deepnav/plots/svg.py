@@ -17,8 +17,6 @@ from html import escape
 
 import numpy as np
 
-from .._fmt import fixed
-
 __all__ = ["skyplot_svg", "dop_svg"]
 
 _COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",
@@ -44,30 +42,8 @@ def _write(path, parts, w, h) -> None:
         raise
 
 
-def _path_data(x, y, ok) -> str:
-    """The ``d`` text ``Mx,y Lx,y ... Mx,y ...`` of the runs of ``ok`` (coordinates
-    ``%.1f``), built by NumPy (:func:`deepnav._fmt.fixed`: the characters Python's
-    formatting gives); with a coordinate it cannot render exactly, by :func:`_path_data_py`."""
-    ok = np.asarray(ok, bool)
-    idx = np.flatnonzero(ok)
-    if idx.size == 0:
-        return ""
-    xa, bx = fixed(np.asarray(x, float)[idx], 16, 1)
-    ya, by = fixed(np.asarray(y, float)[idx], 16, 1)
-    if (bx | by).any():
-        return _path_data_py(x, y, ok)
-    start = np.ones(idx.size, bool)
-    start[1:] = idx[1:] != idx[:-1] + 1                  # a gap: a new run
-    pre = np.empty((idx.size, 2), np.uint8)
-    pre[:, 0] = 1                                        # the separating blank, kept below
-    pre[:, 1] = np.where(start, ord("M"), ord("L"))
-    comma = np.full((idx.size, 1), ord(","), np.uint8)
-    text = np.concatenate([pre, xa, comma, ya], axis=1).tobytes()
-    return text.replace(b" ", b"").replace(b"\x01", b" ").decode("ascii")[1:]
-
-
-def _path_data_py(x, y, ok) -> str:
-    """:func:`_path_data` by Python's formatting, one point at a time (the reference)."""
+def _paths(x, y, ok, color, width=1.0, dash=None) -> str:
+    """One <path> of the runs of ``ok`` (consecutive kept points joined)."""
     segs, cur = [], []
     for xi, yi, o in zip(x.tolist(), y.tolist(), ok.tolist()):
         if o:
@@ -77,14 +53,9 @@ def _path_data_py(x, y, ok) -> str:
             cur = []
     if cur:
         segs.append(cur)
-    return " ".join("M" + " L".join(s) for s in segs)
-
-
-def _paths(x, y, ok, color, width=1.0, dash=None) -> str:
-    """One <path> of the runs of ``ok`` (consecutive kept points joined)."""
-    d = _path_data(x, y, ok)
-    if not d:
+    if not segs:
         return ""
+    d = " ".join("M" + " L".join(s) for s in segs)
     da = f' stroke-dasharray="{dash}"' if dash else ""
     return f'<path d="{d}" fill="none" stroke="{color}" stroke-width="{width}"{da}/>'
 
