@@ -144,6 +144,26 @@ def test_kernel_matches_numpy_reference_while_moving():
     assert p1[2] == pytest.approx(p2[2], abs=1e-7)
 
 
+def test_kernel_one_specialization_for_any_layout():
+    """An F-ordered attitude (a transpose) or read-only biases give the same result and
+    no second numba specialization (which the first run after `deepnav warmup` compiled)."""
+    from deepnav.ins.alignment import _strapdown_kernel, strapdown_ned
+    rng = np.random.default_rng(3)
+    n = 50
+    dt = np.full(n, 0.01)
+    dth = 1e-3 * rng.standard_normal((n, 3))
+    dv = 0.01 * np.array([0.0, 0.0, -9.8]) + 1e-3 * rng.standard_normal((n, 3))
+    C0 = dcm_nb_from_euler(0.1, -0.2, 1.0)
+    bg = np.array([1e-5, 0.0, -1e-5])
+    a = strapdown_ned(C0, [1.0, 0.0, 0.0], LAT, LON, H, dth, dv, dt, gyro_bias=bg)
+    k = len(_strapdown_kernel.signatures)
+    bg.setflags(write=False)
+    b = strapdown_ned(np.asfortranarray(C0), [1.0, 0.0, 0.0], LAT, LON, H, dth, dv, dt, gyro_bias=bg)
+    assert len(_strapdown_kernel.signatures) == k
+    for x, y in zip(a[:2] + (np.array(a[2]),), b[:2] + (np.array(b[2]),)):
+        np.testing.assert_array_equal(x, y)
+
+
 # ---------------------------------------------------------------- fine
 def test_fine_alignment_synthetic_heading_and_sigma():
     yaw_true = 90.6 * DEG

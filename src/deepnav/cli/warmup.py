@@ -10,7 +10,12 @@ written to a temporary directory: 40 s of a static, level IMU at 100 Hz (the CSV
 of ``examples/process_drive_0708.toml``) with an RTK-like ``.pos`` at 4 Hz, processed
 loosely with the 17-state layout, the non-holonomic, zero-velocity and
 zero-angular-rate constraints, one outage window and the RTS smoother -- the kernels,
-and the argument types, of a real loose run. ``make`` runs it after installing
+and the argument types, of a real loose run -- and then the yaw-free strapdown of the
+heading search, which a tight hand-held run uses. The kernels of a tight run (raw
+pseudoranges, the same engine kernel) need nothing more: measured after ``deepnav
+warmup`` from an empty cache (docs/benchmarks.md), the first drive-0708 (loose), u-blox
+walk (tight, heading search) and PSINS vehicle (tight, smoother) runs compile nothing.
+``make`` runs it after installing
 (the ``$(BIN)/deepnav`` target of the Makefile). Nothing is written outside the
 temporary directory but the cache.
 """
@@ -112,7 +117,18 @@ def warmup(verbose: bool = False) -> float:
             raise RuntimeError(f"warm-up job failed (exit {code}): {buf_e.getvalue().strip()[:300]}")
         if verbose:
             print(buf_o.getvalue())
+    _warm_heading_search()
     return time.perf_counter() - t0
+
+
+def _warm_heading_search() -> None:
+    """The yaw-free strapdown of ``[init] heading = "search"`` (a hand-held or tight run
+    without a usable GNSS heading, e.g. ``examples/process_ubx_walk.toml``): not reached by
+    the static loose job, so called once here with its argument types."""
+    import numpy as np
+
+    from ..ins.heading_align import yaw_free_sums
+    yaw_free_sums(np.eye(3), np.zeros((2, 3)), np.zeros((2, 3)), np.full(2, 0.01))
 
 
 def warmup_cli():

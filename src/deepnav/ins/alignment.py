@@ -289,9 +289,16 @@ def strapdown_ned(C_nb, v_n, lat, lon, h, dtheta_b, dv_b, dt, *, gyro_bias=None,
     fsum = np.zeros(3)
     bg = np.zeros(3) if gyro_bias is None else np.asarray(gyro_bias, float)
     ba = np.zeros(3) if accel_bias is None else np.asarray(accel_bias, float)
-    _strapdown_kernel(C, v, pos, np.ascontiguousarray(dtheta_b, dtype=float),
+    # the kernel always gets C-ordered, writable arrays: an F-ordered C_nb (a transpose) or a
+    # read-only bias would be another numba specialization, compiled on the first run after
+    # `deepnav warmup`
+    Cc = np.ascontiguousarray(C)
+    _strapdown_kernel(Cc, v, pos, np.ascontiguousarray(dtheta_b, dtype=float),
                       np.ascontiguousarray(dv_b, dtype=float), np.ascontiguousarray(dt, dtype=float),
-                      bg, ba, pv, bool(move_position), bool(fix_height), fsum)
+                      np.array(bg, dtype=float), np.array(ba, dtype=float),      # writable copies
+                      pv, bool(move_position), bool(fix_height), fsum)
+    if Cc is not C:
+        C[...] = Cc
     _orthonormalize_inplace(C)
     return C, v, (float(pos[0]), float(pos[1]), float(pos[2])), pv, fsum
 

@@ -174,9 +174,11 @@ def yaw_free_sums(C_mb0, dtheta_b, dv_b, dt):
     C_out = np.empty((n, 3, 3))
     cdv = np.empty((n, 3))
     cdt = np.empty((n, 3, 3))
+    # dt as a fresh writable (n,) array whatever was given (scalar or array): one numba
+    # specialization, the one `deepnav warmup` compiles
     _yaw_free_kernel(np.ascontiguousarray(C_mb0, dtype=float), np.ascontiguousarray(dtheta_b, float),
                      np.ascontiguousarray(dv_b, float),
-                     np.ascontiguousarray(np.broadcast_to(np.asarray(dt, float), (n,))), C_out, cdv, cdt)
+                     np.array(np.broadcast_to(np.asarray(dt, float), (n,)), dtype=float), C_out, cdv, cdt)
     return C_out, cdv, cdt
 
 
