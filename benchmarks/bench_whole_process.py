@@ -16,7 +16,8 @@ Run: .venv/bin/python benchmarks/bench_whole_process.py [--rounds 7] [--cold] [-
    (target <= 0.15 s).
 3. ``--cold``: ``deepnav process examples/process_drive_0708.toml`` with numba's cache
    removed (every ``*.nbi``/``*.nbc`` under ``src/``), then ``deepnav warmup`` (what
-   ``make`` runs after installing) and the first ``process`` after it, then warm runs.
+   ``make`` runs after installing) and the first ``process`` after it (with the numba
+   specializations it had to compile: new ``.nbc`` files), then warm runs.
    Needs the shared drive-0708 data; removes and rebuilds this tree's numba cache.
 4. ``--baseline DIR``: the two ``deepnav spp`` commands once more with ``PYTHONPATH=DIR/src``
    (another revision, e.g. ``git archive REV src | tar -x -C DIR``), interleaved with the
@@ -148,6 +149,11 @@ def _clear_cache() -> int:
     return n
 
 
+def _cached() -> set:
+    """numba's cached machine code under src/ (one ``.nbc`` per compiled specialization)."""
+    return {p for p in (ROOT / "src").rglob("*.nbc")}
+
+
 def cold(rounds: int) -> dict | None:
     cfg = ROOT / "examples" / "process_drive_0708.toml"
     if not (ROOT.parent / "shared" / "data" / "drive-0708").exists():
@@ -160,7 +166,9 @@ def cold(rounds: int) -> dict | None:
         res = {"cold_process_s": timed(dn + ["process", str(cfg)] + out("c"), (0, 3))}
         _clear_cache()
         res["warmup_s"] = timed(dn + ["warmup"])
+        before = _cached()
         res["first_after_warmup_s"] = timed(dn + ["process", str(cfg)] + out("f"), (0, 3))
+        res["compiled_by_first_run"] = sorted(p.name for p in _cached() - before)
         res["warm_s"] = [timed(dn + ["process", str(cfg)] + out(f"w{i}"), (0, 3)) for i in range(rounds)]
     return res
 
@@ -197,8 +205,9 @@ def main(argv=None):
         c = cold(3)
         if c:
             print(f"process drive-0708: cold (cache removed) {c['cold_process_s']:.1f} s; deepnav warmup "
-                  f"{c['warmup_s']:.1f} s; first run after it {c['first_after_warmup_s']:.1f} s; warm "
-                  f"{' '.join(f'{x:.1f}' for x in c['warm_s'])} s")
+                  f"{c['warmup_s']:.1f} s; first run after it {c['first_after_warmup_s']:.1f} s, compiling "
+                  f"{len(c['compiled_by_first_run'])} specialization(s) "
+                  f"{' '.join(c['compiled_by_first_run'])}; warm {' '.join(f'{x:.1f}' for x in c['warm_s'])} s")
     print(f"load avg at the end {la()}")
 
 
