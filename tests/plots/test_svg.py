@@ -33,3 +33,11 @@ def test_figures_are_svg(tmp_path):
     for f in ("s.svg", "d.svg"):
         assert ET.parse(tmp_path / f).getroot().tag.endswith("svg")
 
+
+
+def test_escape_is_htmls():
+    import html
+
+    from deepnav.plots.svg import escape
+    for s in ("a&b<c>\"d'e", "Sky plot 0759", "", "&amp; &lt;", "北斗 <G01>"):
+        assert escape(s) == html.escape(s)

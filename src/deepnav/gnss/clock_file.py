@@ -39,7 +39,7 @@ from ..constants import GPS_BDT_OFFSET_S, SECONDS_PER_WEEK
 from ..io.compressed import read_text
 from ..time import GPS_EPOCH, leap_seconds
 from .errors import FormatError
-from .sp3 import check_prn
+from .prn import check_prn
 
 _MAX_BIAS_S = 1e-2
 

@@ -178,7 +178,7 @@ def _norm_sat_parse(s: str, path, lineno) -> str:
     if not num.isdigit() or sysc not in "GRESCJIM":
         raise FormatError(path, lineno, "satellite", f"bad satellite id {s!r}")
     sid = f"{sysc}{int(num):02d}"
-    from .sp3 import check_prn  # G 1-37, R 1-30, E 1-36, C 1-63, J 1-10 (as SP3)
+    from .prn import check_prn  # G 1-37, R 1-30, E 1-36, C 1-63, J 1-10 (as SP3)
     check_prn(sid, path, lineno)
     return sid
 

@@ -38,20 +38,10 @@ from ..constants import GPS_BDT_OFFSET_S, SECONDS_PER_WEEK
 from ..io.compressed import read_text
 from ..time import GPS_EPOCH, leap_seconds
 from .errors import FormatError
+from .prn import PRN_RANGE, check_prn  # noqa: F401  (PRN_RANGE re-exported: its old home)
 
 _MISSING_CLK_US = 999999.0
-#: PRN range per system letter (inclusive); L (LEO) and others unchecked
-PRN_RANGE = {"G": (1, 37), "R": (1, 30), "E": (1, 36), "C": (1, 63), "J": (1, 10),
-             "S": (20, 158), "I": (1, 14)}
 _R_MIN_KM, _R_MAX_KM = 6000.0, 60000.0
-
-
-def check_prn(sid: str, path, lineno, field="satellite"):
-    """Raise FormatError if ``sid`` ('G05') has a PRN outside its system's range."""
-    rng = PRN_RANGE.get(sid[0])
-    if rng is not None and not rng[0] <= int(sid[1:]) <= rng[1]:
-        raise FormatError(path, lineno, field, f"satellite {sid}: PRN outside "
-                          f"{rng[0]}-{rng[1]} for system {sid[0]}")
 
 
 def _f(text, path, lineno, field):

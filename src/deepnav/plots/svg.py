@@ -13,11 +13,17 @@ from __future__ import annotations
 
 import os
 import tempfile
-from html import escape
 
 import numpy as np
 
 __all__ = ["skyplot_svg", "dop_svg"]
+
+def escape(s: str) -> str:
+    """``html.escape(s)`` (quotes too), without importing :mod:`html` and its entity
+    tables (~3 ms of a short command's start)."""
+    return (s.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
+            .replace('"', "&quot;").replace("'", "&#x27;"))
+
 
 _COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",
            "#7f7f7f", "#bcbd22", "#17becf")
