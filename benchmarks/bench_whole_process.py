@@ -26,8 +26,10 @@ Run: .venv/bin/python benchmarks/bench_whole_process.py [--rounds 7] [--cold] [-
 Byte code: every command runs as an installed program does, from cached ``.pyc`` files
 (``pip install`` compiles them; an editable install writes them on the first run). The
 children do not inherit ``PYTHONDONTWRITEBYTECODE`` (set in some shells and CI jobs:
-without ``.pyc`` every deepnav module is compiled again on every run, ~0.1-0.2 s), and the
-untimed first round writes them; ``--no-pyc`` keeps the variable to measure that case.
+without ``.pyc`` every deepnav module is compiled again on every run), and the untimed
+first round writes them. ``--no-pyc`` measures that case: both deepnav trees are copied
+without their ``__pycache__`` and run with ``PYTHONDONTWRITEBYTECODE=1`` (site-packages
+keep their installed ``.pyc``, RTKLIB's side is unchanged).
 """
 from __future__ import annotations
 
@@ -68,14 +70,23 @@ def _deepnav() -> list[str]:
     return [str(exe)] if exe.exists() else [sys.executable, "-c", "from deepnav.cli.main import app; app()"]
 
 
-PYC = True           # children write and use .pyc (see the module doc); --no-pyc: inherit
+PYC = True           # children write and use .pyc (see the module doc); --no-pyc: none
 
 
 def _env(src: Path = ROOT / "src"):
     env = dict(os.environ, PYTHONPATH=str(src) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     if PYC:
         env.pop("PYTHONDONTWRITEBYTECODE", None)
+    else:
+        env["PYTHONDONTWRITEBYTECODE"] = "1"
     return env
+
+
+def _bare_copy(src: Path, dst: Path) -> Path:
+    """A copy of the package tree ``src`` without its ``__pycache__`` (for --no-pyc)."""
+    import shutil
+    shutil.copytree(src, dst, ignore=shutil.ignore_patterns("__pycache__"))
+    return dst
 
 
 CPU: dict = {}       # command key -> CPU seconds (user + system) of each timed run
@@ -113,21 +124,24 @@ def spp_and_startup(rounds: int, baseline: Path | None = None) -> dict:
             "deepnav --help": dn + ["--help"],
             "deepnav spp --bogus (usage error)": dn + ["spp", "--bogus"],
         }
-        src = {}
+        here = ROOT / "src" if PYC else _bare_copy(ROOT / "src", tmp / "src_now")
+        src = {k: here for k in jobs}
         if baseline is not None:
             bsrc = Path(baseline).resolve() / "src"
+            if not PYC:
+                bsrc = _bare_copy(bsrc, tmp / "src_base")
             jobs["baseline spp (defaults, figures)"] = dn_base + ["spp", str(obs), str(nav), "-o",
                                                                   str(tmp / "c")]
             jobs["baseline spp --no-plots"] = dn_base + ["spp", str(obs), str(nav), "-o", str(tmp / "d"),
                                                          "--no-plots"]
-            src = {k: bsrc for k in jobs if k.startswith("baseline")}
+            src.update({k: bsrc for k in jobs if k.startswith("baseline")})
         ok = {"deepnav spp --bogus (usage error)": (2,)}
         runs = {k: [] for k in jobs}
         for k, c in jobs.items():                    # once untimed: file cache, .pyc
-            timed(c, ok.get(k, (0,)), src.get(k, ROOT / "src"))
+            timed(c, ok.get(k, (0,)), src[k])
         for _ in range(rounds):
             for k, c in jobs.items():
-                runs[k].append(timed(c, ok.get(k, (0,)), src.get(k, ROOT / "src"), key=k))
+                runs[k].append(timed(c, ok.get(k, (0,)), src[k], key=k))
     res = {"epochs": n_ep, "runs": runs, "median": {k: statistics.median(v) for k, v in runs.items()},
            "cpu_median": {k: statistics.median(CPU[k]) for k in runs},
            "best": {k: min(v) for k, v in runs.items()}}
@@ -180,13 +194,13 @@ def main(argv=None):
     ap.add_argument("--baseline", type=Path, default=None,
                     help="a tree with src/deepnav of another revision, timed alongside")
     ap.add_argument("--no-pyc", action="store_true",
-                    help="children inherit PYTHONDONTWRITEBYTECODE (no .pyc: compile every run)")
+                    help="deepnav without .pyc (copies without __pycache__, PYTHONDONTWRITEBYTECODE=1)")
     a = ap.parse_args(argv)
     global PYC
     PYC = not a.no_pyc
     la = lambda: "/".join(f"{v:.2f}" for v in os.getloadavg())      # noqa: E731
-    print(f"{os.cpu_count()} CPUs, load avg {la()}; .pyc "
-          f"{'used' if PYC else 'not written (PYTHONDONTWRITEBYTECODE inherited)'}")
+    print(f"{os.cpu_count()} CPUs, load avg {la()}; deepnav "
+          f"{'from .pyc' if PYC else 'without .pyc (every module compiled at every run)'}")
     r = spp_and_startup(a.rounds, a.baseline)
     print(f"station day: {r['epochs']} epochs; {a.rounds} interleaved rounds, whole processes")
     for k, v in r["runs"].items():
