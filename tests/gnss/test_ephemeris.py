@@ -339,3 +339,39 @@ def test_kepler_solution_high_eccentricity():
         assert abs(np.linalg.norm(p) - a * (1 - 0.16 * np.cos(ecc))) < 1e-5
     # relativistic term is large here: F e sqrtA sin E up to ~390 ns
     assert np.abs(st.clk_s).max() > 3e-7
+
+
+def test_median_and_unique_are_numpys():
+    """ephemeris.median / unique (written out to avoid numpy.ma's first-call import) give
+    numpy's values bit for bit: odd and even sizes, ties, NaN, strings, integers."""
+    from deepnav.gnss.ephemeris import median, unique
+    rng = np.random.default_rng(7)
+    for n in list(range(1, 25)) + [421, 1000]:
+        a = rng.normal(size=n) * 10.0 ** rng.integers(-9, 9)
+        for b in (a, np.round(a), np.r_[a, np.nan]):
+            m, ref = median(b), float(np.median(b))
+            assert m == ref or (np.isnan(m) and np.isnan(ref))
+            u, v = unique(b), np.unique(b)
+            assert u.dtype == v.dtype and np.array_equal(u, v, equal_nan=True)
+        for b in (rng.integers(0, 4, n), np.array(list("GECGGC"[: n % 6 + 1]))):
+            u, v = unique(b), np.unique(b)
+            assert u.dtype == v.dtype and np.array_equal(u, v)
+
+
+def test_sat_clock_is_sat_states_clock(brdc):
+    """NavigationData.sat_clock (SPP's first transmit-time pass) gives sat_state's clock
+    bit for bit: GPS over the day and beyond its coverage (NaN), the systems of the
+    multi-GNSS file, both the run-per-record and the gathered evaluation."""
+    navs = [(brdc, WEEK, DAY0 + np.arange(-7200.0, 93600.0, 30.0), brdc.satellites())]
+    if (MGX / "BRDM00DLR_S_20230730000_01D_MN.rnx").exists():
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", EphemerisScreeningWarning)
+            mg = read_rinex_nav(MGX / "BRDM00DLR_S_20230730000_01D_MN.rnx")
+        navs.append((mg, 2253, 172800.0 + np.arange(0.0, 86400.0, 30.0), mg.satellites()))
+    for nav, week, sow, sats in navs:
+        for sat in sats:
+            for t in (sow, sow[::97]):                    # long runs / gathered rows
+                a = nav.sat_clock(sat, week, t)
+                b = nav.sat_state(sat, week, t).clk_s
+                assert a.dtype == b.dtype and np.array_equal(a, b, equal_nan=True), sat
+    assert np.isnan(brdc.sat_clock("G05", WEEK, [DAY0 - 86400.0 * 3]))[0]

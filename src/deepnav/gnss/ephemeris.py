@@ -94,6 +94,34 @@ _FLOAT_FIELDS = (
 _INT_FIELDS = ("prn", "toe_week", "toc_week", "health", "iode", "iodc")
 
 
+def median(a) -> float:
+    """``numpy.median`` of a 1-D array, the same value (the middle element, or the two
+    middle ones added and halved; NaN if any is NaN), without its first-call import of
+    ``numpy.ma`` (~10 ms of a short command's start)."""
+    a = np.sort(np.asarray(a, dtype=float).ravel())
+    n = a.size
+    if n == 0 or np.isnan(a[-1]):
+        return float("nan")
+    h = n // 2
+    return float(a[h]) if n % 2 else float((a[h - 1] + a[h]) / 2.0)
+
+
+def unique(a) -> np.ndarray:
+    """``numpy.unique`` of an array (sorted distinct values, one NaN kept at the end),
+    without the ``numpy.ma`` import it makes on first use since NumPy 2.3."""
+    a = np.sort(np.asarray(a).ravel())
+    if a.size == 0:
+        return a
+    keep = np.empty(a.size, bool)
+    keep[0] = True
+    keep[1:] = a[1:] != a[:-1]
+    if a.dtype.kind in "fc" and np.isnan(a[-1]):
+        nan = np.isnan(a)
+        keep &= ~nan
+        keep[np.argmax(nan)] = True
+    return a[keep]
+
+
 def _parse_sat(sat: str) -> tuple[str, int]:
     if not isinstance(sat, str) or len(sat) < 2 or not sat[1:].strip().isdigit():
         raise ValueError(f"satellite id must look like 'G05', got {sat!r}")
@@ -313,6 +341,26 @@ class NavigationData:
         rec = self.select(sat, week, sow)
         return self.state_from_records(rec, week, sow)
 
+    def sat_clock(self, sat: str, week: int, sow) -> np.ndarray:
+        """The clock offset (N,) s of :meth:`sat_state` (same record, same numbers; NaN
+        where no record covers the epoch), without the orbit's positions and velocities:
+        the first of SPP's two transmit-time evaluations needs only the clock."""
+        sow = np.atleast_1d(np.asarray(sow, dtype=np.float64))
+        rec = self.select(sat, week, sow)
+        valid = rec >= 0
+        if not valid.any():
+            return np.full(rec.shape, np.nan)
+        r = rec if valid.all() else rec[valid]
+        s = sow if valid.all() else sow[valid]
+        tk = (int(week) - self.toe_week[r]) * float(SECONDS_PER_WEEK) + (s - self.toe_sow[r])
+        tc = (int(week) - self.toc_week[r]) * float(SECONDS_PER_WEEK) + (s - self.toc_sow[r])
+        c = _states(self, r, tk, tc, clock_only=True)
+        if valid.all():
+            return c
+        clk = np.full(rec.shape, np.nan)
+        clk[valid] = c
+        return clk
+
     def state_from_records(self, rec, week: int, sow) -> SatState:
         """States from explicitly chosen rows ``rec`` (N,) (-1 = none) at (week, sow (N,))."""
         rec = np.asarray(rec, dtype=np.int64)
@@ -346,8 +394,10 @@ _PARAMS = ("sqrt_a", "e", "m0", "delta_n", "omega", "cus", "cuc", "crs", "crc", 
            "i0", "idot", "omega_dot", "omega0", "toe_sys", "af0", "af1", "af2")
 
 
-def _states(nav: NavigationData, r: np.ndarray, tk: np.ndarray, tc: np.ndarray):
-    """Vectorized Keplerian states for rows r (K,) at tk, tc (K,) s since toe, toc.
+def _states(nav: NavigationData, r: np.ndarray, tk: np.ndarray, tc: np.ndarray,
+            clock_only: bool = False):
+    """Vectorized Keplerian states for rows r (K,) at tk, tc (K,) s since toe, toc;
+    ``clock_only``: the clock offset (K,) alone (the same numbers).
 
     When few runs of equal rows serve many epochs (the usual case), each run is
     evaluated with scalar elements broadcast over its epochs (no per-epoch gathering)."""
@@ -366,19 +416,23 @@ def _states(nav: NavigationData, r: np.ndarray, tk: np.ndarray, tc: np.ndarray):
             # chunks small enough for the temporaries to stay in cache
             for a in range(a0, b, _CHUNK):
                 c = min(a + _CHUNK, b)
-                pos[a:c], vel[a:c], clk[a:c], drift[a:c] = _kepler(
-                    par, _GM[s], _OMEGA_E[s], _F_REL[s], geo, tk[a:c], tc[a:c])
-        return pos, vel, clk, drift
+                if clock_only:
+                    clk[a:c] = _kepler(par, _GM[s], _OMEGA_E[s], _F_REL[s], geo, tk[a:c], tc[a:c],
+                                       clock_only=True)
+                else:
+                    pos[a:c], vel[a:c], clk[a:c], drift[a:c] = _kepler(
+                        par, _GM[s], _OMEGA_E[s], _F_REL[s], geo, tk[a:c], tc[a:c])
+        return clk if clock_only else (pos, vel, clk, drift)
     sys_ = nav.system[r]
     gm = np.empty(len(r))
     we = np.empty(len(r))
     frel = np.empty(len(r))
-    for s in np.unique(sys_):
+    for s in unique(sys_):
         m = sys_ == s
         gm[m], we[m], frel[m] = _GM[s], _OMEGA_E[s], _F_REL[s]
     geo = (sys_ == "C") & np.isin(nav.prn[r], list(BDS_GEO_PRNS))
     par = {n: getattr(nav, n)[r] for n in _PARAMS}
-    return _kepler(par, gm, we, frel, geo, tk, tc)
+    return _kepler(par, gm, we, frel, geo, tk, tc, clock_only=clock_only)
 
 
 def _cos_sin_small(x, bound):
@@ -389,8 +443,9 @@ def _cos_sin_small(x, bound):
     return np.cos(x), np.sin(x)
 
 
-def _kepler(par, gm, we, frel, geo, tk, tc):
-    """Core of :func:`_states`: elements ``par`` (scalars or (K,)), ``geo`` (1,) or (K,)."""
+def _kepler(par, gm, we, frel, geo, tk, tc, clock_only: bool = False):
+    """Core of :func:`_states`: elements ``par`` (scalars or (K,)), ``geo`` (1,) or (K,);
+    ``clock_only``: return the clock offset alone, computed by the same operations."""
     sqrt_a = par["sqrt_a"]
     e = par["e"]
     a = sqrt_a * sqrt_a
@@ -417,6 +472,9 @@ def _kepler(par, gm, we, frel, geo, tk, tc):
         ecc = ecc - de
     h = 1.0 - 0.5 * de * de
     sin_e, cos_e = sin_e * h - cos_e * de, cos_e * h + sin_e * de
+    if clock_only:
+        dtr = frel * e * sqrt_a * sin_e
+        return par["af0"] + par["af1"] * tc + par["af2"] * tc * tc + dtr
     den = 1.0 - e * cos_e
     sq = np.sqrt(1.0 - e * e)
     e_dot = n / den
@@ -502,7 +560,7 @@ def screen_neighbours(nav: NavigationData, threshold_m: float = 100.0,
     single neighbour cannot be judged and is kept. Returns a new store with
     ``excluded`` set; warns (:class:`EphemerisScreeningWarning`) per exclusion.
     """
-    usable = nav.usable
+    usable = nav.usable.tolist()
     pj, pk = [], []
     for sat in nav.satellites():
         idx = nav.records(sat)
@@ -510,19 +568,26 @@ def screen_neighbours(nav: NavigationData, threshold_m: float = 100.0,
             continue
         t = (nav.toe_week[idx] - nav.toe_week[idx[0]]) * float(SECONDS_PER_WEEK) \
             + nav.toe_sow[idx]
-        ut = np.unique(t)
+        ut = unique(t)
         pos_of = np.searchsorted(ut, t)
-        for a, j in enumerate(idx):
+        # the same pairs, in the same order, with plain lists: records b with t[b] ==
+        # ut[q] gathered once per distinct toe instead of a comparison per pair
+        tl, utl, posl, idxl = t.tolist(), ut.tolist(), pos_of.tolist(), idx.tolist()
+        fit = nav.fit_interval_s[idx].tolist()
+        members = {}
+        for b, u in enumerate(posl):
+            if u < len(utl) and tl[b] == utl[u]:
+                members.setdefault(u, []).append(idxl[b])
+        for a, j in enumerate(idxl):
             if not usable[j]:
                 continue
-            p = pos_of[a]
+            p = posl[a]
+            lim = max(fit[a], 1.0)
             for q in (p - 2, p - 1, p + 1, p + 2):
-                if 0 <= q < len(ut):
-                    dt = abs(ut[q] - t[a])
-                    if dt <= max(nav.fit_interval_s[j], 1.0):
-                        for b in np.flatnonzero(t == ut[q]):
-                            pj.append(j)
-                            pk.append(idx[b])
+                if 0 <= q < len(utl) and abs(utl[q] - tl[a]) <= lim:
+                    for k in members.get(q, ()):
+                        pj.append(j)
+                        pk.append(k)
     if not pj:
         return nav
     pj = np.asarray(pj)
@@ -533,17 +598,17 @@ def screen_neighbours(nav: NavigationData, threshold_m: float = 100.0,
     week = nav.toe_week[pj]
     sow = nav.toe_sow[pj] + tk_mid_j
     d = np.empty(len(pj))
-    for w in np.unique(week):
+    for w in unique(week):
         m = week == w
         sj = nav.state_from_records(pj[m], int(w), sow[m])
         sk = nav.state_from_records(pk[m], int(w), sow[m])
         dpos = np.linalg.norm(sj.pos_e - sk.pos_e, axis=1)
         dclk = C_LIGHT * np.abs(sj.clk_s - sk.clk_s)
         d[m] = np.maximum(dpos, dclk)
-    sigma = 1.4826 * np.median(d)
+    sigma = 1.4826 * median(d)
     thr = max(threshold_m, n_sigma * sigma)
     excluded = nav.excluded.copy()
-    for j in np.unique(pj):
+    for j in unique(pj):
         m = pj == j
         if m.sum() < 2:
             continue

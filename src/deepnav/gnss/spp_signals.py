@@ -46,7 +46,7 @@ import numpy as np
 
 from ..constants import C_LIGHT, F_B1I, F_L1, F_L2, F_L5
 
-__all__ = ["SIGNALS", "PAIRS", "UNKNOWN_GD_PAIRS", "SINGLE", "signal_id",
+__all__ = ["SIGNALS", "PAIRS", "UNKNOWN_GD_PAIRS", "SINGLE", "signal_id", "pair_codes_present",
            "group_delay_s", "CodeObs", "select_code_obs"]
 
 F_E5B = 1207.14e6
@@ -166,6 +166,28 @@ def _sibling(code: str, letter: str) -> str:
     return letter + code[1:]
 
 
+def pair_codes_present(obs, systems: str = "GEC", unknown_gd: bool = False) -> bool:
+    """False when no cell of ``obs`` can hold a two-frequency pair: for every system of
+    ``systems`` and every pair :func:`select_code_obs` would try, one of the two bands
+    has no code with a finite value in the file (e.g. a RINEX 2 file of C1 D1 S1). A
+    cheap necessary condition (True does not mean a pair is observed): it spares
+    :func:`deepnav.gnss.freq_policy.resolve_freq` a whole dual selection on
+    single-frequency files."""
+    def band_present(sys_, b):
+        for code in SIGNALS[_ID[(sys_, b)]][3]:
+            a = obs.obs.get(code)
+            if a is not None and np.isfinite(a).any():
+                return True
+        return False
+    for s in systems:
+        for b1, b2 in PAIRS.get(s, ()):
+            if (s, b1, b2) in UNKNOWN_GD_PAIRS and not unknown_gd:
+                continue
+            if band_present(s, b1) and band_present(s, b2):
+                return True
+    return False
+
+
 def _get(obs, sats_col, code):
     a = obs.obs.get(code)
     return None if a is None else a[:, sats_col]
@@ -241,12 +263,16 @@ def select_code_obs(obs, systems: str = "GEC", dual: bool = True, doppler_if: bo
         cache = {}
 
         def get(b):
+            """band(s, b), or None when the file has none of the band's codes (its code
+            array would be all NaN: no cell takes it)."""
             if b not in cache:
-                cache[b] = band(s, b)
+                cache[b] = band(s, b) if any(c in obs.obs for c in SIGNALS[_ID[(s, b)]][3]) else None
             return cache[b]
         if dual:
             for b1, b2 in PAIRS[s]:
                 if (s, b1, b2) in UNKNOWN_GD_PAIRS and not unknown_gd:
+                    continue
+                if get(b1) is None or get(b2) is None:
                     continue
                 c1, r1, n1, s1, q1, l1, k1 = get(b1)
                 c2, r2, n2, s2, q2, l2, k2 = get(b2)
@@ -270,6 +296,8 @@ def select_code_obs(obs, systems: str = "GEC", dual: bool = True, doppler_if: bo
                     gfp[m] = (l1 - l2)[m]
                     slp[m] = (k1 | k2)[m]
         for b in SINGLE[s]:
+            if get(b) is None:
+                continue
             c1, r1, n1, s1, q1, l1, k1 = get(b)
             m = np.isnan(pr) & np.isfinite(c1)
             if not m.any():

@@ -28,10 +28,9 @@ POS2KML) key on. The file is written atomically.
 """
 from __future__ import annotations
 
-import datetime as _dt
-
 import numpy as np
 
+from .._fmt import fixed as _fixed
 from ..earth import dcm_en_enu, ecef_to_geodetic
 from .atomic import atomic_write
 
@@ -72,13 +71,44 @@ def _sig6(cov, C=None):
 
 
 def _time_strings(week, sow):
-    base = _dt.datetime(1980, 1, 6)
-    out = []
-    for w, s in zip(week, sow):
-        ms = int(round((float(w) * 604800.0 + float(s)) * 1000.0))
-        t = base + _dt.timedelta(milliseconds=ms)
-        out.append(f"{t:%Y/%m/%d %H:%M:}{t.second + t.microsecond / 1e6:06.3f}")
-    return out
+    """``yyyy/mm/dd hh:mm:ss.sss`` of GPST (week, sow) arrays, rounded to the millisecond
+    first (RTKLIB's ``time2str``): one NumPy datetime64 conversion for all epochs (the
+    calendar is proleptic Gregorian, as :mod:`datetime`'s)."""
+    week = np.asarray(week, dtype=np.int64)
+    sow = np.asarray(sow, dtype=float)
+    ms = np.round((week.astype(float) * 604800.0 + sow) * 1000.0).astype(np.int64)
+    t = np.datetime64("1980-01-06T00:00:00", "ms") + ms.astype("timedelta64[ms]")
+    return [x.replace("-", "/").replace("T", " ") for x in np.datetime_as_string(t, unit="ms").tolist()]
+
+
+def _rows(ts, fields, fmt, values):
+    """The data lines: ``ts`` (n,) time strings, ``fields`` [(width, decimals or None)],
+    ``values`` (n, len(fields)) float (integer columns hold integers). One NumPy pass
+    builds the text (:func:`_fixed`); a row with a field it cannot render exactly is
+    written by ``fmt % (ts, *row)`` as before (the reference: tests/io/test_pos_writer.py)."""
+    n = len(ts)
+    if n == 0:
+        return []
+    tb = np.frombuffer("".join(ts).encode("ascii"), np.uint8)
+    if any(len(t) != 23 for t in ts) or tb.size != 23 * n:
+        return [fmt % (t, *row) for t, row in zip(ts, values.tolist())]
+    parts = [tb.reshape(n, 23)]
+    bad = np.zeros(n, bool)
+    sp = np.full((n, 1), 32, np.uint8)
+    for j, (w, d) in enumerate(fields):
+        a, b = _fixed(values[:, j], w, d)
+        parts += [sp, a]
+        bad |= b
+    text = np.concatenate(parts, axis=1).tobytes().decode("ascii")
+    L = len(text) // n
+    lines = [text[i:i + L] for i in range(0, len(text), L)]
+    for i in np.flatnonzero(bad).tolist():
+        row = values[i].tolist()
+        for j, (_, d) in enumerate(fields):
+            if d is None:
+                row[j] = int(values[i, j])
+        lines[i] = fmt % (ts[i], *row)
+    return lines
 
 
 def _col(x, n, name, dtype=float):
@@ -141,27 +171,31 @@ def write_pos(path, week, sow, r_e, *, q, ns, cov_e=None, v_e=None, cov_v=None,
     if with_v:
         head += (" " + " ".join(f"{c:>10}" for c in vcols[:3]) + f" {vcols[3]:>9} "
                  + " ".join(f"{c:>8}" for c in vcols[4:]))
-    ts = _time_strings(week, sow)
     lines = [f"% program   : {program}"]
     lines += [f"% {s}" for s in header_lines]
     lines += ["%", _LEGEND[form], "%", head]
     idx = np.flatnonzero(keep)
+    ts = _time_strings(week[idx], sow[idx])
     if form == "llh":
         pos = np.c_[np.rad2deg(lat), np.rad2deg(lon), h]
-        fmt = "%s %14.9f %14.9f %10.4f"
+        fields = [(14, 9), (14, 9), (10, 4)]
     else:
         pos = r_e
-        fmt = "%s %14.4f %14.4f %14.4f"
-    fmt += " %3d %3d" + " %8.4f" * 6 + " %6.2f %6.1f"
+        fields = [(14, 4)] * 3
+    fields += [(3, None), (3, None)] + [(8, 4)] * 6 + [(6, 2), (6, 1)]
     cols = [pos, q[:, None], ns[:, None], sp, age[:, None], ratio[:, None]]
     if with_v:
-        fmt += " %10.5f %10.5f %10.5f %9.5f" + " %8.5f" * 5
+        fields += [(10, 5)] * 3 + [(9, 5)] + [(8, 5)] * 5
         cols += [vel, sv]
-    num = np.concatenate([np.asarray(c, float) for c in cols], axis=1)[idx].tolist()
-    q_, ns_ = q[idx].tolist(), ns[idx].tolist()
-    for k, (i, row) in enumerate(zip(idx, num)):
-        row[3], row[4] = q_[k], ns_[k]            # %3d of the integers as given
-        lines.append(fmt % (ts[i], *row))
+    fmt = "%s" + "".join(f" %{w}d" if d is None else f" %{w}.{d}f" for w, d in fields)
+    num = np.concatenate([np.asarray(c, float) for c in cols], axis=1)[idx]
+    if np.all(np.abs(q[idx]) < 2 ** 53) and np.all(np.abs(ns[idx]) < 2 ** 53):
+        lines += _rows(ts, fields, fmt, num)       # the integers exact in the float table
+    else:
+        q_, ns_ = q[idx].tolist(), ns[idx].tolist()
+        for k, row in enumerate(num.tolist()):
+            row[3], row[4] = q_[k], ns_[k]        # %3d of the integers as given
+            lines.append(fmt % (ts[k], *row))
     nout = len(idx)
     with atomic_write(path, "w", newline="\n") as f:
         f.write("\n".join(lines) + "\n")
