@@ -21,8 +21,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from deepnav import pipeline as P
+from deepnav.analysis.slips import slip_grid
 from deepnav.estimation.layout import StateLayout
-from deepnav.gnss.preprocess import dense_epochs
 from deepnav.scenarios.config import load_scenario
 
 
@@ -57,18 +57,8 @@ def velocity_figure(path):
 
 def slips_figure(path):
     sc, sim, _, res, meas = _runs("car-consumer-tdcp")
-    week0, sow, sats, pr, prr, k = dense_epochs(sim.obs)
-    _, _, cont = P.receiver_phase(sim, sats)
-    kk = np.asarray(sim.obs["k"])
-    ks, inv = np.unique(kk, return_inverse=True)
-    col = {s: i for i, s in enumerate(sats)}
-    j = np.array([col[s] for s in np.asarray(sim.obs["sat"]).tolist()])
-    slip = np.zeros(cont.shape)
-    slip[inv, j] = sim.obs["slip_cycles"]
-    t = ks * sim.truth.dt
-    ie = np.searchsorted(ks, res.meas_idx)
-    rej = np.zeros(cont.shape, bool)
-    rej[ie] = np.isfinite(res.innov[:, :, 2]) & ~res.accepted[:, :, 2]
+    g = slip_grid(sim, res, meas)
+    slip, cont, rej, t, sats = g.slip, g.cont, g.rejected, g.t, g.sats
     fig = Figure(figsize=(10, 4.5))
     ax = fig.add_subplot(1, 1, 1)
     for size, mk in ((1.0, "o"), (0.5, "s")):

@@ -37,8 +37,8 @@ SEEDS = range(1, 1 + int(os.environ.get("DEEPNAV_TDCP_SEEDS", "20")))
 
 def _campaign(name):
     from deepnav import pipeline as P
+    from deepnav.analysis.slips import slip_grid
     from deepnav.estimation.layout import StateLayout
-    from deepnav.gnss.preprocess import dense_epochs
     from deepnav.scenarios.config import load_scenario
     sc = load_scenario(name)
     L0 = StateLayout(tuple(b for b in sc.filter.layout.blocks if b != "clone"))
@@ -59,38 +59,23 @@ def _campaign(name):
         out["nees_p"].append(np.sum((e["pos"][m] / sig[:, L.pos]) ** 2, 1))
         out["nees_a"].append(np.sum((e["att"][m] / sig[:, L.att]) ** 2, 1))
         # slips: truth per (epoch, satellite) against the receiver's flags and the filter's rejections
-        week0, sow, sats, pr, prr, k = dense_epochs(sim.obs)
-        _, _, cont = P.receiver_phase(sim, sats)
-        kk = np.asarray(sim.obs["k"])
-        ks, inv = np.unique(kk, return_inverse=True)
-        col = {s: i for i, s in enumerate(sats)}
-        j = np.array([col[s] for s in np.asarray(sim.obs["sat"]).tolist()])
-        slip = np.zeros(cont.shape)
-        slip[inv, j] = sim.obs["slip_cycles"]
-        rej = np.zeros(cont.shape, bool)
-        ie = np.searchsorted(ks, res.meas_idx)
-        okr = (ie < ks.size) & (ks[np.clip(ie, 0, ks.size - 1)] == res.meas_idx)
-        iv = res.innov[okr, :, 2]
-        rej[ie[okr]] = np.isfinite(iv) & ~res.accepted[okr, :, 2]
-        flag = ~cont | rej
+        g = slip_grid(sim, res, meas)
+        slip, cont, row = g.slip.copy(), g.cont, g.row
+        flag = ~cont | g.rejected
         # a slip right after a flagged epoch, on a channel that gives no row there (the screen
         # set it aside until the next clone), never enters a difference: found with it
-        row = np.zeros(cont.shape, bool)
-        row[ie[okr]] = np.isfinite(iv)
         found = flag.copy()
         found[1:] |= flag[:-1] & ~row[1:]
         # no difference can see a slip before the filter's second epoch (the first one that has
         # a clone to difference against): not scored
-        first = int(np.searchsorted(ks, res.meas_idx[0]))
-        flag[: first + 1] = False
-        slip[: first + 1] = 0.0
+        flag[: g.first + 1] = False
+        found[: g.first + 1] = False
+        slip[: g.first + 1] = 0.0
         # scored: the cells the filter uses (pseudorange row at both ends of the difference);
         # a slip on a satellite outside its set (below its elevation mask, excluded) can
         # neither be screened nor harm it (counted apart)
-        used = np.zeros(cont.shape, bool)
-        used[np.searchsorted(ks, meas.idx)] = meas.ok
-        both = used.copy()
-        both[1:] &= used[:-1]
+        both = g.used.copy()
+        both[1:] &= g.used[:-1]
         out["unused_slips"] += int(((slip != 0) & ~both).sum())
         slip = np.where(both, slip, 0.0)
         for size in (1.0, 0.5):
@@ -98,12 +83,9 @@ def _campaign(name):
             out["found"][size][0] += int((found & s_).sum())
             out["found"][size][1] += int(s_.sum())
         # false alarm: a flag where no slip and no new arc (the phase was there the epoch before)
-        ph = np.zeros(cont.shape, bool)
-        ph[inv, j] = True
         arc = np.zeros(cont.shape, bool)
-        arc[1:] = ph[1:] & ~ph[:-1]
-        fa = flag & (slip == 0) & ph & ~arc
-        fa[0] = False
+        arc[1:] = g.phase[1:] & ~g.phase[:-1]
+        fa = flag & (g.slip == 0) & g.phase & ~arc
         out["fa_epochs"] += int(fa.any(axis=1).sum())
         out["epochs"] += int(cont.shape[0])
     return out

@@ -354,12 +354,7 @@ def solve_spp(week0: int, sow_rcv, sats, pr, nav, cfg: SppConfig = SppConfig(), 
         rvar = np.zeros((E, S))
     else:
         sig1, sig2 = np.asarray(code.sig1), np.asarray(code.sig2)
-        dual = sig2 >= 0
-        f1 = np.where(sig1 >= 0, sig.FREQ[np.clip(sig1, 0, None)], F_L1)
-        f2 = np.where(dual, sig.FREQ[np.clip(sig2, 0, None)], np.nan)
-        den = f1 * f1 - np.where(dual, f2 * f2, 0.0)
-        a1 = np.where(dual, f1 * f1 / den, 1.0)
-        a2 = np.where(dual, np.nan_to_num(f2 * f2) / den, 0.0)
+        f1, dual, a1, a2 = sig.combination(sig1, sig2)
         if cfg.use_tgd:
             g1 = sig.group_delay_s(sig1, nav, st["rec"])
             g2 = np.where(dual, sig.group_delay_s(sig2, nav, st["rec"]), 0.0)

@@ -83,6 +83,22 @@ def signal_id(system: str, band: str) -> int:
     return _ID[(system, band)]
 
 
+def combination(sig1, sig2):
+    """Per cell, the frequencies and coefficients of the code / phase a cell uses:
+    ``(f1, dual, a1, a2)`` for signal ids ``sig1, sig2`` (..., ``sig2 = -1`` single
+    frequency): ``f1`` Hz (L1 where ``sig1 < 0``), ``dual = sig2 >= 0``, and the
+    ionosphere-free weights ``a1 = f1^2 / (f1^2 - f2^2)``, ``a2 = f2^2 / (f1^2 - f2^2)``
+    (``X_IF = a1 X1 - a2 X2``; single frequency: 1, 0). Noise gain ``a1^2 + a2^2``."""
+    sig1, sig2 = np.asarray(sig1), np.asarray(sig2)
+    dual = sig2 >= 0
+    f1 = np.where(sig1 >= 0, FREQ[np.clip(sig1, 0, None)], FREQ[0])
+    f2 = np.where(dual, FREQ[np.clip(sig2, 0, None)], np.nan)
+    den = f1 * f1 - np.where(dual, f2 * f2, 0.0)
+    a1 = np.where(dual, f1 * f1 / den, 1.0)
+    a2 = np.where(dual, np.nan_to_num(f2 * f2) / den, 0.0)
+    return f1, dual, a1, a2
+
+
 def group_delay_s(sig, nav, rec):
     """Group delay ``g`` (s) to subtract from the broadcast clock for signal ids
     ``sig`` (..., -1 = none) of the records ``rec`` (same shape, -1 = none); NaN where

@@ -275,12 +275,7 @@ def signal_epochs(cfg, gnss, prep, use, k, t0, T, r_apx, info, t_epoch=None):
     E, S = pr.shape
     st = satellite_states_at_transmit(gnss.nav, gnss.sats, gnss.week0, tag, pr)
     sig1, sig2 = np.asarray(code.sig1), np.asarray(code.sig2)
-    dual = sig2 >= 0
-    f1 = np.where(sig1 >= 0, sg.FREQ[np.clip(sig1, 0, None)], sg.FREQ[0])
-    f2 = np.where(dual, sg.FREQ[np.clip(sig2, 0, None)], np.nan)
-    den = f1 * f1 - np.where(dual, f2 * f2, 0.0)
-    a1 = np.where(dual, f1 * f1 / den, 1.0)
-    a2 = np.where(dual, np.nan_to_num(f2 * f2) / den, 0.0)
+    f1, dual, a1, a2 = sg.combination(sig1, sig2)
     gd = a1 * sg.group_delay_s(sig1, gnss.nav, st["rec"]) - a2 * np.where(
         dual, sg.group_delay_s(sig2, gnss.nav, st["rec"]), 0.0)
     unknown = ~np.isfinite(gd) & ep.ok

@@ -90,13 +90,7 @@ def tdcp_inputs(g, code, prr, dt, el):
     from ..gnss import spp_signals as sg
     ph = np.asarray(code.phase, float)
     adr = ph - np.where(np.isfinite(prr), prr, 0.0) * np.asarray(dt, float)[:, None]
-    sig1, sig2 = np.asarray(code.sig1), np.asarray(code.sig2)
-    dual = sig2 >= 0
-    f1 = np.where(sig1 >= 0, sg.FREQ[np.clip(sig1, 0, None)], sg.FREQ[0])
-    f2 = np.where(dual, sg.FREQ[np.clip(sig2, 0, None)], np.nan)
-    den = f1 * f1 - np.where(dual, f2 * f2, 0.0)
-    a1 = np.where(dual, f1 * f1 / den, 1.0)
-    a2 = np.where(dual, np.nan_to_num(f2 * f2) / den, 0.0)
+    f1, _dual, a1, a2 = sg.combination(code.sig1, code.sig2)
     sel = np.sin(np.clip(np.nan_to_num(el, nan=np.pi / 2), np.deg2rad(1.0), None))
     cn0 = np.asarray(code.cn0_1, float)
     cn0_hz = 10.0 ** (np.where(np.isfinite(cn0), cn0, 35.0) / 10.0)
