@@ -71,7 +71,7 @@ def _hypotheses(res, top: int = 5) -> list:
     return [[round(float(h["hyp_yaw"][i] / DEG), 2), round(float(h["hyp_w"][i]), 4)] for i in order]
 
 
-def _search_moving(cfg: ProcessConfig, log, T, spp, spp_i, usable, e0, lever):
+def _search_moving(cfg: ProcessConfig, log, T, spp, spp_i, usable, e0, lever, ex):
     """``init.mode = 'moving'`` with ``heading = 'search'``: the search starts at the first
     epoch faster than ``min_speed`` (level attitude from the accelerometers over the next
     second, which errs by the acceleration / g: covered by the level-frame error state)
@@ -112,12 +112,12 @@ def _search_moving(cfg: ProcessConfig, log, T, spp, spp_i, usable, e0, lever):
             "heading_deg": float(res.yaw / DEG), "sigma_heading_deg": float(res.sigma_yaw / DEG),
             "search_hypotheses": _hypotheses(res),
             "search_start_s": float(i_s * T), "search_handover_s": float(res.i_handover * T + i_s * T),
-            "search_epochs": int(res.k_handover + 1), "start_sow": float(log.t[i0]),
-            "_att_sigma_ned": (cfg.init.att_sigma[0], cfg.init.att_sigma[1], float(res.sigma_yaw))}
+            "search_epochs": int(res.k_handover + 1), "start_sow": float(log.t[i0])}
+    ex.att_sigma_ned = (cfg.init.att_sigma[0], cfg.init.att_sigma[1], float(res.sigma_yaw))
     return i0, C_eb, spp.v_e[eh].copy(), spp.r_e[eh] - C_eb @ lever, p, info
 
 
-def _search_heading(cfg: ProcessConfig, log, T, spp, spp_i, usable, i_end, lat, lon, h, roll, pitch, ca):
+def _search_heading(cfg: ProcessConfig, log, T, spp, spp_i, usable, i_end, lat, lon, h, roll, pitch, ca, ex):
     """``init.heading = 'search'`` on a static start: the heading is unknown (any value).
 
     Gyro bias from the *static* spans of the window (:func:`deepnav.ins.static_detect.detect_static`
@@ -127,7 +127,8 @@ def _search_heading(cfg: ProcessConfig, log, T, spp, spp_i, usable, i_end, lat, 
     static epoch over the GNSS velocities (NED) of the usable epochs, with the bias removed
     from the gyro increments. Returns (yaw at the start (rad), gyro bias (3,), info); the
     filter's heading prior sigma becomes the search's mixture sigma at hand-over
-    (``info['_att_sigma_ned']``, applied in NED by the run)."""
+    (``ex.att_sigma_ned``, applied in NED by the run; ``ex.static_mean_sigma`` the static
+    mean's own sigma, :class:`_Extras`)."""
     from ..attitude import dcm_nb_from_euler
     from ..earth import dcm_en_ned
     from ..ins.heading_align import HeadingSearchConfig, search_heading
@@ -162,23 +163,34 @@ def _search_heading(cfg: ProcessConfig, log, T, spp, spp_i, usable, i_end, lat, 
             "heading_deg": float(yaw / DEG), "sigma_heading_deg": float(res.sigma_yaw / DEG),
             "search_hypotheses": _hypotheses(res),
             "search_handover_s": float(res.i_handover * T), "search_epochs": int(res.k_handover + 1),
-            "static_spans_s": (spans * T).tolist(), "static_span_total_s": float(t_s),
-            "_static_mean_sigma": s_w, "_att_sigma_ned": (cfg.init.att_sigma[0], cfg.init.att_sigma[1], float(res.sigma_yaw))}
+            "static_spans_s": (spans * T).tolist(), "static_span_total_s": float(t_s)}
+    ex.static_mean_sigma = s_w
+    ex.att_sigma_ned = (cfg.init.att_sigma[0], cfg.init.att_sigma[1], float(res.sigma_yaw))
     return yaw, bg, info
+
+
+@dataclasses.dataclass
+class _Extras:
+    """The typed values of :class:`InitResult` the helpers of :func:`_initialize` find on the
+    way (``None``: not found): the gyro-bias prior sigma (3,) rad/s, the attitude prior
+    sigma (roll, pitch, yaw) rad in NED, the static mean rate's own sigma (3,) rad/s."""
+
+    gyro_sigma: np.ndarray | None = None
+    att_sigma_ned: tuple | None = None
+    static_mean_sigma: np.ndarray | None = None
 
 
 def initialize(cfg: ProcessConfig, log, T, spp, spp_i, spp_ok, lever) -> InitResult:
     """The initial state (module doc) as an :class:`InitResult`."""
-    i0, C_eb, v_e, r_imu, p, info = _initialize(cfg, log, T, spp, spp_i, spp_ok, lever)
-    info.pop("_static_mean_sigma", None)
-    return InitResult(i0=i0, C_eb=C_eb, v_e=v_e, r_imu=r_imu, p=p, gyro_sigma=info.pop("_gyro_sigma", None),
-                      att_sigma_ned=info.pop("_att_sigma_ned", None), info=info)
+    ex = _Extras()
+    i0, C_eb, v_e, r_imu, p, info = _initialize(cfg, log, T, spp, spp_i, spp_ok, lever, ex)
+    return InitResult(i0=i0, C_eb=C_eb, v_e=v_e, r_imu=r_imu, p=p, gyro_sigma=ex.gyro_sigma,
+                      att_sigma_ned=ex.att_sigma_ned, info=info)
 
 
-def _initialize(cfg: ProcessConfig, log, T, spp, spp_i, spp_ok, lever):
+def _initialize(cfg: ProcessConfig, log, T, spp, spp_i, spp_ok, lever, ex):
     """Returns (i0, C_nb_e, v_e, r_e, p (27,), info); the values for :class:`InitResult`'s
-    typed fields travel in ``info`` under ``_``-keys between the helpers of this module
-    only (:func:`initialize` takes them out)."""
+    typed fields go into ``ex`` (:class:`_Extras`), ``info`` holds the report only."""
     from ..attitude import dcm_nb_from_euler, euler_from_dcm_nb
     from ..earth import dcm_en_ned, ecef_to_geodetic
     from ..ins.alignment import FineAlignmentConfig, coarse_align_log, fine_align, strapdown_ned
@@ -255,7 +267,7 @@ def _initialize(cfg: ProcessConfig, log, T, spp, spp_i, spp_ok, lever):
         elif ic.heading == "search":
             roll, pitch, _ = euler_from_dcm_nb(C_nb)
             yaw, bg, sinfo = _search_heading(cfg, log, T, spp, spp_i, valid & has_v, i_end, lat, lon, h,
-                                             roll, pitch, ca)
+                                             roll, pitch, ca, ex)
             C_nb = dcm_nb_from_euler(roll, pitch, yaw)
             p[15:18] = bg
             info.update(sinfo)
@@ -267,8 +279,8 @@ def _initialize(cfg: ProcessConfig, log, T, spp, spp_i, spp_ok, lever):
             w_b = ca.w_b
             if ic.static_spans:             # gyro bias only from genuinely static spans
                 w_b, t_span, spans, s_w = _static_rate(cfg, log, i_end, lat, h, ca)
-                info.update(static_spans_s=(spans * T).tolist(), static_span_total_s=float(t_span),
-                            _static_mean_sigma=s_w)
+                info.update(static_spans_s=(spans * T).tolist(), static_span_total_s=float(t_span))
+                ex.static_mean_sigma = s_w
             for _it in range(2):
                 C0 = dcm_nb_from_euler(roll, pitch, yaw)
                 # gyro bias = static mean rate - Earth rate in body axes (heading-dependent part
@@ -300,12 +312,12 @@ def _initialize(cfg: ProcessConfig, log, T, spp, spp_i, spp_ok, lever):
         s_h = OMEGA_E * math.cos(lat) * s_psi
         # plus the spread of the data themselves (a hand-held "static" span turns slowly:
         # ins.static_detect.mean_rate_sigma), never below the white-noise figure
-        s_w = info.pop("_static_mean_sigma", None)
+        s_w = ex.static_mean_sigma
         if s_w is None:
             s_w = mean_rate_sigma(log.dtheta_b, log.dt, np.array([[0, i_end]]))
         sg = np.sqrt(cfg.imu.arw ** 2 / t_s + np.array([s_h, s_h, 0.0]) ** 2 + np.asarray(s_w) ** 2)
         info["gyro_bias_static_sigma_rad_s"] = sg.tolist()
-        info["_gyro_sigma"] = sg
+        ex.gyro_sigma = sg
         i0 = 0
         C_en = dcm_en_ned(lat, lon)
         C_eb = C_en @ C_nb
@@ -313,7 +325,8 @@ def _initialize(cfg: ProcessConfig, log, T, spp, spp_i, spp_ok, lever):
         v_e = np.zeros(3)
     elif ic.heading == "search":
         need_course()
-        i0, C_eb, v_e, r_imu, p, sinfo = _search_moving(cfg, log, T, spp, spp_i, valid & has_v, fast[0], lever)
+        i0, C_eb, v_e, r_imu, p, sinfo = _search_moving(cfg, log, T, spp, spp_i, valid & has_v, fast[0], lever,
+                                                        ex)
         info.update(sinfo)
     else:
         need_course()
