@@ -109,3 +109,80 @@ def test_claim_metric_is_windowed_max_and_bounds_are_si():
     assert c["att_yaw"].bound_si == pytest.approx(2 * ARCMIN)
     assert m["att_yaw"][0] < c["att_yaw"].bound_si
     assert c["accel_k2_x"].bound_si == 1e-7
+
+
+def test_prior_adjusted_mean_known_answers():
+    """y = x0: the adjusted mean is the known mean of x0, exactly, with beta 1 and no
+    spread; y independent of x0: beta ~ 0 and the plain mean."""
+    from deepnav.analysis.consistency import prior_adjusted_mean
+    rng = np.random.default_rng(5)
+    x0 = rng.chisquare(27, 100) + 1.5                 # a campaign whose draws came out high
+    est, se, beta = prior_adjusted_mean(x0, x0, 27)
+    assert est == pytest.approx(27.0, abs=1e-12) and se == pytest.approx(0.0, abs=1e-12)
+    assert beta == pytest.approx(1.0)
+    y = rng.chisquare(27, 100)
+    est, se, beta = prior_adjusted_mean(x0, y, 27)
+    assert abs(beta) < 0.3 and est == pytest.approx(y.mean() - beta * (x0.mean() - 27))
+    with pytest.raises(ValueError, match="two"):
+        prior_adjusted_mean(x0, y[:5], 27)
+
+
+def test_prior_adjusted_nees_of_an_exact_kalman_filter():
+    """An exact Kalman filter of 6 random constants drawn from P0, 2 of them measured
+    directly (10 measurements of 1-sigma 0.5), the other 4 never: the time-mean NEES of a
+    campaign carries the draw's fluctuation (the unmeasured states keep their initial
+    normalized error), the prior-adjusted mean does not. Over 400 campaigns of 50 runs
+    both average 6 (consistent filter), the adjusted one with a smaller spread (0.6x), which
+    its standard error predicts."""
+    from deepnav.analysis.consistency import prior_adjusted_mean
+    rng = np.random.default_rng(11)
+    C, N, K, n, s = 400, 50, 10, 6, 0.5
+    x = rng.standard_normal((C, N, n))                # P0 = I
+    z = x[:, :, None, :2] + s * rng.standard_normal((C, N, K, 2))
+    nees_t = np.empty((C, N, K + 1))
+    nees_t[..., 0] = (x ** 2).sum(-1)
+    for k in range(1, K + 1):
+        Pk = 1.0 / (1.0 + k / s ** 2)
+        xh = Pk * z[:, :, :k].sum(2) / s ** 2
+        nees_t[..., k] = ((x[..., :2] - xh) ** 2).sum(-1) / Pk + (x[..., 2:] ** 2).sum(-1)
+    y = nees_t.mean(-1)
+    raw = y.mean(1)
+    res = np.array([prior_adjusted_mean(nees_t[c, :, 0], y[c], n) for c in range(C)])
+    adj, se = res[:, 0], res[:, 1]
+    assert raw.mean() == pytest.approx(n, abs=0.05) and adj.mean() == pytest.approx(n, abs=0.05)
+    assert adj.std() < 0.7 * raw.std()              # 0.60 here
+    assert se.mean() == pytest.approx(adj.std(), rel=0.15)
+
+
+def test_block_nees_closed_form():
+    """Two runs: per-block t = 0 values, time-means, the change over the flight and the
+    band of each block's own dof."""
+    from types import SimpleNamespace
+
+    from deepnav.analysis.montecarlo import MonteCarloResult, prior_is_filter_prior
+    from deepnav.imu.model import PARAM_NAMES
+    labels = ("dr_x", "dr_y", "dr_z", "dv_x", "dv_y", "dv_z", "phi_x", "phi_y", "phi_z") + tuple(PARAM_NAMES)
+    t = np.arange(5.0)
+    runs = []
+    for k, (a, g) in enumerate(((15.0, 12.0), (17.0, 14.0))):
+        na = np.r_[a, np.full(4, a + 1.0)]          # time-mean a + 0.8, change +0.8
+        ng = np.full(5, g)
+        runs.append(SimpleNamespace(index=k, seed=k, t=t, labels=labels, filled=(True,) * len(labels),
+                                    nees_nav=np.full(5, 9.0), nees_accel=na, nees_gyro=ng, nees_instr=na + ng))
+    mc = MonteCarloResult(runs, "syn", 0, (), prior_matches=True)
+    b = {r["block"]: r for r in mc.block_nees()}
+    assert [b[k]["dof"] for k in ("navigation", "accelerometer", "gyro", "instruments")] == [9, 15, 12, 27]
+    assert b["accelerometer"]["t0"] == 16.0 and b["accelerometer"]["mean"] == pytest.approx(16.8)
+    assert b["accelerometer"]["change"] == pytest.approx(0.8) and b["gyro"]["change"] == 0.0
+    assert (b["gyro"]["lo"], b["gyro"]["hi"]) == pytest.approx(chi2_bounds(12, 2))
+    assert b["instruments"]["mean"] == pytest.approx(29.8) and b["navigation"]["inside"]
+    assert b["gyro"]["adjusted_applies"]
+    # the presets draw their truth from the filter's P0; a [filter.tuning] spec does not
+    assert prior_is_filter_prior(load_scenario("paper")) and prior_is_filter_prior(load_scenario("paper-excited"))
+
+
+def test_filter_tuning_breaks_the_prior_match(tmp_path):
+    from deepnav.analysis.montecarlo import prior_is_filter_prior
+    p = tmp_path / "tuned.toml"
+    p.write_text('extends = "paper"\n[scenario]\nname = "tuned"\n[filter.tuning]\ngyro_bias_sigma = "0.05 deg/h"\n')
+    assert not prior_is_filter_prior(load_scenario(p))

@@ -62,6 +62,22 @@ def test_runs_parquet_has_each_seed_and_error_series(mc60):
     assert all(np.isfinite(v).all() for k, v in e.items() if k.startswith("err_"))
 
 
+def test_nees_per_block_in_the_summary(mc60):
+    """summary.json and nees_blocks.csv: navigation 9, accelerometer 15, gyro 12 and the 27
+    instrument states; the instrument block's t = 0 value is the truth's draw, i.e. the sum
+    of the accelerometer and gyro draws, and the per-block time-means add up the same way."""
+    s = json.loads((mc60.out / "summary.json").read_text())
+    b = {r["block"]: r for r in s["nees_blocks"]}
+    assert [b[k]["dof"] for k in ("navigation", "accelerometer", "gyro", "instruments")] == [9, 15, 12, 27]
+    assert b["instruments"]["t0"] == pytest.approx(b["accelerometer"]["t0"] + b["gyro"]["t0"], rel=1e-9)
+    assert b["instruments"]["mean"] == pytest.approx(s["nees_instr_mean"])
+    assert b["navigation"]["mean"] == pytest.approx(s["nees_nav_mean"])
+    assert b["gyro"]["adjusted_applies"] and (mc60.out / "nees_blocks.csv").exists()
+    assert "NEES per block" in mc60.stdout
+    runs = pq.read_table(mc60.out / "runs.parquet").to_pydict()
+    assert len(runs["mean_nees_accel"]) == 2 and len(runs["nees_instr_t0"]) == 2
+
+
 def test_mc_run_equals_deepnav_run_of_its_seed_bit_for_bit(mc60):
     """Run 1 of `montecarlo --seed 7` is `deepnav run --seed 8`: the error series written by
     both commands agree exactly at the Monte Carlo's epochs."""

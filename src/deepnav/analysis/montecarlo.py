@@ -24,11 +24,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..imu.model import PARAM_NAMES
 from .claims import CLAIMS, claim_metrics, claims_apply
-from .consistency import chi2_bounds, error_state, nees, nis_per_window
+from .consistency import chi2_bounds, error_state, nees, nis_per_window, prior_adjusted_mean
 
 __all__ = ["RunSummary", "MonteCarloResult", "Window", "run_one", "run_montecarlo", "replay_run", "run_seed",
-           "scenario_windows", "NAV_LABELS"]
+           "scenario_windows", "prior_is_filter_prior", "NAV_LABELS"]
 
 #: labels of the navigation error states (the rest are instrument errors and clock)
 NAV_LABELS = ("dr_x", "dr_y", "dr_z", "dv_x", "dv_y", "dv_z", "phi_x", "phi_y", "phi_z")
@@ -50,6 +51,8 @@ class RunSummary:
     labels: tuple
     filled: tuple             # (n,) bool: the state's error is known (error_state fills it)
     wall_s: float
+    nees_accel: np.ndarray | None = None   # (T,) accelerometer states of the layout (15 in paper38)
+    nees_gyro: np.ndarray | None = None    # (T,) gyro states (12 in paper38)
 
 
 def run_seed(base_seed: int, i: int) -> int:
@@ -104,6 +107,8 @@ def run_one(sc, seed: int, index: int = 0, mode: str | None = None, with_claims:
     L = res.layout
     nav_idx = np.r_[L.pos, L.vel, L.att]
     instr = np.array([s for s in L.param_index if s >= 0], dtype=np.int64)
+    acc = np.array([s for s in L.param_index[:15] if s >= 0], dtype=np.int64)
+    gyr = np.array([s for s in L.param_index[15:27] if s >= 0], dtype=np.int64)
     filled = np.zeros(L.n, bool)
     filled[nav_idx] = True
     filled[instr] = True
@@ -112,10 +117,12 @@ def run_one(sc, seed: int, index: int = 0, mode: str | None = None, with_claims:
     Pj = res.P_hist
     nn = nees(e, Pj, nav_idx)
     ni = nees(e, Pj, instr) if instr.size else np.zeros(len(at))
+    na = nees(e, Pj, acc) if acc.size else np.zeros(len(at))
+    ng = nees(e, Pj, gyr) if gyr.size else np.zeros(len(at))
     sig = np.sqrt(np.einsum("jii->ji", Pj))
     nt, ns, nd = nis_per_window(res, sim.truth.dt, 1.0)
     return RunSummary(index, seed, cm, at * sim.truth.dt, e, sig, nn, ni, nt, ns, nd, tuple(L.labels),
-                      tuple(bool(x) for x in filled), time.perf_counter() - t0)
+                      tuple(bool(x) for x in filled), time.perf_counter() - t0, na, ng)
 
 
 def _task(args):
@@ -131,6 +138,7 @@ class MonteCarloResult:
     windows: tuple = ()           # Window, from scenario_windows
     claims_apply: bool = False
     claims_note: str = ""         # why the claims do not apply
+    prior_matches: bool = False   # the truth's initial errors are drawn from the filter's P0
 
     @property
     def n(self) -> int:
@@ -186,6 +194,42 @@ class MonteCarloResult:
         n_instr = sum(1 for lab, f in zip(r0.labels, r0.filled) if f and lab not in NAV_LABELS + ("cdt", "cddt"))
         return (self.runs[0].t[:T], nav, ins, chi2_bounds(9, self.n), chi2_bounds(max(n_instr, 1), self.n),
                 n_instr)
+
+    def block_nees(self) -> list[dict]:
+        """Per-block NEES over the runs (navigation 9, accelerometer, gyro, all instrument
+        states), one dict per block: ``dof``; ``t0`` the N-run mean NEES at the first
+        covariance epoch (t = 0: the truth's draw, before any filtering); ``mean`` the
+        time-mean of the N-run mean NEES (the campaign statistic of ``nees_stats``);
+        ``lo``, ``hi`` its chi-square 95 % band (``chi2_bounds(dof, N)``) and ``inside``;
+        ``change`` / ``change_se`` the mean over runs of (time-mean - t0), what the filter
+        adds to the draw (0 for a consistent filter); ``adjusted`` / ``adjusted_se`` the
+        control-variate estimate of the mean NEES (``consistency.prior_adjusted_mean``),
+        ``dof`` for a consistent filter, and ``beta``. ``adjusted`` and ``change`` are
+        only meaningful when the truth is drawn from the filter's P0 (``prior_matches``,
+        then ``adjusted_applies`` is True)."""
+        T = min(len(r.t) for r in self.runs)
+        r0 = self.runs[0]
+        lab = [lb for lb, f in zip(r0.labels, r0.filled) if f]
+        n_acc = sum(1 for lb in lab if lb in PARAM_NAMES[:15])
+        n_gyr = sum(1 for lb in lab if lb in PARAM_NAMES[15:27])
+        blocks = [("navigation", 9, "nees_nav"), ("accelerometer", n_acc, "nees_accel"),
+                  ("gyro", n_gyr, "nees_gyro"), ("instruments", n_acc + n_gyr, "nees_instr")]
+        out = []
+        for name, dof, attr in blocks:
+            if dof == 0 or getattr(r0, attr) is None:
+                continue
+            X = np.stack([getattr(r, attr)[:T] for r in self.runs])        # (N, T)
+            y, x0 = X.mean(axis=1), X[:, 0]
+            lo, hi = chi2_bounds(dof, self.n)
+            m = float(X.mean())
+            d = y - x0
+            adj, se, beta = prior_adjusted_mean(x0, y, dof)
+            out.append({"block": name, "dof": int(dof), "runs": self.n, "t0": float(x0.mean()), "mean": m,
+                        "lo": float(lo), "hi": float(hi), "inside": bool(lo <= m <= hi),
+                        "change": float(d.mean()),
+                        "change_se": float(d.std(ddof=1) / np.sqrt(self.n)) if self.n > 1 else float("nan"),
+                        "adjusted": adj, "adjusted_se": se, "beta": beta, "adjusted_applies": bool(self.prior_matches)})
+        return out
 
     def window_stats(self) -> list[dict]:
         """Per scenario window, over the runs (SI: m, m/s, rad): 3-D position, velocity and
@@ -276,7 +320,22 @@ def run_montecarlo(sc, runs: int, workers: int = 2, scheduler: str | None = None
                     progress(k + 1, len(tasks))
     out.sort(key=lambda r: r.index)
     t_end = min(float(r.t[-1]) for r in out) if out else None
-    return MonteCarloResult(out, sc.name, int(sc.seed), tuple(scenario_windows(sc, t_end)), ok, note)
+    return MonteCarloResult(out, sc.name, int(sc.seed), tuple(scenario_windows(sc, t_end)), ok, note,
+                            prior_is_filter_prior(sc))
+
+
+def prior_is_filter_prior(sc) -> bool:
+    """True when the truth's initial errors are drawn from the filter's own P0: the filter
+    reads the truth's IMU spec (no ``[filter.imu]``-type ``tuning.spec``), no fixed truth
+    instrument values, no fixed initial navigation errors. Then the NEES at t = 0 is an
+    exact chi-square sample (``MonteCarloResult.block_nees``)."""
+    tu = getattr(sc, "tuning", None)
+    if tu is not None and (tu.spec is not None or tu.init_att_ned is not None or tu.init_pos_ned is not None
+                           or tu.init_vel_ned is not None):
+        return False
+    spec = sc.imu
+    return all(getattr(spec, k, None) is None for k in ("fixed_accel_bias", "fixed_accel_matrix",
+                                                         "fixed_gyro_bias", "fixed_gyro_matrix"))
 
 
 def replay_run(sc, i: int, mode: str | None = None):

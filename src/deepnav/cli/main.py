@@ -210,7 +210,8 @@ def _mc_outputs(d: Path, mc, figures=True):
     import pyarrow as pa
 
     from ..io.results import write_parquet
-    rows = {"run": [], "seed": [], "wall_s": [], "mean_nees_nav": [], "mean_nees_instr": [], "nis_per_dof": []}
+    rows = {"run": [], "seed": [], "wall_s": [], "mean_nees_nav": [], "mean_nees_instr": [], "mean_nees_accel": [],
+            "mean_nees_gyro": [], "nees_instr_t0": [], "nis_per_dof": []}
     keys = sorted({k for r in mc.runs for k in r.claims})
     for k in keys:
         rows[f"{k}"] = []
@@ -221,6 +222,9 @@ def _mc_outputs(d: Path, mc, figures=True):
         rows["wall_s"].append(r.wall_s)
         rows["mean_nees_nav"].append(float(np.mean(r.nees_nav)))
         rows["mean_nees_instr"].append(float(np.mean(r.nees_instr)))
+        rows["mean_nees_accel"].append(float(np.mean(r.nees_accel)) if r.nees_accel is not None else np.nan)
+        rows["mean_nees_gyro"].append(float(np.mean(r.nees_gyro)) if r.nees_gyro is not None else np.nan)
+        rows["nees_instr_t0"].append(float(r.nees_instr[0]) if len(r.nees_instr) else np.nan)
         rows["nis_per_dof"].append(float(r.nis_sum.sum() / max(r.nis_dof.sum(), 1)))
         for k in keys:
             rows[k].append(r.claims.get(k, (np.nan, np.nan))[0])
@@ -253,6 +257,8 @@ def _mc_outputs(d: Path, mc, figures=True):
         F.plot_mc_nis(f / "mc_nis.png", ts, nr, lo, hi)
     windows = mc.window_stats()
     _write_csv(d / "windows.csv", windows)
+    blocks = mc.block_nees()
+    _write_csv(d / "nees_blocks.csv", blocks)
     inside_nav = float(np.mean((nav >= bn[0]) & (nav <= bn[1])))
     inside_ins = float(np.mean((ins >= bi[0]) & (ins <= bi[1])))
     nis_all = float(np.nansum([r.nis_sum.sum() for r in mc.runs]) / np.nansum([r.nis_dof.sum() for r in mc.runs]))
@@ -260,7 +266,21 @@ def _mc_outputs(d: Path, mc, figures=True):
             "nees_nav_fraction_inside": inside_nav, "nees_instr_mean": float(ins.mean()),
             "nees_instr_dof": ni, "nees_instr_bounds": list(map(float, bi)),
             "nees_instr_fraction_inside": inside_ins, "nis_per_dof": nis_all,
-            "seeds": [r.seed for r in mc.runs], "windows": windows}
+            "nees_blocks": blocks, "seeds": [r.seed for r in mc.runs], "windows": windows}
+
+
+def _print_blocks(rows, title):
+    from rich.table import Table
+    t = Table(title=title)
+    t.caption = ("t = 0: the truth's draw, before any filtering; change: time-mean - t = 0 (what the filter adds); "
+                 "adjusted: mean NEES with the t = 0 NEES as control variate (dof for a consistent filter)")
+    for c in ("block", "dof", "t = 0", "time-mean", "95 % band", "inside", "change", "adjusted"):
+        t.add_column(c, justify="left" if c == "block" else "right")
+    for r in rows:
+        adj = f"{r['adjusted']:.2f} +- {r['adjusted_se']:.2f}" if r["adjusted_applies"] else "-"
+        t.add_row(r["block"], str(r["dof"]), f"{r['t0']:.2f}", f"{r['mean']:.2f}", f"{r['lo']:.2f}-{r['hi']:.2f}",
+                  "yes" if r["inside"] else "no", f"{r['change']:+.2f} +- {r['change_se']:.2f}", adj)
+    out_console.print(t)
 
 
 def _print_windows(rows, title):
@@ -333,6 +353,7 @@ def montecarlo(scenario: Optional[str] = ScenarioArg, out: Path = OutOpt,
         _write_json(d / "summary.json", s)
     _print_windows(s["windows"], f"{sc.name}: errors over {mc.n} runs (seeds {sc.seed}-{sc.seed + mc.n - 1}) "
                                  f"in the scenario's windows")
+    _print_blocks(s["nees_blocks"], f"{sc.name}: NEES per block over {mc.n} runs")
     if mc.claims_apply:
         _print_claims(s["claims"], f"The paper's claims over {mc.n} runs")
     out_console.print(f"{mc.n} runs in {time.perf_counter() - t0:.0f} s: NEES nav {s['nees_nav_mean']:.2f} "
