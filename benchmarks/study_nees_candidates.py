@@ -200,7 +200,7 @@ def main(argv):
         return 2
     if argv[0] == "campaign" and len(argv) == 5:
         campaign(argv[1], int(argv[2]), argv[3], argv[4])
-    elif argv[0] == "compare" and len(argv) >= 3:
+    elif argv[0] == "compare" and len(argv) >= 2:
         compare(argv[1], argv[2:])
     elif argv[0] == "draws" and len(argv) in (3, 4):
         draws(argv[1], int(argv[2]), int(argv[3]) if len(argv) == 4 else None)
