@@ -326,8 +326,9 @@ def run_montecarlo(sc, runs: int, workers: int = 2, scheduler: str | None = None
 
 def prior_is_filter_prior(sc) -> bool:
     """True when the truth's initial errors are drawn from the filter's own P0: the filter
-    reads the truth's IMU spec (no ``[filter.imu]``-type ``tuning.spec``), no fixed truth
-    instrument values, no fixed initial navigation errors. Then the NEES at t = 0 is an
+    reads the truth's IMU spec (no ``[filter.tuning]`` noise or bias key, which would set
+    ``tuning.spec``), no fixed truth instrument values, no fixed or receiver-derived initial
+    navigation errors (``[filter.initial_errors]``). Then the NEES at t = 0 is an
     exact chi-square sample (``MonteCarloResult.block_nees``)."""
     tu = getattr(sc, "tuning", None)
     if tu is not None and (tu.spec is not None or tu.init_att_ned is not None or tu.init_pos_ned is not None
