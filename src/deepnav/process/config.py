@@ -326,6 +326,12 @@ def load_process_config(path) -> ProcessConfig:
     init = _section(fname, base, doc, "init", origins=origins)
     filt = _section(fname, base, doc, "filter", origins=origins)
     out = _section(fname, base, doc, "outage", origins=origins)
+    if gn.get("use_tdcp"):            # carrier phase: a receiver's raw data, in the tight filter
+        if gn.get("format", "psins_mat") not in ("rinex", "ubx"):
+            raise InputError(at("gnss.use_tdcp"), None, "gnss.use_tdcp",
+                             "carrier phase needs format = 'rinex' or 'ubx' (raw observations)")
+        if filt.get("coupling", "tight") != "tight":
+            raise InputError(at("gnss.use_tdcp"), None, "gnss.use_tdcp", "TDCP rows need coupling = 'tight'")
     if out.get("count", 0) and not isinstance(out["count"], bool) and isinstance(out["count"], (int, float)) \
             and out["count"] < 0:
         raise InputError(at("outage.count"), None, "outage.count", f"must be >= 0, got {out['count']}")

@@ -146,6 +146,9 @@ def read_signal_obs(src: GnssSource):
     code = take_code(code, cols=cols)
     slips = None
     if src.use_tdcp:
+        if code.phase is None or not np.isfinite(code.phase).any():
+            raise InputError(src.path or src.obs, None, "gnss.use_tdcp",
+                             "no carrier phase of the selected signals in the file (TDCP needs L observations)")
         slips = phase_breaks(obs, sats, code)
     week0 = int(obs.week[0])
     sow = (obs.week - week0) * float(SECONDS_PER_WEEK) + obs.sow

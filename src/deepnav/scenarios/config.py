@@ -482,6 +482,9 @@ def _build(doc: dict, where: str, base_dir: Path, origins: dict | None = None, c
     _only(mc, set(section_keys(SCENARIO.language, "montecarlo")), at("montecarlo"))
     runs = _coerce(mc.get("runs", _d("montecarlo", "runs")), 0, None, "runs", at("montecarlo"))
     workers = _coerce(mc.get("workers", _d("montecarlo", "workers")), 0, None, "workers", at("montecarlo"))
+    if "clone" in fcfg.layout and not gsetup.errors.carrier_phase:
+        raise ScenarioError(f"{at('filter')}: TDCP rows ([filter] use_tdcp, block 'clone') need the simulated "
+                            f"carrier phase: [gnss] carrier_phase = true")
     out = Scenario(name=name, description=desc, seed=seed, duration=duration, trajectory_kind=kind, imu_rate=rate,
                    ballistic=bal, segments=tuple(segs), trajectory_file=tfile, imu_grade=grade, imu=spec,
                    gnss=gsetup, filter_mode=mode, filter=fcfg, outages=tuple(outages), few_satellites=tuple(few),
