@@ -341,7 +341,7 @@ def ubx_log():
 
 
 def test_ubx_multi_gnss_spp_against_nav_pvt(ubx_log):
-    from deepnav.cli.spp import _vs_pvt
+    from deepnav.cli.spp_run import _vs_pvt
     res = {}
     for systems in ("G", "E", "C", "GEC"):
         for dual in (False, True):
