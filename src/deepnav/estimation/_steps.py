@@ -185,34 +185,28 @@ def clone_step(P, x, Phi, record, ipos, iatt, iclk, icl, a_n, has_lever, r_a, cl
     Recording: the smoother's transition from this posterior starts at ``Phi = J`` (the
     augmentation ``x <- J x``, identity but the clone rows = T) instead of I."""
     n = P.shape[0]
-    # TP (4, n) = T P: rows of the antenna position error and of the clock
+    # T restricted to its columns (pos x y z, att x y z, cdt): rows dr_a (3) and cdt
+    cols = np.array([ipos, ipos + 1, ipos + 2, iatt, iatt + 1, iatt + 2, iclk])
+    Tm = np.zeros((4, 7))
+    for i in range(3):
+        Tm[i, i] = 1.0
+    Tm[3, 6] = 1.0
+    if has_lever:                     # [a x] = (0, -a2, a1), (a2, 0, -a0), (-a1, a0, 0)
+        Tm[0, 4], Tm[0, 5] = -a_n[2], a_n[1]
+        Tm[1, 3], Tm[1, 5] = a_n[2], -a_n[0]
+        Tm[2, 3], Tm[2, 4] = -a_n[1], a_n[0]
+    # TP (4, n) = T P; cc = T P T^T from the columns of TP
     for j in range(n):
-        for i in range(3):
-            v = P[ipos + i, j]
-            if has_lever:
-                # ([a x] phi)_i: row i of [a x] = (0, -a2, a1), (a2, 0, -a0), (-a1, a0, 0)
-                if i == 0:
-                    v += -a_n[2] * P[iatt + 1, j] + a_n[1] * P[iatt + 2, j]
-                elif i == 1:
-                    v += a_n[2] * P[iatt, j] - a_n[0] * P[iatt + 2, j]
-                else:
-                    v += -a_n[1] * P[iatt, j] + a_n[0] * P[iatt + 1, j]
+        for i in range(4):
+            v = 0.0
+            for c in range(7):
+                v += Tm[i, c] * P[cols[c], j]
             TP[i, j] = v
-        TP[3, j] = P[iclk, j]
-    # T P T^T from the columns of TP
-    cc = np.empty((4, 4))
+    cc = np.zeros((4, 4))
     for i in range(4):
-        for m in range(3):
-            v = TP[i, ipos + m]
-            if has_lever:
-                if m == 0:
-                    v += -a_n[2] * TP[i, iatt + 1] + a_n[1] * TP[i, iatt + 2]
-                elif m == 1:
-                    v += a_n[2] * TP[i, iatt] - a_n[0] * TP[i, iatt + 2]
-                else:
-                    v += -a_n[1] * TP[i, iatt] + a_n[0] * TP[i, iatt + 1]
-            cc[i, m] = v
-        cc[i, 3] = TP[i, iclk]
+        for m in range(4):
+            for c in range(7):
+                cc[i, m] += Tm[m, c] * TP[i, cols[c]]
     for i in range(4):
         for j in range(n):
             P[icl + i, j] = TP[i, j]
@@ -220,37 +214,18 @@ def clone_step(P, x, Phi, record, ipos, iatt, iclk, icl, a_n, has_lever, r_a, cl
     for i in range(4):
         for m in range(4):
             P[icl + i, icl + m] = 0.5 * (cc[i, m] + cc[m, i])
-    # open loop keeps x: x_c = T x (closed loop: x = 0 after the feedback)
-    xs = x.copy()
-    for i in range(3):
-        v = xs[ipos + i]
-        if has_lever:
-            if i == 0:
-                v += -a_n[2] * xs[iatt + 1] + a_n[1] * xs[iatt + 2]
-            elif i == 1:
-                v += a_n[2] * xs[iatt] - a_n[0] * xs[iatt + 2]
-            else:
-                v += -a_n[1] * xs[iatt] + a_n[0] * xs[iatt + 1]
+    # x_c = T x (x = 0 after the closed-loop feedback; TDCP is closed loop only)
+    for i in range(4):
+        v = 0.0
+        for c in range(7):
+            v += Tm[i, c] * x[cols[c]]
         x[icl + i] = v
-    x[icl + 3] = xs[iclk]
-    if record:
+    if record:                        # Phi = J: the clone rows are T
         for i in range(4):
             for j in range(n):
                 Phi[icl + i, j] = 0.0
-            for m in range(3):
-                Phi[icl + i, ipos + m] = 1.0 if m == i else 0.0
-            if i == 3:
-                Phi[icl + 3, iclk] = 1.0
-            elif has_lever:
-                if i == 0:
-                    Phi[icl, iatt + 1] = -a_n[2]
-                    Phi[icl, iatt + 2] = a_n[1]
-                elif i == 1:
-                    Phi[icl + 1, iatt] = a_n[2]
-                    Phi[icl + 1, iatt + 2] = -a_n[0]
-                else:
-                    Phi[icl + 2, iatt] = -a_n[1]
-                    Phi[icl + 2, iatt + 1] = a_n[0]
+            for c in range(7):
+                Phi[icl + i, cols[c]] = Tm[i, c]
     for i in range(3):
         clr[i] = r_a[i]
     clc[0] = clk[0]
