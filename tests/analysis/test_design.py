@@ -146,3 +146,79 @@ def test_cli_tiny_run_writes_outputs(tmp_path):
     res = json.loads((out / "results.json").read_text())
     assert res["evaluations"] == res["n_global"] + res["n_local"] >= 2 * 8
     assert load_scenario(out / "best.toml").name == "tiny"
+
+
+def test_window_and_combined_targets_against_the_sigma_history():
+    """A window target is the largest 3-sigma over [t, t_end] of the same history the
+    point target samples; 'pos' is 3 sqrt(sum sigma^2) of dr, 'att_pitch_roll' the larger
+    of phi_x and phi_z; the claims' targets carry the claims' windows and SI bounds."""
+    from deepnav.analysis.claims import CLAIMS
+    from deepnav.analysis.design import claim_targets, target_series, target_value
+    sc = load_scenario("paper")
+    tgs = claim_targets(800.0)
+    assert [t.bound for t in tgs] == [c.bound_si for c in CLAIMS]
+    assert [(t.t, t.t_end) for t in tgs] == [(c.t_start, c.t_end or 800.0) for c in CLAIMS]
+    prob = DesignProblem(sc, targets=tgs, dt=1.0)
+    _, cr = prob.covariance(sc.ballistic)
+    L = cr.layout.labels
+    sig = cr.sigma
+    win = (cr.t >= 100.0 - 1e-9) & (cr.t <= 800.0 + 1e-9)
+    pos = 3 * np.sqrt((sig[:, [L.index(f"dr_{a}") for a in "xyz"]] ** 2).sum(1))
+    assert target_value(cr, tgs[0]) == pytest.approx(pos[win].max(), rel=1e-12)
+    pr = 3 * np.maximum(sig[:, L.index("phi_x")], sig[:, L.index("phi_z")])
+    np.testing.assert_allclose(target_series(cr, tgs[2]), pr, rtol=1e-12)
+    bx = 3 * sig[:, L.index("b_x")]
+    w2 = (cr.t >= 300.0 - 1e-9) & (cr.t <= 600.0 + 1e-9)
+    assert target_value(cr, tgs[4]) == pytest.approx(bx[w2].max(), rel=1e-12)
+    # a point target is the window's first value
+    assert target_value(cr, Target("k2_x", 100.0, 1e-7)) == pytest.approx(cr.sigma3_at("k2_x", 100.0), rel=1e-12)
+
+
+def test_yaw_throttle_and_receiver_choices():
+    """The class's optional components: a yaw step and its return, throttled ramps whose
+    jerk is the limit (never through zero), and categorical receiver choices; more
+    constellations and a higher rate never worsen the covariance (information adds)."""
+    sc = load_scenario("paper")
+    c = ExcitationClass(yaw_programme=True, throttle=True, systems=("G", "GEC"), rates=(10.0, 100.0),
+                        base=sc.ballistic)
+    assert c.dim == 4 * 3 + 4 + 4 + 2
+    rng = np.random.default_rng(7)
+    seen = set()
+    for _ in range(30):
+        z = rng.uniform(0, 1, c.dim)
+        z[3] = 0.05                        # first coast drawn below 0: a throttled ramp
+        p = c.params(z)
+        st = p.stages
+        assert st[0].throttle_next and st[0].coast_after == 0.0 and st[1].ramp_up == st[0].ramp_down
+        da = abs(st[1].accel0 - st[0].accel0 / st[0].mass_ratio)
+        assert st[0].ramp_down == pytest.approx(max(0.2, math.pi * da / (2 * c.jerk_max)))
+        ff = fast_flight(p, 160.0, 0.1)
+        assert ff.jerk_peak <= 1.1 * c.jerk_max
+        y = [s for s in p.yaw_steps if s.t0 < 200.0]
+        assert len(y) == 2 and y[1].t0 == pytest.approx(y[0].t0 + y[0].duration)
+        assert y[1].duration == y[0].duration and abs(y[1].delta) <= abs(y[0].delta) + 1e-12
+        seen.add(c.receiver(z))
+    assert seen == {("G", 10.0), ("G", 100.0), ("GEC", 10.0), ("GEC", 100.0)}
+    prob = DesignProblem(sc, targets=(Target("k2_x", 100.0, 1e-7), Target("att_pitch_roll", 100.0, 2.9e-4, 200.0)),
+                         dt=1.0)
+    m = {rx: prob.evaluate_params(sc.ballistic, systems=rx[0], rate=rx[1])
+         for rx in (("G", 10.0), ("G", 100.0), ("GEC", 100.0))}
+    k = "k2_x_3sigma_100s"
+    assert m[("GEC", 100.0)][k] < m[("G", 100.0)][k] < m[("G", 10.0)][k]
+    assert m[("GEC", 100.0)]["mean_sats"] > 2.5 * m[("G", 100.0)]["mean_sats"]
+
+
+def test_cli_window_targets_and_choices_parsed():
+    from deepnav.cli.design import parse_choices, parse_target
+    tg = parse_target("att_pitch_roll@100-800:2.9e-4")
+    assert (tg.label, tg.t, tg.t_end, tg.bound) == ("att_pitch_roll", 100.0, 800.0, 2.9e-4)
+    assert tg.key == "att_pitch_roll_3sigma_100-800s"
+    for bad in ("s_x@200-100:1e-5", "s_x@100-inf:1e-5", "s_x@100:-1"):
+        with pytest.raises(ValueError, match="--target"):
+            parse_target(bad)
+    assert parse_choices("--systems", "G, GE,GEC", str) == ("G", "GE", "GEC")
+    assert parse_choices("--rates", "10,100", float) == (10.0, 100.0)
+    for opt, txt, kind in (("--systems", "GR", str), ("--systems", "GG", str), ("--rates", "0,10", float),
+                           ("--rates", "x", float), ("--systems", ",", str)):
+        with pytest.raises(ValueError, match=opt):
+            parse_choices(opt, txt, kind)

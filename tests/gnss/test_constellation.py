@@ -168,3 +168,39 @@ def test_downstream_unchanged_week_rollover():
     assert a.clk_s[0] == 0.0 and a.tgd_s[0] == 0.0
     with pytest.raises(ValueError, match="no nominal constellation"):
         default_constellation(WEEK, 0.0, systems="R")
+
+
+def test_galileo_walker_24_3_1():
+    """Galileo nominal constellation against the OS SDD design (sec. 2.3.1): 24 satellites,
+    a = 29 599.8 km, i = 56 deg, 3 planes 120 deg apart in RAAN, 8 slots 45 deg apart,
+    ground track repeating after 17 revolutions in 10 sidereal days (checked in ECEF)."""
+    from deepnav.constants import OMEGA_E_GAL
+    nav = default_constellation(WEEK, SOW, systems="GEC", fit_interval_s=4 * 604800.0)
+    sats = [s for s in nav.satellites() if s.startswith("E")]
+    assert sats == [f"E{k:02d}" for k in range(1, 25)]
+    t0 = np.array([SOW])
+    st = {s: nav.sat_state(s, WEEK, t0) for s in sats}
+    for s in sats:
+        np.testing.assert_allclose(np.linalg.norm(st[s].pos_e[0]), 29_599.8e3, atol=20.0)
+    # orbit normals from the inertial velocity: inclination and RAAN spacing
+    normals = []
+    for s in sats:
+        r_i, v_i = _eci(st[s].pos_e, st[s].vel_e, np.zeros(1), OMEGA_E_GAL)
+        h = np.cross(r_i[0], v_i[0])
+        normals.append(h / np.linalg.norm(h))
+    normals = np.array(normals)
+    np.testing.assert_allclose(np.degrees(np.arccos(normals[:, 2])), 56.0, atol=1e-6)
+    raan = np.degrees(np.arctan2(normals[:, 0], -normals[:, 1])) % 360.0
+    planes = np.round(raan.reshape(3, 8), 6)
+    assert np.all(np.ptp(planes, axis=1) < 1e-6)               # 8 satellites per plane
+    d = np.diff(planes[:, 0]) % 360.0
+    np.testing.assert_allclose(d, 120.0, atol=1e-6)
+    # repeat ground track: 10 sidereal days of the Galileo Earth rate
+    T10 = 10 * 2.0 * math.pi / OMEGA_E_GAL
+    for s in ("E01", "E13"):
+        a = nav.sat_state(s, WEEK, np.array([SOW, SOW + T10])).pos_e
+        assert np.linalg.norm(a[1] - a[0]) < 5.0
+    # GPS and BeiDou unchanged by asking for Galileo too
+    ref = default_constellation(WEEK, SOW, systems="GC", fit_interval_s=4 * 604800.0)
+    for s in ("G05", "C20"):
+        np.testing.assert_array_equal(nav.sat_state(s, WEEK, t0).pos_e, ref.sat_state(s, WEEK, t0).pos_e)

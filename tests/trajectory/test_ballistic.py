@@ -163,3 +163,51 @@ def test_bad_parameters():
                                 duration=100.0))
     with pytest.raises(ValueError, match="whole number"):
         ballistic_truth(replace(BallisticParams(), duration=10.0001))
+
+
+def _throttled(rd=1.0):
+    return replace(BallisticParams(), duration=120.0, stages=(
+        Stage(burn_time=30.0, accel0=4.0 * G0, mass_ratio=0.9, ramp_up=0.0, ramp_down=rd, throttle_next=True),
+        Stage(burn_time=20.0, accel0=8.0 * G0, mass_ratio=0.95, ramp_up=rd, ramp_down=0.8)))
+
+
+def test_throttled_ramp_between_levels():
+    """Stage.throttle_next: the next stage ignites ramp_down before the burnout and the two
+    raised-cosine envelopes sum to 1 (r(s) + r(1 - s) = 1), so the thrust goes from the
+    first level to the second without passing through zero, with a peak jerk of
+    pi |a2 - a1| / (2 ramp) (closed form, the levels' slow growth aside)."""
+    rd = 1.0
+    p = _throttled(rd)
+    ign, bo = B.stage_times(p)
+    assert ign == (0.0, 30.0 - rd) and bo == (30.0, 30.0 - rd + 20.0)
+    m = B._Model(p)
+    t = np.linspace(25.0, 35.0, 20001)
+    a = np.array([B._thrust(x, m.stages) for x in t])
+    a1_end = 4.0 * G0 / 0.9                     # first stage at burnout (constant mass flow)
+    a2_0 = 8.0 * G0
+    inside = (t >= 30.0 - rd) & (t <= 30.0)
+    s = (t[inside] - (30.0 - rd)) / rd
+    r = 0.5 * (1.0 - np.cos(np.pi * s))
+    a1 = 4.0 * G0 / (1.0 - 0.1 * (t[inside]) / 30.0)
+    a2 = 8.0 * G0 / (1.0 - 0.05 * (t[inside] - (30.0 - rd)) / 20.0)
+    np.testing.assert_allclose(a[inside], (1.0 - r) * a1 + r * a2, rtol=1e-12)
+    assert a.min() > 0.99 * 4.0 * G0                     # never through zero
+    jerk = np.abs(np.diff(a)) / np.diff(t)
+    np.testing.assert_allclose(jerk.max(), np.pi * (a2_0 - a1_end) / (2 * rd), rtol=0.02)
+    tr = ballistic_truth(p)                              # integrates across the overlap
+    assert np.all(np.isfinite(tr.v_l)) and tr.t[-1] == pytest.approx(120.0)
+
+
+@pytest.mark.parametrize("bad, why", [
+    (dict(coast_after=2.0), "coast_after = 0"),
+    (dict(ramp_down=0.0), "ramp_down > 0"),
+    (dict(ramp_down=0.5), "equal"),
+])
+def test_throttled_ramp_refused_when_inconsistent(bad, why):
+    p = _throttled()
+    st = replace(p.stages[0], **bad)
+    with pytest.raises(ValueError, match="throttle_next") as e:
+        B._Model(replace(p, stages=(st, p.stages[1])))
+    assert why in str(e.value)
+    with pytest.raises(ValueError, match="needs a next stage"):
+        B._Model(replace(p, stages=(p.stages[0],)))

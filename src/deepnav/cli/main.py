@@ -405,7 +405,9 @@ def _claims_json(mc, single):
         if c.key in table:
             p95, med, s3, vals = table[c.key]
             row.update(mc_p95=p95, mc_median=med, mc_mean_sigma3=s3, mc_runs=int(len(vals)),
-                       mc_fraction_below_bound=float(np.mean(vals < c.bound_si)))
+                       mc_fraction_below_bound=float(np.mean(vals < c.bound_si)),
+                       mc_runs_above_bound=int(np.sum(~(vals < c.bound_si))),
+                       sigma3_below_bound=bool(s3 < c.bound_si))
             row["pass"] = bool(p95 < c.bound_si)
         rows.append(row)
     return rows
@@ -415,7 +417,7 @@ def _print_claims(rows, title):
     import numpy as np
     from rich.table import Table
     t = Table(title=title)
-    for c in ("claim", "bound", "single run", "MC p95", "MC median", "filter 3-sigma", "result"):
+    for c in ("claim", "bound", "single run", "MC p95", "MC median", "runs above", "filter 3-sigma", "result"):
         t.add_column(c, justify="right" if c not in ("claim", "result") else "left")
     for r in rows:
         s = r["display_scale"]
@@ -424,8 +426,9 @@ def _print_claims(rows, title):
         from rich.text import Text
         res = Text("PASS", style="green") if r.get("pass") else Text("FAIL", style="red") if "pass" in r else "-"
         t.add_row(r["short"], f"< {r['bound']:g}{u}", f(r["single_run"]) if "single_run" in r else "-",
-                  f(r.get("mc_p95", np.nan)),
-                  f(r.get("mc_median", np.nan)), f(r.get("mc_mean_sigma3", np.nan)), res)
+                  f(r.get("mc_p95", np.nan)), f(r.get("mc_median", np.nan)),
+                  f"{r['mc_runs_above_bound']}/{r['mc_runs']}" if "mc_runs" in r else "-",
+                  f(r.get("mc_mean_sigma3", np.nan)) + ("" if r.get("sigma3_below_bound", True) else " (> bound)"), res)
     out_console.print(t)
 
 

@@ -1,4 +1,4 @@
-"""Nominal (embedded) GPS and BeiDou constellations as synthetic ephemerides.
+"""Nominal (embedded) GPS, Galileo and BeiDou constellations as synthetic ephemerides.
 
 Used when no navigation file is given: :func:`default_constellation` returns a
 :class:`~deepnav.gnss.ephemeris.NavigationData` with one healthy record per
@@ -33,6 +33,17 @@ inclination 55 deg, ground tracks crossing the equator at 118 deg E; 3 GEO at
 encoded for the BeiDou GEO algorithm (elements in the frame tilted by +5 deg:
 ``i0 = 5 deg, Omega0 = pi + Omega_e toe, M0 = lon + pi``); IGSO are C06-C08, MEO
 C19-C42. Geosynchronous a = (GM / Omega_e^2)^(1/3) = 42 164.2 km.
+
+Galileo (Galileo Open Service Service Definition Document, issue 1.2, 2021, sec.
+2.3.1: the nominal constellation): 24 satellites in a Walker 24/3/1 constellation,
+semi-major axis 29 599.8 km, inclination 56 deg, three planes, eight slots per plane
+45 deg apart, neighbouring planes phased 15 deg. The ground track repeats after 17
+revolutions in 10 sidereal days, so the mean motion is set (through ``delta_n``, as
+for GPS) to exactly ``n = 1.7 Omega_e`` (the Keplerian value at 29 599.8 km is 0.009 %
+larger: J2 and the nodal drift are not modelled). The plane RAANs (ascending nodes at
+ECEF longitudes 60, 180, 300 deg at the epoch, between the BeiDou planes) and the slot
+phases are an arbitrary choice, not the SDD's slot table; I/NAV records, GST toe equal
+to the GPS seconds of week (GST and GPST share the second of week), E01..E24.
 """
 from __future__ import annotations
 
@@ -41,9 +52,11 @@ import math
 
 from ..constants import (
     GM_BDS,
+    GM_GAL,
     GM_GPS,
     GPS_BDT_OFFSET_S,
     OMEGA_E_BDS,
+    OMEGA_E_GAL,
     OMEGA_E_GPS,
     SECONDS_PER_WEEK,
     WGS84_A,
@@ -80,9 +93,13 @@ BDS_GEO_LON_DEG = (80.0, 110.5, 140.0)
 BDS_IGSO_NODE_LON_DEG = 118.0
 BDS_GSO_A_M = (GM_BDS / OMEGA_E_BDS ** 2) ** (1.0 / 3.0)
 
+GAL_A_M = 29_599_800.0
+GAL_INCLINATION_RAD = 56.0 * _DEG
+GAL_NODE_LON_DEG = (60.0, 180.0, 300.0)
+
 
 def _base_record(system, prn, week, sow, toe_sys, sqrt_a, i0, omega0, m0, delta_n, fit):
-    return {"system": system, "prn": prn, "nav_type": "LNAV" if system == "G" else "D1",
+    return {"system": system, "prn": prn, "nav_type": {"G": "LNAV", "E": "INAV"}.get(system, "D1"),
             "toe_week": week, "toe_sow": sow, "toe_sys": toe_sys, "toc_week": week,
             "toc_sow": sow, "sqrt_a": sqrt_a, "e": 0.0, "i0": i0, "omega0": omega0,
             "omega": 0.0, "m0": m0, "delta_n": delta_n, "omega_dot": 0.0, "idot": 0.0,
@@ -109,6 +126,22 @@ def gps_nominal_records(week: int, sow: float, fit_interval_s: float) -> list[di
         r = _base_record("G", k + 1, week, sow, sow, math.sqrt(GPS_A_M), GPS_INCLINATION_RAD,
                          omega0, u, n - n0, fit_interval_s)
         recs.append(r)
+    return recs
+
+
+def galileo_nominal_records(week: int, sow: float, fit_interval_s: float) -> list[dict]:
+    """Synthetic I/NAV records of the nominal Galileo constellation (module doc): Walker
+    24/3/1 at a = 29 599.8 km, i = 56 deg, n = 1.7 Omega_e."""
+    we = OMEGA_E_GAL
+    n = 1.7 * we
+    n0 = math.sqrt(GM_GAL / GAL_A_M ** 3)
+    recs = []
+    for p, node_lon in enumerate(GAL_NODE_LON_DEG):
+        for s in range(8):
+            u = _wrap((45.0 * s + 15.0 * p) * _DEG)
+            recs.append(_base_record("E", 1 + 8 * p + s, week, sow, sow, math.sqrt(GAL_A_M),
+                                     GAL_INCLINATION_RAD, _wrap(node_lon * _DEG + we * sow), u,
+                                     n - n0, fit_interval_s))
     return recs
 
 
@@ -144,7 +177,8 @@ def default_constellation(week: int, sow: float, systems: str = "GC",
                           fit_interval_s: float = 2.0 * SECONDS_PER_WEEK) -> NavigationData:
     """Nominal constellation(s) as :class:`NavigationData` with toe = (week, sow) GPST.
 
-    systems: any of 'G' (GPS 24-slot) and 'C' (BeiDou 3 GEO + 3 IGSO + 24 MEO).
+    systems: any of 'G' (GPS 24-slot), 'E' (Galileo 24 MEO) and 'C' (BeiDou 3 GEO +
+    3 IGSO + 24 MEO).
     fit_interval_s: full validity window centred on toe (default two weeks).
     """
     t = GpsTime(int(week), float(sow))
@@ -153,10 +187,12 @@ def default_constellation(week: int, sow: float, systems: str = "GC",
     for s in systems:
         if s == "G":
             recs += gps_nominal_records(week, sow, fit_interval_s)
+        elif s == "E":
+            recs += galileo_nominal_records(week, sow, fit_interval_s)
         elif s == "C":
             recs += beidou_nominal_records(week, sow, fit_interval_s)
         else:
-            raise ValueError(f"no nominal constellation for system {s!r}; expected 'G' or 'C'")
+            raise ValueError(f"no nominal constellation for system {s!r}; expected 'G', 'E' or 'C'")
     return NavigationData.from_records(recs, source="nominal constellation")
 
 

@@ -144,6 +144,12 @@ def check_ranges(sc, where: str, origins: dict | None = None) -> None:
                 check(table, name, v, label)
 
     check_all(True)
+    if sc.trajectory_kind == "ballistic" and sc.ballistic is not None:
+        from ..trajectory.ballistic import throttle_problem
+        bad = throttle_problem(sc.ballistic.stages)
+        if bad is not None:
+            raise ScenarioError(f"{(origins or {}).get(('trajectory.ballistic.stages[]', 'throttle_next'), where)} "
+                                f"[trajectory.ballistic.stages][{bad[0]}]: key 'throttle_next' {bad[1]}")
     # ------------------------------------------------------------------ size and time
     dur = max(sc.duration, getattr(sc.ballistic, "duration", 0.0) or 0.0)
     n_imu = dur * sc.imu_rate

@@ -22,6 +22,13 @@ Everything is written in the launch-inertial frame ``l`` of
   ``e(t)`` is 1 except over the ignition ramp (``ramp_up`` s) and the tail-off
   (``ramp_down`` s), where it is a raised cosine: thrust is C1, so the jerk is
   finite (it peaks at ``pi a / (2 ramp)``) and visible.
+* A **throttled ramp** (``Stage.throttle_next``): the next stage ignites at
+  ``t_i + T_b - ramp_down``, its ``ramp_up`` equal to this stage's ``ramp_down``.
+  Since the raised cosine ``r(s) = (1 - cos pi s) / 2`` has ``r(s) + r(1 - s) = 1``,
+  the sum of the two envelopes is 1 over the overlap and the thrust moves smoothly
+  from this stage's level ``a_k`` to the next one's ``a_{k+1}`` without going through
+  zero: ``a_T = (1 - r) a_k + r a_{k+1}``, peak jerk ``pi |a_{k+1} - a_k| / (2 ramp)``
+  (plus the slow growth of each level).
 * Optional drag from an exponential atmosphere, ``rho = rho0 exp(-h / H)``
   with ``h = |r0_l + r_l| - |r0_l| + h0`` (height above the sphere through the
   launch point: adequate for a drag model), air velocity
@@ -75,7 +82,7 @@ from ..frames import LaunchFrame
 from ._quadrature import cosine_step, euler_lb_rates_to_w_b, integrate_intervals, raised_cosine
 from .base import Truth
 
-__all__ = ["Stage", "AngleStep", "BallisticParams", "ballistic_truth", "stage_times"]
+__all__ = ["Stage", "AngleStep", "BallisticParams", "ballistic_truth", "stage_times", "throttle_problem"]
 
 
 @dataclass(frozen=True)
@@ -88,6 +95,10 @@ class Stage:
         ratio grows to ``accel0 / mass_ratio`` at burnout (constant mass flow).
     ramp_up, ramp_down: raised-cosine ignition and tail-off durations, s (0 = step).
     coast_after: unpowered time before the next stage ignites, s.
+    throttle_next: the next stage ignites ``ramp_down`` s before this one burns out and
+        its ignition ramp overlaps this tail-off (module doc: a throttled ramp from this
+        level to the next, never through zero); needs ``coast_after = 0``,
+        ``ramp_down > 0`` and the next stage's ``ramp_up == ramp_down``.
     """
 
     burn_time: float
@@ -96,6 +107,7 @@ class Stage:
     ramp_up: float = 0.5
     ramp_down: float = 0.8
     coast_after: float = 0.0
+    throttle_next: bool = False
 
 
 @dataclass(frozen=True)
@@ -171,13 +183,33 @@ class BallisticParams:
         return LaunchFrame(self.lat0, self.lon0, self.h0, self.azimuth)
 
 
+def throttle_problem(stages) -> tuple[int, str] | None:
+    """(index, reason) of the first stage whose ``throttle_next`` cannot hold (no next
+    stage, a coast, no tail-off, or a next ignition ramp of another length), else None."""
+    for i, st in enumerate(stages):
+        if not st.throttle_next:
+            continue
+        if i + 1 >= len(stages):
+            return i, "needs a next stage (the last stage cannot throttle into another)"
+        nxt = stages[i + 1]
+        if st.coast_after != 0:
+            return i, f"needs coast_after = 0 (got {st.coast_after:g} s)"
+        if st.ramp_down <= 0:
+            return i, "needs ramp_down > 0 (the length of the throttled ramp)"
+        if abs(nxt.ramp_up - st.ramp_down) > 1e-9 * max(1.0, st.ramp_down):
+            return i, (f"needs the next stage's ramp_up equal to this ramp_down ({nxt.ramp_up:g} s "
+                       f"vs {st.ramp_down:g} s)")
+    return None
+
+
 def stage_times(params: BallisticParams):
-    """(ignition, burnout) times (s) of each stage, as two tuples."""
+    """(ignition, burnout) times (s) of each stage, as two tuples (a stage with
+    ``throttle_next`` has the next ignite ``ramp_down`` before its burnout)."""
     t, ign, bo = 0.0, [], []
     for st in params.stages:
         ign.append(t)
         bo.append(t + st.burn_time)
-        t += st.burn_time + st.coast_after
+        t += st.burn_time - st.ramp_down if st.throttle_next else st.burn_time + st.coast_after
     return tuple(ign), tuple(bo)
 
 
@@ -355,6 +387,9 @@ class _Model:
                     or st.ramp_up + st.ramp_down > st.burn_time or st.coast_after < 0:
                 raise ValueError(f"BallisticParams.stages[{i}]: need burn_time > 0, ramps >= 0 "
                                  f"fitting in the burn, coast_after >= 0; got {st}")
+        bad = throttle_problem(p.stages)
+        if bad is not None:
+            raise ValueError(f"BallisticParams.stages[{bad[0]}].throttle_next: {bad[1]}")
         for name in ("pitch_steps", "yaw_steps", "roll_steps"):
             for i, s in enumerate(getattr(p, name)):
                 if s.duration <= 0:

@@ -4,8 +4,8 @@ evaluation of any :class:`~deepnav.trajectory.ballistic.BallisticParams`.
 The class (:class:`ExcitationClass`)
 ------------------------------------
 A candidate is a :class:`BallisticParams` of the paper's vehicle (same launch site,
-drag, roll programme, wobble, yaw programme, duration) whose thrust and pitch programme
-are free within declared limits. Thrust is a sequence of ``n_pulses`` powered
+drag, roll programme, wobble, duration) whose thrust and pitch programme (and, on
+request, its boost yaw programme and the receiver) are free within declared limits. Thrust is a sequence of ``n_pulses`` powered
 segments, each a :class:`~deepnav.trajectory.ballistic.Stage` of the existing model
 (so every candidate is an ordinary scenario file)::
 
@@ -19,11 +19,23 @@ segments, each a :class:`~deepnav.trajectory.ballistic.Stage` of the existing mo
               6 + tau1 s; d1 >= -30 deg and d2 >= -50 deg keep the launch-frame pitch
               >= 10 deg through the boost (the paper preset: 12 deg / 30 s, then 26 deg /
               110 s); the preset's exo-atmospheric reorientation (from 240 s) is kept
+    yaw:      (``yaw_programme``) a step of dy in [-45, 45] deg from t_y in [6, 100] s over
+              tau_y in [5, 60] s, then back by a fraction q in [0, 1] of it over tau_y (the
+              base's boost yaw steps before 200 s replaced, later ones kept); peak yaw
+              rate 2 |dy| / tau_y <= 18 deg/s
+    throttle: (``throttle``) a coast drawn in [throttle_coast, 0] is a throttled ramp:
+              the thrust moves from a_i to the next level a_{i+1} through a raised
+              cosine of pi |a_{i+1} - a_i| / (2 jerk_max) s (at least 0.2 s), never
+              through zero (:attr:`~deepnav.trajectory.ballistic.Stage.throttle_next`)
+    receiver: (``systems``, ``rates`` with more than one choice) one categorical
+              component each, ``choice = floor(z n)``: the constellations tracked and the
+              GNSS measurement rate; the search itself does not trade them against a cost
 
 The design vector ``z`` in ``[0, 1]^d`` maps linearly onto declared bounds
-(:meth:`ExcitationClass.bounds`), ``d = 4 n_pulses + 4``. Limits checked on the
+(:meth:`ExcitationClass.bounds`), ``d = 4 n_pulses + 4`` (+ 4 with the yaw programme,
++ 1 per receiver choice). Limits checked on the
 candidate's flight: peak |f_b| <= g_max G0 (thrust and drag), thrust jerk <= jerk_max
-(by construction), total burn + coasts <= t_powered_max, liftoff thrust-to-weight >=
+(by construction), end of the last burn <= t_powered_max, liftoff thrust-to-weight >=
 ``min_liftoff_g``, no impact before ``duration`` (height stays above the launch height).
 
 Fast flight (:func:`fast_flight`)
@@ -47,9 +59,13 @@ from numba import njit
 
 from ..attitude import dcm_lb_from_euler
 from ..constants import DEG, G0
-from .ballistic import AngleStep, BallisticParams, Stage, _Model, _rhs
+from .ballistic import AngleStep, BallisticParams, Stage, _Model, _rhs, stage_times
 
-__all__ = ["ExcitationClass", "FastFlight", "fast_flight", "coast_min_height"]
+__all__ = ["ExcitationClass", "FastFlight", "fast_flight", "coast_min_height", "MIN_THROTTLE_RAMP"]
+
+#: s, shortest throttled ramp between two thrust levels (two nearly equal levels would
+#: otherwise ask for a ramp of zero length)
+MIN_THROTTLE_RAMP = 0.2
 
 
 @njit(cache=True)
@@ -136,7 +152,13 @@ class ExcitationClass:
     """Declared trajectory class (module doc). Limits in SI except ``g_max`` and
     ``min_liftoff_g`` (in g0). Bounds are (low, high) pairs: burn time (s), end
     thrust-to-mass as a fraction of g_max, mass ratio (-), coast (s), pitch kick (deg),
-    kick duration (s), second pitch step (deg), its duration (s)."""
+    kick duration (s), second pitch step (deg), its duration (s); with ``yaw_programme``
+    a yaw step (deg) from ``yaw_t0`` (s) over ``yaw_dur`` (s) and a return of a fraction
+    (0-1) of it over the same duration right after; with ``throttle`` a coast drawn at or
+    below 0 (down to ``throttle_coast``) is a throttled ramp to the next level
+    (:attr:`Stage.throttle_next`) instead of a tail-off and re-ignition. ``systems`` and
+    ``rates``: the receiver's choices (constellation letters, GNSS rate in Hz), one
+    categorical component each when more than one is offered (:meth:`receiver`)."""
 
     n_pulses: int = 3
     g_max: float = 10.0
@@ -152,6 +174,14 @@ class ExcitationClass:
     kick_dur: tuple = (5.0, 40.0)
     pitch2: tuple = (-50.0, 0.0)
     pitch2_dur: tuple = (10.0, 120.0)
+    yaw_programme: bool = False
+    yaw: tuple = (-45.0, 45.0)
+    yaw_t0: tuple = (6.0, 100.0)
+    yaw_dur: tuple = (5.0, 60.0)
+    throttle: bool = False
+    throttle_coast: float = -10.0
+    systems: tuple = ()
+    rates: tuple = ()
     base: BallisticParams = dataclasses.field(default_factory=BallisticParams)
 
     def __post_init__(self):
@@ -161,14 +191,22 @@ class ExcitationClass:
             raise ValueError("ExcitationClass: need g_max > min_liftoff_g > 1")
         if self.jerk_max <= 0 or self.t_powered_max <= 0:
             raise ValueError("ExcitationClass: jerk_max and t_powered_max must be positive")
+        if any(not sy or any(c not in "GEC" for c in sy) or len(set(sy)) != len(sy) for sy in self.systems):
+            raise ValueError(f"ExcitationClass.systems: choices of distinct letters of GEC, got {self.systems}")
+        if any(not (r > 0 and math.isfinite(r)) for r in self.rates):
+            raise ValueError(f"ExcitationClass.rates: positive rates in Hz, got {self.rates}")
 
     @property
     def dim(self) -> int:
-        return 4 * self.n_pulses + 4
+        return 4 * self.n_pulses + 4 + 4 * self.yaw_programme + (len(self.systems) > 1) + (len(self.rates) > 1)
 
     def bounds(self) -> np.ndarray:
-        b = [self.burn, self.level, self.mass_ratio, self.coast] * self.n_pulses
+        coast = (self.throttle_coast, self.coast[1]) if self.throttle else self.coast
+        b = [self.burn, self.level, self.mass_ratio, coast] * self.n_pulses
         b += [self.kick, self.kick_dur, self.pitch2, self.pitch2_dur]
+        if self.yaw_programme:
+            b += [self.yaw, self.yaw_t0, self.yaw_dur, (0.0, 1.0)]
+        b += [(0.0, 1.0)] * ((len(self.systems) > 1) + (len(self.rates) > 1))
         return np.array(b, dtype=float)
 
     def physical(self, z) -> np.ndarray:
@@ -176,11 +214,23 @@ class ExcitationClass:
         z = np.clip(np.asarray(z, dtype=float), 0.0, 1.0)
         return b[:, 0] + z * (b[:, 1] - b[:, 0])
 
-    def params(self, z) -> BallisticParams:
-        """The candidate's :class:`BallisticParams` (ramps from the jerk limit; a pulse
-        too short for its ramps is lengthened to hold them)."""
-        x = self.physical(z)
-        stages = []
+    def receiver(self, z) -> tuple[str | None, float | None]:
+        """(systems, rate) of the candidate: a choice of :attr:`systems` / :attr:`rates`
+        (the last components of ``z``, ``floor(z n)``), or None for the scenario's own."""
+        z = np.clip(np.asarray(z, dtype=float), 0.0, 1.0)
+        j = 4 * self.n_pulses + 4 + 4 * self.yaw_programme
+        out = []
+        for ch in (self.systems, self.rates):
+            if len(ch) > 1:
+                out.append(ch[min(int(z[j] * len(ch)), len(ch) - 1)])
+                j += 1
+            else:
+                out.append(ch[0] if ch else None)
+        return out[0], out[1]
+
+    def _pulses(self, x) -> tuple:
+        """Stages of the thrust programme ``x`` (physical units)."""
+        lv = []
         for i in range(self.n_pulses):
             T, lev, mu, c = x[4 * i: 4 * i + 4]
             a_end = lev * self.g_max * G0
@@ -189,21 +239,42 @@ class ExcitationClass:
                 a0 = max(a0, self.min_liftoff_g * G0)
                 mu = min(1.0, a0 / a_end) if a_end > a0 else 1.0
                 a_end = a0 / mu
-            ru = 0.0 if i == 0 else math.pi * a0 / (2 * self.jerk_max)
-            rd = math.pi * a_end / (2 * self.jerk_max)
+            lv.append((float(T), a0, a_end, float(mu), float(c) if i < self.n_pulses - 1 else 0.0))
+        # ramps sized so the thrust jerk is jerk_max: to zero and back, or (throttle) the
+        # direct change between the two levels (never shorter than MIN_THROTTLE_RAMP)
+        ramps = []
+        for i, (T, a0, a_end, mu, c) in enumerate(lv):
+            thr = self.throttle and i < self.n_pulses - 1 and c <= 0.0
+            rd = max(MIN_THROTTLE_RAMP, math.pi * abs(lv[i + 1][1] - a_end) / (2 * self.jerk_max)) if thr \
+                else math.pi * a_end / (2 * self.jerk_max)
+            ramps.append([rd, thr])
+        stages = []
+        for i, (T, a0, a_end, mu, c) in enumerate(lv):
+            ru = 0.0 if i == 0 else (ramps[i - 1][0] if ramps[i - 1][1] else math.pi * a0 / (2 * self.jerk_max))
+            rd, thr = ramps[i]
             T = max(T, 1.05 * (ru + rd))
-            stages.append(Stage(burn_time=float(T), accel0=float(a0), mass_ratio=float(mu),
-                                ramp_up=float(ru), ramp_down=float(rd),
-                                coast_after=float(c) if i < self.n_pulses - 1 else 0.0))
-        kick, kd, p2, p2d = x[-4:]
+            stages.append(Stage(burn_time=T, accel0=float(a0), mass_ratio=mu, ramp_up=float(ru),
+                                ramp_down=float(rd), coast_after=0.0 if thr else max(c, 0.0),
+                                throttle_next=bool(thr)))
+        return tuple(stages)
+
+    def params(self, z) -> BallisticParams:
+        """The candidate's :class:`BallisticParams` (ramps from the jerk limit; a pulse
+        too short for its ramps is lengthened to hold them)."""
+        x = self.physical(z)
+        kick, kd, p2, p2d = x[4 * self.n_pulses: 4 * self.n_pulses + 4]
         pitch = (AngleStep(6.0, float(kd), float(kick) * DEG),
                  AngleStep(6.0 + float(kd), float(p2d), float(p2) * DEG)) \
             + tuple(s for s in self.base.pitch_steps if s.t0 >= 200.0)
-        return dataclasses.replace(self.base, stages=tuple(stages), pitch_steps=pitch,
+        yaw = self.base.yaw_steps
+        if self.yaw_programme:
+            dy, y0, yd, back = x[4 * self.n_pulses + 4: 4 * self.n_pulses + 8]
+            yaw = (AngleStep(float(y0), float(yd), float(dy) * DEG),
+                   AngleStep(float(y0 + yd), float(yd), -float(back * dy) * DEG)) \
+                + tuple(s for s in self.base.yaw_steps if s.t0 >= 200.0)
+        return dataclasses.replace(self.base, stages=self._pulses(x), pitch_steps=pitch, yaw_steps=yaw,
                                    duration=self.duration)
 
     def powered_end(self, p: BallisticParams) -> float:
-        t = 0.0
-        for st in p.stages:
-            t += st.burn_time + st.coast_after
-        return t
+        """End of the last stage's burn, s."""
+        return float(stage_times(p)[1][-1])
