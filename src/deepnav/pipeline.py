@@ -410,7 +410,7 @@ def estimate(sim: Simulation, seed=None, mode: str | None = None, cfg=None, kind
         src = str(getattr(sc, "source", "") or "")
         label = os.path.basename(src) if src and not src.startswith(("preset", "<")) else (src or repr(sc.name))
         raise ValueError(f"{label}: no GNSS measurement was simulated (check [gnss] el_mask, fov_half_angle, "
-                         f"systems, start); a {mode} run needs some ([filter] mode = \"none\" for pure INS)")
+                         f"systems, start); a {mode} run needs some ([filter] coupling = \"none\" for pure INS)")
     epochs = receiver_epochs(sim, tdcp="clone" in cfg.layout)
     if mode == "loose":
         meas = loose_epochs(sim)

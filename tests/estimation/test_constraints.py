@@ -187,7 +187,7 @@ iono = false
 tropo = false
 el_mask = "10 deg"
 [filter]
-mode = "tight"
+coupling = "tight"
 layout = "bias17"
 frame = "e"
 att_sigma = ["0.5 deg", "0.5 deg", "2 deg"]

@@ -233,7 +233,7 @@ tropo = false
 el_mask = "10 deg"
 
 [filter]
-mode = "tight"
+coupling = "tight"
 blocks = ["pos", "vel", "att", "accel_bias", "gyro_drift", "gyro_g_sens", "clock"]
 frame = "e"
 att_sigma = ["0.1 deg", "0.1 deg", "1 deg"]

@@ -127,7 +127,7 @@ def test_simulated_file_through_spp(tmp_path):
     from deepnav.cli.spp import run_spp
     p = tmp_path / "s.toml"
     p.write_text(f'extends = "walk"\n[gnss]\nsource = "{BRDC}"\n'
-                 'iono = true\ntropo = true\nrate = "1 Hz"\ncarrier_phase = true\npr_sigma_m = "0.5 m"\n')
+                 'iono = true\ntropo = true\nrate = "1 Hz"\ncarrier_phase = true\npr_sigma = "0.5 m"\n')
     sc = load_scenario(p)
     sim = P.simulate(sc, 3)
     write_rinex_obs(sim.obs, tmp_path / "gnss.rnx")

@@ -210,9 +210,9 @@ def test_ctrl_c_one_line_exit_130_nothing_written(inputs, tmp_path, monkeypatch)
 def test_error_text_printed_literally(tmp_path):
     """rich markup used to eat '[gnss]' ('error: probe.toml : key ...')."""
     p = tmp_path / "probe.toml"
-    p.write_text('extends = "paper"\n[gnss]\npr_sigma_m = -3\n')
+    p.write_text('extends = "paper"\n[gnss]\npr_sigma = -3\n')
     r, err = _invoke(["run", p, "-o", tmp_path / "o"])
-    line = _one_error(r, err, "probe.toml [gnss]: key 'pr_sigma_m'", "-3")
+    line = _one_error(r, err, "probe.toml [gnss]: key 'pr_sigma'", "-3")
     assert "[gnss]" in line and not (tmp_path / "o").exists()
 
 

@@ -39,9 +39,9 @@ def _refused(argv, tmp_path, *words):
 # ----------------------------------------------------------------------------- scenario files
 # (table header, key, bad TOML value); the error must name the table and the key
 SCENARIO_CASES = [
-    ("[gnss]", "pr_sigma_m", "-3"), ("[gnss]", "pr_sigma_m", "0"), ("[gnss]", "pr_sigma_m", "1e-12"),
-    ("[gnss]", "pr_sigma_m", "1e300"), ("[gnss]", "pr_sigma_m", "nan"), ("[gnss]", "prr_sigma_m_s", "-0.1"),
-    ("[gnss]", "prr_sigma_m_s", "0"), ("[gnss]", "prr_sigma_m_s", "inf"), ("[gnss]", "el_mask", '"100 deg"'),
+    ("[gnss]", "pr_sigma", "-3"), ("[gnss]", "pr_sigma", "0"), ("[gnss]", "pr_sigma", "1e-12"),
+    ("[gnss]", "pr_sigma", "1e300"), ("[gnss]", "pr_sigma", "nan"), ("[gnss]", "prr_sigma", "-0.1"),
+    ("[gnss]", "prr_sigma", "0"), ("[gnss]", "prr_sigma", "inf"), ("[gnss]", "el_mask", '"100 deg"'),
     ("[gnss]", "multipath_tau_s", "0"), ("[gnss]", "sat_clock_sigma_m", "-1"), ("[gnss]", "rate", "0"),
     ("[gnss]", "multipath_sigma0_m", "-2"),
     ("[imu]", "arw", "-0.1"), ("[imu]", "vrw", "nan"), ("[imu]", "gyro_drift", '"-3 deg/h"'),
@@ -50,7 +50,7 @@ SCENARIO_CASES = [
     ("[filter]", "vel_sigma", "0"), ("[filter]", "att_sigma", '["1 arcmin", 0, "1 arcmin"]'),
     ("[filter]", "clk_sigma", "[0, 1]"), ("[filter]", "gate", "-1"), ("[filter]", "instrument_rw", "-1"),
     ("[filter]", "clk_h0", "-2e-19"), ("[filter]", "clk_h0", "0"), ("[filter]", "clk_hm2", "-1e-20"),
-    ("[filter]", "cov_rate_hz", "0"),
+    ("[filter]", "cov_rate", "0"),
     ("[scenario]", "seed", "-1"), ("[scenario]", "duration", "-5"), ("[scenario]", "duration", "nan"),
     ("[montecarlo]", "runs", "0"), ("[montecarlo]", "runs", "-3"), ("[montecarlo]", "workers", "0"),
 ]

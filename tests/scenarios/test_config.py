@@ -58,7 +58,7 @@ def test_extends_and_override(tmp_path):
     ("[imu]\ngyro_drfit = 0.1\n", "unknown key 'gyro_drfit'"),
     ("[imu]\ngyro_drift = true\n", "key 'gyro_drift'"),
     ("[imu]\ngyro_drift = '0.1 m'\n", "not a unit of angular rate"),
-    ("[filter]\nmode = 'deep-ish'\n", "key 'mode'"),
+    ("[filter]\ncoupling = 'deep-ish'\n", "key 'coupling'"),
     ("[filter]\nclosed_loop = 1\n", "expected a boolean"),
     ("[trajectory]\nkind = 'segments'\n", "needs a [trajectory.segments] table"),
     ("[[events.outage]]\nstart = '1 s'\n", "missing key 'duration'"),

@@ -135,7 +135,7 @@ def test_same_document_rules_in_both_dialects(tmp_path):
     for d in (SCENARIO, PROCESS):
         origins = {}
         doc, where, path = load_document(tmp_path / "t.toml", d, None, origins)
-        assert doc["gnss"] == {"pr_sigma_m" if d is SCENARIO else "pr_sigma": 1, "el_mask": 7}
+        assert doc["gnss"] == {"pr_sigma": 1, "el_mask": 7}
         assert doc["events"]["outage"] == [{"start": 2}]
         assert set(origins.values()) == {str(tmp_path / "b.toml") if d is SCENARIO else "b.toml"}
         assert ("gnss", "el_mask") not in origins and ("events", "outage") not in origins

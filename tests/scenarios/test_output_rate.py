@@ -1,5 +1,5 @@
 """[filter] output_rate_hz: the recorded output rows at their own rate, separate from the
-covariance rate (cov_rate_hz). The covariance is propagated on its own grid whatever the
+covariance rate (cov_rate). The covariance is propagated on its own grid whatever the
 output rate, so two runs differing only in the output rate give identical values
 (bit for bit) at the samples they share, and the series have ``duration x rate + 1`` rows."""
 from __future__ import annotations
@@ -33,8 +33,8 @@ def _same_at_common_rows(a, b):
 
 
 def test_output_faster_than_covariance(tmp_path):
-    slow = run(_scenario(tmp_path, "cov1", 'cov_rate_hz = "1 Hz"\n'))                          # today's: out = cov
-    fast = run(_scenario(tmp_path, "out10", 'cov_rate_hz = "1 Hz"\noutput_rate_hz = "10 Hz"\n'))
+    slow = run(_scenario(tmp_path, "cov1", 'cov_rate = "1 Hz"\n'))                          # today's: out = cov
+    fast = run(_scenario(tmp_path, "out10", 'cov_rate = "1 Hz"\noutput_rate_hz = "10 Hz"\n'))
     assert slow.result.t.size == DUR * 1 + 1 and fast.result.t.size == DUR * 10 + 1
     assert fast.errors["pos"].shape == (DUR * 10 + 1, 3)
     assert np.allclose(np.diff(fast.result.t), 0.1)
@@ -46,8 +46,8 @@ def test_output_faster_than_covariance(tmp_path):
 
 
 def test_output_slower_than_covariance(tmp_path):
-    fast = run(_scenario(tmp_path, "cov10", 'cov_rate_hz = "10 Hz"\n'))
-    slow = run(_scenario(tmp_path, "out1", 'cov_rate_hz = "10 Hz"\noutput_rate_hz = "1 Hz"\n'))
+    fast = run(_scenario(tmp_path, "cov10", 'cov_rate = "10 Hz"\n'))
+    slow = run(_scenario(tmp_path, "out1", 'cov_rate = "10 Hz"\noutput_rate_hz = "1 Hz"\n'))
     assert fast.result.t.size == DUR * 10 + 1 and slow.result.t.size == DUR * 1 + 1
     _same_at_common_rows(fast, slow)
 
@@ -67,8 +67,8 @@ def test_stored_covariances_fall_on_output_rows(tmp_path):
     """The full-covariance history (1 Hz, for NEES) is stored only at samples that are both
     covariance epochs and output rows, whatever the output rate (analysis.consistency
     pairs each stored P with the error of the same row)."""
-    ref = run(_scenario(tmp_path, "ref", 'cov_rate_hz = "10 Hz"\n')).result          # P every 200 samples
-    odd = run(_scenario(tmp_path, "odd", 'cov_rate_hz = "10 Hz"\noutput_rate_hz = "30 Hz"\n')).result
+    ref = run(_scenario(tmp_path, "ref", 'cov_rate = "10 Hz"\n')).result          # P every 200 samples
+    odd = run(_scenario(tmp_path, "odd", 'cov_rate = "10 Hz"\noutput_rate_hz = "30 Hz"\n')).result
     assert np.all(np.diff(odd.out_idx) == 7)                    # round(200 Hz / 30 Hz) samples per row
     assert np.all(np.isin(odd.P_idx, odd.out_idx)) and np.all(odd.P_idx % 20 == 0)
     assert np.all(np.diff(odd.P_idx) == 140)                    # lcm(20, 7) = 140 samples <= 1 s

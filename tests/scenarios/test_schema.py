@@ -30,7 +30,8 @@ ROOT = Path(__file__).resolve().parents[2]
 SK, PK = scenario_keys(), process_keys()
 P_SECTIONS = sorted({r.section for r in PK if r.section})
 # keys the scenario loader pops before its generic unknown-key check (not in its 'allowed' list)
-POPPED = {"imu": {"grade"}, "filter": {"mode", "layout", "blocks", "tuning", "initial_errors", "use_tdcp"}, "": {"extends"}}
+POPPED = {"imu": {"grade"}, "filter": {"coupling", "layout", "blocks", "tuning", "initial_errors", "use_tdcp"},
+          "": {"extends"}}
 
 
 def _required(rows, sec, skip):
@@ -221,11 +222,11 @@ def _filter_clk(tmp_path, text):
 
 
 def test_aliases_give_the_same_value_and_refuse_both(tmp_path):
-    sc = _filter_clk(tmp_path, "[gnss]\npr_sigma = '2 m'\nprr_sigma = 0.05\n[filter]\ncoupling = 'loose'\n"
-                               "cov_rate = '20 Hz'\n")
+    sc = _filter_clk(tmp_path, "[gnss]\npr_sigma_m = '2 m'\nprr_sigma_m_s = 0.05\n[filter]\nmode = 'loose'\n"
+                               "cov_rate_hz = '20 Hz'\n")
     assert sc.gnss.errors.pr_sigma_m == 2.0 and sc.gnss.errors.prr_sigma_m_s == 0.05
     assert sc.filter_mode == "loose" and sc.filter.cov_rate_hz == 20.0
-    with pytest.raises(ScenarioError, match=r"\[gnss\]: key 'pr_sigma': alias of 'pr_sigma_m'"):
+    with pytest.raises(ScenarioError, match=r"\[gnss\]: key 'pr_sigma_m': alias of 'pr_sigma'"):
         _filter_clk(tmp_path, "[gnss]\npr_sigma = 2\npr_sigma_m = 3\n")
     p = tmp_path / "p.toml"
     p.write_text("[imu]\nformat = 'psins_mat'\npath = 'x.mat'\n[gnss]\npr_sigma_m = '40 cm'\n"
@@ -238,6 +239,78 @@ def test_aliases_give_the_same_value_and_refuse_both(tmp_path):
     p.write_text("[imu]\nformat = 'psins_mat'\npath = 'x.mat'\n[filter]\nmode = 'loose'\ncoupling = 'tight'\n")
     with pytest.raises(InputError, match="filter.mode.*alias of 'coupling'"):
         load_process_config(p)
+
+
+# one concept, one name: (section, key in both languages, its old names)
+ONE_NAME = [("gnss", "pr_sigma", ("pr_sigma_m",)), ("gnss", "prr_sigma", ("prr_sigma_m_s",)),
+            ("filter", "coupling", ("mode",)), ("filter", "cov_rate", ("cov_rate_hz",))]
+_NEW = "[gnss]\npr_sigma = '0.4 m'\nprr_sigma = '0.05 m/s'\n[filter]\ncoupling = 'loose'\ncov_rate = '20 Hz'\n"
+_OLD = ("[gnss]\npr_sigma_m = '0.4 m'\nprr_sigma_m_s = '0.05 m/s'\n[filter]\nmode = 'loose'\n"
+        "cov_rate_hz = '20 Hz'\n")
+_PROC = "[imu]\nformat = 'psins_mat'\npath = 'x.mat'\n"
+
+
+def test_no_concept_has_two_canonical_names():
+    """Issue 23 item 3: the four concepts the languages used to name differently have one key
+    in both; the old names are migration lines of both languages to that key."""
+    from deepnav.scenarios.keys import MIGRATION, section_keys
+    for sec, name, olds in ONE_NAME:
+        for lang in ("scenario", "process"):
+            rows = section_keys(lang, sec)
+            assert name in rows, (lang, sec, name)
+            for old in olds:
+                assert old not in rows, (lang, sec, old)
+                assert MIGRATION[(lang, sec, old)] == name, (lang, sec, old)
+        assert section_keys("scenario", sec)[name].dimension == section_keys("process", sec)[name].dimension
+    # in general: a key of one language is never an old name in the other (a second name of
+    # its concept), and no two rows of a section set the same attribute of its model
+    for (lang, sec, old), new in MIGRATION.items():
+        for other in ("scenario", "process"):
+            assert old not in section_keys(other, sec), (other, sec, old, "an old name elsewhere")
+    for lang in ("scenario", "process"):
+        for sec in {r.section for r in (SK if lang == "scenario" else PK)}:
+            attrs = [r.attr for r in section_keys(lang, sec).values()]
+            assert len(attrs) == len(set(attrs)), (lang, sec)
+    # [filter.tuning] pr_sigma / prr_sigma (what the filter assumes) are other keys of another section
+    assert section_keys("scenario", "filter.tuning")["pr_sigma"].attr == "pr_sigma"
+    assert section_keys("scenario", "gnss")["pr_sigma"].attr == "pr_sigma_m"
+
+
+def test_old_names_load_as_the_new_ones(tmp_path):
+    p = tmp_path / "a.toml"
+    p.write_text('extends = "paper"\n' + _NEW)
+    new = load_scenario(p)
+    p.write_text('extends = "paper"\n' + _OLD)
+    assert load_scenario(p) == new
+    assert (new.gnss.errors.pr_sigma_m, new.gnss.errors.prr_sigma_m_s) == (pytest.approx(0.4), pytest.approx(0.05))
+    assert (new.filter_mode, new.filter.cov_rate_hz) == ("loose", 20.0)
+    p.write_text(_PROC + _NEW)
+    new = load_process_config(p)
+    p.write_text(_PROC + _OLD)
+    assert load_process_config(p) == new
+    assert (new.gnss.pr_sigma, new.gnss.prr_sigma) == (pytest.approx(0.4), pytest.approx(0.05))
+    assert (new.filter.coupling, new.filter.cov_rate) == ("loose", 20.0)
+
+
+@pytest.mark.parametrize("sec, name, old", [(s, n, o[0]) for s, n, o in ONE_NAME])
+def test_a_file_giving_the_old_and_the_new_name_is_refused(tmp_path, sec, name, old):
+    from typer.testing import CliRunner
+
+    from deepnav.cli.main import app
+    value = {"pr_sigma": "2", "prr_sigma": "0.1", "coupling": "'loose'", "cov_rate": "10"}[name]
+    body = f"[{sec}]\n{name} = {value}\n{old} = {value}\n"
+    for argv, text, want in (
+            (["simulate"], 'extends = "paper"\n' + body,
+             f"[{sec}]: key '{old}': alias of '{name}', which is given too"),
+            (["process"], _PROC + body, f"{sec}.{old}")):
+        p = tmp_path / "both.toml"
+        p.write_text(text)
+        r = CliRunner().invoke(app, argv + [str(p), "-o", str(tmp_path / "out")])
+        err = [ln for ln in r.stderr.splitlines() if ln.strip()]
+        lines = [ln for ln in err if ln.startswith("error:")]
+        assert r.exit_code == 2 and len(lines) == 1, (argv, r.exit_code, err, r.exception)
+        assert want in lines[0] and f"alias of '{name}'" in lines[0], (argv, lines[0])
+        assert not any("Traceback" in ln for ln in err) and not (tmp_path / "out").exists()
 
 
 def test_clk_sigma_takes_units(tmp_path):
@@ -351,8 +424,8 @@ def test_the_tables_defaults_are_the_models():
     from deepnav.trajectory import segments as S
     from deepnav.trajectory.ballistic import AngleStep, BallisticParams, Stage
 
-    def rows(lang, sec):
-        return section_keys(lang, sec)
+    def rows(lang, sec):            # by the model's attribute (a row's field=, else its name)
+        return {r.attr: r for r in section_keys(lang, sec).values()}
     sc = "scenario"
     assert not _check_defaults(rows(sc, "trajectory.ballistic"), BallisticParams)
     assert not _check_defaults(rows(sc, "trajectory.ballistic.stages[]"), Stage)
@@ -387,7 +460,7 @@ def test_the_builders_defaults_are_the_tables(tmp_path):
     assert (sc.trajectory_kind, sc.imu_rate, sc.trajectory_format) == (
         d("trajectory", "kind"), d("trajectory", "rate"), d("trajectory", "format"))
     assert (sc.imu_grade, sc.filter_mode, sc.mc_runs, sc.mc_workers) == (
-        d("imu", "grade"), d("filter", "mode"), d("montecarlo", "runs"), d("montecarlo", "workers"))
+        d("imu", "grade"), d("filter", "coupling"), d("montecarlo", "runs"), d("montecarlo", "workers"))
     from deepnav.estimation.layout import StateLayout
     assert sc.filter.layout == StateLayout.preset(d("filter", "layout"))
     assert sc.extends_chain == (str(p.resolve()),)
@@ -415,4 +488,4 @@ def test_migration_maps_old_names_to_keys_of_the_table():
         assert new in section_keys(lang, sec), (lang, sec, new)
         assert old not in section_keys(lang, sec), (lang, sec, old, "an old name is not also a key")
     md = markdown()
-    assert "## Migration table" in md and "| scenario | `[gnss]` | `pr_sigma` | `pr_sigma_m` |" in md
+    assert "## Migration table" in md and "| scenario | `[gnss]` | `pr_sigma_m` | `pr_sigma` |" in md

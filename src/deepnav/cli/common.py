@@ -236,7 +236,7 @@ def check_gnss_present(sc, sim, mode) -> None:
     m = mode or sc.filter_mode
     if m != "none" and len(sim.obs["sat"]) == 0:
         raise ValueError(f"{_scenario_label(sc)}: no GNSS measurement was simulated (check [gnss] el_mask, "
-                         f"fov_half_angle, systems, start); a {m} run needs some ([filter] mode = \"none\" "
+                         f"fov_half_angle, systems, start); a {m} run needs some ([filter] coupling = \"none\" "
                          f"or --mode none for pure INS)")
 
 

@@ -188,7 +188,8 @@ def _run_summary(rr) -> dict:
 @cli_errors
 def run(scenario: Optional[str] = ScenarioArg, out: Path = OutOpt,
         seed: Optional[int] = typer.Option(None, help="Override the scenario seed."),
-        mode: Optional[str] = typer.Option(None, help="tight, loose or none (default: the scenario's)."),
+        mode: Optional[str] = typer.Option(None, help="tight, loose or none (default: the scenario's "
+                                                      "[filter] coupling)."),
         filter_kind: str = typer.Option("ekf", "--filter", help="ekf, or ukf (the sigma-point variant, tight only)."),
         figures: bool = typer.Option(True, help="Write the figures."), force: bool = ForceOpt):
     """Simulate a scenario and run its filter; write solution.parquet, errors.parquet,
@@ -336,7 +337,8 @@ def montecarlo(scenario: Optional[str] = ScenarioArg, out: Path = OutOpt,
                workers: Optional[int] = typer.Option(None, help="Local worker processes."),
                scheduler: Optional[str] = typer.Option(None, help="Dask scheduler address, e.g. tcp://host:8786."),
                replay: Optional[int] = typer.Option(None, help="Replay only run I of the campaign (full outputs)."),
-               mode: Optional[str] = typer.Option(None, help="tight, loose or none."),
+               mode: Optional[str] = typer.Option(None, help="tight, loose or none (default: the scenario's "
+                                                             "[filter] coupling)."),
                seed: Optional[int] = typer.Option(None, help="Base seed (default: the scenario's); run K uses "
                                                   "seed + K, the same as `deepnav run --seed <seed + K>`."),
                figures: bool = typer.Option(True, help="Write the figures."), force: bool = ForceOpt):

@@ -19,7 +19,7 @@ preset it extends, ``extends = "paper"`` at the top, or the library defaults)::
                   clock = "ideal" (deterministic) with clock_bias0 (m), clock_drift0 (m/s);
                   sat_bias_sis / sat_bias_iono_zenith / sat_bias_tropo_zenith: per-
                   satellite constant biases with Groves' obliquity factors (pipeline)
-    [filter]      mode = "tight" | "loose" | "none", layout (preset) or blocks (list),
+    [filter]      coupling = "tight" | "loose" | "none", layout (preset) or blocks (list),
                   then fields of deepnav.estimation.engine.FilterConfig
     [filter.tuning]          the filter's own noise model, separate from the truth's
                              (TUNING_KEYS; unset = the truth's values)
@@ -106,16 +106,26 @@ def _coerce(value, default, units, key, where, choices=()):
     return convert(value, kind, choices=choices, fail=fail)
 
 
-def _override(obj, table: dict, units: dict, where: str, nested: dict | None = None, skip=(), choices=None):
-    """dataclasses.replace(obj, **converted table) with validation; ``choices`` key -> the
-    allowed strings (checked here, so the message names the file and the key)."""
-    names = {f.name for f in dataclasses.fields(obj)}
+def _key_names(obj, section: str) -> dict[str, str]:
+    """key -> field of the dataclass ``obj``: each field under the name of the row of
+    ``section`` that sets it (:attr:`~deepnav.scenarios.keyrow.Key.attr`: the key's name
+    unless the row gives ``field=``, e.g. ``[gnss] pr_sigma`` -> ``pr_sigma_m``)."""
+    to_key = {r.attr: r.name for r in section_keys(SCENARIO.language, section).values()}
+    return {to_key.get(f.name, f.name): f.name for f in dataclasses.fields(obj)}
+
+
+def _override(obj, table: dict, units: dict, where: str, section: str, nested: dict | None = None, skip=(),
+              choices=None):
+    """dataclasses.replace(obj, **converted table) with validation; ``table`` is keyed by the
+    keys of ``section`` (:func:`_key_names`); ``choices`` key -> the allowed strings
+    (checked here, so the message names the file and the key)."""
+    names = _key_names(obj, section)
     kw = {}
     for key, value in table.items():
         if key in skip:
             continue
         if key not in names:
-            raise ScenarioError(f"{where}: unknown key '{key}' (allowed: {', '.join(sorted(names - set(skip)))})")
+            raise ScenarioError(f"{where}: unknown key '{key}' (allowed: {', '.join(sorted(set(names) - set(skip)))})")
         if nested and key in nested:
             cls, sub_units = nested[key]
             if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
@@ -135,9 +145,10 @@ def _override(obj, table: dict, units: dict, where: str, nested: dict | None = N
                     d = 0.0 if d is dataclasses.MISSING else d
                     kv[k2] = _coerce(v2, d, sub_units.get(k2), f"{key}[{i}].{k2}", where)
                 items.append(cls(**kv))
-            kw[key] = tuple(items)
+            kw[names[key]] = tuple(items)
             continue
-        kw[key] = _coerce(value, getattr(obj, key), units.get(key), key, where, (choices or {}).get(key, ()))
+        kw[names[key]] = _coerce(value, getattr(obj, names[key]), units.get(key), key, where,
+                                 (choices or {}).get(key, ()))
     try:
         return dataclasses.replace(obj, **kw)
     except (TypeError, ValueError) as e:
@@ -309,7 +320,7 @@ def _gnss(gn: dict, w, base_dir: Path, rate: float) -> GnssSetup:
     from ..gnss.rxclock import OCXO, RUBIDIUM, TCXO, Oscillator, ReceiverClockConfig
     setup_keys = {f.name for f in dataclasses.fields(GnssSetup)} - {"errors"}
     err_cfg = GnssErrorConfig()
-    err_keys = {f.name for f in dataclasses.fields(GnssErrorConfig)} - {"clock"}
+    err_keys = set(_key_names(err_cfg, "gnss")) - {"clock"}
     _only(gn, setup_keys | err_keys, w)
     setup_kw = {}
     if "start" in gn:
@@ -332,7 +343,8 @@ def _gnss(gn: dict, w, base_dir: Path, rate: float) -> GnssSetup:
         raise ScenarioError(f"{w.of('clock')}: key 'clock': expected tcxo, ocxo, rubidium, ideal or off, got {clk_name!r}")
     if setup_kw.get("source", "embedded") not in ("embedded", "groves"):
         setup_kw["source"] = str((base_dir / setup_kw["source"]).resolve())
-    err_cfg = _override(err_cfg, gn, KEY_UNITS["gnss"], w, choices={k: c for (t, k), c in CHOICES.items() if t == "gnss"})
+    err_cfg = _override(err_cfg, gn, KEY_UNITS["gnss"], w, "gnss",
+                        choices={k: c for (t, k), c in CHOICES.items() if t == "gnss"})
     ckw = {}
     if setup_kw.get("clock_bias0") is not None:
         ckw["bias0_s"] = setup_kw["clock_bias0"] / C_LIGHT
@@ -384,7 +396,7 @@ def _build(doc: dict, where: str, base_dir: Path, origins: dict | None = None, c
     if rate <= 0:
         raise ScenarioError(f"{at('trajectory').of('rate')}: key 'rate' must be positive")
     bal = _override(BallisticParams(duration=duration), _table(tr, "ballistic", where), KEY_UNITS["ballistic"],
-                    at("trajectory.ballistic"),
+                    at("trajectory.ballistic"), "trajectory.ballistic",
                     nested={"stages": (Stage, KEY_UNITS["stage"]),
                             "pitch_steps": (AngleStep, KEY_UNITS["angle_step"]),
                             "yaw_steps": (AngleStep, KEY_UNITS["angle_step"]),
@@ -410,16 +422,16 @@ def _build(doc: dict, where: str, base_dir: Path, origins: dict | None = None, c
     for mk in MATRIX_KEYS:
         if mk in im:
             im[mk] = _matrix(im[mk], mk, at("imu"))
-    spec = _override(IMU_GRADES[grade], im, KEY_UNITS["imu"], at("imu"), skip=("rate_hz",))
+    spec = _override(IMU_GRADES[grade], im, KEY_UNITS["imu"], at("imu"), "imu", skip=("rate_hz",))
     spec = dataclasses.replace(spec, rate_hz=rate)
 
     gsetup = _gnss(dict(_table(doc, "gnss", where)), at("gnss"), base_dir, rate)
 
     fl = dict(_table(doc, "filter", where))
     w = at("filter")
-    mode = fl.pop("mode", _d("filter", "mode"))
+    mode = fl.pop("coupling", _d("filter", "coupling"))
     if mode not in ("tight", "loose", "none"):
-        raise ScenarioError(f"{w.of('mode')}: key 'mode': expected 'tight', 'loose' or 'none', got {mode!r}")
+        raise ScenarioError(f"{w.of('coupling')}: key 'coupling': expected 'tight', 'loose' or 'none', got {mode!r}")
     tun_tab = fl.pop("tuning", {})
     ie_tab = fl.pop("initial_errors", {})
     if not isinstance(tun_tab, dict) or not isinstance(ie_tab, dict):
@@ -446,11 +458,11 @@ def _build(doc: dict, where: str, base_dir: Path, origins: dict | None = None, c
         if use_tdcp is not True:
             raise ScenarioError(f"{w.of('use_tdcp')}: key 'use_tdcp': expected true or false, got {use_tdcp!r}")
         if mode != "tight":
-            raise ScenarioError(f"{w.of('use_tdcp')}: key 'use_tdcp': TDCP rows need mode = \"tight\"")
+            raise ScenarioError(f"{w.of('use_tdcp')}: key 'use_tdcp': TDCP rows need coupling = \"tight\"")
         if "clone" not in layout:          # the stochastic clone of the TDCP rows
             from ..estimation.layout import BLOCKS
             layout = StateLayout(tuple(b for b in BLOCKS if b in set(layout.blocks) | {"clone"}))
-    fcfg = _override(FilterConfig(layout=layout), fl, KEY_UNITS["filter"], w, skip=("layout",),
+    fcfg = _override(FilterConfig(layout=layout), fl, KEY_UNITS["filter"], w, "filter", skip=("layout",),
                      choices={k: c for (t, k), c in CHOICES.items() if t == "filter"})
     if mode == "tight" and "clock" not in layout:
         raise ScenarioError(f"{w}: tight coupling needs the 'clock' block in the state layout")

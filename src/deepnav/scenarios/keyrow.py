@@ -22,6 +22,10 @@ A row's *kind* (the second argument of :func:`k`) is one of:
 A row's *shape* (keyword): None (one value), ``n`` (a list of n), ``"axes"`` (one value or
 one per axis), ``"3x3"`` (a matrix: 3 lists of 3).
 
+A row's *field* (keyword): the attribute of the model the key sets, when it is not the
+key's name (``k("pr_sigma", ..., field="pr_sigma_m")``: the scenario ``[gnss] pr_sigma`` is
+``GnssErrorConfig.pr_sigma_m``); ``Key.attr`` is the field or the name.
+
 A row's *range* (the fourth argument) is an interval in SI for a numeric kind --
 ``"[1e-3, 1e5]"``, ``"(0, inf)"``, ``"[-pi/2, pi/2]"``, ``"(0, trajectory.rate]"`` (the upper
 bound is another key's value) -- or the tuple of choices of a ``"str"`` key, or None.
@@ -133,6 +137,12 @@ class Key:
     meaning: str = ""
     shape: object = None     # None: one value; n: a list of n; "axes": one value or per axis; "3x3"
     type_text: str = ""      # the type shown, when the kind's own text says too little
+    field: str = ""          # the model's attribute, when it is not the name (module doc)
+
+    @property
+    def attr(self) -> str:
+        """The attribute of the model the key sets: its field, or its name."""
+        return self.field or self.name
 
     @property
     def path(self) -> str:
@@ -249,7 +259,8 @@ def value_text(v, row: Key) -> str:
     return str(v)
 
 
-def k(name: str, kind: str, default=None, range=None, meaning: str = "", *, shape=None, type: str = "") -> Key:
+def k(name: str, kind: str, default=None, range=None, meaning: str = "", *, shape=None, type: str = "",
+      field: str = "") -> Key:
     """One row (module doc): ``k(name, kind, default, range or choices, meaning)``; the
     language and section are set by :func:`table`."""
     rng, choices = None, ()
@@ -266,7 +277,7 @@ def k(name: str, kind: str, default=None, range=None, meaning: str = "", *, shap
         kind = parts[0]
         if kind in DIMS or kind in ("float", "number"):
             unit = parts[1] if len(parts) > 1 else ("" if kind in DIMS else None)
-    return Key("", "", name, kind, unit, dims, default, rng, choices, meaning, shape, type)
+    return Key("", "", name, kind, unit, dims, default, rng, choices, meaning, shape, type, field)
 
 
 def table(language: str, sections: dict[str, list[Key]]) -> tuple[Key, ...]:

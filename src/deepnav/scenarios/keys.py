@@ -17,11 +17,12 @@ the old names (:data:`MIGRATION`) and the loader's first step (:func:`normalize`
 its language's table under its section (:mod:`deepnav.scenarios.keyrow` says what a kind
 and a range may be), plus the field of the model it sets when the key is new to the
 model (``deepnav.process.config.GnssSource``, ``deepnav.gnss.observables.GnssErrorConfig``,
-...). E.g. a processing key ``[gnss] use_tdcp`` is the field ``use_tdcp: bool = False`` of
+...; a row whose field has another name says so, ``field="pr_sigma_m"``). E.g. a
+processing key ``[gnss] use_tdcp`` is the field ``use_tdcp: bool = False`` of
 ``GnssSource`` and the row ``k("use_tdcp", "bool", False, None, "use time-differenced
 carrier phase.")`` in the ``"gnss"`` list of ``PROCESS_KEYS``; a simulated carrier-phase
 sigma of a scenario's ``[gnss]`` is a field of ``GnssErrorConfig`` and a row such as
-``k("cp_sigma_m", "length m", 0.003, "[1e-5, 1]", "...")`` in the ``"gnss"`` list of
+``k("cp_sigma", "length m", 0.003, "[1e-5, 1]", "...")`` in the ``"gnss"`` list of
 ``SCENARIO_KEYS``. Then regenerate the page
 (``python -m deepnav.scenarios.schema --write docs/config.md``). ``tests/scenarios/test_schema.py``
 fails on a key the loaders accept without a row, a row they refuse, a numeric key without
@@ -45,14 +46,16 @@ __all__ = ["KEYS", "SCENARIO_KEYS", "PROCESS_KEYS", "MIGRATION", "SCENARIO", "PR
 
 KEYS: tuple[Key, ...] = SCENARIO_KEYS + PROCESS_KEYS
 
-#: old names still read: (language, section, old name) -> the key's name. They are the
-#: other language's names of the same thing (the unit system carries the unit, so the
-#: process ``pr_sigma`` is the scenario ``pr_sigma_m``); renaming a key adds a line here.
+#: old names still read: (language, section, old name) -> the key's name; renaming a key
+#: adds a line here. A concept has one name in both languages, its unit carried by the
+#: key's kind (``pr_sigma`` in metres, ``cov_rate`` in Hz, or ``"<number> <unit>"``); the
+#: old names are the unit-suffixed scenario names and the scenario ``[filter] mode``, read
+#: by both languages (the processing ``[init] mode`` is another key and stays).
 MIGRATION: dict[tuple[str, str, str], str] = {
-    (SCENARIO, "gnss", "pr_sigma"): "pr_sigma_m",
-    (SCENARIO, "gnss", "prr_sigma"): "prr_sigma_m_s",
-    (SCENARIO, "filter", "coupling"): "mode",
-    (SCENARIO, "filter", "cov_rate"): "cov_rate_hz",
+    (SCENARIO, "gnss", "pr_sigma_m"): "pr_sigma",
+    (SCENARIO, "gnss", "prr_sigma_m_s"): "prr_sigma",
+    (SCENARIO, "filter", "mode"): "coupling",
+    (SCENARIO, "filter", "cov_rate_hz"): "cov_rate",
     (PROCESS, "gnss", "pr_sigma_m"): "pr_sigma",
     (PROCESS, "gnss", "prr_sigma_m_s"): "prr_sigma",
     (PROCESS, "filter", "mode"): "coupling",

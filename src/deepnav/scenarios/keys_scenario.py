@@ -194,8 +194,10 @@ SCENARIO_KEYS = table(SCENARIO, {
         k("sat_bias_tropo_zenith", "length m", 0.0, "[0, 1e5]", "1-sigma per-satellite constant zenith troposphere "
           "bias (x 1/sqrt(1 - 0.998 cos^2 el))."),
         k("white_noise", "bool", True, None, "add white measurement noise (false: error-free measurements)."),
-        k("pr_sigma_m", "length m", 10.0 / 3.0, "[1e-3, 1e5]", "1-sigma white noise of the pseudoranges."),
-        k("prr_sigma_m_s", "speed m/s", 0.1, "[1e-5, 1e3]", "1-sigma white noise of the pseudorange rates."),
+        k("pr_sigma", "length m", 10.0 / 3.0, "[1e-3, 1e5]", "1-sigma white noise of the pseudoranges.",
+          field="pr_sigma_m"),
+        k("prr_sigma", "speed m/s", 0.1, "[1e-5, 1e3]", "1-sigma white noise of the pseudorange rates.",
+          field="prr_sigma_m_s"),
         k("orbit_clock", "str", "none", ("none", "precise", "synthetic"), "satellite orbit/clock error of the "
           "truth: none, precise or synthetic."),
         k("orbit_sigma_rac_m", "length m", (0.3, 1.0, 0.6), "[0, 1e5]", "1-sigma synthetic orbit error, radial / "
@@ -228,8 +230,8 @@ SCENARIO_KEYS = table(SCENARIO, {
           "from a half-cycle slip (0: never set)."),
     ],
     "filter": [
-        k("mode", "str", "tight", ("tight", "loose", "none"), "coupling of the filter: tight (pseudoranges), loose "
-          "(positions) or none (INS only)."),
+        k("coupling", "str", "tight", ("tight", "loose", "none"), "coupling of the filter: tight (pseudoranges), "
+          "loose (positions) or none (INS only)."),
         k("layout", "str", "paper38", ("paper38", "bias17", "sf23", "sf29", "nav9"), "preset state layout (blocks of "
           "the error state)."),
         k("blocks", "strlist", None, None, "explicit list of state blocks, instead of layout.",
@@ -248,9 +250,10 @@ SCENARIO_KEYS = table(SCENARIO, {
           "half the rows)."),
         k("tdcp_rate_sigma", "speed m/s", 0.002, "[0, 1]", "unmodelled rate of change of a TDCP difference "
           "(ionosphere, troposphere-model and broadcast errors of the change): adds (tdcp_rate_sigma dt)^2."),
-        k("cov_rate_hz", "frequency Hz", 100.0, "(0, 1e5]", "rate of the covariance propagation."),
+        k("cov_rate", "frequency Hz", 100.0, "(0, 1e5]", "rate of the covariance propagation.",
+          field="cov_rate_hz"),
         k("output_rate_hz", "frequency Hz", None, "(0, trajectory.rate]", "rate of the recorded output rows "
-          "(solution, errors, instrument estimates, 1-sigma; default: cov_rate_hz); rows between covariance "
+          "(solution, errors, instrument estimates, 1-sigma; default: cov_rate); rows between covariance "
           "epochs carry the last propagated 1-sigma."),
         k("pos_sigma", "length m", 10.0, "[1e-4, 1e8]", "1-sigma prior of the position error."),
         k("vel_sigma", "speed m/s", 0.1, "[1e-6, 1e5]", "1-sigma prior of the velocity error."),

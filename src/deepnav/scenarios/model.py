@@ -51,7 +51,7 @@ KEY_UNITS: dict[str, dict[str, tuple[str, str]]] = _key_units()
 
 #: choices of the [gnss] and [filter] keys: those handed to a dataclass that validates them
 #: itself (FilterConfig, GnssErrorConfig __post_init__) are checked on load through this, so
-#: the message names the file and the key (clock, mode, layout are checked by the builder)
+#: the message names the file and the key (clock, coupling, layout are checked by the builder)
 CHOICES: dict[tuple[str, str], tuple[str, ...]] = {
     (r.section, r.name): r.choices for r in keys(SCENARIO) if r.section in ("gnss", "filter") and r.choices}
 
@@ -129,7 +129,7 @@ class Scenario:
     imu_grade: str
     imu: object                    # ImuSpec
     gnss: GnssSetup
-    filter_mode: str
+    filter_mode: str               # [filter] coupling: "tight", "loose" or "none"
     filter: object                 # FilterConfig
     outages: tuple = ()
     few_satellites: tuple = ()

@@ -80,8 +80,9 @@ _SKIP = object()
 
 
 def _places(sc):
-    """(table, label, getter) of every place the value of a scenario key lives: ``getter(key)``
-    returns the value, or _SKIP for a key the object has not (an optional engine feature)."""
+    """(table, label, getter) of every place the value of a scenario key lives: ``getter(attr)``
+    returns the value of the key whose row's attribute (``Key.attr``: its field, else its name)
+    is ``attr``, or _SKIP for a key the object has not (an optional engine feature)."""
     def attrs(*objs):
         return lambda key: next((getattr(o, key) for o in objs if hasattr(o, key)), _SKIP)
 
@@ -137,8 +138,8 @@ def check_ranges(sc, where: str, origins: dict | None = None) -> None:
         for table, label, get in _places(sc):
             if (table in _FIRST) != first:
                 continue
-            for name in section_keys(SCENARIO, table):
-                v = get(name) if (table, name) in RANGES else None
+            for name, row in section_keys(SCENARIO, table).items():
+                v = get(row.attr) if (table, name) in RANGES else None
                 if v is _SKIP or v is None:     # absent here, or an optional key left unset
                     continue
                 check(table, name, v, label)

@@ -70,12 +70,13 @@ def markdown() -> str:
            "**One key table** (`deepnav.scenarios.keys`) is the source of this page, of `deepnav scenarios --keys`, "
            "of the keys each loader accepts, of their units, choices, ranges and the defaults the builders fill in. "
            "**Adding a key is one row** there, `k(name, kind, default, range or choices, meaning)` in its "
-           "language's table under its section (`SCENARIO_KEYS` or `PROCESS_KEYS`; kinds and the range notation: "
+           "language's table under its section (`SCENARIO_KEYS` in `deepnav.scenarios.keys_scenario` or "
+           "`PROCESS_KEYS` in `deepnav.scenarios.keys_process`; kinds and the range notation: "
            "`deepnav.scenarios.keyrow`), plus the field of the model it sets: e.g. a processing key `[gnss] "
            "use_tdcp` is the field `use_tdcp: bool = False` of `deepnav.process.config.GnssSource` and the row "
            "`k(\"use_tdcp\", \"bool\", False, None, \"...\")` in the `\"gnss\"` list of `PROCESS_KEYS`; a "
            "simulated measurement sigma of a scenario's `[gnss]` is a field of "
-           "`deepnav.gnss.observables.GnssErrorConfig` and a row such as `k(\"cp_sigma_m\", \"length m\", 0.003, "
+           "`deepnav.gnss.observables.GnssErrorConfig` and a row such as `k(\"cp_sigma\", \"length m\", 0.003, "
            "\"[1e-5, 1]\", \"...\")` in the `\"gnss\"` list of `SCENARIO_KEYS`. Then "
            "`python -m deepnav.scenarios.schema --write docs/config.md`. `tests/scenarios/test_schema.py` fails "
            "on a key without a row, a numeric key without unit or range, a key without meaning, a default that "
@@ -109,7 +110,8 @@ def markdown() -> str:
                        f"{_cell(_default(r))} | {_cell(r.range_text())} | {_cell(m)} |")
     out += ["", "## Migration table", "",
             "Old names still read, renamed to the key before anything else (a file giving both is an error). "
-            "They are the other language's names of the same thing; a key renamed later adds a line "
+            "A concept has one name in both languages (the unit is the key's kind, not part of its name); "
+            "the old names are those it had before, and a key renamed later adds a line "
             "(`deepnav.scenarios.keys.MIGRATION`).", "",
             "| language | section | old name | key |", "|---|---|---|---|"]
     for (lg, sec, old), new in MIGRATION.items():
