@@ -73,6 +73,9 @@ SCENARIO_KEYS = table(SCENARIO, {
         k("ramp_up", "time s", 0.5, "[0, inf)", "thrust rise time."),
         k("ramp_down", "time s", 0.8, "[0, inf)", "thrust tail-off time."),
         k("coast_after", "time s", 0.0, "[0, inf)", "coast time after burn-out before the next stage."),
+        k("throttle_next", "bool", False, None, "throttled ramp: the next stage ignites ramp_down before this "
+          "burn-out, so the thrust moves from this level to the next without going through zero (needs "
+          "coast_after = 0 and the next ramp_up equal to this ramp_down)."),
     ],
     "trajectory.ballistic.pitch_steps[]": [k(*row) for row in _STEP],
     "trajectory.ballistic.yaw_steps[]": [k(*row) for row in _STEP],
@@ -177,7 +180,8 @@ SCENARIO_KEYS = table(SCENARIO, {
         k("source", "text", "embedded", None, 'ephemerides: "embedded" (built-in almanac), "groves" (Groves\' '
           '30-satellite demo constellation) or a RINEX navigation file.',
           type='string ("embedded", "groves" or a RINEX nav path)'),
-        k("systems", "text", "G", None, "constellations to simulate (letters of GREC)."),
+        k("systems", "text", "G", None, "constellations to simulate (letters of GREC; GEC with the embedded "
+          "nominal constellations)."),
         k("clock", "str", "tcxo", ("tcxo", "ocxo", "rubidium", "ideal", "off"), "receiver oscillator model (Allan "
           'parameters), "ideal" (deterministic: clock_bias0, clock_drift0) or "off" (no receiver clock error).'),
         k("el_mask", "angle deg", 5.0, "[-pi/2, pi/2]", "elevation mask."),
