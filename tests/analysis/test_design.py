@@ -222,3 +222,31 @@ def test_cli_window_targets_and_choices_parsed():
                            ("--rates", "x", float), ("--systems", ",", str)):
         with pytest.raises(ValueError, match=opt):
             parse_choices(opt, txt, kind)
+
+
+def test_paper_designed_preset_meets_every_claim_at_3_sigma():
+    """The preset written by `deepnav design --claims --yaw --throttle --systems ... --rates ...`:
+    on the design path every claim's 3-sigma over its window is below 0.92 of its bound,
+    and the full pipeline (truth, IMU, GEC observables at 100 Hz, closed-loop filter) over
+    0-150 s gives the design path's k2_x, s_x and tilt 3-sigma at 100-150 s to 2 %."""
+    from deepnav import pipeline
+    from deepnav.analysis.design import claim_targets, target_value
+    sc = load_scenario("paper-designed")
+    assert sc.gnss.systems == "GEC" and sc.gnss.rate == 100.0 and sc.ballistic.stages[0].throttle_next
+    prob = DesignProblem(sc, targets=claim_targets(sc.duration), dt=1.0)
+    m = prob.evaluate_params(sc.ballistic)
+    assert m["violation"] == 0.0 and m["peak_g"] <= 10.0 + 1e-6 and m["jerk_peak"] <= 150.0
+    assert m["ratio"] < 0.92, m
+    short = dataclasses.replace(sc, duration=150.0, ballistic=dataclasses.replace(sc.ballistic, duration=150.0))
+    rr = pipeline.run(short)
+    prob150 = DesignProblem(short, targets=(Target("k2_x", 100.0, 1e-7), Target("s_x", 100.0, 2e-5),
+                                            Target("att_pitch_roll", 100.0, 2.9e-4, 150.0)), dt=0.5)
+    _, cr = prob150.covariance(short.ballistic)
+    L = short.filter.layout.labels
+    t = rr.result.t
+    for lab in ("k2_x", "s_x"):
+        full = 3 * rr.result.sigma[np.searchsorted(t, 100.0), L.index(lab)]
+        assert full == pytest.approx(cr.sigma3_at(lab, 100.0), rel=2e-2), lab
+    w = (t >= 100.0) & (t <= 150.0)
+    tilt = 3 * rr.result.sigma[w][:, [L.index("phi_x"), L.index("phi_z")]].max()
+    assert tilt == pytest.approx(target_value(cr, prob150.targets[2]), rel=2e-2)
