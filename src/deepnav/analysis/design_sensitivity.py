@@ -37,18 +37,19 @@ def _without(layout, *blocks):
 
 
 def sensitivity_table(prob, params, labels=("s_x", "k2_x"), t: float | None = None,
-                      factors=FACTORS) -> list[dict]:
+                      factors=FACTORS, systems: str | None = None, rate: float | None = None) -> list[dict]:
     """Rows ``{factor, <label>_3sigma, <label>_vs_baseline}`` at time ``t`` (default the
-    problem's evaluation time) on the flight ``params`` (a BallisticParams)."""
+    problem's evaluation time) on the flight ``params`` (a BallisticParams) with the
+    receiver ``systems`` / ``rate`` (default the scenario's; a factor naming a rate or
+    constellations replaces it)."""
     from ..gnss.rxclock import OCXO
-    from .design import DesignProblem
     sc = prob.scenario
     t = prob.t_eval if t is None else t
     cfg, spec = sc.filter, sc.imu
     rows = []
     base = None
     for f in factors:
-        kw, p = {}, prob
+        kw, p = {"systems": systems, "rate": rate}, prob
         if f == "gnss 10 Hz":
             kw["rate"] = 10.0
         elif f == "prr noise x0.3":
@@ -63,8 +64,7 @@ def sensitivity_table(prob, params, labels=("s_x", "k2_x"), t: float | None = No
             S = len(prob.grid.sats)
             kw["sat_keep"] = (np.arange(S) % 2) == 0
         elif f == "GPS + BeiDou":
-            sc2 = dataclasses.replace(sc, gnss=dataclasses.replace(sc.gnss, systems="GC"))
-            p = DesignProblem(sc2, prob.cls, prob.targets, prob.dt)
+            kw["systems"] = "GC"
         elif f == "gyro errors known":
             kw["cfg"] = dataclasses.replace(cfg, layout=_without(cfg.layout, "gyro_drift", "gyro_sf", "gyro_mis"))
         elif f == "accel cross-axis known":

@@ -228,8 +228,8 @@ def design_cli(scenario: Optional[str] = typer.Argument(None, help="Scenario TOM
     sens = []
     if sensitivity:
         labels = tuple(dict.fromkeys(t.label for t in targets if t.label not in COMBINED))
-        for fl, p in (("scenario", sc.ballistic), ("best", best_p)):
-            for r in sensitivity_table(prob, p, labels, tg0.t):
+        for fl, p, r_x in (("scenario", sc.ballistic, (None, None)), ("best", best_p, rx)):
+            for r in sensitivity_table(prob, p, labels, tg0.t, systems=r_x[0], rate=r_x[1]):
                 sens.append({"flight": fl, **r})
     with atomic_output_dir(out, force=force) as d:
         desc = (f"Excitation designed by deepnav design: {pulses} pulses, <= {g_max:g} g, jerk <= {jerk_max:g} m/s^3; "
