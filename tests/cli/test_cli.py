@@ -76,13 +76,15 @@ def test_paper_command_end_to_end(tmp_path):
     out = tmp_path / "paper"
     r = runner.invoke(app, ["paper", "-o", str(out), "--runs", "2", "--workers", "1"])
     assert r.exit_code == 0, r.stdout
-    assert "PASS" in r.stdout and "k2_x" in r.stdout
+    assert "PASS" in r.stdout and "k2_x" in r.stdout and "runs above" in r.stdout
     res = json.loads((out / "results.json").read_text())
     keys = {c["claim"] for c in res["claims"]}
     assert keys == {"pos", "vel", "att_pitch_roll", "att_yaw", "accel_bias_x", "accel_sf_x", "accel_k2_x"}
     for c in res["claims"]:
-        assert {"single_run", "mc_p95", "mc_mean_sigma3", "pass"} <= set(c)
+        assert {"single_run", "mc_p95", "mc_mean_sigma3", "pass", "mc_runs_above_bound", "sigma3_below_bound"} <= set(c)
         assert c["pass"] == (c["mc_p95"] < c["bound"] / c["display_scale"])
+        assert c["mc_runs_above_bound"] == round(c["mc_runs"] * (1 - c["mc_fraction_below_bound"]))
+        assert c["sigma3_below_bound"] == (c["mc_mean_sigma3"] < c["bound"] / c["display_scale"])
     assert res["k2_unit"] == "1/(m/s^2)"
     for f in ("nav_errors.png", "attitude_errors.png", "params/b_x.png", "params/s_x.png", "params/k2_x.png",
               "fig2_acceleration.png", "fig3_jerk.png", "observability.png"):
