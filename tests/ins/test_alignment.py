@@ -270,7 +270,7 @@ def test_fine_alignment_irregular_sampling():
     f_b = C0.T @ np.array([0.0, 0.0, -g])
     t = np.cumsum(dt)
     log = ImuLog(t, np.outer(dt, w_b), np.outer(dt, f_b), rate, "rel", None, "frd", "synthetic")
-    np.testing.assert_allclose(log.dt[1:], dt[1:], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(log.intervals[1:], dt[1:], rtol=0, atol=1e-9)
     res = fine_align(log, LAT, LON, H, C_nb0=C0)
     assert np.linalg.norm(res.v_n) < 1e-3
     assert np.abs(res.accel_bias).max() < 5 * MICRO_G, res.accel_bias

@@ -150,12 +150,12 @@ def test_psins_vehicle_static_part():
     the plain mean over 0-69 s does not."""
     from deepnav.io.psins import read_psins_tc_mat
     log = read_psins_tc_mat(data_path("psins-vehicle", "insgpseo_tc.mat")).imu
-    t = log.t - log.t[0] + log.dt[0]
+    t = log.t - log.t[0] + log.intervals[0]
     lat = 34.03 * DEG
-    sa, sg = noise_floor(log.dtheta_b, log.dv_b, log.dt)       # vibration floor of the parked car
+    sa, sg = noise_floor(log.dtheta_b, log.dv_b, log.intervals)       # vibration floor of the parked car
     cfg = StaticDetectorConfig(accel_sigma=sa, gyro_sigma=sg, g=float(normal_gravity(lat, 405.0)),
                                g_tol=0.3, rate_tol=0.01, sway_rate_tol=0.005)
-    r = detect_static(log.dtheta_b, log.dv_b, log.dt, cfg)
+    r = detect_static(log.dtheta_b, log.dv_b, log.intervals, cfg)
     first = r.still_spans[0]
     assert first[0] == 0
     assert 69.0 <= t[first[1] - 1] <= 70.3, t[first[1] - 1]
@@ -165,7 +165,7 @@ def test_psins_vehicle_static_part():
     up_e, hor_e = OMEGA_E * math.sin(lat), OMEGA_E * math.cos(lat)
 
     def earth_split(spans):
-        wm, fm, T = span_means(log.dtheta_b, log.dv_b, log.dt, spans)
+        wm, fm, T = span_means(log.dtheta_b, log.dv_b, log.intervals, spans)
         up = fm / np.linalg.norm(fm)                       # FRD: f at rest points up
         return wm @ up, np.linalg.norm(wm - (wm @ up) * up), T
 
@@ -181,12 +181,12 @@ def test_laser_gyro_fully_static():
     rate reproduces the Earth rate at 34.246 N to 0.05 deg/h (vertical and horizontal)."""
     from deepnav.io.psins import read_psins_imu
     log, hdr = read_psins_imu(data_path("psins-lasergyro-static", "lasergyro.imu"))
-    sa, sg = noise_floor(log.dtheta_b, log.dv_b, log.dt, quantile=0.5)
+    sa, sg = noise_floor(log.dtheta_b, log.dv_b, log.intervals, quantile=0.5)
     cfg = StaticDetectorConfig(accel_sigma=sa, gyro_sigma=sg, g=hdr.g, g_tol=0.05, rate_tol=1e-3,
                                sway_accel=0.05, sway_gyro=1e-3)
-    r = detect_static(log.dtheta_b, log.dv_b, log.dt, cfg)
+    r = detect_static(log.dtheta_b, log.dv_b, log.intervals, cfg)
     assert r.still.mean() > 0.95 and r.static.mean() > 0.6
-    wm, fm, T = span_means(log.dtheta_b, log.dv_b, log.dt, r.static_spans)
+    wm, fm, T = span_means(log.dtheta_b, log.dv_b, log.intervals, r.static_spans)
     up = fm / np.linalg.norm(fm)
     assert abs(wm @ up - OMEGA_E * math.sin(hdr.lat)) < 0.05 * DEG_PER_H
     assert abs(np.linalg.norm(wm - (wm @ up) * up) - OMEGA_E * math.cos(hdr.lat)) < 0.05 * DEG_PER_H

@@ -43,7 +43,7 @@ def test_rate_to_increment_uses_actual_dt_and_units(tmp_path):
     np.testing.assert_allclose(log.dtheta_b[0], np.array([0.5, -0.25, 2.0]) * DEG * 0.01, rtol=1e-12)
     np.testing.assert_allclose(log.dv_b[5], np.array([0.0, 0.1, -1.0]) * G0 * 0.012, rtol=1e-9)
     assert log.quality.ok and len(log) == 10
-    np.testing.assert_allclose(log.dt[1:], dt)
+    np.testing.assert_allclose(log.intervals[1:], dt)
 
 
 def test_increment_units_and_axis_mapping(tmp_path):

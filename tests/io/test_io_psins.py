@@ -224,7 +224,7 @@ def test_real_lasergyro_header_and_gravity():
     assert np.degrees(h.euler_ned0()[2]) == pytest.approx(90.6)
     assert np.degrees([h.lat, h.lon]) == pytest.approx([34.246048, 108.909664])
     # the micro-g unit uses the header g: |f| = local normal gravity to 1e-4 m/s^2
-    f = np.linalg.norm(log.dv_b.sum(0) / log.dt.sum())
+    f = np.linalg.norm(log.dv_b.sum(0) / log.intervals.sum())
     assert f == pytest.approx(float(normal_gravity(h.lat, h.h)), abs=1e-4)
     assert log.dv_b[:, 2].mean() < 0  # FRD: specific force up = -z
 

@@ -199,7 +199,7 @@ def test_drive_0708_moving_fault_recovered():
     a, b = cfg.outage.all_windows()[2]
     m = (log.t > a + 2.0) & (log.t <= a + 8.0)
     dv = log.dv_b.copy()
-    dv[m, 0] += 2.0 * log.dt[m]
+    dv[m, 0] += 2.0 * log.intervals[m]
     flog = dataclasses.replace(log, dv_b=dv)
     res = {r: process(dataclasses.replace(cfg, filter=dataclasses.replace(cfg.filter, recover=r, adapt_noise=False)),
                       flog, g)

@@ -144,7 +144,7 @@ def coarse_align_log(log, start: int = 0, stop: int | None = None, *,
     """
     stop = len(log) if stop is None else min(stop, len(log))
     s = slice(start, stop)
-    dt = log.dt[s]
+    dt = log.intervals[s]
     T = float(np.sum(dt))
     f_b = log.dv_b[s].sum(0) / T
     if sway_window_s is None:
@@ -412,7 +412,7 @@ def fine_align(log, lat, lon, h, *, C_nb0=None, start=0, stop=None,
     R = np.eye(3) * cfg.sigma_v ** 2
     I12 = np.eye(12)
     w_ie = OMEGA_E * np.array([math.cos(lat), 0.0, -math.sin(lat)])
-    intervals = log.dt
+    intervals = log.intervals
     hist = {k: [] for k in ("t", "roll", "pitch", "yaw", "sigma_yaw", "v_n")}
     k = start
     while k + cfg.kf_samples <= stop:
@@ -500,7 +500,7 @@ def free_inertial(log, C_nb0, lat, lon, h, *, start=0, stop=None, v_n0=(0.0, 0.0
     v = np.array(v_n0, dtype=float)
     pos = (lat, lon, h)
     pv = prev
-    intervals = log.dt
+    intervals = log.intervals
     out = {k: [] for k in ("t", "lat", "lon", "h", "v")}
     for k in range(start, stop, record_every):
         s = slice(k, min(k + record_every, stop))

@@ -311,8 +311,9 @@ class ImuLog:
         return len(self.t)
 
     @property
-    def dt(self) -> np.ndarray:
-        """(N,) s: actual interval lengths, the first one nominal."""
+    def intervals(self) -> np.ndarray:
+        """(N,) s: each sample's own interval ``t_k - t_(k-1)``, the first one nominal
+        (``1 / rate_hz``). (``dt`` names a nominal step, a float, everywhere else.)"""
         return np.diff(self.t, prepend=self.t[0] - 1.0 / self.rate_hz)
 
     def slice(self, start: int, stop: int | None = None) -> "ImuLog":

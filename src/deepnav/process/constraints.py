@@ -42,7 +42,7 @@ def still_flags(cfg, log, i0: int, lat: float, h: float):
     from ..earth import normal_gravity
     from ..ins.static_detect import StaticDetectorConfig, detect_static, noise_floor
     im = cfg.imu
-    dth, dvb, dt = log.dtheta_b[i0:], log.dv_b[i0:], log.dt[i0:]
+    dth, dvb, dt = log.dtheta_b[i0:], log.dv_b[i0:], log.intervals[i0:]
     r = math.sqrt(float(log.rate_hz))
     fa, fg = noise_floor(dth, dvb, dt, quantile=0.25)
     dcfg = StaticDetectorConfig(accel_sigma=np.maximum(im.vrw * r, fa), gyro_sigma=np.maximum(im.arw * r, fg),
@@ -78,12 +78,12 @@ def constraint_epochs(cfg, log, i0: int, T: float, lat: float, h: float):
             m = np.concatenate([[False], still]) & sel
             kind[m] |= ZUPT
             info["zupt_epochs"] = int(m.sum())
-            info["still_s"] = float(np.sum(log.dt[i0:][still]))
+            info["still_s"] = float(np.sum(log.intervals[i0:][still]))
         if use_zaru:
             m = np.concatenate([[False], static]) & sel
             kind[m] |= ZARU
             info["zaru_epochs"] = int(m.sum())
-            info["static_s"] = float(np.sum(log.dt[i0:][static]))
+            info["static_s"] = float(np.sum(log.intervals[i0:][static]))
     idx = np.flatnonzero(kind)
     idx = idx[idx >= 1]
     return ConstraintEpochs(idx.astype(np.int64), kind[idx]), info

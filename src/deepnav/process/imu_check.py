@@ -37,7 +37,7 @@ W_QUIET_MAX = 0.1        # rad/s
 def _windows(log):
     """Per 1-s window (about ``rate_hz`` samples): |mean f|, |std f| (vector norms) and
     |mean w| (m/s^2, m/s^2, rad/s)."""
-    dt = np.asarray(log.dt, float)
+    dt = np.asarray(log.intervals, float)
     ok = np.isfinite(dt) & (dt > 0)
     f = np.where(ok[:, None], log.dv_b / np.where(ok, dt, 1.0)[:, None], np.nan)
     w = np.where(ok[:, None], log.dtheta_b / np.where(ok, dt, 1.0)[:, None], np.nan)

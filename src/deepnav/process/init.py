@@ -48,17 +48,17 @@ def _static_rate(cfg: ProcessConfig, log, i_end, lat, h, ca):
     # quartile of the 1-s window deviations of the static window) when that is larger; a
     # pedestrian has no engine: its floor would be the hand's tremor, and a span is static
     # only if the statistics say so at the grade's own noise
-    fa, fg = noise_floor(log.dtheta_b[:i_end], log.dv_b[:i_end], log.dt[:i_end], quantile=0.25)
+    fa, fg = noise_floor(log.dtheta_b[:i_end], log.dv_b[:i_end], log.intervals[:i_end], quantile=0.25)
     if getattr(cfg, "platform", "") == "pedestrian":
         fa, fg = np.zeros(3), np.zeros(3)
     dcfg = StaticDetectorConfig(accel_sigma=np.maximum(im.vrw * r, fa), gyro_sigma=np.maximum(im.arw * r, fg),
                                 g=float(normal_gravity(lat, h)), g_tol=3 * im.accel_bias + 0.05,
                                 rate_tol=3 * im.gyro_bias + OMEGA_E)
-    det = detect_static(log.dtheta_b[:i_end], log.dv_b[:i_end], log.dt[:i_end], dcfg)
+    det = detect_static(log.dtheta_b[:i_end], log.dv_b[:i_end], log.intervals[:i_end], dcfg)
     spans = det.static_spans if len(det.static_spans) else np.array([[0, i_end]])
-    w_s, _, t_s = span_means(log.dtheta_b, log.dv_b, log.dt, spans) if len(det.static_spans) else \
-        (ca.w_b, None, float(np.sum(log.dt[:i_end])))
-    return w_s, t_s, spans, mean_rate_sigma(log.dtheta_b, log.dt, spans)
+    w_s, _, t_s = span_means(log.dtheta_b, log.dv_b, log.intervals, spans) if len(det.static_spans) else \
+        (ca.w_b, None, float(np.sum(log.intervals[:i_end])))
+    return w_s, t_s, spans, mean_rate_sigma(log.dtheta_b, log.intervals, spans)
 
 
 def _hypotheses(res, top: int = 5) -> list:
@@ -86,7 +86,7 @@ def _search_moving(cfg: ProcessConfig, log, T, spp, spp_i, usable, e0, lever, ex
     if eps.size < 3:
         raise ValueError("init.heading = 'search': fewer than 3 GNSS velocities after the moving start")
     n1 = max(2, int(round(log.rate_hz)))
-    f = log.dv_b[i_s:i_s + n1].sum(0) / log.dt[i_s:i_s + n1].sum()
+    f = log.dv_b[i_s:i_s + n1].sum(0) / log.intervals[i_s:i_s + n1].sum()
     roll, pitch = math.atan2(-f[1], -f[2]), math.atan2(f[0], math.hypot(f[1], f[2]))
     lat, lon, _ = ecef_to_geodetic(spp.r_e[e0])
     C_en = dcm_en_ned(lat, lon)
@@ -97,7 +97,7 @@ def _search_moving(cfg: ProcessConfig, log, T, spp, spp_i, usable, e0, lever, ex
                                level_sigma=max(im.accel_bias, 0.5), arw=im.arw, vrw=im.vrw,
                                gyro_sf_sigma=im.gyro_sf, gyro_mis_sigma=im.gyro_mis)
     stop = int(spp_i[eps[-1]]) + 1
-    res = search_heading(log.dtheta_b[i_s:stop], log.dv_b[i_s:stop], log.dt[i_s:stop], spp_i[eps] - i_s, v_ne,
+    res = search_heading(log.dtheta_b[i_s:stop], log.dv_b[i_s:stop], log.intervals[i_s:stop], spp_i[eps] - i_s, v_ne,
                          roll0=roll, pitch0=pitch, v_sigma=v_sig, config=hcfg)
     if not res.converged:
         raise ValueError("init.heading = 'search': the heading search did not converge "
@@ -151,8 +151,8 @@ def _search_heading(cfg: ProcessConfig, log, T, spp, spp_i, usable, i_end, lat, 
     stop = int(spp_i[eps[-1]]) + 1
     for _it in range(2):
         bg = w_s - dcm_nb_from_euler(roll, pitch, yaw).T @ w_ie_n
-        dth = log.dtheta_b[:stop] - bg * log.dt[:stop, None]
-        res = search_heading(dth, log.dv_b[:stop], log.dt[:stop], spp_i[eps], v_ne, roll0=roll, pitch0=pitch,
+        dth = log.dtheta_b[:stop] - bg * log.intervals[:stop, None]
+        res = search_heading(dth, log.dv_b[:stop], log.intervals[:stop], spp_i[eps], v_ne, roll0=roll, pitch0=pitch,
                              v_sigma=v_sig, config=hcfg)
         if not res.converged:
             raise ValueError("init.heading = 'search': the heading search did not converge "
@@ -293,7 +293,7 @@ def _initialize(cfg: ProcessConfig, log, T, spp, spp_i, spp_ok, lever, ex):
                 for e in first:
                     i_e = int(spp_i[e]) + 1
                     C, _, _, prev, _ = strapdown_ned(C, np.zeros(3), lat, lon, h, log.dtheta_b[i_prev:i_e],
-                                                     log.dv_b[i_prev:i_e], log.dt[i_prev:i_e], gyro_bias=bg,
+                                                     log.dv_b[i_prev:i_e], log.intervals[i_prev:i_e], gyro_bias=bg,
                                                      move_position=False, prev=prev)
                     i_prev = i_e
                     offs.append(course[e] - euler_from_dcm_nb(C)[2])
@@ -314,7 +314,7 @@ def _initialize(cfg: ProcessConfig, log, T, spp, spp_i, spp_ok, lever, ex):
         # ins.static_detect.mean_rate_sigma), never below the white-noise figure
         s_w = ex.static_mean_sigma
         if s_w is None:
-            s_w = mean_rate_sigma(log.dtheta_b, log.dt, np.array([[0, i_end]]))
+            s_w = mean_rate_sigma(log.dtheta_b, log.intervals, np.array([[0, i_end]]))
         sg = np.sqrt(cfg.imu.arw ** 2 / t_s + np.array([s_h, s_h, 0.0]) ** 2 + np.asarray(s_w) ** 2)
         info["gyro_bias_static_sigma_rad_s"] = sg.tolist()
         ex.gyro_sigma = sg

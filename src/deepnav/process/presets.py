@@ -201,7 +201,7 @@ def resolve_presets(cfg, log, spp):
     if grade:
         info["grade"] = {"value": grade, "source": "config"}
     else:
-        grade, why = infer_grade(log.dtheta_b, log.dv_b, log.dt)
+        grade, why = infer_grade(log.dtheta_b, log.dv_b, log.intervals)
         info["grade"] = {"value": grade, "source": "inferred", "why": why}
     out = apply_presets(cfg, platform, grade, declared=bool(cfg.platform))
     kept = sorted(k for k in getattr(cfg, "explicit", ()) if k.split(".")[1] in

@@ -155,7 +155,7 @@ def process(cfg: ProcessConfig, log=None, gnss: GnssData | FixSolution | None = 
     dth = log.dtheta_b[i0:]
     dvb = log.dv_b[i0:]
     # each sample integrated over its own interval (the engine's dt keyword; T stays the nominal)
-    dts = np.ascontiguousarray(log.dt[i0:], dtype=float)
+    dts = np.ascontiguousarray(log.intervals[i0:], dtype=float)
     kw = {}
     from ..earth import ecef_to_geodetic as _geo
     lat0, _, h0 = _geo(r0)

@@ -166,7 +166,7 @@ def gnss_series_from_velocities(t, r_e, v_e, smooth_s: float = 0.3, min_speed: f
 def imu_series(log, smooth_s: float = 0.3, tilt_window: float = 10.0):
     """IMU series (module doc): ``(t_mid (N,), {"yaw_rate": rad/s, "specific_force": m/s^2})``
     at the interval middles of ``log`` (:class:`~deepnav.io.imu_readers.ImuLog`)."""
-    dt = np.asarray(log.dt, float)
+    dt = np.asarray(log.intervals, float)
     t_mid = np.asarray(log.t, float) - 0.5 * dt
     w = log.dtheta_b / dt[:, None]
     f = log.dv_b / dt[:, None]
