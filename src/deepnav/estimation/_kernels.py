@@ -12,6 +12,7 @@ import numpy as np
 from numba import njit
 
 from ..ins._kernels import comp_mats
+from ._borrow import borrowed
 from ._bundles import (  # noqa: F401 (re-exported)
     Constraints,
     EpochOut,
@@ -109,8 +110,20 @@ def run_filter(geo, imu, st, ix, tun, meas, cons, ep, out, rec, k_start, k_end):
     ``sys`` is predicted ``rho + isb[sys]`` and its row has a 1 in state ``ix.isb_s[sys]``.
     Block ``gyro_g_sens`` (``ix.pidx[27:36]``): the raw rate increment is first corrected
     ``dtheta_m - G_g_hat dv_c``, the feedback adds ``eps_G`` to G_g_hat, ``out.g`` receives
-    G_g_hat at each output row. The bundles and slot views are unpacked once here; the
-    steps (:mod:`._steps`, :mod:`._epoch`) get plain arrays."""
+    G_g_hat at each output row. The loop itself is :func:`_loop` (on the scratch of
+    :func:`._steps.make_work`, allocated here)."""
+    w = make_work(st.P.shape[0], meas.M, ix, tun)
+    return _loop(geo, imu, st, ix, tun, meas, cons, ep, out, rec, w, k_start, k_end)
+
+
+@njit(cache=True)
+def _loop(geo, imu, st, ix, tun, meas, cons, ep, out, rec, w, k_start, k_end):
+    """:func:`run_filter`'s loop, ``w`` its scratch (``Work``). Every array of the
+    arguments is borrowed first (:func:`._borrow.borrowed`: no reference counting; the
+    caller holds them for the whole call); the bundles and slot views are unpacked once
+    here, the steps (:mod:`._steps`, :mod:`._epoch`) get plain arrays."""
+    geo, imu, st, ix, tun, meas, cons, ep, out, rec, w = borrowed((geo, imu, st, ix, tun, meas, cons, ep, out,
+                                                                  rec, w))
     nav_s, cnt_s, P, x, Phi = st.nav_s, st.cnt_s, st.P, st.x, st.Phi
     q, v, r, clk = nav_s[Q_LO:Q_HI], nav_s[V_LO:V_HI], nav_s[R_LO:R_HI], nav_s[CLK_LO:CLK_HI]
     p, isb, Gh = nav_s[P_LO:P_HI], nav_s[ISB_LO:ISB_HI], nav_s[GG_LO:GG_HI]
@@ -129,7 +142,6 @@ def run_filter(geo, imu, st, ix, tun, meas, cons, ep, out, rec, k_start, k_end):
     innov, innov_s, accepted, nis, nmeas = ep
     c_kind = cons.kind
     oidx, pidx_o, out_P = out.idx, out.pidx, out.P
-    w = make_work(P.shape[0], M, ix, tun)
     F, FP, tmp, qd, Ha, Hl, nu_b, R_b, res_b, s_b, ok_b, slot = w[:12]
     work, dth, dv, dth_g, dv_g, Ag, Aa, C, r_c, u, hr, a_n, va_n = w[12:25]
     r_a, v_a, w_eb, wl, hatt, hidx, hval, Ph, Kg, aidx, aidx_l, isb_col = w[25:37]
