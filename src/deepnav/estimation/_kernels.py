@@ -85,6 +85,7 @@ from ._update_kernels import (  # noqa: F401 (re-exported)
     _inv_small,
     apply_feedback,
     batch_update,
+    batch_update_ws,
     joseph_scalar,
     lever_att_row,
     phi_step,
@@ -145,7 +146,7 @@ def _loop(geo, imu, st, ix, tun, meas, cons, ep, out, rec, w, k_start, k_end):
     F, FP, tmp, qd, Ha, Hl, nu_b, R_b, res_b, s_b, ok_b, slot = w[:12]
     work, dth, dv, dth_g, dv_g, Ag, Aa, C, r_c, u, hr, a_n, va_n = w[12:25]
     r_a, v_a, w_eb, wl, hatt, hidx, hval, Ph, Kg, aidx, aidx_l, isb_col = w[25:37]
-    na, ic0, wide, has_lever, igg, cl_col, TP = w[37:]
+    na, ic0, wide, has_lever, igg, cl_col, TP, bws = w[37:]
     comp_mats(p, Ag, Aa)
     uniform = dts.shape[0] == 0
     K = midx.shape[0]
@@ -201,16 +202,16 @@ def _loop(geo, imu, st, ix, tun, meas, cons, ep, out, rec, w, k_start, k_end):
                                      accepted)
                     if not tdcp_use[km]:
                         mm = mm0           # screened only (disjoint pairs: the clone epoch's rows)
-                nis_k, cnt = batch_update(P, x, aidx, Ha, nu_b, R_b, mm, gate, res_b, s_b, ok_b, huber_k)
+                nis_k, cnt = batch_update_ws(P, x, aidx, Ha, nu_b, R_b, mm, gate, res_b, s_b, ok_b, huber_k, bws)
             elif mode == 2 and not wide:
                 mm = loose_whitened_rows(km, M, lz, ls, r, v, Hl, nu_b, R_b, slot)
-                nis_k, cnt = batch_update(P, x, aidx_l, Hl, nu_b, R_b, mm, gate, res_b, s_b, ok_b, huber_k)
+                nis_k, cnt = batch_update_ws(P, x, aidx_l, Hl, nu_b, R_b, mm, gate, res_b, s_b, ok_b, huber_k, bws)
             elif mode == 2:
                 mm = loose_whitened_antenna_rows(km, M, lz, ls, r_a, v_a, a_n, has_lever, na, Ha, nu_b, R_b, slot)
-                nis_k, cnt = batch_update(P, x, aidx, Ha, nu_b, R_b, mm, gate, res_b, s_b, ok_b, huber_k)
+                nis_k, cnt = batch_update_ws(P, x, aidx, Ha, nu_b, R_b, mm, gate, res_b, s_b, ok_b, huber_k, bws)
             elif mode == 3:
                 mm = loose_diag_rows(km, M, lz, ls, r_a, v_a, a_n, wide, na, Ha, nu_b, R_b, slot)
-                nis_k, cnt = batch_update(P, x, aidx, Ha, nu_b, R_b, mm, gate, res_b, s_b, ok_b, huber_k)
+                nis_k, cnt = batch_update_ws(P, x, aidx, Ha, nu_b, R_b, mm, gate, res_b, s_b, ok_b, huber_k, bws)
             store_innovations(km, mm, M, slot, res_b, s_b, ok_b, innov, innov_s, accepted)
             ck = c_kind[km]
             if ck != 0:

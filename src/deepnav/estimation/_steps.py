@@ -16,20 +16,21 @@ import numpy as np
 from numba import njit
 
 from ..ins._kernels import comp_mats, compensate_nb, mech_step, quat_to_dcm_nb
-from ._update_kernels import apply_feedback, phi_step, propagate_cov
+from ._update_kernels import apply_feedback, batch_scratch, phi_step, propagate_cov
 from .error_model import build_F_nb
 
 Work = namedtuple("Work", ("F", "FP", "tmp", "qd", "Ha", "Hl", "nu_b", "R_b", "res_b", "s_b", "ok_b", "slot",
                            "work", "dth", "dv", "dth_g", "dv_g", "Ag", "Aa", "C", "r_c", "u", "hr", "a_n", "va_n",
                            "r_a", "v_a", "w_eb", "wl", "hatt", "hidx", "hval", "Ph", "Kg", "aidx", "aidx_l",
-                           "isb_col", "na", "ic0", "wide", "has_lever", "igg", "cl_col", "TP"))
+                           "isb_col", "na", "ic0", "wide", "has_lever", "igg", "cl_col", "TP", "bws"))
 Work.__doc__ = """Scratch of one ``run_filter`` call and its measured-state subspace: ``aidx (na,)``
 error-state index of each column of the dense row block ``Ha (2M+6, na)`` (pos 3, vel 3,
 [att 3 when ``wide``], clock 2 from column ``ic0``, then one column per inter-system
 bias state, ``isb_col (5,)``, -1: none); ``aidx_l`` the 6 pos/vel columns of the
 narrow loose rows ``Hl``; ``igg`` first G_g state (-1: no gyro_g_sens block); ``cl_col``
 first of the 4 columns of the TDCP clone (-1: no clone block; rows ``Ha`` then
-``3M + 6``); ``TP (4, n)`` the clone step's scratch."""
+``3M + 6``); ``TP (4, n)`` the clone step's scratch; ``bws`` the batch update's
+(:func:`._update_kernels.batch_scratch`, for the ``na`` columns or the 6 of ``Hl``)."""
 
 
 @njit(cache=True, inline="always")
@@ -80,7 +81,7 @@ def make_work(n, M, ix, tun):
                 np.empty((3, 3)), np.empty(3), np.empty(3), np.empty(3), np.zeros(3), np.empty(3),
                 np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3),
                 np.zeros(8, dtype=np.int64), np.zeros(8), np.empty(n), np.empty(n), aidx, aidx_l,
-                isb_col, na, ic0, wide, has_lever, igg, cl_col, np.zeros((4, ntp)))
+                isb_col, na, ic0, wide, has_lever, igg, cl_col, np.zeros((4, ntp)), batch_scratch(n, max(na, 6)))
 
 
 @njit(cache=True, inline="always")

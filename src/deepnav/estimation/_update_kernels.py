@@ -97,7 +97,15 @@ def joseph_scalar(P, x, hidx, hval, nh, nu, R, Ph, K, gate):
 @njit(cache=True)
 def _inv_small(A, out, na):
     """Gauss-Jordan inverse with partial pivoting of the leading na x na block."""
-    W = np.zeros((na, 2 * na))
+    _inv_small_ws(A, out, na, np.empty((na, 2 * na)))
+
+
+@njit(cache=True)
+def _inv_small_ws(A, out, na, W):
+    """:func:`_inv_small` in the caller's scratch ``W (na, 2 na)`` (overwritten)."""
+    for i in range(na):
+        for j in range(2 * na):
+            W[i, j] = 0.0
     for i in range(na):
         for j in range(na):
             W[i, j] = A[i, j]
@@ -155,16 +163,42 @@ def batch_update(P, x, aidx, Ha, nu, Rd, m, gate, res_out, s_out, ok_out, huber_
     linearly, not quadratically, in its size. ``s_out`` keeps the un-inflated prior
     ``S_ii`` so that consistency statistics see the measurement as it came (the
     down-weighting never hides an inconsistency). ``huber_k = 0``: plain update
-    (bit-identical)."""
+    (bit-identical).
+
+    This entry allocates its scratch; the engine loop keeps one (:func:`batch_scratch`)
+    and calls :func:`batch_update_ws`, the same update without an allocation."""
+    return batch_update_ws(P, x, aidx, Ha, nu, Rd, m, gate, res_out, s_out, ok_out, huber_k,
+                           batch_scratch(P.shape[0], aidx.shape[0]))
+
+
+@njit(cache=True)
+def batch_scratch(n, na):
+    """Scratch of :func:`batch_update_ws` for ``n`` states and up to ``na`` columns."""
+    return np.empty(11 * na * na + 3 * na + 2 * n * na)
+
+
+@njit(cache=True)
+def batch_update_ws(P, x, aidx, Ha, nu, Rd, m, gate, res_out, s_out, ok_out, huber_k, ws):
+    """:func:`batch_update` in the caller's scratch ``ws`` (:func:`batch_scratch`, sized for
+    at least ``aidx.shape[0]`` columns; overwritten): the same operations in the same
+    order, no allocation."""
     n = P.shape[0]
     na = aidx.shape[0]
-    Paa = np.empty((na, na))
+    sq = ws[:9 * na * na].reshape((9, na, na))
+    Paa, J, A, Mi, JP, Q, LH, MQ, W = sq[0], sq[1], sq[2], sq[3], sq[4], sq[5], sq[6], sq[7], sq[8]
+    o = 9 * na * na
+    Wi = ws[o:o + 2 * na * na].reshape((na, 2 * na))
+    o += 2 * na * na
+    vec = ws[o:o + 3 * na].reshape((3, na))
+    b, hp, dxa = vec[0], vec[1], vec[2]
+    o += 3 * na
+    tall = ws[o:o + 2 * n * na].reshape((2, n, na))
+    G, GW = tall[0], tall[1]
     for i in range(na):
         for j in range(na):
             Paa[i, j] = P[aidx[i], aidx[j]]
-    J = np.zeros((na, na))
-    b = np.zeros(na)
-    hp = np.empty(na)
+    J[:, :] = 0.0
+    b[:] = 0.0
     nis = 0.0
     mk = 0
     for i in range(m):
@@ -197,32 +231,29 @@ def batch_update(P, x, aidx, Ha, nu, Rd, m, gate, res_out, s_out, ok_out, huber_
                     J[j, k] += hj * Ha[i, k]
     if mk == 0:
         return 0.0, 0
-    A = np.eye(na)
+    for i in range(na):
+        for j in range(na):
+            A[i, j] = 1.0 if i == j else 0.0
     for i in range(na):
         for j in range(na):
             t = 0.0
             for k in range(na):
                 t += J[i, k] * Paa[k, j]
             A[i, j] += t
-    Mi = np.empty((na, na))
-    _inv_small(A, Mi, na)
+    _inv_small_ws(A, Mi, na, Wi)
     # JPJ + J
-    JP = np.empty((na, na))
     for i in range(na):
         for j in range(na):
             t = 0.0
             for k in range(na):
                 t += J[i, k] * Paa[k, j]
             JP[i, j] = t
-    Q = np.empty((na, na))
     for i in range(na):
         for j in range(na):
             t = J[i, j]
             for k in range(na):
                 t += JP[i, k] * J[k, j]
             Q[i, j] = t
-    LH = np.empty((na, na))
-    MQ = np.empty((na, na))
     for i in range(na):
         for j in range(na):
             t = 0.0
@@ -232,14 +263,12 @@ def batch_update(P, x, aidx, Ha, nu, Rd, m, gate, res_out, s_out, ok_out, huber_
                 u += Mi[i, k] * Q[k, j]
             LH[i, j] = t
             MQ[i, j] = u
-    W = np.empty((na, na))
     for i in range(na):
         for j in range(na):
             t = 0.0
             for k in range(na):
                 t += MQ[i, k] * Mi[j, k]
             W[i, j] = LH[i, j] + LH[j, i] - t
-    dxa = np.empty(na)
     for i in range(na):
         t = 0.0
         for k in range(na):
@@ -251,8 +280,6 @@ def batch_update(P, x, aidx, Ha, nu, Rd, m, gate, res_out, s_out, ok_out, huber_
         for k in range(na):
             t += Paa[i, k] * b[k]
         nis -= dxa[i] * t
-    G = np.empty((n, na))
-    GW = np.empty((n, na))
     for i in range(n):
         for j in range(na):
             G[i, j] = P[i, aidx[j]]

@@ -66,16 +66,16 @@ def build_F_nb(frame_id, C, f_b, w_b, r_c, w_ie_n, pidx, ipos, ivel, iatt, iclk,
             if i == j:
                 g -= k
             F[ivel + i, ipos + j] = g
-    fn = np.empty(3)
-    for i in range(3):
-        fn[i] = C[i, 0] * f_b[0] + C[i, 1] * f_b[1] + C[i, 2] * f_b[2]
+    fn0 = C[0, 0] * f_b[0] + C[0, 1] * f_b[1] + C[0, 2] * f_b[2]
+    fn1 = C[1, 0] * f_b[0] + C[1, 1] * f_b[1] + C[1, 2] * f_b[2]
+    fn2 = C[2, 0] * f_b[0] + C[2, 1] * f_b[1] + C[2, 2] * f_b[2]
     # [fn x] phi
-    F[ivel + 0, iatt + 1] = -fn[2]
-    F[ivel + 0, iatt + 2] = fn[1]
-    F[ivel + 1, iatt + 0] = fn[2]
-    F[ivel + 1, iatt + 2] = -fn[0]
-    F[ivel + 2, iatt + 0] = -fn[1]
-    F[ivel + 2, iatt + 1] = fn[0]
+    F[ivel + 0, iatt + 1] = -fn2
+    F[ivel + 0, iatt + 2] = fn1
+    F[ivel + 1, iatt + 0] = fn2
+    F[ivel + 1, iatt + 2] = -fn0
+    F[ivel + 2, iatt + 0] = -fn1
+    F[ivel + 2, iatt + 1] = fn0
     if frame_id == 1:
         wx, wy, wz = w_ie_n[0], w_ie_n[1], w_ie_n[2]
         # -2 [w x] dv
@@ -102,15 +102,10 @@ def build_F_nb(frame_id, C, f_b, w_b, r_c, w_ie_n, pidx, ipos, ivel, iatt, iclk,
         F[iatt + 2, iatt + 0] = wy
         F[iatt + 2, iatt + 1] = -wx
     # instrument columns: d(f_c)/d(eps_p) resolved in n
-    mis_i = (0, 0, 1, 1, 2, 2)
-    mis_j = (1, 2, 0, 2, 0, 1)
-    col = np.empty(3)
     for p in range(pidx.shape[0]):
         s = pidx[p]
         if s < 0:
             continue
-        for i in range(3):
-            col[i] = 0.0
         if p >= 27:
             # G_g entry (a, b): d(w_c)/d(eps_ab) = f_b[b] e_a, so F[att, s] = -C[:, a] f_b[b]
             a = (p - 27) // 3
@@ -118,28 +113,40 @@ def build_F_nb(frame_id, C, f_b, w_b, r_c, w_ie_n, pidx, ipos, ivel, iatt, iclk,
             for i in range(3):
                 F[iatt + i, s] = -C[i, a] * fb
         elif p < 15:
-            if p < 3:
-                col[p] = 1.0
-            elif p < 6:
-                col[p - 3] = f_b[p - 3]
-            elif p < 12:
-                col[mis_i[p - 6]] = f_b[mis_j[p - 6]]
-            else:
-                col[p - 12] = f_b[p - 12] * f_b[p - 12]
+            c0, c1, c2 = _instrument_column(p, f_b)
             for i in range(3):
-                F[ivel + i, s] = C[i, 0] * col[0] + C[i, 1] * col[1] + C[i, 2] * col[2]
+                F[ivel + i, s] = C[i, 0] * c0 + C[i, 1] * c1 + C[i, 2] * c2
         else:
-            q = p - 15
-            if q < 3:
-                col[q] = 1.0
-            elif q < 6:
-                col[q - 3] = w_b[q - 3]
-            else:
-                col[mis_i[q - 6]] = w_b[mis_j[q - 6]]
+            c0, c1, c2 = _instrument_column(p - 15, w_b)
             for i in range(3):
-                F[iatt + i, s] = -(C[i, 0] * col[0] + C[i, 1] * col[1] + C[i, 2] * col[2])
+                F[iatt + i, s] = -(C[i, 0] * c0 + C[i, 1] * c1 + C[i, 2] * c2)
     if iclk >= 0:
         F[iclk, iclk + 1] = 1.0
+
+
+@njit(cache=True, inline="always")
+def _instrument_column(p, m_b):
+    """Body-axes column ``d(m_c)/d(eps_p)`` (3 scalars) of parameter ``p`` of one sensor
+    triad (accelerometer 0..14 with ``m_b = f_b``, gyro 0..11 with ``m_b = w_b``): bias
+    0..2 a unit vector, scale factor 3..5 ``m_b[a] e_a``, misalignment 6..11 ``m_b[b] e_a``
+    for the pairs (a, b) = 01 02 10 12 20 21, quadratic 12..14 ``m_b[a]^2 e_a``."""
+    c0, c1, c2 = 0.0, 0.0, 0.0
+    if p < 3:
+        a, val = p, 1.0
+    elif p < 6:
+        a, val = p - 3, m_b[p - 3]
+    elif p < 12:
+        a = (0, 0, 1, 1, 2, 2)[p - 6]
+        val = m_b[(1, 2, 0, 2, 0, 1)[p - 6]]
+    else:
+        a, val = p - 12, m_b[p - 12] * m_b[p - 12]
+    if a == 0:
+        c0 = val
+    elif a == 1:
+        c1 = val
+    else:
+        c2 = val
+    return c0, c1, c2
 
 
 def build_F(layout: StateLayout, frame: str, C_nb, f_b, w_b, r_c, w_ie_n=None) -> np.ndarray:

@@ -17,18 +17,29 @@ def _cross(a, b, out):
     out[2] = a[0] * b[1] - a[1] * b[0]
 
 
+@njit(cache=True, inline="always")
+def _dcm9(q):
+    """The 9 entries of C(q), row-major, as scalars (no array: the strapdown steps call it
+    every IMU sample)."""
+    q0, q1, q2, q3 = q[0], q[1], q[2], q[3]
+    return (q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3, 2 * (q1 * q2 - q0 * q3), 2 * (q1 * q3 + q0 * q2),
+            2 * (q1 * q2 + q0 * q3), q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3, 2 * (q2 * q3 - q0 * q1),
+            2 * (q1 * q3 - q0 * q2), 2 * (q2 * q3 + q0 * q1), q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3)
+
+
 @njit(cache=True)
 def quat_to_dcm_nb(q, C):
-    q0, q1, q2, q3 = q[0], q[1], q[2], q[3]
-    C[0, 0] = q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3
-    C[0, 1] = 2 * (q1 * q2 - q0 * q3)
-    C[0, 2] = 2 * (q1 * q3 + q0 * q2)
-    C[1, 0] = 2 * (q1 * q2 + q0 * q3)
-    C[1, 1] = q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3
-    C[1, 2] = 2 * (q2 * q3 - q0 * q1)
-    C[2, 0] = 2 * (q1 * q3 - q0 * q2)
-    C[2, 1] = 2 * (q2 * q3 + q0 * q1)
-    C[2, 2] = q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3
+    """``C (3,3) <- C(q)``, the DCM of the scalar-first unit quaternion ``q``."""
+    c00, c01, c02, c10, c11, c12, c20, c21, c22 = _dcm9(q)
+    C[0, 0] = c00
+    C[0, 1] = c01
+    C[0, 2] = c02
+    C[1, 0] = c10
+    C[1, 1] = c11
+    C[1, 2] = c12
+    C[2, 0] = c20
+    C[2, 1] = c21
+    C[2, 2] = c22
 
 
 @njit(cache=True)
@@ -79,9 +90,12 @@ def quat_left_rotvec(q, phi):
 @njit(cache=True)
 def inv3(A, out):
     """Explicit inverse of a 3x3 matrix (cofactors)."""
-    a, b, c = A[0, 0], A[0, 1], A[0, 2]
-    d, e, f = A[1, 0], A[1, 1], A[1, 2]
-    g, h, i = A[2, 0], A[2, 1], A[2, 2]
+    _inv3_entries(A[0, 0], A[0, 1], A[0, 2], A[1, 0], A[1, 1], A[1, 2], A[2, 0], A[2, 1], A[2, 2], out)
+
+
+@njit(cache=True, inline="always")
+def _inv3_entries(a, b, c, d, e, f, g, h, i, out):
+    """``out <- [[a, b, c], [d, e, f], [g, h, i]]^-1`` (cofactors), from the 9 entries."""
     c00 = e * i - f * h
     c01 = -(d * i - f * g)
     c02 = d * h - e * g
@@ -101,18 +115,12 @@ def inv3(A, out):
 @njit(cache=True)
 def comp_mats(p, Ag, Aa):
     """``Ag = (I + E + N)^-1``, ``Aa = (I + S + M)^-1`` from the 27-vector ``p``."""
-    mis_i = (0, 0, 1, 1, 2, 2)
-    mis_j = (1, 2, 0, 2, 0, 1)
-    A = np.eye(3)
-    G = np.eye(3)
-    for i in range(3):
-        A[i, i] += p[3 + i]
-        G[i, i] += p[18 + i]
-    for k in range(6):
-        A[mis_i[k], mis_j[k]] += p[6 + k]
-        G[mis_i[k], mis_j[k]] += p[21 + k]
-    inv3(A, Aa)
-    inv3(G, Ag)
+    # I + diag(scale) + misalignment (off-diagonal slots 01 02 10 12 20 21), entry by entry
+    # (the feedback calls this at every epoch: no temporary arrays)
+    _inv3_entries(1.0 + p[3], 0.0 + p[6], 0.0 + p[7], 0.0 + p[8], 1.0 + p[4], 0.0 + p[9],
+                  0.0 + p[10], 0.0 + p[11], 1.0 + p[5], Aa)
+    _inv3_entries(1.0 + p[18], 0.0 + p[21], 0.0 + p[22], 0.0 + p[23], 1.0 + p[19], 0.0 + p[24],
+                  0.0 + p[25], 0.0 + p[26], 1.0 + p[20], Ag)
 
 
 @njit(cache=True)
@@ -120,24 +128,22 @@ def compensate_nb(dth_m, dv_m, T, Ag, d, Aa, b, k2, dth, dv):
     """Instrument-error compensation of one pair of increments (same equations and passes
     as imu.model.compensate).
 
-    ``Ag = (I + E + N)^-1``, ``Aa = (I + S + M)^-1`` precomputed by the caller.
+    ``Ag = (I + E + N)^-1``, ``Aa = (I + S + M)^-1`` precomputed by the caller. Called
+    every IMU sample: the intermediate vectors are scalars (no temporary arrays).
     """
-    r = np.empty(3)
+    r0, r1, r2 = dth_m[0] - d[0] * T, dth_m[1] - d[1] * T, dth_m[2] - d[2] * T
     for i in range(3):
-        r[i] = dth_m[i] - d[i] * T
+        dth[i] = Ag[i, 0] * r0 + Ag[i, 1] * r1 + Ag[i, 2] * r2
+    r0, r1, r2 = dv_m[0] - b[0] * T, dv_m[1] - b[1] * T, dv_m[2] - b[2] * T
     for i in range(3):
-        dth[i] = Ag[i, 0] * r[0] + Ag[i, 1] * r[1] + Ag[i, 2] * r[2]
-    for i in range(3):
-        r[i] = dv_m[i] - b[i] * T
-    for i in range(3):
-        dv[i] = Aa[i, 0] * r[0] + Aa[i, 1] * r[1] + Aa[i, 2] * r[2]
+        dv[i] = Aa[i, 0] * r0 + Aa[i, 1] * r1 + Aa[i, 2] * r2
     if k2[0] != 0.0 or k2[1] != 0.0 or k2[2] != 0.0:
-        c = np.empty(3)
         for it in range(3):
+            c0 = r0 - k2[0] * dv[0] * dv[0] / T
+            c1 = r1 - k2[1] * dv[1] * dv[1] / T
+            c2 = r2 - k2[2] * dv[2] * dv[2] / T
             for i in range(3):
-                c[i] = r[i] - k2[i] * dv[i] * dv[i] / T
-            for i in range(3):
-                dv[i] = Aa[i, 0] * c[0] + Aa[i, 1] * c[1] + Aa[i, 2] * c[2]
+                dv[i] = Aa[i, 0] * c0 + Aa[i, 1] * c1 + Aa[i, 2] * c2
 
 
 @njit(cache=True)
@@ -171,11 +177,10 @@ def step_l(q, v, r, dth, dv, dth_p, dv_p, T, r0_i, C_il, work):
     c1 = work[0]
     dvb = work[2]
     _coning_sculling(dth, dv, dth_p, dv_p, work)
-    C = np.empty((3, 3))
-    quat_to_dcm_nb(q, C)
-    dvl0 = C[0, 0] * dvb[0] + C[0, 1] * dvb[1] + C[0, 2] * dvb[2]
-    dvl1 = C[1, 0] * dvb[0] + C[1, 1] * dvb[1] + C[1, 2] * dvb[2]
-    dvl2 = C[2, 0] * dvb[0] + C[2, 1] * dvb[1] + C[2, 2] * dvb[2]
+    c00, c01, c02, c10, c11, c12, c20, c21, c22 = _dcm9(q)
+    dvl0 = c00 * dvb[0] + c01 * dvb[1] + c02 * dvb[2]
+    dvl1 = c10 * dvb[0] + c11 * dvb[1] + c12 * dvb[2]
+    dvl2 = c20 * dvb[0] + c21 * dvb[1] + c22 * dvb[2]
     # gravitation at the mid-interval position r + v T/2 + dv_sf T/4
     m0 = r[0] + 0.5 * T * v[0] + 0.25 * T * dvl0
     m1 = r[1] + 0.5 * T * v[1] + 0.25 * T * dvl1
@@ -206,11 +211,10 @@ def step_e(q, v, r, dth, dv, dth_p, dv_p, T, work):
     c1 = work[0]
     dvb = work[2]
     _coning_sculling(dth, dv, dth_p, dv_p, work)
-    C = np.empty((3, 3))
-    quat_to_dcm_nb(q, C)
-    a0 = C[0, 0] * dvb[0] + C[0, 1] * dvb[1] + C[0, 2] * dvb[2]
-    a1 = C[1, 0] * dvb[0] + C[1, 1] * dvb[1] + C[1, 2] * dvb[2]
-    a2 = C[2, 0] * dvb[0] + C[2, 1] * dvb[1] + C[2, 2] * dvb[2]
+    c00, c01, c02, c10, c11, c12, c20, c21, c22 = _dcm9(q)
+    a0 = c00 * dvb[0] + c01 * dvb[1] + c02 * dvb[2]
+    a1 = c10 * dvb[0] + c11 * dvb[1] + c12 * dvb[2]
+    a2 = c20 * dvb[0] + c21 * dvb[1] + c22 * dvb[2]
     # Earth rotation during the interval: (I - 0.5 [w_ie x] T) applied to C_eb dv
     h = 0.5 * w * T
     dve0 = a0 + h * a1
