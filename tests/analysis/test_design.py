@@ -250,3 +250,17 @@ def test_paper_designed_preset_meets_every_claim_at_3_sigma():
     w = (t >= 100.0) & (t <= 150.0)
     tilt = 3 * rr.result.sigma[w][:, [L.index("phi_x"), L.index("phi_z")]].max()
     assert tilt == pytest.approx(target_value(cr, prob150.targets[2]), rel=2e-2)
+
+
+def test_sensitivity_table_on_another_receiver():
+    """The factor table on a receiver other than the scenario's (the design's best): every
+    factor runs on that receiver's satellites ('half the satellites' halves its own list),
+    its baseline is that receiver's covariance, and removing satellites never helps."""
+    from deepnav.analysis.design_sensitivity import sensitivity_table
+    sc = load_scenario("paper")
+    prob = DesignProblem(sc, targets=(Target("k2_x", 60.0, 1e-7),), dt=1.0)
+    rows = {r["factor"]: r for r in sensitivity_table(prob, sc.ballistic, ("k2_x",), 60.0,
+                                                      factors=("baseline", "half the satellites"), systems="GEC")}
+    own = prob.evaluate_params(sc.ballistic, systems="GEC")["k2_x_3sigma_60s"]
+    assert rows["baseline"]["k2_x_3sigma"] == pytest.approx(own, rel=1e-12)
+    assert rows["half the satellites"]["k2_x_vs_baseline"] > 1.0

@@ -49,7 +49,7 @@ def sensitivity_table(prob, params, labels=("s_x", "k2_x"), t: float | None = No
     rows = []
     base = None
     for f in factors:
-        kw, p = {"systems": systems, "rate": rate}, prob
+        kw = {"systems": systems, "rate": rate}
         if f == "gnss 10 Hz":
             kw["rate"] = 10.0
         elif f == "prr noise x0.3":
@@ -61,7 +61,7 @@ def sensitivity_table(prob, params, labels=("s_x", "k2_x"), t: float | None = No
         elif f == "pr only":
             kw["cfg"] = dataclasses.replace(cfg, use_prr=False)
         elif f == "half the satellites":
-            S = len(prob.grid.sats)
+            S = len(prob.grid_for(systems).sats)       # the receiver's own constellation
             kw["sat_keep"] = (np.arange(S) % 2) == 0
         elif f == "GPS + BeiDou":
             kw["systems"] = "GC"
@@ -78,7 +78,7 @@ def sensitivity_table(prob, params, labels=("s_x", "k2_x"), t: float | None = No
             kw["cfg"] = dataclasses.replace(cfg, clk_h0=OCXO.h0, clk_hm2=OCXO.h_m2)
         elif f != "baseline":
             raise ValueError(f"unknown sensitivity factor {f!r}; known: {', '.join(FACTORS)}")
-        _, cr = p.covariance(params, **kw)
+        _, cr = prob.covariance(params, **kw)
         row = {"factor": f}
         for lab in labels:
             row[f"{lab}_3sigma"] = cr.sigma3_at(lab, t)
