@@ -264,3 +264,10 @@ def test_sensitivity_table_on_another_receiver():
     own = prob.evaluate_params(sc.ballistic, systems="GEC")["k2_x_3sigma_60s"]
     assert rows["baseline"]["k2_x_3sigma"] == pytest.approx(own, rel=1e-12)
     assert rows["half the satellites"]["k2_x_vs_baseline"] > 1.0
+
+
+def test_design_refuses_a_constellation_the_embedded_source_lacks():
+    sc = load_scenario("paper")
+    for bad in (("G", "GR"), ("GG",)):
+        with pytest.raises(ValueError, match="distinct letters of GEC"):
+            DesignProblem(sc, ExcitationClass(systems=bad, base=sc.ballistic), dt=1.0)

@@ -185,6 +185,10 @@ class DesignProblem:
     history: list = field(default_factory=list)
 
     def __post_init__(self):
+        from ..gnss.constellation import embedded_systems_ok
+        bad = [sy for sy in self.cls.systems if not embedded_systems_ok(sy)]
+        if bad:
+            raise ValueError(f"design systems {bad}: each choice is distinct letters of GEC (embedded constellations)")
         self.t_eval = max(t.t_last for t in self.targets)
         self._grids = {}
         self.grid = self.grid_for(None)

@@ -60,7 +60,8 @@ def parse_choices(option: str, text: str | None, kind):
         raise ValueError(f"{option} {text!r}: expected a comma-separated list") from None
     if not vals:
         raise ValueError(f"{option} {text!r}: give at least one choice")
-    if kind is str and any(not v or any(c not in "GEC" for c in v) or len(set(v)) != len(v) for v in vals):
+    from ..gnss.constellation import embedded_systems_ok
+    if kind is str and not all(embedded_systems_ok(v) for v in vals):
         raise ValueError(f"{option} {text!r}: each choice is distinct letters of GEC (embedded constellations)")
     if kind is float and any(not (0 < v <= 1000) for v in vals):
         raise ValueError(f"{option} {text!r}: rates in (0, 1000] Hz")

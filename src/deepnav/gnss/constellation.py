@@ -93,6 +93,15 @@ BDS_GEO_LON_DEG = (80.0, 110.5, 140.0)
 BDS_IGSO_NODE_LON_DEG = 118.0
 BDS_GSO_A_M = (GM_BDS / OMEGA_E_BDS ** 2) ** (1.0 / 3.0)
 
+#: constellation letters the embedded source can simulate
+EMBEDDED_SYSTEMS = "GEC"
+
+
+def embedded_systems_ok(systems: str) -> bool:
+    """``systems`` is a non-empty string of distinct letters of :data:`EMBEDDED_SYSTEMS`."""
+    return bool(systems) and all(c in EMBEDDED_SYSTEMS for c in systems) and len(set(systems)) == len(systems)
+
+
 GAL_A_M = 29_599_800.0
 GAL_INCLINATION_RAD = 56.0 * _DEG
 GAL_NODE_LON_DEG = (60.0, 180.0, 300.0)

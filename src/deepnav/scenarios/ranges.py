@@ -151,8 +151,9 @@ def check_ranges(sc, where: str, origins: dict | None = None) -> None:
         if bad is not None:
             raise ScenarioError(f"{(origins or {}).get(('trajectory.ballistic.stages[]', 'throttle_next'), where)} "
                                 f"[trajectory.ballistic.stages][{bad[0]}]: key 'throttle_next' {bad[1]}")
+    from ..gnss.constellation import embedded_systems_ok
     sy = sc.gnss.systems
-    if sc.gnss.source == "embedded" and (not sy or any(c not in "GEC" for c in sy) or len(set(sy)) != len(sy)):
+    if sc.gnss.source == "embedded" and not embedded_systems_ok(sy):
         raise ScenarioError(f"{(origins or {}).get(('gnss', 'systems'), where)} [gnss]: key 'systems' must be distinct "
                             f"letters of GEC with source = \"embedded\" (nominal GPS, Galileo, BeiDou), got {sy!r}")
     # ------------------------------------------------------------------ size and time

@@ -191,8 +191,6 @@ class ExcitationClass:
             raise ValueError("ExcitationClass: need g_max > min_liftoff_g > 1")
         if self.jerk_max <= 0 or self.t_powered_max <= 0:
             raise ValueError("ExcitationClass: jerk_max and t_powered_max must be positive")
-        if any(not sy or any(c not in "GEC" for c in sy) or len(set(sy)) != len(sy) for sy in self.systems):
-            raise ValueError(f"ExcitationClass.systems: choices of distinct letters of GEC, got {self.systems}")
         if any(not (r > 0 and math.isfinite(r)) for r in self.rates):
             raise ValueError(f"ExcitationClass.rates: positive rates in Hz, got {self.rates}")
 
